@@ -18,10 +18,12 @@ esr_recordings: []
 
 presets:
   # A small but complete study for a laptop (2 cores, <= 20 min): 4 hematocrits x 2 kinds, one seed, a 20 um box
-  # of 162-vertex cells (9-38 cells), implicit solvent for equilibrium and the cheap deterministic SPH (Morris)
-  # plasma for sedimentation. Exercises the whole chain; it does not resolve the paper's numbers: 20 um is 2.5 cell
-  # diameters, so percolation is strongly finite-size, a few thousand steps give few independent frames, and at
-  # 1 um fluid spacing the plasma between the cells is not resolved (k(phi) is not a Carman-Kozeny law here).
+  # of 162-vertex cells (9-40 cells). Equilibrium in implicit solvent (weak Langevin friction: the cells move
+  # ballistically at their thermal speed) for one tau_cell_motion (the time a free cell needs to move 1 um, ~3.6 ms
+  # of Langevin time); sedimentation in the cheap deterministic SPH (Morris) plasma, started from the end of the
+  # equilibrium scene (the paper's protocol), time-mapped by S = 5 (viscosity / 5, t_phys = 5 t_sim), for 1.5
+  # tau_membrane (3.5 ms). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
+  # strongly finite-size, and at 1 um fluid spacing the plasma between the cells is barely resolved.
   demo:
     simulate: true
     sweep:
@@ -36,16 +38,18 @@ presets:
       cells: {vertices_per_cell: 162}
       fluid: {kind: none, spacing_um: 1.0}
       attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
-      gravity: {amplification: 500.0}   # capillary number ~0.15: cells keep their shape (docs/scenes.md)
-      run: {n_steps: 5000, pack_steps: 2000}
-      output: {thermo_every: 500, trajectory_every: 250, series_every: 10, restart_every: 1000}
+      gravity: {amplification: 500.0}   # capillary number ~0.16: cells keep their shape (docs/scenes.md)
+      run: {duration_tau: 1.0, pack_steps: 2000}   # 1 tau_cell_motion (~70,000 steps)
+      output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
       by_kind:
         sedimentation:
-          fluid: {kind: morris}
-          run: {n_steps: 10000}   # the fluid-membrane friction halves dt (0.025 us): same 250 us as equilibrium
+          fluid: {kind: morris, time_mapping_S: 5.0}   # guard: S <= 5.8 (mapped inertial time <= 0.1 tau_membrane)
+          run: {duration_tau: 1.5}   # 1.5 tau_membrane = 3.5 ms physical (~13,700 steps)
+          output: {trajectory_every: 500, restart_every: 2500}
 
   # The study of the paper (Darras et al.; joint paper Dasanna et al.): L = 50 um, phi 0.15-0.40 (~200-500 cells),
-  # SDPD plasma as in the paper, three seeds, for a cluster (workflow/profiles/slurm).
+  # SDPD plasma as in the paper, three seeds, for a cluster (workflow/profiles/slurm). At 1e4 x gravity the mapped
+  # Reynolds-number guard allows no time mapping (S = 1).
   paper:
     simulate: true
     sweep:
@@ -61,8 +65,11 @@ presets:
       fluid: {kind: sdpd, spacing_um: 1.0}
       attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 1.0e+4}
-      run: {n_steps: 200000, pack_steps: 20000}
+      run: {duration_tau: 2.0, pack_steps: 20000}   # equilibrium: 2 tau_cell_motion
       output: {thermo_every: 1000, trajectory_every: 2000, series_every: 20, restart_every: 10000}
+      by_kind:
+        sedimentation:
+          run: {duration_tau: 3.0}   # 3 tau_membrane
 
   # The tiny study of the test suite: 2 hematocrits, a few cells, a few hundred steps, 1 MPI rank.
   tiny:

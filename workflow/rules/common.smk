@@ -89,6 +89,28 @@ def ck_fittable():
     return SIMULATE and "sedimentation" in CFG["sweep"]["kinds"] and len(CFG["sweep"]["phi"]) >= 3
 
 
+# The paper's protocol (config protocol.sedimentation_from_equilibrium): a sedimentation scene starts from the end
+# of the equilibrium scene of the same phi, epsilon and seed.
+SED_FROM_EQ = (SIMULATE and CFG["protocol"]["sedimentation_from_equilibrium"]
+               and "equilibrium" in CFG["sweep"]["kinds"])
+EQ_KEY = "kind~equilibrium/phi~{phi}/epsilon_kBT~{epsilon_kBT}/seed~{seed}"
+
+
+def start_scene_inputs(wildcards):
+    """The healthy equilibrium run a sedimentation scene starts from (none for equilibrium scenes, or when the
+    protocol is off)."""
+    if wildcards.kind != "sedimentation" or not SED_FROM_EQ:
+        return []
+    return [f"{R}/runs/{EQ_KEY}/health_ok.json".format(**wildcards)]
+
+
+def start_scene_arg(wildcards, input):
+    """``--start-from EQUILIBRIUM_SCENE_DIR`` for a sedimentation scene under the paper's protocol, else nothing."""
+    if not input.start:
+        return ""
+    return f"--start-from {Path(input.start[0]).parent / 'scene'}"
+
+
 def scene_dir(wildcards, output):
     """The scene folder of a run: beside the job's first output file (for params, never hard-coded)."""
     return str(Path(output[0]).parent / "scene")

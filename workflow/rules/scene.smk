@@ -45,13 +45,16 @@ rule scene_spec:
 
 rule scene_render:
     """Data file, input script, MDAnalysis topology and resolved spec of one scene, in a fresh scene folder
-    (a re-rendered scene never resumes from the restart files of an older one)."""
+    (a re-rendered scene never resumes from the restart files of an older one). Under the paper's protocol a
+    sedimentation scene starts from the last frame of its equilibrium scene (common.smk, start_scene_inputs)."""
     input:
-        f"{RUN}/spec.yaml",
+        spec=f"{RUN}/spec.yaml",
+        start=start_scene_inputs,
     output:
         touch(f"{RUN}/rendered.flag"),
     params:
         scene_dir=scene_dir,
+        start=start_scene_arg,
     log:
         f"{R}/logs/scene_render/{BENCH_RUN}.log",
     benchmark:
@@ -63,4 +66,5 @@ rule scene_render:
     conda:
         "../envs/rbcsed.yaml"
     shell:
-        "rm -rf {params.scene_dir} && rbcsed scene render {input} --out {params.scene_dir} > {log} 2>&1"
+        "rm -rf {params.scene_dir} && rbcsed scene render {input.spec} {params.start} --out {params.scene_dir}"
+        " > {log} 2>&1"

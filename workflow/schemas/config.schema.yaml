@@ -54,6 +54,19 @@ properties:
         uniqueItems: true
         items: {type: integer, minimum: 1, maximum: 2147483647}
         default: [1]
+  protocol:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: how the scenes of one sweep point follow each other
+    properties:
+      sedimentation_from_equilibrium:
+        type: boolean
+        default: true
+        description: >
+          the paper's protocol: a sedimentation scene starts from the last frame of the equilibrium scene with the
+          same phi, epsilon and seed (the gel forms at rest, then gravity is switched on). Needs `equilibrium` in
+          sweep.kinds; otherwise (or false) every sedimentation scene starts from a new packing.
   mpi:
     type: object
     default: {}

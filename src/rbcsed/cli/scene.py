@@ -41,6 +41,10 @@ def register(subparsers) -> None:
     r = sub.add_parser("render", help="pack the cells and write the LAMMPS scene into DIR")
     r.add_argument("spec", help="scene spec YAML")
     r.add_argument("--out", required=True, help="scene directory to write")
+    r.add_argument("--start-from", dest="start_from", default=None, metavar="SCENE_DIR",
+                   help="start from the last frame of this finished scene instead of a new packing (the paper's "
+                        "protocol: sedimentation from the end of the equilibrium scene with the same phi, epsilon, "
+                        "seed)")
     r.add_argument("--json", action="store_true", help="print the resolved spec as JSON")
     r.set_defaults(func=cmd_render)
 
@@ -93,11 +97,15 @@ def cmd_spec(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from rbcsed.scene.cellshape import cell_template
     from rbcsed.scene.compose import compose
+    from rbcsed.scene.packing import packing_from_scene
     from rbcsed.scene.spec import load_spec
 
     spec = load_spec(args.spec)
-    resolved = compose(spec).write(args.out)
+    packing = (packing_from_scene(args.start_from, spec, cell_template(spec.cells.vertices_per_cell))
+               if args.start_from else None)
+    resolved = compose(spec, packing=packing).write(args.out)
     if args.json:
         print(json.dumps(resolved, default=str))
     else:

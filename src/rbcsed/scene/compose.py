@@ -49,7 +49,9 @@ from rbcsed.membrane import (
 )
 from rbcsed.scene.cellshape import cell_template, mean_edge_um
 from rbcsed.scene.packing import Packing, pack
+from rbcsed.scene import timescales as T
 from rbcsed.scene.spec import SceneSpec
+from rbcsed.scene.timescales import TimeScales
 
 CELL_DENSITY_PG_PER_UM3 = 1.1
 """RBC density ~1.10 g/cm^3 (plasma 1.0205 + drho 80 kg/m^3, reference notes): vertex mass = rho V_cell / Nv."""
@@ -63,6 +65,24 @@ CONTACT_SIGMA_PER_EDGE = 0.75
 """Default WCA diameter of the cell-cell contact in mean edge lengths. A vertex passing through a triangle of edge
 l comes within l / sqrt(3) of its corners, so every triangle is a barrier if 2^(1/6) sigma > l_max / sqrt(3);
 the meshes of issue 3 have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (0.75 with a 10 % margin)."""
+
+THERMALISE_DAMP_US = 50.0
+"""Damping time of the thermalisation stage of an implicit-solvent run (lammps_inputs/scene.lmp.j2). Measured on the
+demo's phi 0.25 scene: with 1 us the fast (spring) modes are at 310 K after 20 us but the slow shape modes are
+overdamped and keep absorbing energy, so the weakly damped run then falls to ~260 K; with 50 us for 200 us the
+membrane potential energy has plateaued and the run stays at 300-310 K."""
+
+THERMALISE_DAMPING_TIMES = 4.0
+"""Length of the thermalisation stage in units of its damping time (200 us; at most 1/10 of the run)."""
+
+
+def thermalisation(dt_us: float, n_steps: int, series_every: int) -> dict:
+    """The thermalisation stage of an implicit-solvent run: THERMALISE_DAMPING_TIMES damping times (at most a tenth of
+    the run), a whole number of sampling intervals."""
+    steps = min(THERMALISE_DAMPING_TIMES * THERMALISE_DAMP_US / dt_us, 0.1 * n_steps)
+    steps = max(series_every, int(round(steps / series_every)) * series_every)
+    return {"damp_us": THERMALISE_DAMP_US, "steps": int(steps)}
+
 
 LANGEVIN_DT_FRACTION = 0.1
 """The Langevin thermostat needs dt <= 0.1 damp to resolve its relaxation."""
@@ -188,8 +208,8 @@ def gravity_force_per_cell_micro(spec: SceneSpec, cell_volume_um3: float) -> flo
 
 
 def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float, radius_um: float = 2.82) -> float:
-    """Stokes settling velocity F / (6 pi eta a) of one cell (a: radius of the sphere of the RBC volume, 2.82 um)."""
-    return force_micro / (6.0 * math.pi * viscosity_mPa_s * units.PA_S_TO_MICRO_VISCOSITY * 1e-3 * radius_um)
+    """Stokes settling velocity F / (6 pi eta a) of one cell (:func:`rbcsed.scene.timescales.stokes_velocity_um_per_us`)."""
+    return T.stokes_velocity_um_per_us(force_micro, viscosity_mPa_s, radius_um)
 
 
 def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
@@ -208,19 +228,76 @@ def plasma_parameters(spec: SceneSpec, L: float, n_cells: int, cell_volume_um3: 
                       coeffs, vertex_mass: float):
     """The fluid's parameters (:func:`rbcsed.fluid.plasma`, issue 4), or None for an implicit solvent.
 
-    The sound speed must keep the Mach number <= 0.1 for the largest flow velocity, estimated as twice the Stokes
-    velocity of one free cell under the (amplified) gravity (a gel sediments slower), and at least 1e-3 um/us; the
-    body acceleration is the plasma's share of the cells' total weight (net zero force)."""
+    The fluid is simulated with the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound
+    speed must keep the Mach number <= 0.1 for the largest flow velocity of the simulation, estimated as twice the
+    Stokes velocity of one free cell under the (amplified) gravity at that viscosity (a gel sediments slower), and at
+    least 1e-3 um/us; the body acceleration is the plasma's share of the cells' total weight (net zero force)."""
     if spec.fluid.kind == "none":
         return None
     from rbcsed.fluid import PLASMA_DENSITY_KG_PER_M3, plasma
 
-    v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, spec.fluid.viscosity_mPa_s))
+    eta_sim = simulated_viscosity_mPa_s(spec)
+    v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
     plasma_mass = (L**3 - n_cells * cell_volume_um3) * PLASMA_DENSITY_KG_PER_M3 * units.KG_PER_M3_TO_MICRO_DENSITY
     return plasma(spec.fluid.kind, spacing_um=spec.fluid.spacing_um, max_velocity_um_per_us=v_max,
                   length_scale_um=L, body_acceleration_um_per_us2=force_cell * n_cells / plasma_mass,
-                  viscosity_pa_s=spec.fluid.viscosity_mPa_s * 1e-3, temperature_K=spec.temperature_K,
+                  viscosity_pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
                   membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
+
+
+def simulated_viscosity_mPa_s(spec: SceneSpec) -> float:
+    """The plasma (and cytoplasm) viscosity the simulation uses: the physical one over the time mapping S
+    (:mod:`rbcsed.scene.timescales`)."""
+    return spec.fluid.viscosity_mPa_s / spec.fluid.time_mapping_S
+
+
+def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: float, dt_us: float, fluid,
+                      contact: dict, morse: dict | None) -> TimeScales:
+    """The scene's :class:`~rbcsed.scene.timescales.TimeScales`: tau_membrane of the spec's moduli and plasma,
+    settling, momentum and viscous times, the run's step count from ``run.duration_tau`` (or ``run.n_steps``), and
+    the dimensionless numbers. Refuses a time mapping S beyond its guards (``fluid.time_mapping_S``)."""
+    S = spec.fluid.time_mapping_S
+    eta = spec.fluid.viscosity_mPa_s
+    cell_mass = vertex_mass * mesh.nv
+    diameter = 2.0 * float(np.max(np.hypot(mesh.vertices_um[:, 0], mesh.vertices_um[:, 1])))
+    mu0 = membrane_moduli(spec).shear_modulus_N_per_m
+    tau_mem = T.membrane_relaxation_time_us(eta, diameter, mu0)
+    v_stokes = T.stokes_velocity_um_per_us(force_cell, eta) if force_cell else 0.0
+    tau_settle = diameter / v_stokes if v_stokes > 0 else None
+    if fluid is not None:
+        rho = fluid.density_pg_per_um3
+        tau_mom = T.stokes_momentum_time_us(cell_mass, eta)
+        tau_visc = T.viscous_time_us(eta, rho)
+        reynolds = T.particle_reynolds(rho, v_stokes, eta)
+        T.check_time_mapping(S, tau_membrane_us=tau_mem, tau_momentum_us=tau_mom, tau_viscous_us=tau_visc,
+                             reynolds=reynolds)
+        tau_motion, unit_name, unit_us = None, "tau_membrane", tau_mem
+        dynamics, inertial = "stokes", S**2 * max(tau_mom, tau_visc)
+    else:
+        tau_mom = spec.fluid.langevin_damp_us
+        tau_visc, reynolds = None, 0.0
+        tau_motion = T.cell_motion_time_us(cell_mass, spec.fluid.langevin_damp_us, spec.temperature_K)
+        unit_name, unit_us, dynamics, inertial = "tau_cell_motion", tau_motion, "langevin", tau_mom
+    dt_phys = S * dt_us
+    every = math.lcm(spec.output.series_every, spec.output.trajectory_every)
+    n_steps = (T.steps_for_duration(spec.run.duration_tau, unit_us, dt_phys, multiple_of=every)
+               if spec.run.duration_tau is not None else spec.run.fixed_steps)
+    ratio = None
+    if morse is not None and force_cell:
+        f_adh = T.face_to_face_attraction_force_micro(
+            mesh.vertices_um, epsilon_micro=morse["D0_micro"], r0_um=morse["r0_um"], width_um=morse["width_um"],
+            cutoff_um=morse["cutoff_um"], contact_cutoff_um=contact["cutoff_um"])
+        ratio = force_cell / f_adh if f_adh > 0 else None
+    elif morse is not None:
+        ratio = 0.0
+    t_sim = n_steps * dt_phys
+    return TimeScales(
+        dynamics=dynamics, time_mapping_S=S, tau_membrane_us=tau_mem, tau_settling_us=tau_settle,
+        tau_momentum_us=tau_mom, tau_viscous_us=tau_visc, tau_cell_motion_us=tau_motion, run_time_unit=unit_name,
+        run_time_unit_us=unit_us, dt_simulated_us=dt_us, dt_physical_us=dt_phys, n_steps=n_steps,
+        simulated_time_us=t_sim, simulated_time_over_tau_membrane=t_sim / tau_mem,
+        simulated_time_over_run_unit=t_sim / unit_us, mapped_inertial_time_us=inertial,
+        reynolds=S**2 * reynolds, capillary_number=capillary_number(spec, force_cell), gravity_over_adhesion=ratio)
 
 
 def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
@@ -291,7 +368,8 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     if packing is None:
         packing = pack(mesh, spec.box.phi, spec.box.L_um, spec.seed, sigma_um=contact["sigma_um"],
                        compress_steps=spec.run.pack_steps, moduli=membrane_moduli(spec),
-                       temperature_K=spec.temperature_K)
+                       temperature_K=spec.temperature_K, initial_structure=spec.run.initial_structure,
+                       rouleau_length=spec.run.rouleau_length)
     L = packing.box_edge_um
     n_cells = packing.n_cells
     coeffs = membrane_coefficients(mesh, membrane_moduli(spec))
@@ -341,9 +419,11 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
 
     components = components_of(spec, n_cells)
     morse = morse_parameters(spec)
+    scales = scene_time_scales(spec, mesh, vertex_mass, force_cell, dt, fluid, contact,
+                               morse if "attraction" in components else None)
     params = _template_params(spec, components, coeffs, contact, morse, fluid, dt, limited_by, L, n_cells,
                               mesh.volume_um3, force_cell, int(np.sum(fluid_types == FLUID_OUT_TYPE)), vertex_mass,
-                              types, coupling)
+                              types, coupling, scales.n_steps)
     derived = {
         "n_cells": n_cells,
         "n_membrane_atoms": int(len(x_mem)),
@@ -362,6 +442,10 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "dt_us": dt,
         "dt_limited_by": limited_by,
         "dt_limits_us": limits,
+        "n_steps": scales.n_steps,
+        "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
+        "time_scales": scales.to_dict(),
+        "start": packing.record.get("start", "packing"),
         "contact": contact,
         "attraction": morse if "attraction" in components else None,
         "gravity_force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE if force_cell else 0.0,
@@ -400,7 +484,7 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float) -> t
 
 
 def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limited_by, L, n_cells, v_cell,
-                     force_cell, n_plasma, vertex_mass, types, coupling) -> dict:
+                     force_cell, n_plasma, vertex_mass, types, coupling, n_steps) -> dict:
     has = set(components)
     substyles = []
     if coupling is not None:
@@ -455,14 +539,14 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limite
         },
         "drive": drive,
         "thermostat": {"temperature_K": spec.temperature_K, "damp_us": spec.fluid.langevin_damp_us,
-                       "seed": spec.seed},
+                       "seed": spec.seed, "thermalise": thermalisation(dt, n_steps, spec.output.series_every)},
         "comm_cutoff_um": comm_cutoff,
         "comm_vel": coupling is not None,
         "skin_um": NEIGHBOR_SKIN_UM,
         "minimize": {"ftol": 1e-10, "iterations": 300, "evaluations": 3000},
         "dt_us": dt,
         "dt_limited_by": limited_by,
-        "n_steps": spec.run.n_steps,
+        "n_steps": n_steps,
         "output": {
             "thermo_every": every.thermo_every, "trajectory_every": every.trajectory_every,
             "series_every": every.series_every,

@@ -162,7 +162,7 @@ def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved: 
     in_out = int(np.sum(inside_before & ~inside_now))
     near = count_near_membranes(xf, xm.reshape(-1, 3), 7.82, box_um=L)
     fluid = derived["fluid"]
-    elapsed = resolved["spec"]["run"]["n_steps"] * derived["dt_us"]
+    elapsed = derived["n_steps"] * derived["dt_us"]  # simulated time, with the simulated viscosity below
     t_visc = viscous_time_us(L, fluid["density_pg_per_um3"], fluid["viscosity_pg_per_um_us"])
     crossed = out_in + in_out
     return {

@@ -103,10 +103,54 @@ def place_dilute(template: CellMesh, n_cells: int, box_um: float, sigma_um: floa
     return (np.einsum("nij,vj->nvi", rots, template.vertices_um) + centres[:, None, :]).reshape(-1, 3)
 
 
-def dilute_box_edge(template: CellMesh, n_cells: int, sigma_um: float, box_um: float) -> float:
-    """Smallest box edge >= box_um in which the bounding spheres fill <= RSA_SPHERE_FRACTION (and fit one cell)."""
-    r_bound = float(np.linalg.norm(template.vertices_um, axis=1).max()) + 0.5 * sigma_um
-    l_rsa = (n_cells * 4.0 / 3.0 * math.pi * r_bound**3 / RSA_SPHERE_FRACTION) ** (1.0 / 3.0)
+INITIAL_STRUCTURES = ("dispersed", "rouleaux")
+"""Initial structures of a packing: cells placed one by one (``dispersed``), or pre-stacked face to face in short
+rouleaux of ``rouleau_length`` cells (:func:`place_rouleaux`), the two starts of the equilibration check
+(docs/scenes.md, "Equilibration")."""
+
+
+def rouleau_spacing_um(template: CellMesh, sigma_um: float) -> float:
+    """Centre-to-centre distance of two cells stacked face to face: the rest shape's thickness plus the contact
+    distance 2^(1/6) sigma (the WCA minimum), so that the rims just touch."""
+    return float(np.ptp(template.vertices_um[:, 2])) + 2.0 ** (1.0 / 6.0) * sigma_um
+
+
+def place_rouleaux(template: CellMesh, n_cells: int, box_um: float, sigma_um: float, rng: np.random.Generator,
+                   rouleau_length: int) -> np.ndarray:
+    """Unwrapped vertex positions of n cells stacked in rouleaux of ``rouleau_length`` (the last one shorter):
+    each rouleau a straight stack along its axis at :func:`rouleau_spacing_um`, the rouleaux placed by random
+    sequential addition of their bounding spheres at uniformly random orientations."""
+    sizes = [rouleau_length] * (n_cells // rouleau_length) + ([n_cells % rouleau_length] if n_cells % rouleau_length
+                                                              else [])
+    r_bound = _rouleau_bound_um(template, sigma_um, rouleau_length)
+    centres = rsa_centres(len(sizes), box_um, 2.0 * r_bound, rng)
+    rots = random_rotations(len(sizes), rng)
+    step = rouleau_spacing_um(template, sigma_um)
+    cells = []
+    for centre, rot, k in zip(centres, rots, sizes):
+        for j in range(k):
+            offset = np.array([0.0, 0.0, (j - 0.5 * (k - 1)) * step])
+            cells.append((template.vertices_um + offset) @ rot.T + centre)
+    return np.concatenate(cells)
+
+
+def _rouleau_bound_um(template: CellMesh, sigma_um: float, rouleau_length: int) -> float:
+    r_cell = float(np.max(np.hypot(template.vertices_um[:, 0], template.vertices_um[:, 1])))
+    half = 0.5 * (rouleau_length - 1) * rouleau_spacing_um(template, sigma_um) + 0.5 * np.ptp(template.vertices_um[:, 2])
+    return float(math.hypot(r_cell, half)) + 0.5 * sigma_um
+
+
+def dilute_box_edge(template: CellMesh, n_cells: int, sigma_um: float, box_um: float,
+                    rouleau_length: int = 1) -> float:
+    """Smallest box edge >= box_um in which the bounding spheres (of single cells, or of rouleaux of
+    ``rouleau_length``) fill <= RSA_SPHERE_FRACTION (and fit one of them)."""
+    if rouleau_length > 1:
+        r_bound = _rouleau_bound_um(template, sigma_um, rouleau_length)
+        n_bodies = -(-n_cells // rouleau_length)
+    else:
+        r_bound = float(np.linalg.norm(template.vertices_um, axis=1).max()) + 0.5 * sigma_um
+        n_bodies = n_cells
+    l_rsa = (n_bodies * 4.0 / 3.0 * math.pi * r_bound**3 / RSA_SPHERE_FRACTION) ** (1.0 / 3.0)
     return max(box_um, l_rsa, 2.0 * r_bound + sigma_um)
 
 
@@ -123,8 +167,10 @@ def rigid_phi_max(mesh: CellMesh, sigma_um: float) -> float:
 
 
 def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma_um: float,
-         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, temperature_K: float = 310.0) -> Packing:
-    """Pack cells of ``template`` at hematocrit ``phi`` in a periodic cube of edge ~``box_edge_um`` (see module).
+         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, temperature_K: float = 310.0,
+         initial_structure: str = "dispersed", rouleau_length: int = 3) -> Packing:
+    """Pack cells of ``template`` at hematocrit ``phi`` in a periodic cube of edge ~``box_edge_um`` (see module),
+    starting from single cells or from rouleaux (``initial_structure``, :data:`INITIAL_STRUCTURES`).
 
     Above :func:`rigid_phi_max` the rigid compression stops there and a second preparatory run compresses the box to
     the target with deformable membranes (:func:`_compress_deformable`, membrane model of issue 3 with ``moduli``),
@@ -136,8 +182,12 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
     n = cell_count(phi, box_edge_um, v_cell)
     L = float(box_edge_for(phi, n, v_cell))
     L_rigid = float(box_edge_for(min(phi, rigid_phi_max(template, sigma_um)), n, v_cell))
-    L0 = float(dilute_box_edge(template, n, sigma_um, L_rigid))
-    x = place_dilute(template, n, L0, sigma_um, rng)
+    if initial_structure == "rouleaux":
+        L0 = float(dilute_box_edge(template, n, sigma_um, L_rigid, rouleau_length))
+        x = place_rouleaux(template, n, L0, sigma_um, rng, rouleau_length)
+    else:
+        L0 = float(dilute_box_edge(template, n, sigma_um, L_rigid))
+        x = place_dilute(template, n, L0, sigma_um, rng)
     compressed = L0 > L_rigid * (1.0 + 1e-12)
     if compressed:
         x = _compress_rigid(x, template.nv, L0, L_rigid, sigma_um, seed, compress_steps, relax_steps)
@@ -168,6 +218,8 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
         "compressed_deformable": deformed,
         "max_cell_volume_deviation": float(np.max(np.abs(volumes / v_cell - 1.0))),
         "compress_steps": compress_steps,
+        "initial_structure": initial_structure,
+        "rouleau_length": rouleau_length if initial_structure == "rouleaux" else None,
         "seed": seed,
         "wall_s": time.perf_counter() - t0,
     }
@@ -399,3 +451,78 @@ def _unwrap_gathered(pos: np.ndarray, img: np.ndarray, ids: np.ndarray, L: float
     cells = out.reshape(-1, nv, 3)
     shift = np.floor(cells.mean(axis=1) / L) * L
     return (cells - shift[:, None, :]).reshape(-1, 3)
+
+
+# --- the paper's protocol: a sedimentation scene starts from the end of its equilibrium scene -------------------
+START_MATCH_SECTIONS = ("box", "cells", "attraction")
+"""The spec sections (with ``seed`` and ``temperature_K``) that a scene must share with the equilibrium scene it
+starts from: same cells, same hematocrit and box, same attraction (Darras et al. 2022: the gel forms at rest, then
+gravity is switched on)."""
+
+
+def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packing:
+    """The cells of the last frame of a finished scene (``final.K.dump`` of its last segment) as a :class:`Packing`:
+    the start of a scene that continues it, e.g. a sedimentation scene from the end of the equilibrium one.
+
+    Refuses a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
+    :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field)."""
+    import json
+
+    from rbcsed.errors import ParameterError
+
+    scene_dir = Path(scene_dir)
+    health_path, spec_path = scene_dir / "health.json", scene_dir / "scene.json"
+    if not spec_path.is_file() or not health_path.is_file():
+        raise ParameterError("--start-from", str(scene_dir), "must be a scene folder that has run (scene.json and "
+                                                            "health.json)")
+    health = json.loads(health_path.read_text())
+    if not health.get("healthy"):
+        raise ParameterError("--start-from", str(scene_dir), f"must be a healthy finished scene (health.json "
+                                                            f"status {health.get('status')!r})")
+    resolved = json.loads(spec_path.read_text())
+    theirs, ours = resolved["spec"], spec.to_dict()
+    for key in ("seed", "temperature_K"):
+        if theirs[key] != ours[key]:
+            raise ParameterError(f"--start-from {key}", theirs[key], f"must equal this scene's {ours[key]}")
+    for section in START_MATCH_SECTIONS:
+        for key, value in ours[section].items():
+            if theirs[section].get(key) != value:
+                raise ParameterError(f"--start-from {section}.{key}", theirs[section].get(key),
+                                     f"must equal this scene's {value}")
+    dumps = sorted((scene_dir / "run").glob("final.*.dump"), key=lambda p: int(p.name.split(".")[1]))
+    if not dumps:
+        raise ParameterError("--start-from", str(scene_dir), "must hold run/final.K.dump (the last frame)")
+    ids, mol, x = _read_final_dump(dumps[-1])
+    derived = resolved["derived"]
+    L = float(derived["box_edge_um"])
+    n_cells, nv = int(derived["n_cells"]), template.nv
+    mem = mol > 0
+    if int(mem.sum()) != n_cells * nv:
+        raise ParameterError("--start-from", str(dumps[-1]), f"must hold {n_cells} x {nv} membrane vertices, "
+                                                            f"has {int(mem.sum())}")
+    positions = x[mem][np.argsort(ids[mem])]
+    packing = Packing(positions, n_cells, L, template)
+    volumes = cell_volumes_um3(packing)
+    record = dict(resolved.get("packing", {}))
+    record.update({
+        "start": "scene", "start_from": str(scene_dir.resolve()), "start_frame": str(dumps[-1].name),
+        "phi_achieved": float(volumes.sum() / L**3), "min_membrane_distance_um": min_membrane_distance_um(packing),
+        "overlapping_vertices": count_overlaps(packing),
+        "max_cell_volume_deviation": float(np.max(np.abs(volumes / template.volume_um3 - 1.0))),
+    })
+    packing.record = record
+    return packing
+
+
+def _read_final_dump(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ids, molecule ids, unwrapped positions) of a ``write_dump ... id type mol x y z ix iy iz`` file."""
+    lines = path.read_text().splitlines()
+    box_at = next(i for i, line in enumerate(lines) if line.startswith("ITEM: BOX BOUNDS"))
+    lo_hi = np.array([lines[box_at + 1 + k].split()[:2] for k in range(3)], dtype=float)
+    atoms_at = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    cols = lines[atoms_at].split()[2:]
+    data = np.loadtxt(lines[atoms_at + 1:], ndmin=2)
+    c = {name: data[:, k] for k, name in enumerate(cols)}
+    edge = lo_hi[:, 1] - lo_hi[:, 0]
+    x = np.stack([c[a] + c["i" + a] * edge[k] for k, a in enumerate("xyz")], axis=1)
+    return c["id"].astype(np.int64), c["mol"].astype(np.int64), x

@@ -92,7 +92,7 @@ def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", r
     """
     scene_dir = Path(scene_dir).resolve()
     resolved = load_resolved(scene_dir)
-    n_steps = int(resolved["spec"]["run"]["n_steps"])
+    n_steps = int(resolved["derived"]["n_steps"])
     run_dir = scene_dir / RUN_DIR
     previous = H.load_health(scene_dir)
     if resume and previous and previous.get("status") == "ok":
@@ -169,8 +169,11 @@ def permeability_metadata(resolved: dict, wall_s: float) -> dict:
     spec, d = resolved["spec"], resolved["derived"]
     return {
         "phi": d["phi_achieved"],
-        "viscosity_mPa_s": spec["fluid"]["viscosity_mPa_s"],
-        "dt_us": d["dt_us"],
+        # the simulated (time-mapped) viscosity goes with the simulated velocities of permeability.dat, so that
+        # k = (1 - phi) v_sim eta_sim / G is the physical k; times are physical (dt x S)
+        "viscosity_mPa_s": d["viscosity_simulated_mPa_s"],
+        "dt_us": d["time_scales"]["dt_physical_us"],
+        "time_mapping_S": d["time_scales"]["time_mapping_S"],
         "wall_s": wall_s,
         "body_force_density_micro": d["body_force_density_micro"],
         "gravity_amplification": spec["gravity"]["amplification"],

@@ -14,11 +14,11 @@ Sections (YAML keys)::
     seed: 1
     box:        {L_um, phi}
     cells:      {vertices_per_cell, moduli_set, shear_modulus_scale, bending_rigidity_scale, contact_sigma_um}
-    fluid:      {kind: sdpd|morris|none, spacing_um, viscosity_mPa_s, langevin_damp_us}
+    fluid:      {kind: sdpd|morris|none, spacing_um, viscosity_mPa_s, langevin_damp_us, time_mapping_S}
     attraction: {epsilon_kBT, r0_um, width_um, cutoff_um}
     gravity:    {enabled, drho_kg_per_m3, g_m_per_s2, amplification}
     temperature_K: 310.0
-    run:        {n_steps, dt_us, pack_steps}
+    run:        {duration_tau | n_steps, dt_us, pack_steps, initial_structure, rouleau_length}
     output:     {thermo_every, trajectory_every, series_every, restart_every}
 """
 
@@ -114,19 +114,31 @@ class FluidSpec:
 
     ``none`` is an implicit solvent: membrane vertices feel a Langevin thermostat of damping time
     ``langevin_damp_us`` and no hydrodynamics (right for equilibrium structure, where hydrodynamics does not change
-    the Boltzmann distribution). ``spacing_um`` is the fluid particle spacing (issue 4's resolution parameter).
+    the Boltzmann distribution). The default damping is weak (2 ms): a cell then moves ballistically at its thermal
+    speed, the fastest decorrelation of the cell positions the membrane's timestep allows
+    (:mod:`rbcsed.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle spacing.
+
+    ``time_mapping_S`` (explicit fluid only): the plasma and cytoplasm viscosities are divided by S in the
+    simulation and every time is mapped back, t_phys = S t_sim (Stokes-flow time mapping,
+    :mod:`rbcsed.scene.timescales`); ``viscosity_mPa_s`` stays the physical viscosity. An S beyond the Stokes-limit
+    guards is refused when the scene is composed.
     """
 
     kind: str = "none"
     spacing_um: float = 1.0
     viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
-    langevin_damp_us: float = 1.0
+    langevin_damp_us: float = 2000.0
+    time_mapping_S: float = 1.0
 
     def validate(self) -> None:
         _choice("fluid.kind", self.kind, FLUID_KINDS)
         check_range("fluid.spacing_um", self.spacing_um, 0.2, 2.0, unit="um")
         check_range("fluid.viscosity_mPa_s", self.viscosity_mPa_s, 0.5, 10.0, unit="mPa s")
-        check_range("fluid.langevin_damp_us", self.langevin_damp_us, 1e-3, 1e4, low_inclusive=False, unit="us")
+        check_range("fluid.langevin_damp_us", self.langevin_damp_us, 1e-3, 1e5, low_inclusive=False, unit="us")
+        check_range("fluid.time_mapping_S", self.time_mapping_S, 1.0, 100.0)
+        if self.kind == "none" and self.time_mapping_S != 1.0:
+            raise ParameterError("fluid.time_mapping_S", self.time_mapping_S,
+                                 "must be 1 for fluid.kind none (an implicit solvent has no viscosity to map)")
 
 
 @dataclass
@@ -178,21 +190,50 @@ class GravitySpec:
         check_range("gravity.amplification", self.amplification, 1.0, 1e8)
 
 
+DEFAULT_N_STEPS = 1000
+"""Step count of a run that gives neither ``run.duration_tau`` nor ``run.n_steps``."""
+
+
 @dataclass
 class RunSpec:
-    """Run length and timestep. ``dt_us`` None: the guarded timestep (membrane stiffest mode, fluid sound speed,
-    viscosity and body force, issues 3 and 4); a user value above the guard is refused when the scene is rendered.
-    ``pack_steps``: length of the preparatory compression run that brings the cells to the target hematocrit."""
+    """Run length and timestep.
 
-    n_steps: int = 1000
+    ``duration_tau``: the run length in physical time, in units of the scene's governing time scale
+    (:mod:`rbcsed.scene.timescales`): tau_membrane = eta D0 / mu0 with an explicit fluid, tau_cell_motion (the time
+    a free cell needs to move 1 um in the Langevin dynamics) in implicit solvent. The step count is derived from it
+    when the scene is composed. ``n_steps`` instead gives the step count directly; give one of the two (neither:
+    1000 steps). ``dt_us`` None: the guarded timestep (membrane stiffest mode, fluid sound speed, viscosity and body
+    force); a user value above the guard is refused when the scene is rendered. ``pack_steps``: length of the
+    preparatory compression run that brings the cells to the target hematocrit."""
+
+    n_steps: int | None = None
+    duration_tau: float | None = None
     dt_us: float | None = None
     pack_steps: int = 4000
+    initial_structure: str = "dispersed"
+    """The packing's start (rbcsed.scene.packing.INITIAL_STRUCTURES): single cells, or short rouleaux of
+    ``rouleau_length`` cells stacked face to face (the second start of the equilibration check)."""
+    rouleau_length: int = 3
 
     def validate(self) -> None:
-        self.n_steps = _int_range("run.n_steps", self.n_steps, 1, 10**9)
+        if self.n_steps is not None and self.duration_tau is not None:
+            raise ParameterError("run.n_steps", self.n_steps,
+                                 f"must not be given together with run.duration_tau = {self.duration_tau} "
+                                 "(the step count is derived from the duration)")
+        if self.duration_tau is not None:
+            check_range("run.duration_tau", self.duration_tau, 0.0, 1e4, low_inclusive=False)
+        if self.n_steps is not None:
+            self.n_steps = _int_range("run.n_steps", self.n_steps, 1, 10**9)
         self.pack_steps = _int_range("run.pack_steps", self.pack_steps, 100, 10**7)
+        _choice("run.initial_structure", self.initial_structure, ("dispersed", "rouleaux"))
+        self.rouleau_length = _int_range("run.rouleau_length", self.rouleau_length, 2, 20)
         if self.dt_us is not None:
             check_range("run.dt_us", self.dt_us, 0.0, 10.0, low_inclusive=False, unit="us")
+
+    @property
+    def fixed_steps(self) -> int:
+        """The step count when no ``duration_tau`` is given: ``n_steps``, or :data:`DEFAULT_N_STEPS`."""
+        return DEFAULT_N_STEPS if self.n_steps is None else int(self.n_steps)
 
 
 @dataclass
