@@ -61,7 +61,10 @@ def test_known_k_and_its_error(tmp_path):
     n = r.n_samples
     expected_err = K_TRUE * rel * np.sqrt(2 * (1 + a) / (2 * (1 - a)) / n)
     assert r.k_um2 == pytest.approx(K_TRUE, abs=4 * expected_err)
-    assert r.k_err_um2 == pytest.approx(expected_err, rel=0.35)
+    assert r.k_stat_err_um2 == pytest.approx(expected_err, rel=0.35)
+    # the reported error adds the systematic part of the half-window drift (zero unless it exceeds 2 sigma)
+    assert r.k_err_um2 == pytest.approx(np.hypot(r.k_stat_err_um2, r.k_sys_err_um2), rel=1e-12)
+    assert r.k_err_um2 >= r.k_stat_err_um2
     assert r.steady and r.phi == PHI and r.wall_s == 120.0 and r.gravity_amplification == 1e4
     assert r.sim_time_us == pytest.approx((6000 - 1500 - 1) * 0.1)  # production after 150 us, samples every 0.1 us
     assert r.labels["seed"] == 0
@@ -90,6 +93,10 @@ def test_drift_is_flagged(tmp_path):
     series, meta = run_files(tmp_path, drift=0.3)
     r = permeability_from_run(series, meta)
     assert not r.steady and r.drift_sigma > 3
+    # drift 0.3 V over the whole series: between the two halves' means about 0.3 x (production 3/4 of it) / 2
+    assert r.drift_flagged and r.k_drift_um2 == pytest.approx(0.3 * K_TRUE * 0.75 / 2, rel=0.2)
+    # the error bar includes it: about half the drift
+    assert r.k_err_um2 > 0.4 * abs(r.k_drift_um2) and r.k_err_um2 > 2 * r.k_stat_err_um2
 
 
 def test_force_from_metadata_and_column_names(tmp_path):

@@ -103,3 +103,87 @@ def binomial_interval(successes: float, trials: float, confidence: float = 0.95)
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mean_stderr(series) -> float:
+    """Standard error of the mean of a correlated series: block averaging (:func:`block_average`) from 16 samples
+    on, else sqrt(var 2 tau_int / n) with Sokal's tau_int (:func:`integrated_autocorrelation_time`); NaN below 2
+    samples, 0 for a constant series."""
+    x = np.asarray(series, dtype=float).ravel()
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        return float("nan")
+    if x.size >= 16:
+        return float(block_average(x).stderr)
+    tau = integrated_autocorrelation_time(x)
+    return float(math.sqrt(x.var(ddof=1) * 2.0 * tau / x.size))
+
+
+@dataclass(frozen=True)
+class HalfDrift:
+    """Stationarity of a series over its sampling window: second-half mean minus first-half mean.
+
+    ``drift`` = <x>_2 - <x>_1 with ``drift_err`` = sqrt(se_1^2 + se_2^2) (the halves' standard errors, see
+    :func:`half_drift`); ``drift_sigma`` = |drift| / drift_err; ``flagged`` when |drift| > ``threshold`` x
+    drift_err (default 2). For a stationary series E[drift] = 0 and drift_err is about twice the standard error
+    of the whole-window mean."""
+
+    mean: float
+    first_mean: float
+    second_mean: float
+    drift: float
+    drift_err: float
+    drift_sigma: float
+    flagged: bool
+    n_samples: int
+    threshold: float = 2.0
+
+    def as_dict(self, prefix: str = "") -> dict:
+        return {f"{prefix}{k}": v for k, v in self.__dict__.items()}
+
+
+def half_drift(series, threshold: float = 2.0) -> HalfDrift:
+    """Drift between the first and second halves of a series (:class:`HalfDrift`); the middle sample of an odd
+    series is left out. NaN samples (e.g. a face-to-face fraction in a frame without contacts) are dropped.
+
+    Each half's standard error is sqrt(var_half 2 tau_int / h) (h samples per half), with one tau_int (Sokal
+    window, :func:`integrated_autocorrelation_time`) estimated from the series with each half's own mean removed,
+    so that the drift being tested does not count as correlation (a trend would otherwise inflate tau_int and
+    hide itself). Calibration (tests/test_stationarity.py, AR(1) series): a stationary series is flagged in
+    ~5 % of cases from 200 samples on; shorter series have a low-biased tau_int and are flagged more often
+    (10-25 % at 20-60 samples with tau_int 1.5-4.5): a flag on a short run means "not shown to be stationary".
+
+    Fewer than 4 finite samples: drift and its error are NaN and nothing is flagged. Two constant halves (a 0/1
+    series that never changes within each half) have zero error: they are flagged exactly when they differ."""
+    x = np.asarray(series, dtype=float).ravel()
+    x = x[np.isfinite(x)]
+    n = x.size
+    nan = float("nan")
+    if n < 4:
+        m = float(x.mean()) if n else nan
+        return HalfDrift(m, nan, nan, nan, nan, nan, False, int(n), float(threshold))
+    h = n // 2
+    a, b = x[:h], x[n - h:]
+    ma, mb = float(a.mean()), float(b.mean())
+    tau = integrated_autocorrelation_time(np.r_[a - ma, b - mb])
+    err = math.sqrt((a.var(ddof=1) + b.var(ddof=1)) * 2.0 * tau / h)
+    drift = mb - ma
+    if err > 0:
+        sigma = abs(drift) / err
+    else:
+        sigma = 0.0 if drift == 0 else math.inf
+    return HalfDrift(float(x.mean()), ma, mb, drift, float(err), float(sigma), bool(sigma > threshold), int(n),
+                     float(threshold))
+
+
+def drift_systematic_error(drift: float, drift_err: float, threshold: float = 2.0) -> float:
+    """Systematic error of a whole-window mean from its half-window drift D (standard error sigma_D):
+    0.5 sqrt(max(0, D^2 - (t sigma_D)^2)) with t = ``threshold`` (2).
+
+    If the series relaxes towards its stationary value, the whole-window mean lies D/2 from the second-half mean.
+    Only the part of D beyond what noise explains at the flagging threshold counts: a value that is not flagged
+    (|D| <= 2 sigma_D, the fate of 95 % of stationary series) keeps its statistical error, and a strongly drifting
+    one gets about |D|/2. The function is continuous in D (no jump at the flag)."""
+    if not (math.isfinite(drift) and math.isfinite(drift_err)):
+        return 0.0
+    return 0.5 * math.sqrt(max(0.0, drift * drift - (threshold * drift_err) ** 2))

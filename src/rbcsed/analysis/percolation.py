@@ -46,7 +46,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from rbcsed.errors import ParameterError, check_range
-from rbcsed.stats import binomial_interval, block_average, integrated_autocorrelation_time
+from rbcsed.analysis.structure import (cluster_size_fractions, rms_displacement_series_um,
+                                       weight_average_cluster_size)
+from rbcsed.stats import binomial_interval, block_average, half_drift, integrated_autocorrelation_time, mean_stderr
 
 AXES = ("x", "y", "z")
 
@@ -423,6 +425,13 @@ def _doubled_extent(axis, n_cells, a, b, s, member_seed, lo, hi, L):
     return float(top.max() - bottom.min())
 
 
+def _size_rank(sizes: np.ndarray) -> np.ndarray:
+    """Rank of each cluster by size (0 = largest; ties: the lower label first)."""
+    rank = np.empty(sizes.size, dtype=np.int64)
+    rank[np.argsort(-sizes, kind="stable")] = np.arange(sizes.size)
+    return rank
+
+
 def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict:
     """Clusters of cells in contact and whether the largest one wraps the periodic box (see the module docstring).
 
@@ -434,7 +443,11 @@ def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict
     ``"n_clusters"``, plus ``"n_cells"``, ``"largest_cluster_fraction"``, ``"percolating"`` (wraps along every
     percolation axis), ``"wraps_strict"``, ``"wrap_dimension"``, ``"extent"`` (per axis, same unit as ``points``, the
     paper's doubled-system cluster size), ``"extent_over_L"``, ``"extent_percolates"``, ``"percolating_extent"``,
-    ``"criteria_disagree"``, ``"n_contacts"``, ``"cluster_sizes"`` (descending).
+    ``"criteria_disagree"``, ``"n_contacts"``, ``"cluster_sizes"`` (descending), and the structure of
+    :func:`rbcsed.analysis.structure.contact_structure`: ``"mean_contacts"`` (distinct contacting cells per cell),
+    ``"n_contact_pairs"``, ``"face_to_face_fraction"``, ``"aligned_fraction"``, with ``"cell_cluster"`` (C,
+    each cell's cluster by size rank: 0 the largest, ties by lowest cell index), ``"centres"`` (C, 3, each
+    cell's centroid, whole cell) and ``"axes"`` (C, 3, its symmetry axis) in the order of the sorted cell labels.
     """
     x = np.asarray(points, dtype=float)
     if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] == 0:
@@ -469,6 +482,11 @@ def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict
     wraps_strict = {ax: bool(dim > 0 and _span_rank(np.vstack([loops, np.eye(3, dtype=np.int64)[k]])) == dim)
                     for k, ax in enumerate(AXES)}
 
+    from rbcsed.analysis.structure import centres_and_axes, contact_structure
+
+    centres, axes, _ = centres_and_axes(x + n * L, cell, n_cells)
+    structure = contact_structure(axes, centres, a, b, s, L, n_cells)
+
     seed = int(np.flatnonzero(labels == biggest)[0])
     extent = {ax: _doubled_extent(k, n_cells, a, b, s, seed, lo, hi, L) for k, ax in enumerate(AXES)}
     extent_over_L = {ax: float(extent[ax] / L[k]) for k, ax in enumerate(AXES)}
@@ -492,13 +510,21 @@ def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict
         "criteria_disagree": bool(any(wraps[ax] != extent_percolates[ax] for ax in perc_axes)),
         "n_contacts": int(a.size),
         "cluster_sizes": sorted((int(v) for v in sizes), reverse=True),
+        **structure,
+        "cell_cluster": _size_rank(sizes)[labels],
+        "centres": centres,
+        "axes": axes,
     }
 
 
 # --- over a trajectory -----------------------------------------------------------------------------------------
 
 _PER_FRAME = ("wraps", "percolating", "percolating_extent", "criteria_disagree", "largest_cluster_cells",
-              "largest_cluster_fraction", "n_clusters", "wrap_dimension", "extent_over_L", "n_contacts")
+              "largest_cluster_fraction", "n_clusters", "wrap_dimension", "extent_over_L", "n_contacts",
+              "mean_contacts", "n_contact_pairs", "face_to_face_fraction", "aligned_fraction")
+_PER_FRAME_ARRAYS = ("centres", "cluster_size_fractions", "box_um")
+"""Per-frame arrays of shape (cells, 3), (cells + 1,) and (3,), stacked over frames in ``results``."""
+STATIONARITY_OBSERVABLES = ("p_percolating", "mean_contacts", "largest_cluster_fraction", "face_to_face_fraction")
 
 
 class Percolation(AnalysisBase):
@@ -543,6 +569,9 @@ class Percolation(AnalysisBase):
             raise ParameterError("cell_attr", cell_attr, "must be a per-atom attribute of the atoms") from None
         self.confidence = check_range("confidence", confidence, 0.0, 1.0, low_inclusive=False,
                                       high_inclusive=False)
+        _, index = _compact_ids(self._cells, self._cells.size)
+        self._cell_weights = np.bincount(index).astype(float)  # vertices per cell: the mass weights of the centroids
+        self._n_cells = int(self._cell_weights.size)
 
     def _prepare(self):
         n = self.n_frames
@@ -550,6 +579,10 @@ class Percolation(AnalysisBase):
             shape = (n, 3) if key in ("wraps", "extent_over_L") else (n,)
             dtype = bool if key in ("wraps", "percolating", "percolating_extent", "criteria_disagree") else float
             self.results[key] = np.zeros(shape, dtype=dtype)
+        c = self._n_cells
+        self.results["centres"] = np.zeros((n, c, 3))
+        self.results["cluster_size_fractions"] = np.zeros((n, c + 1))
+        self.results["box_um"] = np.zeros((n, 3))
 
     def _single_frame(self):
         box = self._ts.dimensions
@@ -562,15 +595,28 @@ class Percolation(AnalysisBase):
             if isinstance(value, dict):
                 value = [value[ax] for ax in AXES]
             self.results[key][i] = value
+        self.results["centres"][i] = r["centres"]
+        self.results["cluster_size_fractions"][i] = cluster_size_fractions(r["cluster_sizes"], self._n_cells)
+        self.results["box_um"][i] = box_lengths(box)
 
     def _get_aggregator(self):
-        return ResultsGroup(lookup={key: (ResultsGroup.ndarray_vstack if key in ("wraps", "extent_over_L")
-                                          else ResultsGroup.ndarray_hstack) for key in _PER_FRAME})
+        lookup = {key: (ResultsGroup.ndarray_vstack if key in ("wraps", "extent_over_L")
+                        else ResultsGroup.ndarray_hstack) for key in _PER_FRAME}
+        lookup.update({key: ResultsGroup.ndarray_vstack for key in _PER_FRAME_ARRAYS})
+        return ResultsGroup(lookup=lookup)
 
     def _conclude(self):
-        self.results.update(percolation_summary(self.results["percolating"], self.results["percolating_extent"],
-                                                self.results["largest_cluster_fraction"], self.confidence))
-        self.results["n_disagree"] = int(np.sum(self.results["criteria_disagree"]))
+        res = self.results
+        res.update(percolation_summary(res["percolating"], res["percolating_extent"],
+                                       res["largest_cluster_fraction"], self.confidence))
+        res["n_disagree"] = int(np.sum(res["criteria_disagree"]))
+        res.update(structure_summary(res["mean_contacts"], res["face_to_face_fraction"], res["aligned_fraction"],
+                                     res["cluster_size_fractions"], res["centres"], res["box_um"],
+                                     self._cell_weights))
+        res["stationarity"] = stationarity({"p_percolating": res["percolating"],
+                                            "mean_contacts": res["mean_contacts"],
+                                            "largest_cluster_fraction": res["largest_cluster_fraction"],
+                                            "face_to_face_fraction": res["face_to_face_fraction"]})
 
 
 def percolation_summary(percolating, percolating_extent=None, largest_fraction=None, confidence=0.95) -> dict:
@@ -602,3 +648,35 @@ def percolation_summary(percolating, percolating_extent=None, largest_fraction=N
         out["largest_cluster_fraction_err"] = float(block_average(f).stderr) if f.size >= 16 else (
             float(f.std(ddof=1) / np.sqrt(f.size)) if f.size > 1 else float("nan"))
     return out
+
+
+def structure_summary(mean_contacts, face_to_face, aligned, size_fractions, centres, boxes_um, weights=None) -> dict:
+    """Run averages of the structural observables (:mod:`rbcsed.analysis.structure`): ``mean_contacts_mean`` and
+    ``face_to_face_fraction_mean``/``aligned_fraction_mean`` (frames without contacts left out) with standard
+    errors (:func:`rbcsed.stats.mean_stderr`), ``cluster_size_distribution`` (P(s) averaged over frames, s = 1..C),
+    ``weight_average_cluster_size`` with its error, and ``rms_displacement_um`` (first to last frame; the series
+    from the first frame is ``rms_displacement_um_t``)."""
+    out = {}
+    for name, series in (("mean_contacts", mean_contacts), ("face_to_face_fraction", face_to_face),
+                         ("aligned_fraction", aligned)):
+        x = np.asarray(series, dtype=float)
+        x = x[np.isfinite(x)]
+        out[f"{name}_mean"] = float(x.mean()) if x.size else float("nan")
+        out[f"{name}_err"] = mean_stderr(x)
+    f = np.asarray(size_fractions, dtype=float)
+    if f.ndim == 2 and f.shape[0]:
+        out["cluster_size_distribution"] = f.mean(axis=0)[1:]
+        sw = np.array([weight_average_cluster_size(row) for row in f])
+        out["weight_average_cluster_size"] = float(sw.mean())
+        out["weight_average_cluster_size_err"] = mean_stderr(sw)
+    rms_t = rms_displacement_series_um(centres, boxes_um, weights)
+    out["rms_displacement_um_t"] = rms_t
+    out["rms_displacement_um"] = float(rms_t[-1]) if rms_t.size else float("nan")
+    return out
+
+
+def stationarity(series: dict, threshold: float = 2.0) -> dict:
+    """{name: {mean, first_mean, second_mean, drift, drift_err, drift_sigma, flagged, n_samples}} of each per-frame
+    series: the difference between the second and the first half of the sampling window with its standard error
+    (:func:`rbcsed.stats.half_drift`; flagged when |drift| > ``threshold`` standard errors)."""
+    return {name: half_drift(x, threshold).as_dict() for name, x in series.items()}

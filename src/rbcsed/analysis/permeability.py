@@ -41,13 +41,15 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.errors import ParameterError, check_range
-from rbcsed.stats import block_average
+from rbcsed.stats import block_average, drift_systematic_error
 from rbcsed.units import KG_PER_M3_TO_MICRO_DENSITY
 
 VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
 STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
+DRIFT_FLAG_SIGMA = 2.0
+"""A value whose half-window drift exceeds this many standard errors is flagged in the report (issue 17)."""
 RBC_EQUIVALENT_RADIUS_UM = 2.82
 """Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung): the length of the particle Reynolds number."""
 
@@ -93,7 +95,13 @@ def darcy_permeability_um2(vrel_um_per_us, body_force_density_micro, phi, viscos
 
 @dataclass
 class PermeabilityResult:
-    """k of one run with its block-averaged standard error (Flyvbjerg & Petersen 1989) and what it cost."""
+    """k of one run with its error and what it cost.
+
+    ``k_err_um2`` = sqrt(k_stat_err^2 + k_sys_err^2): the block-averaged standard error of the mean
+    (``k_stat_err_um2``, Flyvbjerg & Petersen 1989) and the systematic error of a drifting window
+    (``k_sys_err_um2`` = :func:`rbcsed.stats.drift_systematic_error` of the half-window drift ``k_drift_um2`` =
+    <k>_second half - <k>_first half, whose standard error is ``k_drift_err_um2``). ``drift_flagged``: |drift| >
+    2 drift errors (issue 17); ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error)."""
 
     phi: float
     k_um2: float
@@ -105,6 +113,11 @@ class PermeabilityResult:
     wall_s: float
     steady: bool
     drift_sigma: float
+    k_stat_err_um2: float = float("nan")
+    k_drift_um2: float = float("nan")
+    k_drift_err_um2: float = float("nan")
+    k_sys_err_um2: float = 0.0
+    drift_flagged: bool = False
     gravity_amplification: float = 1.0
     reynolds: float = float("nan")
     labels: dict = field(default_factory=dict)
@@ -132,7 +145,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
                              n_blocks=None, density_kg_per_m3=None) -> PermeabilityResult:
     """k of one run from its series (see the module docstring); samples before ``equilibration_us`` are dropped
     (default: the first 20 %). ``steady`` is False when the means of the two halves of the production part differ
-    by more than 3 combined standard errors (``drift_sigma`` says by how many).
+    by more than 3 combined standard errors (``drift_sigma`` says by how many), ``drift_flagged`` when by more than
+    2; the error ``k_err_um2`` includes the drift (see :class:`PermeabilityResult`).
 
     ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U = (1 - phi)
     |<v_rel>| the superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition
@@ -166,8 +180,12 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     a, b = block_average(k_t[:half]), block_average(k_t[half:2 * half])
     comb = math.hypot(a.stderr, b.stderr)
     drift = abs(a.mean - b.mean) / comb if comb > 0 else (0.0 if a.mean == b.mean else math.inf)
+    k_drift = float(b.mean - a.mean)
+    k_sys = drift_systematic_error(k_drift, comb, DRIFT_FLAG_SIGMA)
     return PermeabilityResult(
-        phi=phi, k_um2=est.mean, k_err_um2=est.stderr, n_samples=int(k_t.size), n_blocks=est.n_blocks,
+        phi=phi, k_um2=est.mean, k_err_um2=float(math.hypot(est.stderr, k_sys)), n_samples=int(k_t.size),
+        n_blocks=est.n_blocks, k_stat_err_um2=est.stderr, k_drift_um2=k_drift, k_drift_err_um2=float(comb),
+        k_sys_err_um2=float(k_sys), drift_flagged=bool(drift > DRIFT_FLAG_SIGMA),
         sim_time_us=float(t_us[keep][-1] - t_us[keep][0]), equilibration_us=float(equilibration_us),
         wall_s=wall_s, steady=bool(drift <= 3.0), drift_sigma=float(drift),
         gravity_amplification=float(gravity_amplification), reynolds=float(reynolds), labels=dict(labels or {}))

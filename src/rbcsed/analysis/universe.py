@@ -38,10 +38,11 @@ def open_scene(topology, trajectory=None, atom_style: str = DEFAULT_ATOM_STYLE, 
     return mda.Universe(*args, **kwargs)
 
 
-def write_scene(data_path, dcd_path, frames, cell_ids, box) -> None:
+def write_scene(data_path, dcd_path, frames, cell_ids, box, bonds=None) -> None:
     """Write a membrane-only scene with MDAnalysis's writers: a LAMMPS DATA file (Atoms ``id mol type x y z``,
     molecule = cell) with the first frame, and a DCD of all ``frames`` (array (n_frames, N, 3)). ``box`` is (3,)
-    edge lengths, or (n_frames, 3) for a box per frame. Used to build constructed test scenes."""
+    edge lengths, or (n_frames, 3) for a box per frame; ``bonds`` (m, 2) 0-based atom index pairs (the mesh edges,
+    as a scene's topology has them) or None. Used to build constructed test scenes."""
     import MDAnalysis as mda
     from MDAnalysis.coordinates.DCD import DCDWriter
     from MDAnalysis.coordinates.LAMMPS import DATAWriter
@@ -57,8 +58,14 @@ def write_scene(data_path, dcd_path, frames, cell_ids, box) -> None:
     u.add_TopologyAttr("type", ["1"] * n_atoms)
     u.add_TopologyAttr("mass", np.ones(n_atoms))
     u.add_TopologyAttr("resid", np.unique(cells))
-    for attr in ("bonds", "angles", "dihedrals", "impropers"):
+    for attr in ("angles", "dihedrals", "impropers"):
         u.add_TopologyAttr(attr, [])
+    if bonds is None or len(bonds) == 0:
+        u.add_TopologyAttr("bonds", [])
+    else:
+        pairs = [tuple(map(int, b)) for b in np.asarray(bonds)]
+        u.add_TopologyAttr("bonds", [])
+        u.add_bonds(pairs, types=["1"] * len(pairs))  # one numerical bond type (the DATA writer needs one)
     u.atoms.positions = frames[0]
     u.dimensions = np.r_[boxes[0], 90.0, 90.0, 90.0]
     u.trajectory.ts.data["molecule_tag"] = cells

@@ -1,6 +1,7 @@
 """``rbcsed analyze ...``: observables of simulated scenes.
 
     rbcsed analyze percolation TOPOLOGY TRAJECTORY [--cutoff UM] [--spec SPEC] [--per-frame CSV] --json
+    rbcsed analyze snapshot TOPOLOGY TRAJECTORY --out PNG [--frame -1] [--cutoff UM] [--spec SPEC] [--json]
     rbcsed analyze permeability SERIES METADATA.json [--out RESULT.json] --json
     rbcsed analyze permeability-table RESULT.json ... --out TABLE.csv [--combine-seeds] [--json]
     rbcsed analyze convergence [--k SERIES METADATA.json] [--p PER_FRAME.csv --frame-dt-us DT --wall-s S]
@@ -73,6 +74,19 @@ def register(subparsers) -> None:
     pc.add_argument("--json", action="store_true", help="print one JSON document")
     pc.set_defaults(func=run_percolation)
 
+    sn = sub.add_parser("snapshot", help="picture of one frame: shaded cells coloured by cluster, box outline")
+    sn.add_argument("topology", help="membrane-only LAMMPS DATA file with the mesh bonds (molecule ID = cell)")
+    sn.add_argument("trajectory", help="DCD of the same atoms")
+    sn.add_argument("--out", required=True, help="PNG to write")
+    sn.add_argument("--frame", type=int, default=-1, help="frame index (default -1: the last)")
+    sn.add_argument("--cutoff", type=float, default=None,
+                    help="contact distance of the clusters in um (default as for percolation)")
+    sn.add_argument("--spec", default=None, help="the scene's resolved spec (YAML/JSON) for the default cutoff")
+    sn.add_argument("--atom-style", default="id resid type x y z", help="columns of the DATA file's Atoms section")
+    sn.add_argument("--title", default="", help="first line of the picture's title")
+    sn.add_argument("--json", action="store_true", help="print one JSON document")
+    sn.set_defaults(func=run_snapshot)
+
     pm = sub.add_parser("permeability", help="k of one sedimentation run (Fig. 3b) with its error and cost")
     pm.add_argument("series", help="fix ave/time file with columns TimeStep v_vrel_z [v_fbody_z]")
     pm.add_argument("metadata", help="run metadata JSON (phi, viscosity_mPa_s, dt_us, wall_s, ...)")
@@ -100,17 +114,34 @@ def register(subparsers) -> None:
     cv.set_defaults(func=run_convergence)
 
 
-def run_percolation(args) -> int:
-    from rbcsed.analysis.percolation import Percolation
-    from rbcsed.analysis.universe import open_scene
-
+def _cutoff(args) -> float:
     if args.cutoff is not None:
         cutoff = args.cutoff
     elif args.spec is not None:
         cutoff = contact_cutoff_from_spec(args.spec)
     else:
         cutoff = DEFAULT_CONTACT_CUTOFF_UM
-    check_range("--cutoff", cutoff, 0.0, None, low_inclusive=False, unit="um")
+    return check_range("--cutoff", cutoff, 0.0, None, low_inclusive=False, unit="um")
+
+
+def run_snapshot(args) -> int:
+    from rbcsed.analysis.snapshot import render_snapshot
+
+    doc = render_snapshot(args.topology, args.trajectory, args.out, frame=args.frame, cutoff_um=_cutoff(args),
+                          atom_style=args.atom_style, title=args.title)
+    if args.json:
+        print(dump_json(doc))
+    else:
+        print(f"{doc['out']}: frame {doc['frame']}, {doc['n_cells']} cells, {doc['n_clusters']} clusters, "
+              f"{doc['n_triangles']} triangles, {doc['render_s']:.2f} s")
+    return 0
+
+
+def run_percolation(args) -> int:
+    from rbcsed.analysis.percolation import Percolation
+    from rbcsed.analysis.universe import open_scene
+
+    cutoff = _cutoff(args)
     axes = tuple(args.axes)
     u = open_scene(args.topology, args.trajectory, atom_style=args.atom_style)
     perc = Percolation(u, cutoff_um=cutoff, percolation_axes=axes).run(args.start, args.stop, args.step)
@@ -128,6 +159,19 @@ def run_percolation(args) -> int:
         "n_disagree": res.get("n_disagree", 0),
         "cutoff_um": cutoff,
         "axes": "".join(axes),
+        "mean_contacts": res.mean_contacts_mean,
+        "mean_contacts_err": res.mean_contacts_err,
+        "face_to_face_fraction": res.face_to_face_fraction_mean,
+        "face_to_face_fraction_err": res.face_to_face_fraction_err,
+        "aligned_fraction": res.aligned_fraction_mean,
+        "aligned_fraction_err": res.aligned_fraction_err,
+        "weight_average_cluster_size": res.weight_average_cluster_size,
+        "weight_average_cluster_size_err": res.weight_average_cluster_size_err,
+        "cluster_size_distribution": {str(s + 1): float(v) for s, v in enumerate(res.cluster_size_distribution)
+                                      if v > 0},
+        "rms_displacement_um": res.rms_displacement_um,
+        "n_cells": int(res.centres.shape[1]),
+        "stationarity": res.stationarity,
     }
     if args.per_frame:
         import pandas as pd
@@ -139,7 +183,9 @@ def run_percolation(args) -> int:
             "percolating_extent": res.percolating_extent.astype(int),
             "criteria_disagree": res.criteria_disagree.astype(int),
             "largest_cluster_cells": res.largest_cluster_cells.astype(int),
-            "largest_cluster_fraction": res.largest_cluster_fraction, "n_clusters": res.n_clusters.astype(int)})
+            "largest_cluster_fraction": res.largest_cluster_fraction, "n_clusters": res.n_clusters.astype(int),
+            "mean_contacts": res.mean_contacts, "face_to_face_fraction": res.face_to_face_fraction,
+            "aligned_fraction": res.aligned_fraction, "rms_displacement_um": res.rms_displacement_um_t})
         df.to_csv(args.per_frame, index=False)
     if args.json:
         print(dump_json(doc))
