@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Iterable
 
@@ -80,13 +81,16 @@ def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_table(df: pd.DataFrame, csv_path: str | Path, md_path: str | Path, *, title: str, note: str = "") -> None:
-    """The table as CSV (full precision) and as Markdown (title, note, rounded numbers); both atomic."""
+def write_table(df: pd.DataFrame, csv_path: str | Path, md_path: str | Path, *, title: str, note: str = "",
+                md_df: pd.DataFrame | None = None) -> None:
+    """The table as CSV (full precision) and as Markdown (title, note, rounded numbers; ``md_df`` if given, a
+    display version of the same rows); both atomic."""
     write_text_atomic(csv_path, df.to_csv(index=False))
     text = f"## {title}\n\n"
     if note:
         text += note.strip() + "\n\n"
-    text += markdown_table(df) if not df.empty else "(no rows)\n"
+    shown = df if md_df is None else md_df
+    text += markdown_table(shown) if not df.empty else "(no rows)\n"
     write_text_atomic(md_path, text)
 
 
@@ -172,9 +176,57 @@ def _scale(x, factor):
 
 
 # --- tables: simulations ---------------------------------------------------------------------------------------
+STATIONARITY = (("p_percolating", "p"), ("mean_contacts", "mean_contacts"),
+                ("largest_cluster_fraction", "largest_cluster_fraction"),
+                ("face_to_face_fraction", "face_to_face_fraction"))
+"""(name in the analysis' ``stationarity`` block, column prefix in the percolation table) of each observable whose
+half-window drift the report shows (issue 17, item 4)."""
+DRIFT_FLAG_SIGMA = 2.0
+
+
+def _drift_fields(res: dict) -> dict:
+    st = res.get("stationarity") or {}
+    out = {}
+    for name, col in STATIONARITY:
+        d = st.get(name) or {}
+        out[f"{col}_drift"] = _num(d.get("drift"))
+        out[f"{col}_drift_err"] = _num(d.get("drift_err"))
+    return out
+
+
+def _num(x) -> float:
+    try:
+        return float(x) if x is not None else float("nan")
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _flagged(drift: float, err: float, threshold: float = DRIFT_FLAG_SIGMA) -> bool:
+    """|drift| > threshold x err (an exact zero error flags any non-zero drift; NaN flags nothing)."""
+    if not (math.isfinite(drift) and math.isfinite(err)):
+        return False
+    return abs(drift) > threshold * err if err > 0 else drift != 0.0
+
+
+PERCOLATION_COLUMNS = ["kind", "epsilon_kBT", "phi", "seeds", "frames", "n_independent", "p_percolating", "ci_low",
+                       "ci_high", "largest_cluster_fraction_mean", "mean_contacts", "mean_contacts_err",
+                       "face_to_face_fraction", "face_to_face_fraction_err", "rms_displacement_um",
+                       "weight_average_cluster_size", "cluster_size_distribution"] + [
+    f"{col}_{part}" for _, col in STATIONARITY for part in ("drift", "drift_err")] + ["not_stationary"]
+
+
 def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
-    """p(phi) per kind, epsilon and phi; several seeds are pooled (frame-weighted p, Wilson interval on the pooled
-    number of independent frames; a single run keeps the analysis' own interval)."""
+    """p(phi) per kind, epsilon and phi, with the structure and the stationarity of each point.
+
+    Several seeds are pooled: p frame-weighted with a Wilson interval on the pooled number of independent frames (a
+    single run keeps the analysis' own interval); ``mean_contacts`` (cells in contact per cell) and
+    ``face_to_face_fraction`` (the rouleau order parameter, rbcsed.analysis.structure) averaged over seeds with
+    errors sqrt(sum err^2) / n; ``rms_displacement_um`` (each cell's centroid, first against last frame, relative
+    to the box centre of mass) as the RMS over seeds; ``cluster_size_distribution`` P(s) (fraction of cells in
+    clusters of s cells, ``s:P`` pairs) averaged over seeds. For p, the mean contact number, the largest-cluster
+    fraction and the face-to-face fraction: ``<col>_drift`` = second-half mean - first-half mean of the sampling
+    window with ``<col>_drift_err`` (rbcsed.stats.half_drift), averaged over seeds like the values; ``not_stationary``
+    names every observable whose |drift| exceeds 2 standard errors."""
     from rbcsed.stats import binomial_interval
 
     runs = []
@@ -188,11 +240,17 @@ def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
                      "p": float(res["p_percolating"]), "ci_low": float(res["ci_low"]),
                      "ci_high": float(res["ci_high"]),
                      "largest_cluster_fraction": float(first(res, "largest_cluster_fraction_mean",
-                                                             default=float("nan")))})
-    cols = ["kind", "epsilon_kBT", "phi", "seeds", "frames", "n_independent", "p_percolating", "ci_low", "ci_high",
-            "largest_cluster_fraction_mean"]
+                                                             default=float("nan"))),
+                     "mean_contacts": _num(res.get("mean_contacts")),
+                     "mean_contacts_err": _num(res.get("mean_contacts_err")),
+                     "face_to_face_fraction": _num(res.get("face_to_face_fraction")),
+                     "face_to_face_fraction_err": _num(res.get("face_to_face_fraction_err")),
+                     "rms_displacement_um": _num(res.get("rms_displacement_um")),
+                     "weight_average_cluster_size": _num(res.get("weight_average_cluster_size")),
+                     "csd": res.get("cluster_size_distribution") or {},
+                     **_drift_fields(res)})
     if not runs:
-        return pd.DataFrame(columns=cols)
+        return pd.DataFrame(columns=PERCOLATION_COLUMNS)
     df = pd.DataFrame(runs)
     rows = []
     for (kind, eps, phi), g in df.groupby(["kind", "epsilon_kBT", "phi"], sort=True):
@@ -202,27 +260,109 @@ def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
             lo, hi = float(g["ci_low"].iloc[0]), float(g["ci_high"].iloc[0])
         else:
             lo, hi = binomial_interval(p * n_ind, n_ind)
-        rows.append({"kind": kind, "epsilon_kBT": eps, "phi": phi, "seeds": len(g), "frames": int(frames),
-                     "n_independent": float(n_ind), "p_percolating": p, "ci_low": lo, "ci_high": hi,
-                     "largest_cluster_fraction_mean": float(g["largest_cluster_fraction"].mean())})
-    return pd.DataFrame(rows, columns=cols)
+        n = len(g)
+        row = {"kind": kind, "epsilon_kBT": eps, "phi": phi, "seeds": n, "frames": int(frames),
+               "n_independent": float(n_ind), "p_percolating": p, "ci_low": lo, "ci_high": hi,
+               "largest_cluster_fraction_mean": float(g["largest_cluster_fraction"].mean())}
+        for col in ("mean_contacts", "face_to_face_fraction"):
+            row[col] = float(g[col].mean())
+            row[f"{col}_err"] = float(np.sqrt(np.sum(g[f"{col}_err"] ** 2)) / n)
+        row["rms_displacement_um"] = float(np.sqrt(np.mean(g["rms_displacement_um"] ** 2)))
+        row["weight_average_cluster_size"] = float(g["weight_average_cluster_size"].mean())
+        sizes = sorted({int(k) for d in g["csd"] for k in d})
+        row["cluster_size_distribution"] = " ".join(
+            f"{s}:{np.mean([float(d.get(str(s), 0.0)) for d in g['csd']]):.3g}" for s in sizes)
+        flags = []
+        for _, col in STATIONARITY:
+            drift = float(g[f"{col}_drift"].mean())
+            err = float(np.sqrt(np.sum(g[f"{col}_drift_err"] ** 2)) / n)
+            row[f"{col}_drift"], row[f"{col}_drift_err"] = drift, err
+            if _flagged(drift, err):
+                flags.append(col)
+        row["not_stationary"] = " ".join(flags)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=PERCOLATION_COLUMNS)
+
+
+def _clean_zero(x: float) -> float:
+    """Rounding noise of a constant series' error (1e-17) shown as 0."""
+    return 0.0 if abs(x) < 1e-12 else x
+
+
+def _value_err(v, e, digits=3) -> str:
+    if v is None or not math.isfinite(float(v)):
+        return ""
+    err = f" ± {_clean_zero(float(e)):.2g}" if e is not None and math.isfinite(float(e)) else ""
+    return f"{float(v):.{digits}g}{err}"
+
+
+def drift_cell(drift, err, threshold: float = DRIFT_FLAG_SIGMA) -> str:
+    """Markdown of a drift: ``+0.012 ± 0.004`` and, when |drift| > threshold x err, a bold **DRIFT** flag."""
+    drift, err = _clean_zero(_num(drift)), _clean_zero(_num(err))
+    if not math.isfinite(drift):
+        return ""
+    text = f"{drift:+.2g} ± {err:.2g}" if math.isfinite(err) else f"{drift:+.2g}"
+    return f"**{text} DRIFT**" if _flagged(drift, err, threshold) else text
+
+
+def percolation_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The percolation table as the report shows it: each value with its error and, beside it, the drift between
+    the two halves of the sampling window (flagged in bold when larger than 2 standard errors)."""
+    rows = []
+    for r in df.to_dict(orient="records"):
+        rows.append({
+            "kind": r["kind"], "epsilon_kBT": r["epsilon_kBT"], "phi": r["phi"], "seeds": r["seeds"],
+            "frames": r["frames"],
+            "p [95 % CI]": f"{r['p_percolating']:.3g} [{r['ci_low']:.2g}, {r['ci_high']:.2g}]",
+            "p drift": drift_cell(r["p_drift"], r["p_drift_err"]),
+            "contacts per cell": _value_err(r["mean_contacts"], r["mean_contacts_err"]),
+            "contacts drift": drift_cell(r["mean_contacts_drift"], r["mean_contacts_drift_err"]),
+            "largest cluster": _value_err(r["largest_cluster_fraction_mean"], None),
+            "largest drift": drift_cell(r["largest_cluster_fraction_drift"], r["largest_cluster_fraction_drift_err"]),
+            "face to face": _value_err(r["face_to_face_fraction"], r["face_to_face_fraction_err"]),
+            "face-to-face drift": drift_cell(r["face_to_face_fraction_drift"], r["face_to_face_fraction_drift_err"]),
+            "rms displacement (um)": _value_err(r["rms_displacement_um"], None),
+            "cluster sizes s:P(s)": r["cluster_size_distribution"],
+        })
+    return pd.DataFrame(rows)
 
 
 def permeability_row(path: str | Path) -> dict:
-    """k (um^2) with its standard error of one sedimentation run's permeability JSON."""
+    """k (um^2) with its error (statistical and drift, rbcsed.analysis.permeability) of one sedimentation run's
+    permeability JSON, its drift between the two halves of the production window and whether it is flagged."""
     key = parse_key(Path(path).parent)
     res = read_json(path)
     return {"phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]), "seed": int(key["seed"]),
             "k_um2": float(first(res, "k_um2", "k")), "k_err_um2": float(first(res, "k_err_um2", "k_err")),
+            "k_stat_err_um2": _num(first(res, "k_stat_err_um2", "k_err_um2", "k_err")),
+            "k_drift_um2": _num(res.get("k_drift_um2")), "k_drift_err_um2": _num(res.get("k_drift_err_um2")),
+            "drift_flagged": bool(res.get("drift_flagged", False)),
             "reynolds": float(first(res, "reynolds", "Re", default=float("nan"))),
             "phi_hydrodynamic": float(first(res, "phi_hydrodynamic", default=float("nan"))),
             "wall_s": float(first(res, "wall_s", default=float("nan")))}
 
 
+PERMEABILITY_COLUMNS = ["phi", "epsilon_kBT", "seed", "k_um2", "k_err_um2", "k_stat_err_um2", "k_drift_um2",
+                        "k_drift_err_um2", "drift_flagged", "reynolds", "phi_hydrodynamic", "wall_s"]
+
+
 def permeability_table(files: Iterable[str | Path]) -> pd.DataFrame:
-    cols = ["phi", "epsilon_kBT", "seed", "k_um2", "k_err_um2", "reynolds", "phi_hydrodynamic", "wall_s"]
     rows = [permeability_row(p) for p in files]
-    return pd.DataFrame(rows, columns=cols).sort_values(["epsilon_kBT", "phi", "seed"]).reset_index(drop=True)
+    return pd.DataFrame(rows, columns=PERMEABILITY_COLUMNS).sort_values(["epsilon_kBT", "phi", "seed"]).reset_index(
+        drop=True)
+
+
+def permeability_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The k table as the report shows it: k ± its error (which includes the drift), the statistical part, and the
+    drift beside it (flagged in bold when larger than 2 standard errors)."""
+    rows = []
+    for r in df.to_dict(orient="records"):
+        rows.append({"phi": r["phi"], "epsilon_kBT": r["epsilon_kBT"], "seed": r["seed"],
+                     "k (um^2)": _value_err(r["k_um2"], r["k_err_um2"], 4),
+                     "statistical error (um^2)": _value_err(r["k_stat_err_um2"], None, 2),
+                     "k drift (um^2)": drift_cell(r["k_drift_um2"], r["k_drift_err_um2"]),
+                     "reynolds": r["reynolds"], "phi_hydrodynamic": r["phi_hydrodynamic"], "wall_s": r["wall_s"]})
+    return pd.DataFrame(rows)
 
 
 def ck_input(table: pd.DataFrame, epsilon_kBT: float) -> pd.DataFrame:
@@ -555,8 +695,9 @@ def figure_error_vs_runtime(table_csv: str | Path, out: str | Path) -> None:
 
 # --- the index -------------------------------------------------------------------------------------------------
 def write_index(out: str | Path, *, tables_md: Iterable[str | Path], figures: Iterable[str | Path],
-                provenance: str | Path) -> None:
-    """results/report/README.md: what ran (preset, software), every table inline and every figure linked."""
+                provenance: str | Path, snapshots: Iterable[str | Path] = ()) -> None:
+    """results/report/README.md: what ran (preset, software), every table inline, every figure linked, and the
+    picture of each scene's last frame (``snapshots``, files named ``.../snapshots/<run key>.png``)."""
     out = Path(out)
     prov = read_json(provenance)
     cfg = prov.get("config", {})
@@ -584,6 +725,16 @@ def write_index(out: str | Path, *, tables_md: Iterable[str | Path], figures: It
         rel = Path(fig).resolve().relative_to(out.parent.resolve())
         lines.append(f"![{Path(fig).stem}]({rel.as_posix()})")
     lines.append("")
+    snapshots = list(snapshots)
+    if snapshots:
+        lines += ["## Snapshots: the last frame of each scene", "",
+                  "Cells as triangulated membranes, the largest cluster red, other clusters one colour each, single "
+                  "cells grey, the periodic box in black (rbcsed analyze snapshot; the analogue of Darras Fig. "
+                  "1b/1c/1f).", ""]
+        for snap in snapshots:
+            rel = Path(os.path.relpath(Path(snap).resolve(), out.parent.resolve()))
+            label = ", ".join(f"{k} {v}" for k, v in parse_key(snap).items())
+            lines += [f"**{label}**", "", f"![{label}]({rel.as_posix()})", ""]
     for md in tables_md:
         rel = Path(md).resolve().relative_to(out.parent.resolve())
         lines += ["#" + Path(md).read_text().rstrip(), "",

@@ -32,6 +32,37 @@ rule analyze_percolation:
         " --per-frame {output.frames} --json > {output.json}.tmp 2> {log} && mv {output.json}.tmp {output.json}"
 
 
+rule analyze_snapshot:
+    """A picture of the run's last frame (the analogue of Darras Fig. 1b/1c/1f): the cells as shaded triangulated
+    surfaces coloured by cluster, with the box outline (rbcsed analyze snapshot)."""
+    input:
+        ok=f"{RUN}/health_ok.json",
+        provenance=f"{RUN}/provenance.json",
+    output:
+        report(f"{R}/report/snapshots/{RUNS.wildcard_pattern}.png", caption="../report/snapshot.rst",
+               category="Snapshots", labels={"kind": "{kind}", "phi": "{phi}", "epsilon_kBT": "{epsilon_kBT}",
+                                             "seed": "{seed}"}),
+    params:
+        topology=scene_file(SCENE_TOPOLOGY),
+        trajectory=scene_file(SCENE_TRAJECTORY),
+        spec=scene_file(SCENE_SPEC),
+        cutoff=cutoff_option(),
+        title=snapshot_title,
+    log:
+        f"{R}/logs/analyze_snapshot/{BENCH_RUN}.log",
+    benchmark:
+        f"{R}/benchmarks/analyze_snapshot/{BENCH_RUN}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/rbcsed.yaml"
+    shell:
+        "rbcsed analyze snapshot {params.topology} {params.trajectory} --spec {params.spec} {params.cutoff}"
+        " --title {params.title:q} --out {output} --json > {log} 2>&1"
+
+
 rule analyze_permeability:
     """Permeability k = (1 - phi) v eta / (dP/dz) of one sedimentation run (Fig. 3b), block-averaged error, from
     the run's permeability series and its metadata."""

@@ -9,6 +9,7 @@
 #   R/runs/<key>/{percolation,permeability}.json   per-run observables
 #   R/fits/, R/collapse/                    fits (Carman-Kozeny, ESR recordings) and collapse-model curves
 #   R/report/                               tables (CSV + Markdown), figures, provenance, README.md
+#   R/report/snapshots/<key>.png            the picture of each run's last frame (rule analyze_snapshot)
 #   R/logs/<rule>/..., R/benchmarks/<rule>/...   one log and one benchmark file per job
 
 import json
@@ -119,6 +120,16 @@ COLLAPSE_JSON = json.dumps({k: v for k, v in COLLAPSE.items() if not isinstance(
 # --- inputs of the aggregating rules -------------------------------------------------------------------------
 def percolation_jsons(wildcards=None):
     return [f"{R}/runs/{k}/percolation.json" for k in run_keys()] if SIMULATE else []
+
+
+def snapshot_pngs(wildcards=None):
+    """The picture of each run's last frame (rule analyze_snapshot), shown in the report's index."""
+    return [f"{R}/report/snapshots/{k}.png" for k in run_keys()] if SIMULATE else []
+
+
+def snapshot_title(wildcards):
+    return (f"{wildcards.kind}, phi = {wildcards.phi}, epsilon = {wildcards.epsilon_kBT} kBT, seed {wildcards.seed}:"
+            " last frame")
 
 
 def permeability_jsons(wildcards=None):

@@ -170,6 +170,7 @@ rule report_index:
     input:
         tables=[f"{R}/report/tables/{t}.md" for t in REPORT_TABLES],
         figures=[f"{R}/report/figures/{f}.png" for f in REPORT_FIGURES],
+        snapshots=snapshot_pngs,
         provenance=f"{R}/report/provenance.json",
     output:
         f"{R}/report/README.md",
@@ -184,5 +185,5 @@ rule report_index:
     conda:
         "../envs/rbcsed.yaml"
     shell:
-        "rbcsed report index --tables {input.tables} --figures {input.figures}"
+        "rbcsed report index --tables {input.tables} --figures {input.figures} --snapshots {input.snapshots}"
         " --provenance {input.provenance} --out {output} > {log} 2>&1"

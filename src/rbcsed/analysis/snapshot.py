@@ -145,7 +145,8 @@ def render_frame(points, cell_ids, triangles, box, out_png, *, cutoff_um: float,
     ax.view_init(elev=elevation_deg, azim=azimuth_deg)
     ax.set_axis_off()
     big = int(res["largest_cluster_cells"])
-    caption = (f"{res['n_cells']} cells, {res['n_clusters']} clusters; largest (red) {big} cells, "
+    plural = "s" if res["n_clusters"] != 1 else ""
+    caption = (f"{res['n_cells']} cells, {res['n_clusters']} cluster{plural}; largest (red) {big} cells, "
                f"{'percolating' if res['percolating'] else 'not percolating'} in x and y; "
                f"z = {res['mean_contacts']:.2f} contacts per cell; box {L[0]:.3g} um")
     ax.set_title((title + "\n" if title else "") + caption, fontsize=8)

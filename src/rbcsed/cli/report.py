@@ -9,7 +9,7 @@ The Snakemake rules of ``workflow/rules/`` call these; each reads files and writ
     rbcsed report ck-input PERMEABILITY.csv --epsilon-kBT E --out CSV
     rbcsed report table NAME INPUT... --csv CSV --md MD [options]
     rbcsed report figure NAME INPUT... --out PNG [options]
-    rbcsed report index --tables MD... --figures PNG... --provenance JSON --out README.md
+    rbcsed report index --tables MD... --figures PNG... [--snapshots PNG...] --provenance JSON --out README.md
 """
 
 from __future__ import annotations
@@ -40,9 +40,17 @@ NOTES = {
     "esr_fits": "Least-squares fit of gamma, phim and t0 per recording (rbcsed collapse fit), standard errors from "
                 "the covariance; esr_1h_mm is the plasma layer of the fitted curve after 1 h.",
     "percolation": "p = fraction of frames whose largest cluster wraps in both x and y; 95 % Wilson interval "
-                   "over the independent frames (rbcsed analyze percolation).",
-    "permeability": "k = (1 - phi) v eta / (dP/dz) with its block-averaged standard error (rbcsed analyze "
-                    "permeability); wall_s is the run's own wall time.",
+                   "over the independent frames (rbcsed analyze percolation). Contacts per cell: distinct cells "
+                   "within the contact distance; face to face: fraction of contacting pairs with aligned axes "
+                   "(|n_i . n_j| > 0.9) stacked along them (rouleau order parameter); rms displacement: each "
+                   "cell's centroid, first against last frame, relative to the box centre of mass; P(s): fraction "
+                   "of cells in clusters of s cells. Drift: mean of the second half of the frames minus the first, "
+                   "with its standard error; **DRIFT** marks |drift| > 2 standard errors (not stationary). "
+                   "docs/analysis.md defines each.",
+    "permeability": "k = (1 - phi) v eta / (dP/dz) (rbcsed analyze permeability). Its error is the "
+                    "block-averaged standard error combined with the drift: 0.5 sqrt(D^2 - (2 sigma_D)^2) for a "
+                    "drift D (second half of the production window minus the first) larger than 2 of its standard "
+                    "errors sigma_D, which is then marked **DRIFT**; wall_s is the run's own wall time.",
     "carman_kozeny": "k = (a^2/kappa0) (phim - phi)^3 / phi^2, weighted least squares (rbcsed fit carman-kozeny); "
                      "needs sedimentation runs at >= 3 hematocrits.",
     "esr_prediction": "gamma = r_rbc^2 / (a^2/kappa0) (Darras Suppl.), no delay t0; esr_mm is the plasma layer "
@@ -160,7 +168,12 @@ def _cmd_table(args) -> int:
         note += "\n\nNot fitted: fewer than 3 hematocrits of sedimentation runs in this configuration."
     elif df.empty and name == "esr_fits":
         note += "\n\nNo ESR recordings in the configuration (config key esr_recordings)."
-    report.write_table(df, args.csv, args.md, title=TITLES[name], note=note)
+    md_df = None
+    if name == "percolation" and not df.empty:
+        md_df = report.percolation_markdown_frame(df)
+    elif name == "permeability" and not df.empty:
+        md_df = report.permeability_markdown_frame(df)
+    report.write_table(df, args.csv, args.md, title=TITLES[name], note=note, md_df=md_df)
     return 0
 
 
@@ -188,7 +201,8 @@ def _cmd_figure(args) -> int:
 def _cmd_index(args) -> int:
     from rbcsed.report import write_index
 
-    write_index(args.out, tables_md=args.tables, figures=args.figures, provenance=args.provenance)
+    write_index(args.out, tables_md=args.tables, figures=args.figures, provenance=args.provenance,
+                snapshots=args.snapshots or [])
     return 0
 
 
@@ -251,6 +265,7 @@ def register(subparsers) -> None:
     c = sub.add_parser("index", help="write results/report/README.md from the tables, figures and provenance")
     c.add_argument("--tables", nargs="+", required=True)
     c.add_argument("--figures", nargs="+", required=True)
+    c.add_argument("--snapshots", nargs="*", default=[], help="pictures of the scenes' last frames")
     c.add_argument("--provenance", required=True)
     c.add_argument("--out", required=True)
     c.set_defaults(func=_cmd_index)
