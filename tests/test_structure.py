@@ -118,3 +118,17 @@ def test_percolation_class_reports_structure_and_displacement(tmp_path):
     np.testing.assert_allclose(res.cluster_size_distribution, [1 / 3, 2 / 3, 0])
     st = res.stationarity
     assert not st["mean_contacts"]["flagged"] and st["mean_contacts"]["drift"] == 0.0
+
+
+def test_structure_difference_in_standard_errors():
+    from rbcsed.analysis.structure import structure_difference
+
+    a = {"mean_contacts": 1.0, "mean_contacts_err": 0.03, "face_to_face_fraction": 0.1,
+         "face_to_face_fraction_err": 0.02}
+    b = {"mean_contacts": 1.5, "mean_contacts_err": 0.04, "face_to_face_fraction": 0.1,
+         "face_to_face_fraction_err": 0.02}
+    d = structure_difference(a, b)
+    assert d["mean_contacts"]["difference"] == pytest.approx(0.5)
+    assert d["mean_contacts"]["sigma"] == pytest.approx(0.5 / 0.05)  # errors 0.03 and 0.04 add to 0.05
+    assert d["face_to_face_fraction"]["sigma"] == 0.0
+    assert "weight_average_cluster_size" not in d  # absent from both: not compared

@@ -9,8 +9,11 @@ Tables (``results/report/tables/<name>.csv`` and ``.md``):
 
 * ``collapse_curves``   the h(t) curves of the collapse model per phi0: plasma layer after 1 h, 2 h, at the end.
 * ``esr_fits``          gamma, phim, t0 of each ESR recording with standard errors, and its 1-h ESR.
-* ``percolation``       p(phi) with its 95 % Wilson interval, per kind (equilibrium, sedimentation) and epsilon.
-* ``permeability``      k(phi) of each sedimentation run with its block-averaged standard error.
+* ``percolation``       p(phi) with its 95 % Wilson interval, per kind (equilibrium, sedimentation) and epsilon;
+                        contacts per cell, face-to-face fraction, RMS displacement, cluster-size distribution, and
+                        the half-window drift of p, contacts, largest cluster and face-to-face fraction (flagged
+                        beyond 2 standard errors).
+* ``permeability``      k(phi) of each sedimentation run with its error (statistical and drift) and its drift.
 * ``carman_kozeny``     a^2/kappa0 and phim of the Carman-Kozeny fit per epsilon.
 * ``esr_prediction``    the 1-h ESR that the Carman-Kozeny fit predicts through the collapse model, beside the
                         values of the fitted recordings.

@@ -138,3 +138,30 @@ def rms_displacement_series_um(centres, boxes_um, weights=None) -> np.ndarray:
     disp = u - u[:1]
     disp -= (np.tensordot(disp, w, axes=([1], [0])) / w.sum())[:, None, :]
     return np.sqrt(np.mean(np.sum(disp * disp, axis=2), axis=1))
+
+
+COMPARED = (("mean_contacts", "mean_contacts_err"), ("face_to_face_fraction", "face_to_face_fraction_err"),
+            ("weight_average_cluster_size", "weight_average_cluster_size_err"),
+            ("largest_cluster_fraction_mean", "largest_cluster_fraction_err"))
+"""(value, error) keys of a percolation JSON compared by :func:`structure_difference` (issue 17, item 6: contacts,
+face-to-face fraction and the cluster-size distribution, the latter by its weight average S_w and its largest
+cluster)."""
+
+
+def structure_difference(a: dict, b: dict) -> dict:
+    """{observable: {a, a_err, b, b_err, difference, difference_err, sigma}} between two runs' percolation JSONs
+    (``rbcsed analyze percolation --json``): difference = b - a, its error sqrt(err_a^2 + err_b^2) (independent
+    runs), sigma = |difference| / error (inf when both errors are zero and the values differ)."""
+    import math
+
+    out = {}
+    for key, err_key in COMPARED:
+        va, vb = a.get(key), b.get(key)
+        if va is None or vb is None:
+            continue
+        ea, eb = float(a.get(err_key) or 0.0), float(b.get(err_key) or 0.0)
+        diff, err = float(vb) - float(va), math.hypot(ea, eb)
+        sigma = abs(diff) / err if err > 0 else (0.0 if diff == 0 else math.inf)
+        out[key] = {"a": float(va), "a_err": ea, "b": float(vb), "b_err": eb, "difference": diff,
+                    "difference_err": err, "sigma": sigma}
+    return out

@@ -2,6 +2,7 @@
 
     rbcsed analyze percolation TOPOLOGY TRAJECTORY [--cutoff UM] [--spec SPEC] [--per-frame CSV] --json
     rbcsed analyze snapshot TOPOLOGY TRAJECTORY --out PNG [--frame -1] [--cutoff UM] [--spec SPEC] [--json]
+    rbcsed analyze compare-structure PERCOLATION_A.json PERCOLATION_B.json [--json]
     rbcsed analyze permeability SERIES METADATA.json [--out RESULT.json] --json
     rbcsed analyze permeability-table RESULT.json ... --out TABLE.csv [--combine-seeds] [--json]
     rbcsed analyze convergence [--k SERIES METADATA.json] [--p PER_FRAME.csv --frame-dt-us DT --wall-s S]
@@ -87,6 +88,13 @@ def register(subparsers) -> None:
     sn.add_argument("--json", action="store_true", help="print one JSON document")
     sn.set_defaults(func=run_snapshot)
 
+    cs = sub.add_parser("compare-structure",
+                        help="difference of two runs' structure (contacts, face to face, cluster sizes) in sigmas")
+    cs.add_argument("a", help="percolation JSON of run A ('rbcsed analyze percolation --json')")
+    cs.add_argument("b", help="percolation JSON of run B")
+    cs.add_argument("--json", action="store_true")
+    cs.set_defaults(func=run_compare_structure)
+
     pm = sub.add_parser("permeability", help="k of one sedimentation run (Fig. 3b) with its error and cost")
     pm.add_argument("series", help="fix ave/time file with columns TimeStep v_vrel_z [v_fbody_z]")
     pm.add_argument("metadata", help="run metadata JSON (phi, viscosity_mPa_s, dt_us, wall_s, ...)")
@@ -134,6 +142,25 @@ def run_snapshot(args) -> int:
     else:
         print(f"{doc['out']}: frame {doc['frame']}, {doc['n_cells']} cells, {doc['n_clusters']} clusters, "
               f"{doc['n_triangles']} triangles, {doc['render_s']:.2f} s")
+    return 0
+
+
+def run_compare_structure(args) -> int:
+    from rbcsed.analysis.structure import structure_difference
+
+    docs = []
+    for path in (args.a, args.b):
+        p = Path(path)
+        if not p.is_file():
+            raise ParameterError("percolation JSON", str(p), "must be an existing file of 'analyze percolation'")
+        docs.append(json.loads(p.read_text()))
+    diff = structure_difference(*docs)
+    if args.json:
+        print(dump_json(diff))
+    else:
+        for name, d in diff.items():
+            print(f"{name}: {d['a']:.4g} +- {d['a_err']:.2g} -> {d['b']:.4g} +- {d['b_err']:.2g}: "
+                  f"{d['difference']:+.3g} +- {d['difference_err']:.2g} ({d['sigma']:.1f} sigma)")
     return 0
 
 
