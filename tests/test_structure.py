@@ -132,3 +132,30 @@ def test_structure_difference_in_standard_errors():
     assert d["mean_contacts"]["sigma"] == pytest.approx(0.5 / 0.05)  # errors 0.03 and 0.04 add to 0.05
     assert d["face_to_face_fraction"]["sigma"] == 0.0
     assert "weight_average_cluster_size" not in d  # absent from both: not compared
+
+
+def test_percolation_command_writes_structure_columns(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    centres = [(10, 10, 8.55), (10, 10, 11.45), (18.0, 4, 4)]
+    pts, ids, _, bonds = scene(centres, [(0, 0, 1)] * 3)
+    data, dcd = tmp_path / "s.data", tmp_path / "s.dcd"
+    write_scene(data, dcd, np.array([np.mod(pts, L)] * 4), ids, (L, L, L), bonds=bonds)
+    csv = tmp_path / "frames.csv"
+    run = subprocess.run([sys.executable, "-m", "rbcsed.cli", "analyze", "percolation", str(data), str(dcd),
+                          "--cutoff", "1.2", "--per-frame", str(csv), "--json"], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = json.loads(run.stdout)
+    assert doc["mean_contacts"] == pytest.approx(2 / 3) and doc["face_to_face_fraction"] == 1.0
+    assert doc["rms_displacement_um"] == pytest.approx(0.0, abs=1e-5) and doc["n_cells"] == 3
+    assert doc["cluster_size_distribution"] == {"1": pytest.approx(1 / 3), "2": pytest.approx(2 / 3)}
+    assert set(doc["stationarity"]) == {"p_percolating", "mean_contacts", "largest_cluster_fraction",
+                                        "face_to_face_fraction"}
+    frames = pd.read_csv(csv)
+    assert frames["cluster_sizes"].tolist() == ["2 1"] * 4
+    assert np.allclose(frames["mean_contacts"], 2 / 3) and "rms_displacement_um" in frames

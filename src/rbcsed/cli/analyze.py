@@ -212,7 +212,8 @@ def run_percolation(args) -> int:
             "largest_cluster_cells": res.largest_cluster_cells.astype(int),
             "largest_cluster_fraction": res.largest_cluster_fraction, "n_clusters": res.n_clusters.astype(int),
             "mean_contacts": res.mean_contacts, "face_to_face_fraction": res.face_to_face_fraction,
-            "aligned_fraction": res.aligned_fraction, "rms_displacement_um": res.rms_displacement_um_t})
+            "aligned_fraction": res.aligned_fraction, "rms_displacement_um": res.rms_displacement_um_t,
+            "cluster_sizes": [_sizes_text(f) for f in res.cluster_size_fractions]})
         df.to_csv(args.per_frame, index=False)
     if args.json:
         print(dump_json(doc))
@@ -220,6 +221,17 @@ def run_percolation(args) -> int:
         print(f"p_percolating = {doc['p_percolating']:.3f} [{doc['ci_low']:.3f}, {doc['ci_high']:.3f}] over "
               f"{doc['frames']} frames ({doc['n_independent']:.1f} independent), cutoff {cutoff:g} um")
     return 0
+
+
+def _sizes_text(fractions) -> str:
+    """One frame's cluster sizes, largest first ("5 3 1 1"), from P(s) = s N_s / C (s = 0..C)."""
+    import numpy as np
+
+    f = np.asarray(fractions, dtype=float)
+    c = f.size - 1
+    s = np.arange(1, c + 1)
+    counts = np.rint(f[1:] * c / s).astype(int)
+    return " ".join(str(int(v)) for v in np.repeat(s, counts)[::-1])
 
 
 def run_permeability(args) -> int:
