@@ -330,6 +330,30 @@ def percolation_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+TIME_SCALE_COLUMNS = ["kind", "phi", "epsilon_kBT", "seed", "dynamics", "time_mapping_S", "start", "n_steps",
+                      "simulated_time_us", "simulated_time_over_tau_membrane", "run_time_unit",
+                      "simulated_time_over_run_unit", "tau_membrane_us", "tau_settling_us", "tau_momentum_us",
+                      "tau_cell_motion_us", "mapped_inertial_time_us", "reynolds", "capillary_number",
+                      "gravity_over_adhesion"]
+
+
+def time_scales_table(health_files: Iterable[str | Path]) -> pd.DataFrame:
+    """One row per run: its physical time scales and dimensionless numbers (``derived.time_scales`` of the scene's
+    ``scene.json``, rbcsed.scene.timescales; docs/scenes.md section 7), read beside each run's health gate
+    ``R/runs/<key>/health_ok.json``. Every time is physical (after the time mapping S)."""
+    rows = []
+    for path in health_files:
+        path = Path(path)
+        derived = read_json(path.parent / "scene" / "scene.json")["derived"]
+        key = parse_key(path)
+        row = {"kind": key["kind"], "phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]),
+               "seed": int(key["seed"]), "start": derived["start"]}
+        row.update({k: v for k, v in derived["time_scales"].items() if k in TIME_SCALE_COLUMNS})
+        rows.append(row)
+    df = pd.DataFrame(rows, columns=TIME_SCALE_COLUMNS)
+    return df.sort_values(["kind", "epsilon_kBT", "phi", "seed"]).reset_index(drop=True)
+
+
 def permeability_row(path: str | Path) -> dict:
     """k (um^2) with its error (statistical and drift, rbcsed.analysis.permeability) of one sedimentation run's
     permeability JSON, its drift between the two halves of the production window and whether it is flagged."""

@@ -193,7 +193,7 @@ def cost_observables(wildcards=None):
 
 
 REPORT_TABLES = ["collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
-                 "error_vs_runtime"]
+                 "error_vs_runtime", "time_scales"]
 REPORT_FIGURES = ["percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"]
 
 
@@ -230,4 +230,10 @@ def table_inputs(name):
         "carman_kozeny": ck_fit_jsons,
         "esr_prediction": lambda wildcards: ck_fit_jsons() + esr_fit_jsons(),
         "error_vs_runtime": lambda wildcards: cost_observables() + cost_benchmarks(),
+        "time_scales": health_gates,
     }[name]
+
+
+def health_gates(wildcards=None):
+    """Every run's health gate (R/runs/<key>/health_ok.json); its scene.json lies beside it in scene/."""
+    return [f"{R}/runs/{k}/health_ok.json" for k in run_keys()] if SIMULATE else []

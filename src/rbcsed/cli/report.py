@@ -21,7 +21,7 @@ from pathlib import Path
 from rbcsed.errors import ParameterError
 
 TABLES = ("collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
-          "error_vs_runtime")
+          "error_vs_runtime", "time_scales")
 FIGURES = ("percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime")
 
 TITLES = {
@@ -32,9 +32,17 @@ TITLES = {
     "carman_kozeny": "Carman-Kozeny fit of k(phi) (Darras Eq. 4)",
     "esr_prediction": "ESR predicted from the Carman-Kozeny fit, beside the fitted recordings",
     "error_vs_runtime": "Error against run time",
+    "time_scales": "Time scales of every run (physical time)",
 }
 
 NOTES = {
+    "time_scales": "Each run's simulated physical time in its own time scales (docs/scenes.md section 7): "
+                   "tau_membrane = eta D0 / mu0; tau_settling = D0 / v_Stokes; tau_momentum = M / (6 pi eta a) "
+                   "(Langevin damping time in implicit solvent); tau_cell_motion = time a free cell needs to move "
+                   "1 um in the Langevin dynamics (the run unit of equilibrium scenes); S = the Stokes time mapping "
+                   "(viscosity / S, t_phys = S t_sim); mapped_inertial_time = S^2 max(tau_momentum, a^2/nu); "
+                   "reynolds = S^2 Re of one settling cell; gravity_over_adhesion = a cell's weight over the largest "
+                   "face-to-face attraction force. start: 'scene' = from the end of the equilibrium scene.",
     "collapse_curves": "Plasma layer dh = h0 - h of the collapse model (Darras Eq. 5, Suppl. S2) at the config's "
                        "phim and gamma; dh_final = h0 (1 - phi0/phim) is where it ends.",
     "esr_fits": "Least-squares fit of gamma, phim and t0 per recording (rbcsed collapse fit), standard errors from "
@@ -158,6 +166,8 @@ def _cmd_table(args) -> int:
     elif name == "esr_prediction":
         df = report.esr_prediction_table(_split(inputs, ck=True), _split(inputs, esr=True), opt["recordings"],
                                          opt["collapse"], args.phi0 or [], args.t_s)
+    elif name == "time_scales":
+        df = report.time_scales_table(inputs)
     else:  # error_vs_runtime
         obs = [p for p in inputs if not str(p).endswith(".tsv")]
         df = report.error_vs_runtime_table(obs, _split(inputs, bench=True))

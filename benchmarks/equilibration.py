@@ -1,0 +1,121 @@
+"""Equilibration and the effect of the attraction, measured on the demo's equilibrium scene (issue 17, items 5 and 6).
+
+Three equilibrium scenes of the demo preset (config/config.yaml, 20 um box, 162-vertex cells, implicit solvent,
+weak Langevin friction) at one phi (default 0.25), each run for the preset's duration (1 tau_cell_motion):
+
+* ``dispersed_eps2.5``: today's start, single cells packed at random, epsilon = 2.5 kBT;
+* ``rouleaux_eps2.5``: the cells pre-stacked in rouleaux of 3 (``run.initial_structure: rouleaux``), 2.5 kBT;
+* ``dispersed_eps0``: the dispersed start without attraction.
+
+Each is analysed over the second half of its frames (``rbcsed analyze percolation --start``: the sampling window
+after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
+(``rbcsed.analysis.structure.structure_difference``, difference in combined standard errors):
+
+* ``equilibration`` (item 5): dispersed vs rouleaux start at 2.5 kBT; the mean contact number and the
+  largest-cluster fraction must agree within 2 standard errors (``pass``);
+* ``attraction`` (item 6): 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
+  and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
+
+Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
+
+    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--out results/benchmarks/equilibration]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from rbcsed.analysis.structure import structure_difference
+from rbcsed.config import load_config
+from rbcsed.scene.compose import compose
+from rbcsed.scene.run import run_scene
+from rbcsed.scene.spec import SceneSpec, from_workflow_config
+
+VARIANTS = {
+    "dispersed_eps2.5": ({"run": {"initial_structure": "dispersed"}}, 2.5),
+    "rouleaux_eps2.5": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 2.5),
+    "dispersed_eps0": ({"run": {"initial_structure": "dispersed"}}, 0.0),
+}
+EQUILIBRATION_KEYS = ("mean_contacts", "largest_cluster_fraction_mean")
+ATTRACTION_KEYS = ("mean_contacts", "face_to_face_fraction", "weight_average_cluster_size")
+
+
+def variant_spec(phi: float, overrides: dict, epsilon_kBT: float) -> SceneSpec:
+    cfg = load_config(overrides={"preset": "demo"})
+    spec = from_workflow_config(cfg["scene"], kind="equilibrium", phi=phi, epsilon_kBT=epsilon_kBT, seed=1)
+    return spec.with_overrides(overrides)
+
+
+def ensure_run(spec: SceneSpec, scene_dir: Path, np: int) -> float:
+    """Render and run the scene unless ``scene_dir`` already holds a healthy run of this spec; the wall time."""
+    resolved = scene_dir / "scene.json"
+    health = scene_dir / "health.json"
+    if resolved.exists() and health.exists():
+        same = json.loads(resolved.read_text())["spec"] == json.loads(json.dumps(spec.to_dict()))
+        if same and json.loads(health.read_text()).get("healthy"):
+            return float(json.loads(health.read_text()).get("wall_s", float("nan")))
+    compose(spec).write(scene_dir)
+    t0 = time.perf_counter()
+    record = run_scene(scene_dir, np=np)
+    if not record["healthy"]:
+        raise SystemExit(f"{scene_dir}: {record.get('cause')}: {record.get('message')}")
+    return time.perf_counter() - t0
+
+
+def analyse(scene_dir: Path) -> dict:
+    """``rbcsed analyze percolation`` over the second half of the frames, plus the whole-run RMS displacement."""
+    n_frames = json.loads((scene_dir / "scene.json").read_text())["derived"]["n_steps"] // json.loads(
+        (scene_dir / "scene.json").read_text())["spec"]["output"]["trajectory_every"] + 1
+    rbcsed = str(Path(sys.executable).with_name("rbcsed"))
+    common = [rbcsed, "analyze", "percolation", str(scene_dir / "topology.data"), str(scene_dir / "traj.dcd"),
+              "--spec", str(scene_dir / "scene.json"), "--json"]
+    half = json.loads(subprocess.run(common + ["--start", str(n_frames // 2)], check=True, capture_output=True,
+                                     text=True).stdout)
+    whole = json.loads(subprocess.run(common, check=True, capture_output=True, text=True).stdout)
+    half["rms_displacement_whole_run_um"] = whole["rms_displacement_um"]
+    half["frames_total"] = n_frames
+    return half
+
+
+def compare(a: dict, b: dict, keys, bar: float, above: bool) -> dict:
+    diff = {k: v for k, v in structure_difference(a, b).items() if k in keys}
+    ok = all((d["sigma"] > bar) if above else (d["sigma"] <= bar) for d in diff.values())
+    return {"bar_sigma": bar, "must_differ": above, "pass": ok and len(diff) == len(keys), "observables": diff}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--phi", type=float, default=0.25)
+    ap.add_argument("--np", type=int, default=2)
+    ap.add_argument("--out", default="results/benchmarks/equilibration")
+    args = ap.parse_args()
+    out = Path(args.out)
+    runs = {}
+    for name, (overrides, eps) in VARIANTS.items():
+        spec = variant_spec(args.phi, overrides, eps)
+        wall = ensure_run(spec, out / name, args.np)
+        res = analyse(out / name)
+        ts = json.loads((out / name / "scene.json").read_text())["derived"]["time_scales"]
+        res.update(wall_s=wall, simulated_time_us=ts["simulated_time_us"],
+                   simulated_time_over_tau_cell_motion=ts["simulated_time_over_run_unit"])
+        runs[name] = res
+    keep = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_face_fraction_err",
+            "largest_cluster_fraction_mean", "largest_cluster_fraction_err", "weight_average_cluster_size",
+            "weight_average_cluster_size_err", "p_percolating", "rms_displacement_um",
+            "rms_displacement_whole_run_um", "frames", "frames_total", "n_cells", "wall_s", "simulated_time_us",
+            "simulated_time_over_tau_cell_motion")
+    print(json.dumps({
+        "benchmark": "equilibration", "phi": args.phi,
+        "runs": {n: {k: r.get(k) for k in keep} for n, r in runs.items()},
+        "equilibration": compare(runs["dispersed_eps2.5"], runs["rouleaux_eps2.5"], EQUILIBRATION_KEYS, 2.0, False),
+        "attraction": compare(runs["dispersed_eps0"], runs["dispersed_eps2.5"], ATTRACTION_KEYS, 5.0, True),
+    }))
+
+
+if __name__ == "__main__":
+    main()
