@@ -272,10 +272,13 @@ def test_tiny_end_to_end(tmp_path):
     pd.DataFrame({"t_s": t, "h_m": h}).to_csv(tmp_path / "synthetic.csv", index=False)
     config = ["--config", "preset=tiny", "simulate=true",
               "esr_recordings=[{name: synthetic, path: synthetic.csv, phi0: 0.45, h0_m: 0.04}]"]
-    out = snakemake(tmp_path, "--cores", "2", *config, timeout=400)
+    out = snakemake(tmp_path, "--cores", "2", *config, timeout=600)  # ~100 s on an idle 2-core machine
     assert out.returncode == 0, out.stderr[-4000:]
     rep = tmp_path / "results" / "report"
     assert (rep / "README.md").is_file()
+    snapshots = sorted((rep / "snapshots").rglob("*.png"))  # one picture of the last frame per run (issue 17)
+    assert len(snapshots) == 4 and all(p.stat().st_size > 20000 for p in snapshots)
+    assert "## Snapshots" in (rep / "README.md").read_text()
     for name in ("percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"):
         assert (rep / "figures" / f"{name}.png").stat().st_size > 5000
 
@@ -295,6 +298,8 @@ def test_tiny_end_to_end(tmp_path):
     assert prov["packages"]["snakemake"] == "9.27.1"
     perc = pd.read_csv(rep / "tables" / "percolation.csv")  # the simulation branch: 2 phi x 2 kinds
     assert len(perc) == 4 and perc.p_percolating.between(0, 1).all()
+    assert (perc.mean_contacts >= 0).all() and (perc.rms_displacement_um >= 0).all()  # structure (issue 17)
+    assert {"face_to_face_fraction", "mean_contacts_drift", "not_stationary"} <= set(perc.columns)
     assert len(pd.read_csv(rep / "tables" / "permeability.csv")) == 2
     assert len(list((tmp_path / "results" / "runs").rglob("provenance.json"))) == 4
 

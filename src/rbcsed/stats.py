@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as _sps
 
 
 @dataclass(frozen=True)
@@ -97,8 +96,10 @@ def binomial_interval(successes: float, trials: float, confidence: float = 0.95)
     """
     if trials <= 0:
         return (0.0, 1.0)
+    from scipy.special import ndtri  # the normal quantile (scipy.stats.norm.ppf) without importing scipy.stats
+
     p = successes / trials
-    z = float(_sps.norm.ppf(0.5 + confidence / 2.0))
+    z = float(ndtri(0.5 + confidence / 2.0))
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom

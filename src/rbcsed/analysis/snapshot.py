@@ -23,6 +23,7 @@ centroid lies in the box, so cells crossing a face of the box stick out of the o
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -153,9 +154,10 @@ def render_frame(points, cell_ids, triangles, box, out_png, *, cutoff_um: float,
     fig.subplots_adjust(left=0, right=1, bottom=0, top=0.93)
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    from rbcsed.report import save_figure
-
-    save_figure(fig, out_png)
+    tmp = out_png.with_name(f".{out_png.stem}.{os.getpid()}.tmp.png")  # atomic: a killed job leaves no PNG
+    fig.savefig(tmp, dpi=dpi, metadata={"Software": None})
+    os.replace(tmp, out_png)
+    plt.close(fig)
     return {"out": str(out_png), "n_cells": int(res["n_cells"]), "n_triangles": int(tri.shape[0]),
             "n_clusters": int(res["n_clusters"]), "largest_cluster_cells": big,
             "percolating": bool(res["percolating"]), "mean_contacts": float(res["mean_contacts"]),
