@@ -52,7 +52,7 @@ def test_dry_run_demo_collapse_only(tmp_path):
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
     assert counts["collapse_curve"] == 4  # phi0 = 0.35, 0.40, 0.45, 0.50 (Fig. 2-like)
-    assert counts["table"] == 7 and counts["report_index"] == 1
+    assert counts["table"] == 8 and counts["report_index"] == 1
     assert "scene_run" not in counts  # simulate: false leaves the simulation branch out
     assert not (tmp_path / "results").exists()
 
@@ -301,6 +301,9 @@ def test_tiny_end_to_end(tmp_path):
     assert (perc.mean_contacts >= 0).all() and (perc.rms_displacement_um >= 0).all()  # structure (issue 17)
     assert {"face_to_face_fraction", "mean_contacts_drift", "not_stationary"} <= set(perc.columns)
     assert len(pd.read_csv(rep / "tables" / "permeability.csv")) == 2
+    scales = pd.read_csv(rep / "tables" / "time_scales.csv")  # every run's physical time (issue 17)
+    assert len(scales) == 4 and (scales.tau_membrane_us > 2000).all()
+    assert set(scales.start) == {"packing", "scene"}   # sedimentation starts from the end of equilibrium
     assert len(list((tmp_path / "results" / "runs").rglob("provenance.json"))) == 4
 
     # nothing to redo on a second invocation
