@@ -1,11 +1,13 @@
 /* Registration of the rbcsed LAMMPS styles (loaded with `plugin load build/rbcsedplugin.so`):
      bond_style rbc/wlcpow     WLC-POW in-plane spring of Fedosov et al. 2010 (+ optional membrane viscosity)
      fix rbc/areavolume        per-cell global area, local area and volume constraints (Fedosov et al. 2010)
-     pair_style rbc/noslip     WCA + deterministic DPD-form friction: no-slip fluid-membrane coupling */
+     pair_style rbc/noslip     WCA + deterministic DPD-form friction: no-slip fluid-membrane coupling
+     fix rbc/bounceback        bounce-back of fluid particles on the moving membrane triangles */
 #include "lammpsplugin.h"
 
 #include "bond_rbc_wlcpow.h"
 #include "fix_rbc_areavolume.h"
+#include "fix_rbc_bounceback.h"
 #include "pair_rbc_noslip.h"
 #include "rbcsed_timers.h"
 
@@ -21,6 +23,10 @@ static Pair *noslip_creator(LAMMPS *lmp) { return new PairRBCNoSlip(lmp); }
 static Fix *areavolume_creator(LAMMPS *lmp, int narg, char **arg)
 {
   return new FixRBCAreaVolume(lmp, narg, arg);
+}
+static Fix *bounceback_creator(LAMMPS *lmp, int narg, char **arg)
+{
+  return new FixRBCBounceBack(lmp, narg, arg);
 }
 
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
@@ -42,6 +48,12 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = "rbc/areavolume";
   plugin.info = "per-cell area and volume constraints of an RBC membrane (Fedosov 2010)";
   plugin.creator.v2 = (lammpsplugin_factory2 *) &areavolume_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.style = "fix";
+  plugin.name = "rbc/bounceback";
+  plugin.info = "bounce-back of fluid particles on moving membrane triangles (momentum to the 3 vertices)";
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &bounceback_creator;
   (*register_plugin)(&plugin, lmp);
 
   plugin.style = "pair";

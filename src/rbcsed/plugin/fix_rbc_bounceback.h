@@ -1,0 +1,89 @@
+/* fix ID fluidgroup rbc/bounceback [angletype T] [vertices moving|frozen] [position yes|no] [eps D]
+
+   Bounce-back of fluid particles on moving membrane triangles: the membranes become impermeable at their own
+   triangles, and the reflection reverses the particle's velocity relative to the membrane's local velocity (no-slip
+   in the kinetic sense). The method of the field (Fedosov's group, uDeviceX, Mirheo: "mesh bouncers"), written
+   here in LAMMPS idiom; the published description it follows is summarised in
+   /work/shared/design/BOUNCE_BACK_NOTES.md.
+
+   Triangles are the angles of the data file (angle_style zero), as for fix rbc/areavolume; the fluid particles are
+   the fix group. Within one step every particle and every vertex moves on a straight line (velocity Verlet / fix
+   sph: x(t + dt) = x(t) + dt v(t + dt/2)), so with s = (t - t0)/dt in [0, 1]
+
+       x_p(s) = x_p0 + s dp,   a(s) = a0 + s da,  b(s) = ..., c(s) = ...
+       f(s) = [(b - a) x (c - a)] . (x_p - a)        (cubic in s)
+
+   is the particle's signed distance to the triangle's plane times twice the area. A particle crossed the triangle if
+   f(0) f(1) < 0 and, at a root s* (taken in order of s over the monotone pieces of the cubic), its barycentric
+   coordinates (w0, w1, w2) lie inside (>= -1e-9). The earliest such root over all triangles is the collision.
+
+   Response (bounce-back): the triangle's material point at (w0, w1, w2) moves with u = sum_k w_k v_k; the particle's
+   velocity becomes v' = 2 u - v, its position x' = x_c + (1 - s*) dt v' (x_c the collision point), i.e. it retraces
+   its relative path on its own side; if x' is not at least eps on that side of the triangle at the end of the step
+   it is placed at the material point + eps along the normal ("rescue", counted). The impulse dP = m_p (v' - v) is
+   taken from the three vertices by barycentric weights, dv_k = -w_k dP / m_k, so total momentum is conserved
+   exactly. With `vertices frozen` the vertices are static walls (v = 0, x fixed, never integrated): no vertex
+   velocity changes, the impulse is only tallied.
+
+   Order and parallel scheme. The fix acts in pre_force(): after initial_integrate and the step's communication, so
+   ghost atoms carry the new positions and, with `comm_modify vel yes` (required), the half-step velocities. Every
+   rank holds the global triangle list (vertex tags, gathered at setup); a triangle's images on a rank are found from
+   every local/ghost image of its first vertex with the closest images of the other two. Each rank bounces only the
+   particles it owns, against every triangle image it sees (the ghost cutoff must exceed the longest edge: same rule
+   as the membrane's bonds). Vertex velocity changes of ghost vertices are summed onto their owners by a reverse
+   communication of this fix; then one forward communication refreshes the ghosts (positions and velocities) when
+   any rank bounced a particle. The SPH estimated velocity vest (used by the SPH pair styles) gets the same change.
+
+   Options: angletype T (only triangles of angle type T), vertices moving (default) | frozen, position yes (default) |
+   no (no position correction: a deliberately broken reflection that leaks, for tests), eps D (distance units, the
+   rescue offset; default 1e-5).
+
+   Global vector (6): collisions this step, collisions since the fix was defined, rescues since then, and the
+   momentum given to the triangles since then (x, y, z; divided by the elapsed time it is the mean force of the fluid
+   on a frozen wall). */
+#ifndef RBCSED_FIX_RBC_BOUNCEBACK_H
+#define RBCSED_FIX_RBC_BOUNCEBACK_H
+
+#include "fix.h"
+
+#include <vector>
+
+namespace LAMMPS_NS {
+
+class FixRBCBounceBack : public Fix {
+ public:
+  FixRBCBounceBack(class LAMMPS *, int, char **);
+  ~FixRBCBounceBack() override;
+  int setmask() override;
+  void init() override;
+  void setup(int) override;
+  void pre_force(int) override;
+  double compute_vector(int) override;
+  int pack_reverse_comm(int, int, double *) override;
+  void unpack_reverse_comm(int, int *, double *) override;
+  double memory_usage() override;
+
+ protected:
+  int angletype, frozen, correct_position;
+  double eps;
+  std::vector<tagint> tri_tags;  // 3 per triangle, all triangles of the system
+  int ntri_global;
+  int nmax_dv, nmax_hit;
+  double **dv;                  // per local+ghost atom: vertex velocity change (reverse communicated)
+  double *hit_s;                // per owned atom: earliest collision fraction s* in [0, 1], or 2 if none
+  double *hit_w;                // per owned atom: barycentric coordinates (3)
+  int *hit_j;                   // per owned atom: local indices of the 3 vertices of the hit triangle image
+  std::vector<int> bin_head, bin_next;
+  double step_collisions, total_collisions, total_rescues;
+  double impulse_mine[3], impulse_total[3];
+
+  void gather_triangles();
+  void grow_arrays();
+  double bin_lo[3], bin_w[3], bin_pad;  // bins of the owned fluid particles (this step)
+  int bin_n[3];
+  void test_triangle(const int *jv, const double *lo, const double *hi, double dt);
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
