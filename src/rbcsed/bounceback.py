@@ -3,7 +3,8 @@ membrane triangles): momentum conservation and leakage (tests/test_bounceback.py
 
 System: a periodic cube of side ``box_um`` holding one spherical membrane shell (golden-spiral points triangulated
 by their convex hull, :func:`rbcsed.coupling_check.membrane_sphere`), its edges harmonic springs at their rest
-lengths (one bond type per 1 % class of rest length), the triangles the angles of the data file (``angle_style
+lengths (one bond type per 1 % class of rest length), its area and volume held by the plugin's fix rbc/areavolume
+(so that the shell does not fold up: a self-intersecting surface has no inside), the triangles the angles of the data file (``angle_style
 zero``), and a fluid (SPH: Morris or SDPD, :func:`rbcsed.fluid.plasma`) on the lattice (i + 1/2) dx, inside
 (cytoplasm, type 2) and outside (plasma, type 1), minus the sites within ``gap_per_spacing`` dx of a vertex. The
 fluid couples to the membrane only through the bounce-back (no WCA, no friction): every non-crossing is the fix's.
@@ -104,6 +105,7 @@ bond_style      harmonic
 {bond_coeffs}
 angle_style     zero nocoeff
 angle_coeff     *
+fix             shape membrane rbc/areavolume A0 {A0} V0 {V0} ka {ka} kd {kd} kv {kv}
 pair_style      hybrid/overlay {pair_style}
 pair_coeff      1*2 1*2 {pair_name} {pair_coeff}
 pair_coeff      * 3 none
@@ -121,7 +123,7 @@ timestep        {dt}
 variable        px equal mass(all)*vcm(all,x)
 variable        py equal mass(all)*vcm(all,y)
 variable        pz equal mass(all)*vcm(all,z)
-thermo_style    custom step v_px v_py v_pz f_bb[1] f_bb[2] f_bb[3]
+thermo_style    custom step v_px v_py v_pz f_bb[1] f_bb[2] f_bb[3] f_bb[7]
 thermo_modify   norm no flush yes format float %.17g
 thermo          {every}
 dump            frames all custom {every} frames.dump id type xu yu zu
@@ -144,7 +146,7 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
 
     data, r0, tri = build_system(box_um, radius_um)
     nf = int(np.sum(data.types != MEMBRANE_TYPE))
-    vmax = shell_velocity_um_per_us + 4.0 * fluid_velocity_um_per_us + 1e-3
+    vmax = max(1.0, shell_velocity_um_per_us + 4.0 * fluid_velocity_um_per_us)  # um/us: sets c0 and dt
     fluid = plasma(fluid_kind, spacing_um=1.0, max_velocity_um_per_us=vmax, viscosity_pa_s=viscosity_pa_s)
     if fluid_kind == "sdpd":
         pair_style, pair_coeff = fluid.pair_style_args, (f"{fluid.density_pg_per_um3!r} "
@@ -161,6 +163,11 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     t_equiv = fluid.particle_mass_pg * fluid_velocity_um_per_us**2 / kbt_micro(1.0)
     k_spring = 500.0  # pg/us^2 (harmonic K: E = K (r - r0)^2)
     bond_coeffs = "\n".join(f"bond_coeff      {i + 1} {k_spring!r} {float(r)!r}" for i, r in enumerate(r0))
+    from rbcsed.mesh import enclosed_volume, surface_area
+
+    verts0 = data.positions[nf:]
+    shape = {"A0": repr(float(surface_area(verts0, tri))), "V0": repr(float(enclosed_volume(verts0, tri))),
+             "ka": 2000.0, "kd": 500.0, "kv": 2000.0}  # pg/us^2, pg/us^2, pg/(um us^2): the shell keeps its shape
     drive = ""
     if drive_um_per_us2:
         m_fluid = nf * fluid.particle_mass_pg
@@ -170,7 +177,7 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
         drive = (f"fix             drive_membrane membrane addforce 0.0 0.0 {f_v!r}\n"
                  f"fix             drive_fluid fluid addforce 0.0 0.0 {f_f!r}")
         del m_fluid
-    text = INPUT.format(plugin=ensure_plugin(), pair_name=fluid.pair_style, bond_coeffs=bond_coeffs, pair_style=pair_style, pair_coeff=pair_coeff,
+    text = INPUT.format(plugin=ensure_plugin(), pair_name=fluid.pair_style, **shape, bond_coeffs=bond_coeffs, pair_style=pair_style, pair_coeff=pair_coeff,
                         skin=0.3, comm_cutoff=fluid.smoothing_length_um + 1.0, v_fluid_temp=repr(t_equiv),
                         seed=4711, vs=repr(shell_velocity_um_per_us), drive=drive,
                         position="yes" if correct_position else "no", dt=repr(fluid.dt_us), every=every,
@@ -195,9 +202,11 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     p = thermo[:, 1:4]
     v0 = np.asarray(data.velocities) if data.velocities is not None else None
     del v0
-    # momentum scale: total mass x the largest speed set at step 0 (a conservative lower bound of sum m |v|)
+    # momentum scale: total mass x the largest speed set at step 0, plus the momentum the drive gives the shell
     m_total = nf * fluid.particle_mass_pg + nv * data.masses[MEMBRANE_TYPE - 1]
-    scale = m_total * max(shell_velocity_um_per_us, fluid_velocity_um_per_us)
+    m_shell = nv * data.masses[MEMBRANE_TYPE - 1]
+    scale = float(m_total * max(shell_velocity_um_per_us, fluid_velocity_um_per_us)
+                  + m_shell * abs(drive_um_per_us2) * steps * fluid.dt_us)
     drift = float(np.max(np.linalg.norm(p - p[0], axis=1)) / scale)
     return BounceResult(n_fluid=nf, n_vertices=nv, steps=steps, collisions=float(thermo[-1, 5]),
                         rescues=float(thermo[-1, 6]), leaked=int(leaked.sum()), momentum_drift_rel=drift,

@@ -23,6 +23,7 @@ namespace {
 constexpr double BARY_TOL = 1e-9;    // a triangle's edges belong to both neighbours: tiny overlap, no gap
 constexpr int BISECTION_STEPS = 60;  // s in [0, 1] to ~1e-18: the root to rounding
 constexpr double MAX_BINS = 2.0e6;
+constexpr int MAX_PASSES = 8;        // bounces per particle and step; the last one stops the particle at the surface
 
 inline void sub3(const double *a, const double *b, double *c)
 {
@@ -83,14 +84,14 @@ struct Crossing {
     w[0] = 1.0 - w[1] - w[2];
   }
 
-  /* earliest s in [0, 1] where f changes sign and the particle is inside the triangle; -1 if none.
+  /* earliest s in [s0, 1] where f changes sign and the particle is inside the triangle; -1 if none.
      The cubic is split at the roots of f' into monotone pieces; each piece with a sign change has one root,
      found by bisection. */
-  double earliest_inside(double *w) const
+  double earliest_inside(double s0, double *w) const
   {
     double brk[4];
     int nb = 0;
-    brk[nb++] = 0.0;
+    brk[nb++] = s0;
     // f'(s) = c1 + 2 c2 s + 3 c3 s^2
     const double qa = 3.0 * c[3], qb = 2.0 * c[2], qc = c[1];
     double r[2];
@@ -108,7 +109,7 @@ struct Crossing {
     }
     if (nr == 2 && r[0] > r[1]) std::swap(r[0], r[1]);
     for (int k = 0; k < nr; k++)
-      if (r[k] > 0.0 && r[k] < 1.0) brk[nb++] = r[k];
+      if (r[k] > s0 && r[k] < 1.0) brk[nb++] = r[k];
     brk[nb++] = 1.0;
     for (int k = 0; k + 1 < nb; k++) {
       double lo = brk[k], hi = brk[k + 1];
@@ -136,7 +137,8 @@ struct Crossing {
 FixRBCBounceBack::FixRBCBounceBack(LAMMPS *_lmp, int narg, char **arg) :
     Fix(_lmp, narg, arg), angletype(0), frozen(0), correct_position(1), eps(1e-5), ntri_global(0), nmax_dv(0),
     nmax_hit(0), dv(nullptr), hit_s(nullptr), hit_w(nullptr), hit_j(nullptr), step_collisions(0.0),
-    total_collisions(0.0), total_rescues(0.0)
+    total_collisions(0.0), total_rescues(0.0), s_lo(nullptr), last_img(nullptr), hit_img(nullptr), extent(0.0),
+    total_unresolved(0.0)
 {
   int iarg = 3;
   while (iarg < narg) {
@@ -160,7 +162,7 @@ FixRBCBounceBack::FixRBCBounceBack(LAMMPS *_lmp, int narg, char **arg) :
   }
   for (int k = 0; k < 3; k++) impulse_mine[k] = impulse_total[k] = 0.0;
   vector_flag = 1;
-  size_vector = 6;
+  size_vector = 7;
   global_freq = 1;
   extvector = 0;
   comm_reverse = 3;
@@ -172,6 +174,9 @@ FixRBCBounceBack::~FixRBCBounceBack()
   memory->destroy(hit_s);
   memory->destroy(hit_w);
   memory->destroy(hit_j);
+  memory->destroy(s_lo);
+  memory->destroy(last_img);
+  memory->destroy(hit_img);
 }
 
 int FixRBCBounceBack::setmask()
@@ -230,6 +235,12 @@ void FixRBCBounceBack::grow_arrays()
     memory->destroy(hit_s);
     memory->destroy(hit_w);
     memory->destroy(hit_j);
+    memory->destroy(s_lo);
+    memory->destroy(last_img);
+    memory->destroy(hit_img);
+    memory->create(s_lo, nmax_hit, "rbc/bounceback:s_lo");
+    memory->create(last_img, nmax_hit, "rbc/bounceback:last_img");
+    memory->create(hit_img, nmax_hit, "rbc/bounceback:hit_img");
     memory->create(hit_s, nmax_hit, "rbc/bounceback:hit_s");
     memory->create(hit_w, 4 * nmax_hit, "rbc/bounceback:hit_w");
     memory->create(hit_j, 3 * nmax_hit, "rbc/bounceback:hit_j");
@@ -245,145 +256,73 @@ void FixRBCBounceBack::pre_force(int)
   grow_arrays();
   const double vscale = frozen ? 0.0 : 1.0;  // frozen vertices: not integrated, v = 0, x(t) = x(t + dt)
 
-  // owned fluid particles: bounding box of their new positions, largest displacement, bins
-  double plo[3] = {1e300, 1e300, 1e300}, phi[3] = {-1e300, -1e300, -1e300}, maxdisp = 0.0;
-  int nfluid = 0;
-  for (int i = 0; i < nlocal; i++) {
-    hit_s[i] = 2.0;
-    if (!(mask[i] & groupbit)) continue;
-    nfluid++;
-    for (int k = 0; k < 3; k++) {
-      plo[k] = std::min(plo[k], x[i][k]);
-      phi[k] = std::max(phi[k], x[i][k]);
-    }
-    maxdisp = std::max(maxdisp, dt * std::sqrt(dot3(v[i], v[i])));
-  }
-
-  // triangle images on this rank (pass 1: vertex triples and swept extent)
-  std::vector<int> img;
-  std::vector<double> box;  // lo[3], hi[3] per image
-  double extent = 0.0;
+  // triangle images on this rank: vertex triples (local/ghost indices) and swept boxes
+  img.clear();
+  box.clear();
+  extent = 0.0;
   const double *half = domain->prd_half;
   const int *periodic = domain->periodicity;
-  if (nfluid > 0) {
-    for (int t = 0; t < ntri_global; t++) {
-      const int m1 = atom->map(tri_tags[3 * t]), m2 = atom->map(tri_tags[3 * t + 1]),
-                m3 = atom->map(tri_tags[3 * t + 2]);
-      if (m1 < 0 || m2 < 0 || m3 < 0) continue;
-      for (int j1 = m1; j1 >= 0; j1 = atom->sametag[j1]) {
-        const int jv[3] = {j1, domain->closest_image(j1, m2), domain->closest_image(j1, m3)};
-        bool whole = true;
-        double lo[3], hi[3];
-        for (int k = 0; k < 3 && whole; k++) {
-          lo[k] = 1e300;
-          hi[k] = -1e300;
-          for (int a = 0; a < 3; a++) {
-            const double xn = x[jv[a]][k], xo = xn - vscale * dt * v[jv[a]][k];
-            lo[k] = std::min(lo[k], std::min(xn, xo));
-            hi[k] = std::max(hi[k], std::max(xn, xo));
-          }
-          // a missing image shows as an "edge" longer than half the box: the triangle is not whole here
-          if (periodic[k] && hi[k] - lo[k] > half[k]) whole = false;
-          if (lo[k] > phi[k] + maxdisp || hi[k] < plo[k] - maxdisp) whole = false;
+  for (int t = 0; t < ntri_global; t++) {
+    const int m1 = atom->map(tri_tags[3 * t]), m2 = atom->map(tri_tags[3 * t + 1]),
+              m3 = atom->map(tri_tags[3 * t + 2]);
+    if (m1 < 0 || m2 < 0 || m3 < 0) continue;
+    for (int j1 = m1; j1 >= 0; j1 = atom->sametag[j1]) {
+      const int jv[3] = {j1, domain->closest_image(j1, m2), domain->closest_image(j1, m3)};
+      bool whole = true;
+      double lo[3], hi[3];
+      for (int k = 0; k < 3 && whole; k++) {
+        lo[k] = 1e300;
+        hi[k] = -1e300;
+        for (int a = 0; a < 3; a++) {
+          const double xn = x[jv[a]][k], xo = xn - vscale * dt * v[jv[a]][k];
+          lo[k] = std::min(lo[k], std::min(xn, xo));
+          hi[k] = std::max(hi[k], std::max(xn, xo));
         }
-        if (!whole) continue;
-        img.insert(img.end(), jv, jv + 3);
-        box.insert(box.end(), lo, lo + 3);
-        box.insert(box.end(), hi, hi + 3);
-        for (int k = 0; k < 3; k++) extent = std::max(extent, hi[k] - lo[k]);
+        // a missing image shows as an "edge" longer than half the box: the triangle is not whole here
+        if (periodic[k] && hi[k] - lo[k] > half[k]) whole = false;
       }
+      if (!whole) continue;
+      img.insert(img.end(), jv, jv + 3);
+      box.insert(box.end(), lo, lo + 3);
+      box.insert(box.end(), hi, hi + 3);
+      for (int k = 0; k < 3; k++) extent = std::max(extent, hi[k] - lo[k]);
     }
   }
 
-  // bins of the owned fluid particles, at least one swept triangle + two displacements wide
-  const int nimg = (int) img.size() / 3;
-  double local_collisions = 0.0, local_rescues = 0.0;
-  for (int k = 0; k < 3; k++) impulse_mine[k] = 0.0;
-  if (nimg > 0) {
-    double binsize = extent + 2.0 * maxdisp + 1e-12;
-    for (;;) {
-      double total = 1.0;
-      for (int k = 0; k < 3; k++) {
-        bin_n[k] = std::max(1, (int) std::floor((phi[k] - plo[k]) / binsize));
-        total *= bin_n[k];
-      }
-      if (total <= MAX_BINS) break;
-      binsize *= 1.5;
-    }
-    for (int k = 0; k < 3; k++) {
-      bin_lo[k] = plo[k];
-      bin_w[k] = std::max((phi[k] - plo[k]) / bin_n[k], binsize);
-    }
-    bin_pad = maxdisp;
-    bin_head.assign(bin_n[0] * bin_n[1] * bin_n[2], -1);
-    bin_next.resize(nlocal);
-    for (int i = 0; i < nlocal; i++) {
-      if (!(mask[i] & groupbit)) continue;
-      int b[3];
-      for (int k = 0; k < 3; k++)
-        b[k] = std::min(bin_n[k] - 1, std::max(0, (int) ((x[i][k] - bin_lo[k]) / bin_w[k])));
-      const int id = (b[2] * bin_n[1] + b[1]) * bin_n[0] + b[0];
-      bin_next[i] = bin_head[id];
-      bin_head[id] = i;
-    }
-    for (int n = 0; n < nimg; n++) test_triangle(&img[3 * n], &box[6 * n], &box[6 * n + 3], dt);
-  }
-
-  // response: bounce-back of every particle at its earliest collision; vertex velocity changes into dv
+  // pass 1: every owned fluid particle on its whole path; later passes: the particles just bounced, on the rest of
+  // their (reflected) path, against the other triangles (a bounce near a fold or between two close membranes can
+  // send a particle through a neighbouring triangle)
   for (int i = 0; i < nall; i++) dv[i][0] = dv[i][1] = dv[i][2] = 0.0;
-  double **vest = atom->vest;
-  const double *rmass = atom->rmass, *mass = atom->mass;
-  const int *type = atom->type;
+  std::vector<int> cand;
   for (int i = 0; i < nlocal; i++) {
-    if (hit_s[i] > 1.0) continue;
-    const double s = hit_s[i], *w = &hit_w[4 * i], side0 = hit_w[4 * i + 3];
-    const int *j = &hit_j[3 * i];
-    double u[3] = {0.0, 0.0, 0.0}, xm[3] = {0.0, 0.0, 0.0};
-    for (int a = 0; a < 3; a++)
-      for (int k = 0; k < 3; k++) {
-        u[k] += w[a] * vscale * v[j[a]][k];
-        xm[k] += w[a] * x[j[a]][k];
-      }
-    double vn[3], xn[3];
-    for (int k = 0; k < 3; k++) {
-      const double xc = x[i][k] - (1.0 - s) * dt * v[i][k];  // collision point: x_old + s dt v
-      vn[k] = 2.0 * u[k] - v[i][k];
-      xn[k] = xc + (1.0 - s) * dt * vn[k];
-    }
-    // end-of-step side: at least eps on the particle's own side of the triangle, else the rescue position
-    double e1[3], e2[3], nrm[3], d[3];
-    sub3(x[j[1]], x[j[0]], e1);
-    sub3(x[j[2]], x[j[0]], e2);
-    cross3(e1, e2, nrm);
-    const double nlen = std::sqrt(dot3(nrm, nrm));
-    sub3(xn, x[j[0]], d);
-    if (nlen > 0.0 && side0 * dot3(nrm, d) < eps * nlen) {
-      for (int k = 0; k < 3; k++) xn[k] = xm[k] + side0 * eps * nrm[k] / nlen;
-      local_rescues += 1.0;
-    }
-    const double mi = rmass ? rmass[i] : mass[type[i]];
-    double dp[3];
-    for (int k = 0; k < 3; k++) {
-      dp[k] = mi * (vn[k] - v[i][k]);
-      if (vest) vest[i][k] += vn[k] - v[i][k];
-      v[i][k] = vn[k];
-      if (correct_position) x[i][k] = xn[k];
-      impulse_mine[k] -= dp[k];
-    }
-    if (!frozen)
-      for (int a = 0; a < 3; a++) {
-        const double mj = rmass ? rmass[j[a]] : mass[type[j[a]]];
-        for (int k = 0; k < 3; k++) dv[j[a]][k] -= w[a] * dp[k] / mj;
-      }
-    local_collisions += 1.0;
+    s_lo[i] = 0.0;
+    last_img[i] = -1;
+    if (mask[i] & groupbit) cand.push_back(i);
+  }
+  double local_collisions = 0.0, local_rescues = 0.0, local_unresolved = 0.0;
+  for (int k = 0; k < 3; k++) impulse_mine[k] = 0.0;
+  const int passes = correct_position ? MAX_PASSES : 1;  // `position no`: one reflection, nothing else
+  for (int pass = 0; pass < passes && !cand.empty(); pass++) {
+    detect(cand, dt);
+    std::vector<int> bounced;
+    for (int i : cand)
+      if (hit_s[i] <= 1.0) bounced.push_back(i);
+    const bool last = correct_position && pass == passes - 1;
+    if (last) local_unresolved += (double) bounced.size();
+    for (int i : bounced) local_rescues += bounce(i, dt, last);
+    local_collisions += (double) bounced.size();
+    cand.swap(bounced);
   }
 
-  double mine[5] = {local_collisions, local_rescues, impulse_mine[0], impulse_mine[1], impulse_mine[2]}, all[5];
-  MPI_Allreduce(mine, all, 5, MPI_DOUBLE, MPI_SUM, world);
+  double mine[6] = {local_collisions, local_rescues, impulse_mine[0], impulse_mine[1], impulse_mine[2],
+                    local_unresolved},
+         all[6];
+  MPI_Allreduce(mine, all, 6, MPI_DOUBLE, MPI_SUM, world);
   step_collisions = all[0];
   total_collisions += all[0];
   total_rescues += all[1];
   for (int k = 0; k < 3; k++) impulse_total[k] += all[2 + k];
+  total_unresolved += all[5];
   if (step_collisions > 0.0) {
     if (!frozen) {
       comm->reverse_comm(this);
@@ -394,11 +333,117 @@ void FixRBCBounceBack::pre_force(int)
   }
 }
 
-/* all owned fluid particles in the bins that the swept box [lo, hi] of one triangle image overlaps */
-void FixRBCBounceBack::test_triangle(const int *jv, const double *lo, const double *hi, double dt)
+/* earliest collision (hit_s <= 1, else 2) of each candidate particle with the triangle images, on the part
+   s > s_lo of its path x - (1 - s) dt v (for a bounced particle: the reflected path from its collision point) */
+void FixRBCBounceBack::detect(const std::vector<int> &cand, double dt)
+{
+  double **x = atom->x, **v = atom->v;
+  double plo[3] = {1e300, 1e300, 1e300}, phi[3] = {-1e300, -1e300, -1e300}, maxdisp = 0.0;
+  for (int i : cand) {
+    hit_s[i] = 2.0;
+    for (int k = 0; k < 3; k++) {
+      plo[k] = std::min(plo[k], x[i][k]);
+      phi[k] = std::max(phi[k], x[i][k]);
+    }
+    maxdisp = std::max(maxdisp, dt * std::sqrt(dot3(v[i], v[i])));
+  }
+  const int nimg = (int) img.size() / 3;
+  if (nimg == 0) return;
+  double binsize = extent + 2.0 * maxdisp + 1e-12;
+  for (;;) {
+    double total = 1.0;
+    for (int k = 0; k < 3; k++) {
+      bin_n[k] = std::max(1, (int) std::floor((phi[k] - plo[k]) / binsize));
+      total *= bin_n[k];
+    }
+    if (total <= MAX_BINS) break;
+    binsize *= 1.5;
+  }
+  for (int k = 0; k < 3; k++) {
+    bin_lo[k] = plo[k];
+    bin_w[k] = std::max((phi[k] - plo[k]) / bin_n[k], binsize);
+  }
+  bin_pad = maxdisp;
+  bin_head.assign(bin_n[0] * bin_n[1] * bin_n[2], -1);
+  bin_next.resize(atom->nlocal);
+  for (int i : cand) {
+    int b[3];
+    for (int k = 0; k < 3; k++)
+      b[k] = std::min(bin_n[k] - 1, std::max(0, (int) ((x[i][k] - bin_lo[k]) / bin_w[k])));
+    const int id = (b[2] * bin_n[1] + b[1]) * bin_n[0] + b[0];
+    bin_next[i] = bin_head[id];
+    bin_head[id] = i;
+  }
+  for (int n = 0; n < nimg; n++) {
+    const double *lo = &box[6 * n], *hi = &box[6 * n + 3];
+    bool away = false;
+    for (int k = 0; k < 3; k++)
+      if (lo[k] > phi[k] + maxdisp || hi[k] < plo[k] - maxdisp) away = true;
+    if (!away) test_triangle(n, dt);
+  }
+}
+
+/* bounce-back of particle i at its collision hit_s[i]; returns 1 if it needed the rescue position (always taken
+   with `stop`: the particle ends the step at the triangle's material point, eps on its own side) */
+int FixRBCBounceBack::bounce(int i, double dt, bool stop)
+{
+  double **x = atom->x, **v = atom->v, **vest = atom->vest;
+  const double *rmass = atom->rmass, *mass = atom->mass;
+  const int *type = atom->type;
+  const double vscale = frozen ? 0.0 : 1.0;
+  const double s = hit_s[i], *w = &hit_w[4 * i], side0 = hit_w[4 * i + 3];
+  const int *j = &hit_j[3 * i];
+  double u[3] = {0.0, 0.0, 0.0}, xm[3] = {0.0, 0.0, 0.0};
+  for (int a = 0; a < 3; a++)
+    for (int k = 0; k < 3; k++) {
+      u[k] += w[a] * vscale * v[j[a]][k];
+      xm[k] += w[a] * x[j[a]][k];
+    }
+  double vn[3], xn[3];
+  for (int k = 0; k < 3; k++) {
+    const double xc = x[i][k] - (1.0 - s) * dt * v[i][k];  // collision point
+    vn[k] = 2.0 * u[k] - v[i][k];
+    xn[k] = xc + (1.0 - s) * dt * vn[k];
+  }
+  // end-of-step side: at least eps on the particle's own side of the triangle, else the rescue position
+  int rescued = 0;
+  double e1[3], e2[3], nrm[3], d[3];
+  sub3(x[j[1]], x[j[0]], e1);
+  sub3(x[j[2]], x[j[0]], e2);
+  cross3(e1, e2, nrm);
+  const double nlen = std::sqrt(dot3(nrm, nrm));
+  sub3(xn, x[j[0]], d);
+  if (nlen > 0.0 && (stop || side0 * dot3(nrm, d) < eps * nlen)) {
+    for (int k = 0; k < 3; k++) xn[k] = xm[k] + side0 * eps * nrm[k] / nlen;
+    rescued = 1;
+  }
+  const double mi = rmass ? rmass[i] : mass[type[i]];
+  double dp[3];
+  for (int k = 0; k < 3; k++) {
+    dp[k] = mi * (vn[k] - v[i][k]);
+    if (vest) vest[i][k] += vn[k] - v[i][k];
+    v[i][k] = vn[k];
+    if (correct_position) x[i][k] = xn[k];
+    impulse_mine[k] -= dp[k];
+  }
+  if (!frozen)
+    for (int a = 0; a < 3; a++) {
+      const double mj = rmass ? rmass[j[a]] : mass[type[j[a]]];
+      for (int k = 0; k < 3; k++) dv[j[a]][k] -= w[a] * dp[k] / mj;
+    }
+  // the rest of the path starts at the collision; with the position correction off it restarts at 0
+  s_lo[i] = correct_position ? s : 0.0;
+  last_img[i] = hit_img[i];
+  return rescued;
+}
+
+/* the binned candidates near triangle image n */
+void FixRBCBounceBack::test_triangle(int n, double dt)
 {
   double **x = atom->x, **v = atom->v;
   const double vscale = frozen ? 0.0 : 1.0;
+  const int *jv = &img[3 * n];
+  const double *lo = &box[6 * n], *hi = &box[6 * n + 3];
   const int *nbin = bin_n;
   int b0[3], b1[3];
   for (int k = 0; k < 3; k++) {
@@ -423,6 +468,7 @@ void FixRBCBounceBack::test_triangle(const int *jv, const double *lo, const doub
     for (int by = b0[1]; by <= b1[1]; by++)
       for (int bx = b0[0]; bx <= b1[0]; bx++)
         for (int i = bin_head[(bz * nbin[1] + by) * nbin[0] + bx]; i >= 0; i = bin_next[i]) {
+          if (n == last_img[i]) continue;
           double dp[3], xo[3];
           bool apart = false;
           for (int k = 0; k < 3 && !apart; k++) {
@@ -436,12 +482,14 @@ void FixRBCBounceBack::test_triangle(const int *jv, const double *lo, const doub
             cr.qo[k] = (xo[k] - xa[k]) + da[k];  // p0 - a0 = (x_p - dp) - (x_a - da)
           }
           cr.coefficients();
-          const double f0 = cr.f(0.0), f1 = cr.f(1.0);
+          const double s0 = s_lo[i];
+          const double f0 = cr.f(s0), f1 = cr.f(1.0);
           if (!(f0 * f1 < 0.0)) continue;
           double w[3];
-          const double s = cr.earliest_inside(w);
+          const double s = cr.earliest_inside(s0, w);
           if (s < 0.0 || s >= hit_s[i]) continue;
           hit_s[i] = s;
+          hit_img[i] = n;
           hit_w[4 * i] = w[0];
           hit_w[4 * i + 1] = w[1];
           hit_w[4 * i + 2] = w[2];
@@ -479,6 +527,7 @@ double FixRBCBounceBack::compute_vector(int n)
   if (n == 0) return step_collisions;
   if (n == 1) return total_collisions;
   if (n == 2) return total_rescues;
+  if (n == 6) return total_unresolved;
   return impulse_total[n - 3];
 }
 

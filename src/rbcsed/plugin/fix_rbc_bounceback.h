@@ -38,9 +38,14 @@
    no (no position correction: a deliberately broken reflection that leaks, for tests), eps D (distance units, the
    rescue offset; default 1e-5).
 
-   Global vector (6): collisions this step, collisions since the fix was defined, rescues since then, and the
+   A bounce near a fold, or between two close membranes, can send the particle through another triangle on the rest
+   of its step: the bounced particles are tested again on their reflected path (s > s*, not against the triangle
+   just hit), up to 8 bounces per step; the 8th (a particle trapped in a narrow fold) ends the particle's step at
+   the triangle's material point, eps on its own side, and is counted as "unresolved" (a diagnostic).
+
+   Global vector (7): collisions this step, collisions since the fix was defined, rescues since then, the
    momentum given to the triangles since then (x, y, z; divided by the elapsed time it is the mean force of the fluid
-   on a frozen wall). */
+   on a frozen wall), particles stopped at their 8th bounce in a step since then. */
 #ifndef RBCSED_FIX_RBC_BOUNCEBACK_H
 #define RBCSED_FIX_RBC_BOUNCEBACK_H
 
@@ -79,9 +84,17 @@ class FixRBCBounceBack : public Fix {
 
   void gather_triangles();
   void grow_arrays();
-  double bin_lo[3], bin_w[3], bin_pad;  // bins of the owned fluid particles (this step)
+  double *s_lo;                 // per owned atom: the part s > s_lo of the path is tested (after a bounce: s*)
+  int *last_img, *hit_img;      // per owned atom: triangle image of the last bounce, of the earliest collision
+  std::vector<int> img;         // triangle images on this rank: 3 local/ghost vertex indices each
+  std::vector<double> box;      // their swept boxes (lo[3], hi[3])
+  double extent;                // largest swept box edge
+  double bin_lo[3], bin_w[3], bin_pad;  // bins of the candidate particles
   int bin_n[3];
-  void test_triangle(const int *jv, const double *lo, const double *hi, double dt);
+  double total_unresolved;
+  void detect(const std::vector<int> &cand, double dt);
+  int bounce(int i, double dt, bool stop);
+  void test_triangle(int n, double dt);
 };
 
 }    // namespace LAMMPS_NS
