@@ -114,3 +114,74 @@ def test_pre_validation_friction_slips():
     arr = shell_array(0.125, 12, 1.1)
     r = measure_shell(arr, gamma_rule="pair_at_dx", relax_times=20.0, sample_times=1.0)
     assert r.rel_err > 1.0, r.as_dict()
+
+
+# --- bounce-back coupling (plugin fix rbc/bounceback + thin WCA core + short friction) ------------------------------
+
+BB_KW = dict(skin_sigma_um=0.2, skin_gamma_factor=1.0, friction_cutoff_um=2.0, cross_membrane_sph=False)
+"""The bounce-back coupling measured in docs/fluid.md: WCA sigma 0.2 um (a numerical core only), the slip-length
+friction rule with cutoff 2 dx, no SPH contact across the membrane (the cytoplasm sees the plasma only through the
+membrane)."""
+
+ZH_TOL = 0.05
+"""Issue 13, 5.1: k/a^2 within 5 % of Zick & Homsy with a = the vertex radius. Measured at 12 spacings per box:
++1.3 % (phi 0.125), -4.3 % (0.216), -1.2 % (0.34), -5.5 % (0.064; at 16 spacings: see docs/fluid.md). The skin
+coupling gives k/a^2(R_v) 2-4x the reference, pure bounce-back without friction +310 %."""
+
+OFFSET_TOL_PER_SPACING = 0.15
+"""Issue 13, 2: the no-slip surface within 0.15 dx of the membrane (measured -0.014 to +0.07 um at dx = 1 um)."""
+
+
+def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
+    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+
+    arr = bounceback_shell_array(0.125, 12, 1.1)
+    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
+    assert abs(r.rel_err) <= ZH_TOL, r.as_dict()
+    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.as_dict()
+    assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
+    assert abs(r.drift_rel) < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("phi, resolution", [(0.064, 16), (0.216, 12), (0.34, 12)])
+def test_bounceback_shell_arrays_slow(phi, resolution):
+    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+
+    arr = bounceback_shell_array(phi, resolution, 1.1)
+    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
+    assert abs(r.rel_err) <= ZH_TOL, r.as_dict()
+    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.as_dict()
+    assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
+
+
+def test_bounceback_without_friction_slips():
+    """Bounce-back alone makes the membrane impermeable but, in a deterministic SPH fluid that barely moves at the
+    wall, imposes no tangential stress (and SPH across the membrane drags the cytoplasm along): the check must see
+    it (measured k/a^2 4.1x Zick & Homsy)."""
+    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+
+    arr = bounceback_shell_array(0.125, 12, 1.1)
+    r = measure_bounceback_shell(arr, relax_times=4.0, sample_times=0.5)
+    assert r.rel_err > 0.5, r.as_dict()
+    assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
+
+
+SLIP_TOL_PER_SPACING = 0.1
+"""Issue 13, 2: the slip length of a flat membrane <= 0.1 dx."""
+
+
+def test_flat_membrane_slip_length():
+    from rbcsed.coupling_check import measure_flat_slip
+
+    r = measure_flat_slip(6.0)
+    assert abs(r.slip_per_spacing) <= SLIP_TOL_PER_SPACING, r
+    assert r.leak == 0
+
+
+def test_flat_membrane_weak_friction_slips():
+    """A tenth of the rule's friction must show as slip beyond the bar (the test can fail)."""
+    from rbcsed.coupling_check import measure_flat_slip
+
+    r = measure_flat_slip(6.0, gamma_factor=0.1)
+    assert r.slip_per_spacing > SLIP_TOL_PER_SPACING, r
