@@ -282,6 +282,15 @@ class CouplingParameters:
     temperature 0, i.e. the Morris fluid). False: mainline ``lj/cut`` + ``dpd/tstat`` (needed for the thermal SDPD
     fluid: the friction's matching noise). Both give the same forces (tests/test_fluid_coupling.py); rbc/noslip costs
     ~1/3 of the pair (benchmarks/scene_speed.py, docs/scenes.md "Speed")."""
+    bounceback_group: str = ""
+    """Non-empty (``method="bounceback"``): the fluid group that the plugin's ``fix rbc/bounceback`` reflects off
+    the membrane triangles (``blocks/coupling.lmp.j2`` adds the fix)."""
+    separate_fluids: str = ""
+    """With bounce-back: the "I J" plasma and cytoplasm types that do not interact by SPH across the membrane (the
+    template writes ``pair_coeff I J none`` after the fluid block)."""
+    fluid_exclusion_um: float = 0.0
+    """With bounce-back: lattice sites closer than this to a membrane vertex are left empty when a scene is
+    composed (the skin coupling's is rbcsed.scene.compose.FLUID_EXCLUSION_PER_SIGMA x sigma)."""
 
     @property
     def pair_style_args(self) -> str:
@@ -374,10 +383,31 @@ def coupling_timestep_limit_us(coupling: CouplingParameters, fluid: FluidParamet
     return math.inf if rate <= 0.0 else COUPLING_STABILITY_FRACTION * 2.0 / rate
 
 
+COUPLING_METHODS = ("skin", "bounceback")
+"""``skin``: WCA skin + friction (the fluid stays ~1 sigma outside the vertices); ``bounceback``: the plugin's fix
+rbc/bounceback on the triangles + a thin WCA core + short-range friction (docs/fluid.md, issue 13)."""
+
+BOUNCEBACK_WCA_SIGMA_PER_SPACING = 0.2
+"""Bounce-back coupling: WCA sigma in fluid spacings, a numerical core only (impermeability is the fix's)."""
+
+BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING = 2.0
+"""Bounce-back coupling: friction cutoff in fluid spacings. Measured on the SC shell array at phi 0.125, 12 spacings
+(rbcsed.coupling_check.measure_bounceback_shell, slip-length rule, sigma 0.2 dx): k/a^2(R_v) +21 % at rc = 1.5 dx,
++1.3 % at 2 dx; with SPH across the membrane -33 % at rc = h = 3 dx. Chosen at that one case; the other phi and the
+flat-membrane slip length are the validation (docs/fluid.md)."""
+
+BOUNCEBACK_LATTICE_GAP_PER_SPACING = 0.5
+"""Bounce-back coupling: lattice sites within this many spacings of a vertex are left empty when a scene is
+composed. The scene minimises the membrane energy with the fluid held still before the run (no bounce-back during
+a minimisation): with 0.25 dx the relaxing membranes of a phi 0.2 scene swept over 2 of 2674 plasma sites. The SPH
+fluid closes the gap within a few steps."""
+
+
 def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_types: str, membrane_edge_um: float,
                         wca_sigma_um: float | None = None, dpd_cutoff_um: float | None = None,
                         gamma_rule: str = "slip_length", slip_length_um: float | None = None,
-                        seed: int = 8812) -> CouplingParameters:
+                        seed: int = 8812, method: str = "skin", bounceback_group: str = "fluid",
+                        separate_fluids: str = "") -> CouplingParameters:
     """No-slip, impermeable coupling between fluid particles and membrane vertices (documented rules, not fits):
 
     - WCA sigma = ``WCA_SIGMA_PER_EDGE`` = 0.75 mean edge lengths (default): a fluid particle crossing the middle of
@@ -411,8 +441,23 @@ def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_ty
     - temperature: the fluid's for SDPD (fluctuation-dissipation), 0 (friction only) for the Morris fluid.
     - LAMMPS form: for the Morris fluid the plugin's ``pair_style rbc/noslip`` (the same WCA + friction forces in one
       pass without random numbers); for SDPD ``lj/cut`` + ``dpd/tstat`` (see :class:`CouplingParameters`).
+
+    ``method="bounceback"`` (issue 13; off by default): impermeability from the plugin's fix rbc/bounceback on the
+    membrane triangles (group ``bounceback_group``), so the WCA is only a numerical core,
+    sigma = ``BOUNCEBACK_WCA_SIGMA_PER_SPACING`` dx, the friction cutoff ``BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING``
+    dx with the same slip-length rule (z0 = sigma), plasma and cytoplasm (``separate_fluids`` "I J") do not interact
+    by SPH across the membrane, and the lattice leaves sites within ``BOUNCEBACK_LATTICE_GAP_PER_SPACING`` dx of a
+    vertex empty. Validated: SC shell arrays within 5 % of Zick & Homsy with a = the vertex radius, flat-membrane
+    slip length -0.09 to -0.04 dx (docs/fluid.md "Bounce-back coupling").
     """
+    if method not in COUPLING_METHODS:
+        raise ParameterError("method", method, f"must be one of {', '.join(COUPLING_METHODS)}")
     edge = check_range("membrane_edge_um", membrane_edge_um, 0.0, None, low_inclusive=False, unit="um")
+    if method == "bounceback":
+        if wca_sigma_um is None:
+            wca_sigma_um = BOUNCEBACK_WCA_SIGMA_PER_SPACING * fluid.spacing_um
+        if dpd_cutoff_um is None:
+            dpd_cutoff_um = BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING * fluid.spacing_um
     sigma = WCA_SIGMA_PER_EDGE * edge if wca_sigma_um is None else check_range(
         "wca_sigma_um", wca_sigma_um, 0.0, None, low_inclusive=False, unit="um")
     if gamma_rule not in GAMMA_RULES:
@@ -450,4 +495,7 @@ def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_ty
         temperature_K=fluid.temperature_K if fluid.kind == "sdpd" else 0.0,
         seed=seed,
         plugin_style=fluid.kind != "sdpd",
+        bounceback_group=bounceback_group if method == "bounceback" else "",
+        separate_fluids=separate_fluids if method == "bounceback" else "",
+        fluid_exclusion_um=BOUNCEBACK_LATTICE_GAP_PER_SPACING * dx if method == "bounceback" else 0.0,
     )

@@ -232,7 +232,8 @@ def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
 
     return coupling_parameters(fluid, fluid_types=f"{FLUID_OUT_TYPE}*{FLUID_IN_TYPE}",
                                membrane_types=str(atom_types(True)["membrane"]), membrane_edge_um=edge_um,
-                               seed=spec.seed + 1)
+                               seed=spec.seed + 1, method=spec.fluid.coupling, bounceback_group="fluid",
+                               separate_fluids=f"{FLUID_OUT_TYPE} {FLUID_IN_TYPE}")
 
 
 def choose_timestep(spec: SceneSpec, mesh, coeffs, vertex_mass: float, fluid,
@@ -312,6 +313,8 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     if fluid is not None:
         # no fluid site inside the fluid-membrane WCA core (rbcsed.fluid.coupling_parameters: sigma = 0.75 edge)
         exclusion = max(0.5 * spec.fluid.spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
+        if coupling.bounceback_group:  # bounce-back (issue 13): the fluid reaches the triangles after the start
+            exclusion = max(exclusion, coupling.fluid_exclusion_um)
         fluid_x, inside = fluid_lattice(packing, spec.fluid.spacing_um, exclusion_um=exclusion)
         fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
     n_fluid = len(fluid_x)

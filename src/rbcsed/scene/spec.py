@@ -115,15 +115,19 @@ class FluidSpec:
     ``none`` is an implicit solvent: membrane vertices feel a Langevin thermostat of damping time
     ``langevin_damp_us`` and no hydrodynamics (right for equilibrium structure, where hydrodynamics does not change
     the Boltzmann distribution). ``spacing_um`` is the fluid particle spacing (issue 4's resolution parameter).
+    ``coupling``: the fluid-membrane coupling, ``skin`` (WCA skin + friction, the default) or ``bounceback`` (the
+    plugin's fix rbc/bounceback on the triangles; rbcsed.fluid.coupling_parameters, docs/fluid.md, issue 13).
     """
 
     kind: str = "none"
     spacing_um: float = 1.0
     viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
     langevin_damp_us: float = 1.0
+    coupling: str = "skin"
 
     def validate(self) -> None:
         _choice("fluid.kind", self.kind, FLUID_KINDS)
+        _choice("fluid.coupling", self.coupling, ("skin", "bounceback"))
         check_range("fluid.spacing_um", self.spacing_um, 0.2, 2.0, unit="um")
         check_range("fluid.viscosity_mPa_s", self.viscosity_mPa_s, 0.5, 10.0, unit="mPa s")
         check_range("fluid.langevin_damp_us", self.langevin_damp_us, 1e-3, 1e4, low_inclusive=False, unit="us")
