@@ -1,0 +1,58 @@
+"""Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, issue 13; off by default): the
+rendered input carries fix rbc/bounceback and no SPH between plasma and cytoplasm, the timestep is no smaller than
+with the skin coupling, and a short run is healthy with no fluid particle crossing a membrane (the scene's own
+winding-number leakage check, rbcsed.scene.health)."""
+
+import re
+
+import pytest
+
+from rbcsed.scene.cellshape import cell_template, mean_edge_um
+from rbcsed.scene.compose import compose
+from rbcsed.scene.packing import pack
+from rbcsed.scene.run import run_scene
+from rbcsed.scene.spec import SceneSpec
+
+BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, "seed": 3,
+        "run": {"n_steps": 200, "pack_steps": 1000}, "kind": "sedimentation",
+        "gravity": {"enabled": True, "amplification": 1000.0}, "fluid": {"kind": "morris"},
+        "output": {"thermo_every": 50, "trajectory_every": 50, "series_every": 10, "restart_every": 1000}}
+
+
+@pytest.fixture(scope="module")
+def packing():
+    mesh = cell_template(162)
+    return pack(mesh, 0.2, 14.0, 3, sigma_um=0.75 * mean_edge_um(mesh), compress_steps=1000)
+
+
+def _scene(packing, coupling, kind="morris", n_steps=200):
+    spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": kind, "coupling": coupling},
+                                                     "run": {"n_steps": n_steps}})
+    return compose(spec, packing=packing)
+
+
+def test_bounceback_scene_input_and_timestep(packing):
+    skin, bb = _scene(packing, "skin"), _scene(packing, "bounceback")
+    text = bb.input_text()
+    assert re.search(r"^fix\s+rbc_bounceback fluid rbc/bounceback vertices moving$", text, re.M)
+    assert re.search(r"^pair_coeff\s+1 2 none$", text, re.M)
+    assert text.index("pair_coeff      1 2 none") > text.index("sph/taitwater/morris 1.0205")
+    assert "rbc_bounceback" not in skin.input_text()
+    # the friction's stability limit is what limits both; the bounce-back coupling's is higher (measured 0.0292
+    # vs 0.0251 us): the step is no smaller than today's
+    assert bb.params["dt_us"] >= skin.params["dt_us"]
+    # the fluid fills the space up to 0.5 dx from the vertices, not 1.05 sigma = 0.87 um: more plasma
+    assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]
+    with pytest.raises(Exception, match="fluid.coupling"):
+        SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": "morris", "coupling": "glue"}}).validate()
+
+
+@pytest.mark.parametrize("kind, np_ranks", [("morris", 1), pytest.param("morris", 2, marks=pytest.mark.slow),
+                                            pytest.param("sdpd", 1, marks=pytest.mark.slow)])
+def test_bounceback_scene_runs_healthy_without_leakage(packing, tmp_path, kind, np_ranks):
+    scene = _scene(packing, "bounceback", kind=kind)
+    scene.write(tmp_path / "scene")
+    h = run_scene(tmp_path / "scene", np=np_ranks)
+    assert h["status"] == "ok", {k: h.get(k) for k in ("cause", "message")}
+    leak = h["leakage"]
+    assert leak["outside_to_inside"] == 0 and leak["inside_to_outside"] == 0, leak
