@@ -13,6 +13,11 @@ Prints one JSON line: {"benchmark": "coupling_sphere_array", "cases": [...], "wo
     nice -n 19 .venv/bin/python benchmarks/coupling_sphere_array.py                 # default coupling, full set
     nice -n 19 .venv/bin/python benchmarks/coupling_sphere_array.py --variants      # + cutoff / friction variants
     nice -n 19 .venv/bin/python benchmarks/coupling_sphere_array.py --quick --scene-cost   # + scene cost per cutoff
+    nice -n 19 .venv/bin/python benchmarks/coupling_sphere_array.py --bounceback   # bounce-back coupling, a = R_v
+
+With ``--bounceback`` the cases are BOUNCEBACK_CASES with the bounce-back coupling (plugin fix rbc/bounceback, WCA
+core 0.2 um, slip-length friction with cutoff 2 um, no SPH across the membrane; rbcsed.coupling_check
+.measure_bounceback_shell), graded against Zick & Homsy with a = the vertex radius at the 5 % bar of issue 13.
 """
 
 from __future__ import annotations
@@ -120,13 +125,34 @@ def scene_cost(cutoffs_um=(None, 1.5, 2.0, 3.0), steps: int = 300, repeats: int 
             "variants": out}
 
 
+BOUNCEBACK_CASES = [(0.064, 16), (0.125, 12), (0.216, 12), (0.34, 12)]
+BOUNCEBACK_BAR_REL_ERR = 0.05
+
+
+def run_bounceback_case(phi, resolution, edge=1.1):
+    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+
+    arr = bounceback_shell_array(phi, resolution, edge)
+    r = measure_bounceback_shell(arr, relax_times=10.0, skin_sigma_um=0.2, skin_gamma_factor=1.0,
+                                 friction_cutoff_um=2.0, cross_membrane_sph=False)
+    return r.as_dict()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", action="store_true", help="also run the cutoff / friction variants at phi 0.125, "
                                                             "resolution 16")
     ap.add_argument("--quick", action="store_true", help="only phi 0.125 at resolution 16")
     ap.add_argument("--scene-cost", action="store_true", help="also the scene's cost per step per friction cutoff")
+    ap.add_argument("--bounceback", action="store_true", help="the bounce-back coupling's cases (a = R_v)")
     args = ap.parse_args(argv)
+    if args.bounceback:
+        out = [run_bounceback_case(*c) for c in BOUNCEBACK_CASES]
+        worst = max(abs(c["rel_err"]) for c in out)
+        print(json.dumps({"benchmark": "coupling_sphere_array --bounceback", "cases": out, "worst_abs_rel_err": worst,
+                          "bar": BOUNCEBACK_BAR_REL_ERR, "ok": worst <= BOUNCEBACK_BAR_REL_ERR,
+                          "load_average_1min": os.getloadavg()[0]}))
+        return 0
     cases = [DEFAULT_CASES[0]] if args.quick else DEFAULT_CASES
     out = [run_case(*c) for c in cases]
     if args.variants:
