@@ -132,3 +132,24 @@ def test_cli_permeability(tmp_path, capsys):
     assert main(["analyze", "permeability-table", str(out), str(out), "--out", str(table)]) == 0
     assert table.read_text().splitlines()[0].startswith("phi,k_um2,k_err_um2")
     assert main(["analyze", "permeability", str(tmp_path / "none.dat"), str(meta), "--json"]) == 2
+
+
+def test_k_from_the_plasmas_volume_flux(tmp_path):
+    """Issue 13: with the columns v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) and v_gplasma_z (the drive per
+    actual plasma volume) k = U eta / G_plasma, whatever phi says. Case: the plasma fills only 0.5 of the box (a
+    skin doubles the cells' volume at mesh phi 0.3): U = 0.5 v, G = F / (0.5 V) = G_mesh (0.7 / 0.5); the mesh-phi
+    formula overstates k by (0.7/0.5)^2 = 1.96 (issue 13's 'mixes two volume fractions')."""
+    from rbcsed.permeability import darcy_k_um2
+
+    series, meta = run_files(tmp_path, rel_noise=0.0)
+    cols = read_ave_time(series)
+    g_plasma = G * 0.7 / 0.5
+    cols["v_usup_z"] = 0.5 * cols["v_vrel_z"]
+    cols["v_gplasma_z"] = np.full(len(cols["TimeStep"]), g_plasma)
+    write_ave_time(series, cols)
+    r = permeability_from_run(series, meta)
+    k_flux = 0.5 * V_INF * ETA / g_plasma
+    assert r.k_um2 == pytest.approx(k_flux, rel=1e-3)
+    assert K_TRUE / r.k_um2 == pytest.approx(1.96, rel=1e-3)
+    assert darcy_k_um2(0.5 * V_INF, ETA, g_plasma) == pytest.approx(k_flux, rel=1e-12)
+    assert darcy_permeability_um2(V_INF, G, PHI, ETA) == pytest.approx(darcy_k_um2((1 - PHI) * V_INF, ETA, G))

@@ -48,8 +48,8 @@ from rbcsed.errors import ParameterError, check_range
 from rbcsed.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
-from rbcsed.permeability import (AgainstReference, lattice_sites, particle_reynolds_number, read_ave_time,
-                                 relaxation_time_us)
+from rbcsed.permeability import (AgainstReference, darcy_k_um2, lattice_sites, particle_reynolds_number,
+                                 read_ave_time, relaxation_time_us)
 from rbcsed.plugin import ensure_plugin
 from rbcsed.stats import block_average
 from rbcsed.stokes_flow import zick_homsy_sc_k_over_a2
@@ -356,7 +356,8 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
         cpu_ms = _cpu_ms_per_step(res)
     v = values[:, 0]
     v_cyto = float(values[:, 1].mean() / v.mean()) if values.shape[1] > 1 else 0.0
-    k_series = (1.0 - array.phi) * nu * v / g / (a * a)
+    k_series = darcy_k_um2((1.0 - array.phi) * v, fluid.viscosity_pg_per_um_us,
+                           fluid.density_pg_per_um3 * g) / (a * a)
     est = block_average(k_series)
     half = len(k_series) // 2
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)
@@ -574,7 +575,7 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         log = res.log_text()
     u = values[:, 0]
     v_cyto = float(values[:, 2].mean() / values[:, 1].mean())
-    k_series = nu * u / g / (a * a)
+    k_series = darcy_k_um2(u, fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g) / (a * a)
     est = block_average(k_series)
     half = len(k_series) // 2
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)

@@ -68,12 +68,22 @@ FREE_SOUND_SPEED = True
 
 # --- Darcy conventions ------------------------------------------------------------------------------------------
 
+def darcy_k_um2(superficial_velocity_um_per_us, viscosity_pg_per_um_us, pressure_gradient_pg_per_um2_us2):
+    """Darcy's law, the one definition of the package: k = U eta / G (Darras et al., seed paper, Eq. 3 and Fig. 3b),
+    U the superficial velocity of the fluid relative to the solid (volume flux per box cross-section; from particles:
+    U = sum_i V_i (v_i - v_solid) / V_box, V_i = m_i / rho_i each particle's own volume), G the driving pressure
+    gradient (for a body-force drive: the force on the fluid per unit fluid volume, :func:`drive_pressure_gradient`).
+    Units: um^2 from um/us, pg/(um us) and pg/(um^2 us^2); elementwise on arrays."""
+    return np.asarray(superficial_velocity_um_per_us) * viscosity_pg_per_um_us / \
+        np.asarray(pressure_gradient_pg_per_um2_us2)
+
+
 def darcy_permeability_um2(relative_velocity_um_per_us: float, solid_fraction: float,
                            viscosity_pg_per_um_us: float, pressure_gradient_pg_per_um2_us2: float) -> float:
-    """k = (1 - phi) v_rel eta / (dP/dz) (Darras et al., seed paper, Fig. 3b): Darcy's law with the superficial
-    velocity (1 - phi) v_rel. Units: um^2 from um/us, pg/(um us) and pg/(um^2 us^2) (force per volume)."""
-    return (1.0 - solid_fraction) * relative_velocity_um_per_us * viscosity_pg_per_um_us / \
-        pressure_gradient_pg_per_um2_us2
+    """k = (1 - phi) v_rel eta / (dP/dz): :func:`darcy_k_um2` with the superficial velocity estimated as
+    (1 - phi) v_rel (exact when the fluid fills the volume fraction 1 - phi at its rest density)."""
+    return darcy_k_um2((1.0 - solid_fraction) * relative_velocity_um_per_us, viscosity_pg_per_um_us,
+                       pressure_gradient_pg_per_um2_us2)
 
 
 def drive_pressure_gradient(total_fluid_force: float, fluid_volume_um3: float) -> float:

@@ -46,6 +46,11 @@ from rbcsed.units import KG_PER_M3_TO_MICRO_DENSITY
 
 VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
+SUPERFICIAL_COLUMN = "v_usup_z"
+"""Optional (issue 13): U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's
+actual volume flux. With it (and ``v_gplasma_z``, the drive per actual plasma volume) k = U eta / G_plasma
+(:func:`rbcsed.permeability.darcy_k_um2`), which does not need phi."""
+GPLASMA_COLUMN = "v_gplasma_z"
 STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
 RBC_EQUIVALENT_RADIUS_UM = 2.82
@@ -87,8 +92,12 @@ def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeabil
 
 def darcy_permeability_um2(vrel_um_per_us, body_force_density_micro, phi, viscosity_mPa_s):
     """k = (1 - phi) v_rel eta / G (Darras et al. 2022, Eq. 3 / Fig. 3b), in um^2, with eta in mPa s (= micro
-    viscosity pg/(um us)) and G in pg/(um^2 us^2); works elementwise on arrays."""
-    return (1.0 - phi) * np.asarray(vrel_um_per_us) * viscosity_mPa_s / np.asarray(body_force_density_micro)
+    viscosity pg/(um us)) and G in pg/(um^2 us^2); works elementwise on arrays. The package's one Darcy law is
+    :func:`rbcsed.permeability.darcy_k_um2` (k = U eta / G); this is it with U = (1 - phi) v_rel."""
+    from rbcsed.permeability import darcy_k_um2
+
+    return darcy_k_um2((1.0 - phi) * np.asarray(vrel_um_per_us, dtype=float), viscosity_mPa_s,
+                       body_force_density_micro)
 
 
 @dataclass
@@ -129,7 +138,8 @@ def load_metadata(path) -> dict:
 
 def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_mPa_s, dt_us,
                              wall_s, equilibration_us=None, gravity_amplification=1.0, labels=None,
-                             n_blocks=None, density_kg_per_m3=None) -> PermeabilityResult:
+                             n_blocks=None, density_kg_per_m3=None, superficial_um_per_us=None,
+                             plasma_gradient_micro=None) -> PermeabilityResult:
     """k of one run from its series (see the module docstring); samples before ``equilibration_us`` are dropped
     (default: the first 20 %). ``steady`` is False when the means of the two halves of the production part differ
     by more than 3 combined standard errors (``drift_sigma`` says by how many).
@@ -137,7 +147,10 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U = (1 - phi)
     |<v_rel>| the superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition
     of van der Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.permeability);
-    rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.fluid). Re << 1: the Stokes regime Darcy's law assumes."""
+    rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.fluid). Re << 1: the Stokes regime Darcy's law assumes.
+
+    With ``superficial_um_per_us`` (the series U of the plasma's actual volume flux) and ``plasma_gradient_micro``
+    (G per actual plasma volume), k = U eta / G (issue 13) and U is the Reynolds number's velocity."""
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -151,7 +164,14 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         equilibration_us = DEFAULT_EQUILIBRATION_FRACTION * t_us[-1]
     equilibration_us = check_range("equilibration_us", equilibration_us, 0.0, None, unit="us")
     keep = t_us >= equilibration_us
-    k_t = darcy_permeability_um2(np.asarray(vrel_um_per_us, dtype=float)[keep], fb[keep], phi, eta)
+    if superficial_um_per_us is not None:
+        from rbcsed.permeability import darcy_k_um2
+
+        u_sup = np.asarray(superficial_um_per_us, dtype=float)[keep]
+        gp = np.broadcast_to(np.asarray(plasma_gradient_micro, dtype=float), step.shape)[keep]
+        k_t = darcy_k_um2(u_sup, eta, gp)
+    else:
+        k_t = darcy_permeability_um2(np.asarray(vrel_um_per_us, dtype=float)[keep], fb[keep], phi, eta)
     if k_t.size < 16:
         raise ParameterError("production samples", int(k_t.size),
                              "must be >= 16 after the equilibration (longer run or denser fix ave/time)")
@@ -159,7 +179,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     if density_kg_per_m3 is None:
         from rbcsed.fluid import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3
     rho = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3")
-    superficial = (1.0 - phi) * abs(float(np.mean(np.asarray(vrel_um_per_us, dtype=float)[keep])))
+    superficial = (abs(float(np.mean(u_sup))) if superficial_um_per_us is not None
+                   else (1.0 - phi) * abs(float(np.mean(np.asarray(vrel_um_per_us, dtype=float)[keep]))))
     # micro units: rho pg/um^3 = 1e-3 kg/m^3 x ..., eta pg/(um us) = mPa s
     reynolds = rho * KG_PER_M3_TO_MICRO_DENSITY * superficial * 2.0 * RBC_EQUIVALENT_RADIUS_UM / eta
     half = k_t.size // 2
@@ -181,8 +202,13 @@ def production_series(series_path, metadata_path):
     t_us = (step - step[0]) * float(meta["dt_us"])
     eq = meta.get("equilibration_us", DEFAULT_EQUILIBRATION_FRACTION * t_us[-1])
     keep = t_us >= eq
-    k_t = darcy_permeability_um2(vrel[keep], np.broadcast_to(fb, step.shape)[keep], float(meta["phi"]),
-                                 float(meta["viscosity_mPa_s"]))
+    if SUPERFICIAL_COLUMN in cols and GPLASMA_COLUMN in cols:
+        from rbcsed.permeability import darcy_k_um2
+
+        k_t = darcy_k_um2(cols[SUPERFICIAL_COLUMN][keep], float(meta["viscosity_mPa_s"]), cols[GPLASMA_COLUMN][keep])
+    else:
+        k_t = darcy_permeability_um2(vrel[keep], np.broadcast_to(fb, step.shape)[keep], float(meta["phi"]),
+                                     float(meta["viscosity_mPa_s"]))
     return t_us[keep], k_t, meta
 
 
@@ -209,11 +235,14 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
     cols, meta = read_ave_time(series_path), load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
     labels = {k: v for k, v in meta.items() if k not in _META_KEYS and isinstance(v, (str, int, float, bool))}
+    flux = SUPERFICIAL_COLUMN in cols and GPLASMA_COLUMN in cols
     return permeability_from_series(
         step, vrel, fb, phi=meta["phi"], viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"],
         wall_s=meta["wall_s"], equilibration_us=meta.get("equilibration_us"),
         gravity_amplification=meta.get("gravity_amplification", 1.0), labels=labels, n_blocks=n_blocks,
-        density_kg_per_m3=meta.get("density_kg_per_m3"))
+        density_kg_per_m3=meta.get("density_kg_per_m3"),
+        superficial_um_per_us=cols[SUPERFICIAL_COLUMN] if flux else None,
+        plasma_gradient_micro=cols[GPLASMA_COLUMN] if flux else None)
 
 
 def permeability_table(results):

@@ -315,7 +315,8 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         exclusion = max(0.5 * spec.fluid.spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
         if coupling.bounceback_group:  # bounce-back (issue 13): the fluid reaches the triangles after the start
             exclusion = max(exclusion, coupling.fluid_exclusion_um)
-        fluid_x, inside = fluid_lattice(packing, spec.fluid.spacing_um, exclusion_um=exclusion)
+        fluid_x, inside = fluid_lattice(packing, spec.fluid.spacing_um, exclusion_um=exclusion,
+                                        faces=bool(coupling.bounceback_group))
         fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
     n_fluid = len(fluid_x)
     atom_style = "hybrid sph molecular" if fluid is not None else "molecular"
@@ -379,10 +380,14 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     return Scene(spec, packing, components, data, topology, params, coeffs, derived)
 
 
-def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float) -> tuple[np.ndarray, np.ndarray]:
+def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
+                  faces: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Fluid particles on a simple cubic lattice of ``spacing_um`` filling the periodic box (the lattice constant
     is adjusted so that an integer number of sites fits), minus the sites within ``exclusion_um`` of a membrane
-    vertex. Returns (positions, inside), ``inside`` marking the sites inside a cell (cytoplasm)."""
+    vertex (with ``faces``, also of a triangle centroid or edge midpoint: for an edge l, every site closer than
+    ~sqrt(exclusion^2 - (0.29 l)^2) to a triangle goes, which the bounce-back coupling needs because the start-up
+    minimisation moves the membranes without bouncing the fluid). Returns (positions, inside), ``inside`` marking
+    the sites inside a cell (cytoplasm)."""
     from scipy.spatial import cKDTree
 
     from rbcsed.leakage import inside_any_cell
@@ -393,6 +398,15 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float) -> t
     g = (np.arange(n) + 0.5) * a
     sites = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
     xm = np.mod(packing.wrapped()[0], L)
+    if faces:  # triangle centroids and edge midpoints of every cell (unwrapped per cell, then wrapped)
+        nv_ = packing.template.nv
+        tri = packing.template.triangles
+        pts = [xm]
+        for i in range(packing.n_cells):
+            v = packing.positions_um[i * nv_:(i + 1) * nv_]
+            t = v[tri]
+            pts += [t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]), 0.5 * (t[:, 2] + t[:, 0])]
+        xm = np.mod(np.vstack(pts), L)
     tree = cKDTree(xm, boxsize=L)
     d, _ = tree.query(np.mod(sites, L), k=1)
     sites = sites[d > exclusion_um]
