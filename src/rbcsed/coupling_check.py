@@ -421,10 +421,13 @@ laid out, so that no particle starts on a triangle; the SPH fluid closes the gap
 
 
 def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = 1.0,
-                           gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING) -> ShellArray:
+                           gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING,
+                           scene_exclusion: bool = False) -> ShellArray:
     """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L (``phi`` is the vertex-sphere
     fraction), fluid on the lattice minus the sites within ``gap_per_spacing`` dx of the sphere r = R_v; inside is
-    cytoplasm (winding number)."""
+    cytoplasm (winding number). ``scene_exclusion``: instead, the scenes' bounce-back rule
+    (rbcsed.scene.compose.fluid_lattice with faces: no site within 0.5 dx of a vertex, a triangle centroid or an edge
+    midpoint)."""
     from rbcsed.leakage import inside_closed_surface
 
     phi = check_range("phi", phi, *PHI_RANGE)
@@ -440,8 +443,20 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
     verts, tri = membrane_sphere(nv, r_v)
     verts = verts + box / 2.0
     sites = lattice_sites(resolution, spacing_um)
-    r = np.linalg.norm(sites - box / 2.0, axis=1)
-    sites = sites[np.abs(r - r_v) > gap_per_spacing * spacing_um]
+    if scene_exclusion:
+        from scipy.spatial import cKDTree
+
+        from rbcsed.fluid import BOUNCEBACK_LATTICE_GAP_PER_SPACING
+
+        t = verts[tri]
+        samples = np.vstack([verts, t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]),
+                             0.5 * (t[:, 2] + t[:, 0])])
+        d, _ = cKDTree(np.mod(samples, box), boxsize=box).query(np.mod(sites, box), k=1)
+        gap_per_spacing = BOUNCEBACK_LATTICE_GAP_PER_SPACING
+        sites = sites[d > gap_per_spacing * spacing_um]
+    else:
+        r = np.linalg.norm(sites - box / 2.0, axis=1)
+        sites = sites[np.abs(r - r_v) > gap_per_spacing * spacing_um]
     inside = inside_closed_surface(sites, verts, tri, box_um=box)
     return ShellArray(resolution, spacing_um, r_v, verts, tri, sites, inside, mean_edge_um(verts, tri),
                       gap_per_spacing * spacing_um, phi)

@@ -396,11 +396,14 @@ BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING = 2.0
 +1.3 % at 2 dx; with SPH across the membrane -33 % at rc = h = 3 dx. Chosen at that one case; the other phi and the
 flat-membrane slip length are the validation (docs/fluid.md)."""
 
-BOUNCEBACK_LATTICE_GAP_PER_SPACING = 0.5
-"""Bounce-back coupling: lattice sites within this many spacings of a vertex are left empty when a scene is
-composed. The scene minimises the membrane energy with the fluid held still before the run (no bounce-back during
-a minimisation): with 0.25 dx the relaxing membranes of a phi 0.2 scene swept over 2 of 2674 plasma sites. The SPH
-fluid closes the gap within a few steps."""
+BOUNCEBACK_LATTICE_GAP_PER_SPACING = 0.35
+"""Bounce-back coupling: lattice sites within this many spacings of a vertex, a triangle centroid or an edge
+midpoint are left empty when a scene is composed (rbcsed.scene.compose.fluid_lattice with faces). The scene
+minimises the membrane energy with the fluid held still before the run (no bounce-back during a minimisation):
+from the vertices only, 0.25 dx let the relaxing membranes of a phi 0.2 scene sweep over 2 of 2674 plasma sites and
+0.5 dx over 1 of 2256 (2 ranks). The SPH fluid does not close such a gap (its density follows the continuity
+equation): 0.5 dx from vertices and faces leaves k/a^2 of the SC shell array +8.5 % high, 0.35 dx +1.3 % (the same
+sites as the radial 0.25 dx gap of rbcsed.coupling_check)."""
 
 
 def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_types: str, membrane_edge_um: float,

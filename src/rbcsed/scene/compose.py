@@ -313,8 +313,8 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     if fluid is not None:
         # no fluid site inside the fluid-membrane WCA core (rbcsed.fluid.coupling_parameters: sigma = 0.75 edge)
         exclusion = max(0.5 * spec.fluid.spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
-        if coupling.bounceback_group:  # bounce-back (issue 13): the fluid reaches the triangles after the start
-            exclusion = max(exclusion, coupling.fluid_exclusion_um)
+        if coupling.bounceback_group:  # bounce-back (issue 13): the fluid reaches the triangles
+            exclusion = coupling.fluid_exclusion_um
         fluid_x, inside = fluid_lattice(packing, spec.fluid.spacing_um, exclusion_um=exclusion,
                                         faces=bool(coupling.bounceback_group))
         fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
