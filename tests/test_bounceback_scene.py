@@ -42,7 +42,7 @@ def test_bounceback_scene_input_and_timestep(packing):
     # vs 0.0251 us): the step is no smaller than today's
     assert bb.params["dt_us"] >= skin.params["dt_us"]
     # the fluid fills the space up to 0.35 dx from the triangles, not 1.05 sigma = 0.87 um from the vertices
-    assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]  # measured 2286 vs 1665
+    assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]  # measured 2249 vs 1665
     with pytest.raises(Exception, match="fluid.coupling"):
         SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": "morris", "coupling": "glue"}}).validate()
 
