@@ -117,6 +117,8 @@ class FluidSpec:
     the Boltzmann distribution). The default damping is weak (2 ms): a cell then moves ballistically at its thermal
     speed, the fastest decorrelation of the cell positions the membrane's timestep allows
     (:mod:`rbcsed.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle spacing.
+    ``coupling``: the fluid-membrane coupling, ``skin`` (WCA skin + friction, the default) or ``bounceback`` (the
+    plugin's fix rbc/bounceback on the triangles; rbcsed.fluid.coupling_parameters, docs/fluid.md).
 
     ``time_mapping_S`` (explicit fluid only): the plasma and cytoplasm viscosities are divided by S in the
     simulation and every time is mapped back, t_phys = S t_sim (Stokes-flow time mapping,
@@ -129,9 +131,11 @@ class FluidSpec:
     viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
     langevin_damp_us: float = 2000.0
     time_mapping_S: float = 1.0
+    coupling: str = "skin"
 
     def validate(self) -> None:
         _choice("fluid.kind", self.kind, FLUID_KINDS)
+        _choice("fluid.coupling", self.coupling, ("skin", "bounceback"))
         check_range("fluid.spacing_um", self.spacing_um, 0.2, 2.0, unit="um")
         check_range("fluid.viscosity_mPa_s", self.viscosity_mPa_s, 0.5, 10.0, unit="mPa s")
         check_range("fluid.langevin_damp_us", self.langevin_damp_us, 1e-3, 1e5, low_inclusive=False, unit="us")
