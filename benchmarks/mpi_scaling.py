@@ -18,7 +18,7 @@ two independent cores; on this KVM guest two busy vCPUs slow each other). ``effi
 ceiling is the part MPI itself loses (communication, load imbalance, reductions).
 
 Cost at paper scale: core-seconds per atom-step (1 rank) x the atoms of a paper scene (this scene's atoms scaled by
-(L_paper / L)^3 at the same phi and resolution) x its run length (the rendered scene's ``run.n_steps``, i.e. the preset's) -> core-hours
+(L_paper / L)^3 at the same phi and resolution) x its run length (the rendered scene's ``derived.n_steps``, i.e. the preset's) -> core-hours
 per scene, and per sweep (the preset's sweep size). An extrapolation from a measured step, stated as such.
 
 Prints ONE JSON line.
@@ -79,7 +79,7 @@ def scene_info(scene_dir: Path, preset: str) -> dict:
     cfg = load_config(REPO / "config" / "config.yaml", overrides={"preset": preset})
     return {"n_cells": derived["n_cells"], "n_fluid": derived["n_fluid_atoms"], "dt_us": derived["dt_us"],
             "dt_limited_by": derived.get("dt_limited_by"), "L_um": derived["box_edge_um"],
-            "n_steps_preset": resolved["spec"]["run"]["n_steps"],
+            "n_steps_preset": derived["n_steps"],
             "sweep_runs": len(sweep_points(cfg))}
 
 
