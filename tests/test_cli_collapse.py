@@ -149,7 +149,7 @@ def test_fit_undetermined_parameters_are_null_and_said(inprocess, tmp_path):
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["missing.csv", "--phi0", "0.45"], "FILE"),
+    (["missing.csv", "--phi0", "0.45"], "missing.csv"),
     (["REC", "--phi0", "1.3"], "phi0"),
     (["REC"], "phi0"),
     (["REC", "--phi0", "0.45", "--bootstrap", "-3"], "bootstrap"),

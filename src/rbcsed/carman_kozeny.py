@@ -67,6 +67,12 @@ def _check_data(phi, k, k_err):
         raise ParameterError("k_um2", k.tolist(), "must all be finite and > 0")
     if np.any(~np.isfinite(k_err)) or np.any(k_err <= 0):
         raise ParameterError("k_err_um2", k_err.tolist(), "must all be finite and > 0 (weighted least squares)")
+    n_phi = np.unique(phi).size
+    if n_phi < 3:
+        raise ParameterError("phi", sorted(set(phi.tolist())), f"must hold >= 3 distinct hematocrits to fit 2 "
+                             f"parameters with a chi^2 (the table has {n_phi}: the fit is degenerate)")
+    if np.ptp(k) == 0:
+        raise ParameterError("k_um2", float(k[0]), "must vary with phi: all values are equal (degenerate fit)")
     return phi, k, k_err
 
 
@@ -100,16 +106,12 @@ def fit_carman_kozeny(phi, k_um2, k_err_um2) -> CarmanKozenyFit:
 
 
 def read_table(path):
-    """The k(phi) table (CSV with columns ``phi,k_um2,k_err_um2``, others ignored) as three arrays."""
-    import pandas as pd
+    """The k(phi) table (CSV with columns ``phi,k_um2,k_err_um2``, others ignored) as three arrays
+    (:func:`rbcsed.inputs.read_csv`: missing columns, non-numbers, empty cells and NaN/inf are refused)."""
+    from rbcsed.inputs import read_csv
 
-    try:
-        df = pd.read_csv(path)
-    except (FileNotFoundError, OSError):
-        raise ParameterError("table", str(path), "must be an existing CSV file") from None
-    missing = [c for c in ("phi", "k_um2", "k_err_um2") if c not in df.columns]
-    if missing:
-        raise ParameterError("table columns", list(df.columns), f"must include {', '.join(missing)}")
+    df = read_csv(path, "k(phi) table", numeric=("phi", "k_um2", "k_err_um2"),
+                  optional_numeric=("gravity_amplification",))
     return df["phi"].to_numpy(float), df["k_um2"].to_numpy(float), df["k_err_um2"].to_numpy(float)
 
 

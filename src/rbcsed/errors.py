@@ -66,3 +66,33 @@ def check_range(
             parts.append(f"{'<=' if high_inclusive else '<'} {high:g}{u}")
         raise ParameterError(name, value, "must be " + " and ".join(parts))
     return x
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity; inside a SLURM allocation, at least the tasks it holds)."""
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    for var in ("SLURM_NTASKS", "SLURM_NPROCS"):
+        try:
+            cores = max(cores, int(os.environ.get(var, "")))
+        except ValueError:
+            pass
+    return cores
+
+
+def check_mpi_ranks(name: str, value: Any, *, oversubscribe: bool = False) -> int:
+    """An MPI rank count: an integer >= 1, at most :func:`available_cores` unless ``oversubscribe``."""
+    if isinstance(value, bool) or as_float(name, value) != int(as_float(name, value)):
+        raise ParameterError(name, value, "must be an integer number of MPI ranks")
+    n = int(as_float(name, value))
+    if n < 1:
+        raise ParameterError(name, value, "must be >= 1")
+    cores = available_cores()
+    if n > cores and not oversubscribe:
+        raise ParameterError(name, value, f"must be <= {cores}, the cores available (pass --oversubscribe to run "
+                                          "more ranks than cores)")
+    return n

@@ -99,16 +99,17 @@ def read_recordings(path, *, phi0=None, h0_m=None) -> list[Recording]:
     """
     import pandas as pd
 
+    from rbcsed.inputs import read_csv
+
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError("FILE", str(path), "must be an existing CSV file")
-    try:
-        frame = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ParameterError("FILE", str(path), f"must be a readable CSV file ({exc})") from None
-    frame.columns = [str(c).strip() for c in frame.columns]
+    # missing file, directory, empty, not a CSV, missing columns, non-numbers, inf: one line naming file and column
+    from rbcsed.inputs import numeric_column
+
+    frame = read_csv(path, "ESR recording", optional_numeric=("phi0", "h0_m", "h0_mm"))
     t_col = _column(frame, list(TIME_COLUMNS), "time")
     h_col = _column(frame, list(HEIGHT_COLUMNS), "height")
+    for col in (t_col, h_col):  # empty cells allowed (those rows are dropped); non-numbers and inf are not
+        frame[col] = numeric_column(path, frame, col, allow_missing=True)
     if phi0 is not None and "phi0" in frame.columns:
         raise ParameterError("phi0", phi0, "give phi0 either as an option or as a CSV column, not both")
     if h0_m is not None and ("h0_m" in frame.columns or "h0_mm" in frame.columns):
@@ -154,6 +155,16 @@ def check_recording(t_s, h_m, *, phi0, h0_m):
     order = np.argsort(t, kind="stable")
     if np.ptp(t) <= 0:
         raise ParameterError("t", float(t[0]), "the recording must span a time interval")
+    if np.ptp(h) == 0:
+        raise ParameterError("h", float(h[0]), "all heights are equal: a recording of a collapse must fall with time")
+    # heights that rise significantly (trend > 3 standard errors; noise about a flat line is a recording made
+    # before t0, for which the fit reports what is not determined)
+    dt = t - t.mean()
+    slope, icept = np.polyfit(dt, h, 1)
+    slope_err = math.sqrt(float(np.sum((h - slope * dt - icept) ** 2)) / max(t.size - 2, 1) / float(np.sum(dt**2)))
+    if slope > 3.0 * slope_err:
+        raise ParameterError("h", f"trend {slope:+.3g} m/s", "heights must fall with time (the interface sinks; "
+                             "for a plasma layer that grows use a dh_m or dh_mm column)")
     return t[order], h[order], phi0_f, h0_f
 
 
@@ -388,6 +399,9 @@ def fit_recording(t_s, h_m, *, phi0, h0_m=units.PAPER_H0_M, drho_kg_per_m3=units
     sigma_r = max(mad_sigma, sigma0)
     outliers = np.abs(r) > OUTLIER_THRESHOLD_SIGMA * sigma_r if loss != "linear" else np.zeros(t.size, bool)
     inl = ~outliers
+    if int(inl.sum()) < MIN_POINTS:
+        raise ParameterError("h", f"{int(inl.sum())} of {t.size} points within {OUTLIER_THRESHOLD_SIGMA:g} sigma",
+                             f"the collapse model must follow >= {MIN_POINTS} points of the recording (is it one?)")
     final = _least_squares(t[inl], h[inl], phys, robust.x, bounds, "linear", 1.0)
     theta = final.x
     p = phys.params(theta)

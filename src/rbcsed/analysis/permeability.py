@@ -53,26 +53,12 @@ RBC_EQUIVALENT_RADIUS_UM = 2.82
 
 
 def read_ave_time(path) -> dict[str, np.ndarray]:
-    """Columns of a LAMMPS ``fix ave/time`` (mode scalar) text file by name, from its last header comment line."""
-    path = Path(path)
-    if not path.is_file():
-        raise ParameterError("time series", str(path), "must be an existing fix ave/time file")
-    names, rows = None, []
-    for line in path.read_text().splitlines():
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            if not rows:
-                names = s.lstrip("#").split()
-            continue
-        rows.append([float(v) for v in s.split()])
-    if names is None or not rows:
-        raise ParameterError("time series", str(path), "must have a '# TimeStep ...' header and data rows")
-    data = np.array(rows, dtype=float)
-    if data.shape[1] != len(names):
-        raise ParameterError("time series columns", names, f"must match the {data.shape[1]} data columns")
-    return {name: data[:, k] for k, name in enumerate(names)}
+    """Columns of a LAMMPS ``fix ave/time`` (mode scalar) text file by name, from its last header comment line
+    (:func:`rbcsed.inputs.read_ave_time`: short rows, non-numbers, NaN/inf and a TimeStep that does not increase are
+    refused)."""
+    from rbcsed.inputs import read_ave_time as read
+
+    return read(path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
 
 
 def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeability series") -> None:
@@ -116,15 +102,29 @@ class PermeabilityResult:
         return d
 
 
+_NUMBER = {"type": "number"}
+METADATA_SCHEMA = {
+    "type": "object",
+    "required": ["phi", "viscosity_mPa_s", "dt_us", "wall_s"],
+    "properties": {
+        "phi": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
+        "viscosity_mPa_s": {"type": "number", "exclusiveMinimum": 0},
+        "dt_us": {"type": "number", "exclusiveMinimum": 0},
+        "wall_s": {"type": "number", "minimum": 0},
+        "equilibration_us": {"type": ["number", "null"], "minimum": 0},
+        "body_force_density_micro": {"type": ["number", "null"], "exclusiveMinimum": 0},
+        "gravity_amplification": {"type": ["number", "null"], "minimum": 1},
+        "density_kg_per_m3": {"type": ["number", "null"], "exclusiveMinimum": 0},
+    },
+}
+"""The run metadata beside ``permeability.dat`` (:func:`rbcsed.scene.run.permeability_metadata`)."""
+
+
 def load_metadata(path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise ParameterError("run metadata", str(path), "must be an existing JSON file")
-    meta = json.loads(path.read_text())
-    for key in ("phi", "viscosity_mPa_s", "dt_us", "wall_s"):
-        if key not in meta:
-            raise ParameterError(f"run metadata key {key!r}", None, f"must be present in {path}")
-    return meta
+    from rbcsed.inputs import read_json
+
+    meta = read_json(path, "run metadata", schema=METADATA_SCHEMA)
+    return {k: v for k, v in meta.items() if v is not None or k not in METADATA_SCHEMA["properties"]}
 
 
 def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_mPa_s, dt_us,
@@ -143,6 +143,12 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
     wall_s = check_range("wall_s", wall_s, 0.0, None, unit="s")
     step = np.asarray(step, dtype=float)
+    if step.size < 2 or np.any(np.diff(step) <= 0):
+        raise ParameterError("TimeStep", step[:3].tolist(), "must increase from sample to sample")
+    for name, x in (("v_vrel_z", vrel_um_per_us), ("body force density", body_force_density_micro)):
+        x = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(x)):
+            raise ParameterError(name, float(x[~np.isfinite(x)].flat[0]), "must be finite in every sample")
     t_us = (step - step[0]) * dt_us
     fb = np.broadcast_to(np.asarray(body_force_density_micro, dtype=float), step.shape)
     if np.any(fb <= 0):
@@ -155,6 +161,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     if k_t.size < 16:
         raise ParameterError("production samples", int(k_t.size),
                              "must be >= 16 after the equilibration (longer run or denser fix ave/time)")
+    if n_blocks is not None:
+        n_blocks = int(check_range("n_blocks", n_blocks, 2, k_t.size))
     est = block_average(k_t, n_blocks=n_blocks)
     if density_kg_per_m3 is None:
         from rbcsed.fluid import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3

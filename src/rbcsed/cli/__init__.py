@@ -28,7 +28,14 @@ COMMAND_MODULES = [
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse exits with code 2 on bad arguments already; keep that and the one-line message."""
+    """argparse exits with code 2 on bad arguments already; keep that, but print one line (no usage block)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,10 +53,23 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from rbcsed.lammps.run import Interrupted
+
     try:
         return int(args.func(args) or 0)
+    except Interrupted as exc:  # a LAMMPS run was stopped with rbcsed (it is not left running)
+        print(f"rbcsed: {exc}; LAMMPS was stopped", file=sys.stderr)
+        return 128 + exc.signum
     except ParameterError as exc:
-        print(f"rbcsed: error: {exc}", file=sys.stderr)
+        print(f"rbcsed: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rbcsed: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # an output path that cannot be written (no such folder, no permission, disk full)
+        if exc.filename is None:
+            raise
+        print(f"rbcsed: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 2
     except SimulationFailed as exc:
         print(f"rbcsed: simulation failed: {exc}", file=sys.stderr)

@@ -39,18 +39,49 @@ def dump_json(doc) -> str:
 
 def contact_cutoff_from_spec(path) -> float:
     """``attraction.cutoff_um`` of a scene spec (YAML, or the ``scene.json`` of ``rbcsed scene render``)."""
-    import yaml
+    from rbcsed.errors import as_float
+    from rbcsed.inputs import InputError, read_yaml
 
-    path = Path(path)
-    if not path.is_file():
-        raise ParameterError("--spec", str(path), "must be an existing scene spec file")
-    spec = yaml.safe_load(path.read_text())  # JSON is YAML
-    if isinstance(spec, dict) and "spec" in spec:  # scene.json of 'rbcsed scene render' nests the spec
+    spec = read_yaml(path, "--spec")  # JSON is YAML
+    if "spec" in spec:  # scene.json of 'rbcsed scene render' nests the spec
         spec = spec["spec"]
     try:
-        return float(spec["attraction"]["cutoff_um"])
-    except (KeyError, TypeError, ValueError):
-        raise ParameterError("--spec", str(path), "must hold attraction.cutoff_um") from None
+        value = spec["attraction"]["cutoff_um"]
+    except (KeyError, TypeError):
+        raise InputError(path, "key attraction.cutoff_um", "is missing (needed for the contact cutoff)") from None
+    if isinstance(value, (str, bool)):
+        raise InputError(path, "key attraction.cutoff_um", "must be a number", value, show_value=True)
+    return as_float(f"{path}: attraction.cutoff_um", value)
+
+
+def check_axes(text: str) -> tuple[str, ...]:
+    """``--axes``: a non-empty set of x, y, z, each at most once."""
+    axes = tuple(str(text).strip().lower())
+    if not axes or any(a not in "xyz" for a in axes) or len(set(axes)) != len(axes):
+        raise ParameterError("--axes", text, "must be one or more of x, y, z, each once (e.g. xy)")
+    return axes
+
+
+def check_frames(start, stop, step) -> None:
+    """``--start/--stop/--step`` of a trajectory analysis: frame indices >= 0, start < stop, step >= 1."""
+    for name, value in (("--start", start), ("--stop", stop)):
+        if value is not None and value < 0:
+            raise ParameterError(name, value, "must be >= 0 (a frame index)")
+    if step is not None and step < 1:
+        raise ParameterError("--step", step, "must be >= 1")
+    if start is not None and stop is not None and stop <= start:
+        raise ParameterError("--stop", stop, f"must be > --start = {start}")
+
+
+_NUMBER = {"type": "number"}
+PERMEABILITY_RESULT_SCHEMA = {
+    "type": "object",
+    "required": ["phi", "k_um2", "k_err_um2"],
+    "properties": {"phi": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
+                   "k_um2": {"type": ["number", "null"]}, "k_err_um2": {"type": ["number", "null"]},
+                   "wall_s": _NUMBER, "gravity_amplification": _NUMBER},
+}
+"""What 'rbcsed analyze permeability --out' writes and 'permeability-table' needs (null: not determined)."""
 
 
 def register(subparsers) -> None:
@@ -102,7 +133,7 @@ def register(subparsers) -> None:
 
 def run_percolation(args) -> int:
     from rbcsed.analysis.percolation import Percolation
-    from rbcsed.analysis.universe import open_scene
+    from rbcsed.inputs import open_trajectory
 
     if args.cutoff is not None:
         cutoff = args.cutoff
@@ -111,8 +142,11 @@ def run_percolation(args) -> int:
     else:
         cutoff = DEFAULT_CONTACT_CUTOFF_UM
     check_range("--cutoff", cutoff, 0.0, None, low_inclusive=False, unit="um")
-    axes = tuple(args.axes)
-    u = open_scene(args.topology, args.trajectory, atom_style=args.atom_style)
+    axes = check_axes(args.axes)
+    check_frames(args.start, args.stop, args.step)
+    u = open_trajectory(args.topology, args.trajectory, atom_style=args.atom_style)
+    if args.start is not None and args.start >= len(u.trajectory):
+        raise ParameterError("--start", args.start, f"must be < the {len(u.trajectory)} frames of {args.trajectory}")
     perc = Percolation(u, cutoff_um=cutoff, percolation_axes=axes).run(args.start, args.stop, args.step)
     res = perc.results
     doc = {
@@ -152,6 +186,8 @@ def run_percolation(args) -> int:
 def run_permeability(args) -> int:
     from rbcsed.analysis.permeability import permeability_from_run
 
+    if args.n_blocks is not None and args.n_blocks < 2:
+        raise ParameterError("--n-blocks", args.n_blocks, "must be >= 2 (an error needs two blocks)")
     r = permeability_from_run(args.series, args.metadata, n_blocks=args.n_blocks).as_dict()
     if args.out:
         Path(args.out).write_text(dump_json(r) + "\n")
@@ -166,12 +202,10 @@ def run_permeability(args) -> int:
 def run_permeability_table(args) -> int:
     from rbcsed.analysis.permeability import combine_seeds, permeability_table
 
-    rows = []
-    for path in args.results:
-        p = Path(path)
-        if not p.is_file():
-            raise ParameterError("result", str(p), "must be an existing JSON of 'rbcsed analyze permeability'")
-        rows.append(json.loads(p.read_text()))
+    from rbcsed.inputs import read_json
+
+    rows = [read_json(path, "result JSON of 'rbcsed analyze permeability'", schema=PERMEABILITY_RESULT_SCHEMA)
+            for path in args.results]
     table = permeability_table(rows)
     if args.combine_seeds:
         table = combine_seeds(table)
@@ -201,11 +235,17 @@ def run_convergence(args) -> int:
         rows += convergence.error_vs_time_from_series("k_um2", k_t, sample_dt_us=dt, wall_s=wall,
                                                       equilibration_wall_s=eq_wall, kind="mean")
     if args.p is not None:
+        from rbcsed.inputs import read_csv
+
         if args.frame_dt_us is None or args.wall_s is None:
             raise ParameterError("--frame-dt-us/--wall-s", None, "are needed with --p")
-        frames = pd.read_csv(args.p)
-        if "percolating" not in frames:
-            raise ParameterError("--p", args.p, "must have a 'percolating' column")
+        check_range("--frame-dt-us", args.frame_dt_us, 0.0, None, low_inclusive=False, unit="us")
+        check_range("--wall-s", args.wall_s, 0.0, None, unit="s")
+        frames = read_csv(args.p, "--p per-frame CSV", numeric=["percolating"], min_rows=2)
+        bad = ~frames["percolating"].isin([0, 1])
+        if bad.any():
+            raise ParameterError(f"{args.p}: column 'percolating' line {int(bad.to_numpy().argmax()) + 2}",
+                                 frames["percolating"][bad].iloc[0], "must be 0 or 1")
         rows += convergence.error_vs_time_from_series("p_percolating", frames["percolating"].to_numpy(float),
                                                       sample_dt_us=args.frame_dt_us, wall_s=args.wall_s,
                                                       kind="fraction")

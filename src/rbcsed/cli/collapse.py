@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed import units
-from rbcsed.errors import ParameterError, as_float
+from rbcsed.errors import ParameterError, as_float, check_range
 
 DEFAULT_OUT_DIR = Path("results") / "collapse_fit"
+MAX_BOOTSTRAP = 100_000
 
 
 def _add_physics(p) -> None:
@@ -89,7 +90,7 @@ def run_curve(args) -> int:
 
     params = collapse.validate_parameters(
         phi0=args.phi0, phim=args.phim, gamma=args.gamma, t0_s=args.t0, h0_m=args.h0, **_physics(args))
-    t = np.array([as_float("t", x) for x in args.t])
+    t = np.array([check_range("t", x, 0.0, None, unit="s (time since the tube was filled)") for x in args.t])
     state = collapse.solve(t, params)
     if args.json:
         print(json.dumps({"t": t.tolist(), "h": state.height_m.tolist(), "dh": state.plasma_layer_m.tolist()}))
@@ -122,6 +123,8 @@ def run_fit(args) -> int:
     h0 = None if args.h0 is None else as_float("h0", args.h0)
     physics = _physics(args)
     n_boot = _positive_int("bootstrap", args.bootstrap)
+    if n_boot > MAX_BOOTSTRAP:
+        raise ParameterError("bootstrap", args.bootstrap, f"must be <= {MAX_BOOTSTRAP} refits")
     seed = _positive_int("seed", args.seed)
     recordings = esr_fit.read_recordings(args.file, phi0=phi0, h0_m=h0)
     for r in recordings:  # every check before the first fit

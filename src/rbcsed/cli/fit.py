@@ -13,6 +13,28 @@ from rbcsed.cli.analyze import dump_json
 from rbcsed.errors import ParameterError
 
 
+_NUMBER_OR_NULL = {"type": ["number", "null"]}
+CK_FIT_SCHEMA = {
+    "type": "object",
+    "required": ["a2_over_kappa0_um2", "phim"],
+    "properties": {
+        "a2_over_kappa0_um2": {"type": "number", "exclusiveMinimum": 0},
+        "phim": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
+        "a2_over_kappa0_err_um2": _NUMBER_OR_NULL, "phim_err": _NUMBER_OR_NULL, "correlation": _NUMBER_OR_NULL,
+        "gravity_amplification": {"type": "number", "minimum": 1},
+    },
+}
+"""What 'rbcsed fit carman-kozeny --out' writes and 'rbcsed fit esr' needs."""
+
+REFERENCE_SCHEMA = {
+    "type": "array",
+    "items": {"type": "object", "required": ["phi0", "gamma", "phim"],
+              "properties": {"phi0": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
+                             "gamma": {"type": ["number", "null"]}, "phim": {"type": ["number", "null"]},
+                             "t0_s": {"type": ["number", "null"]}}},
+}
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("fit", help="Carman-Kozeny fit of k(phi) and the ESR it predicts")
     sub = p.add_subparsers(dest="fit", metavar="FIT")
@@ -42,17 +64,14 @@ def register(subparsers) -> None:
 def run_carman_kozeny(args) -> int:
     from rbcsed.carman_kozeny import fit_carman_kozeny, plot_fit, read_table
 
+    from rbcsed.inputs import read_csv
+
     phi, k, e = read_table(args.table)
     fit = fit_carman_kozeny(phi, k, e)
     doc = fit.as_dict()
-    try:
-        import pandas as pd
-
-        table = pd.read_csv(args.table)
-        if "gravity_amplification" in table:
-            doc["gravity_amplification"] = float(table["gravity_amplification"].max())
-    except Exception:  # the table was read above; an optional column only
-        pass
+    table = read_csv(args.table, "k(phi) table", optional_numeric=("gravity_amplification",))
+    if "gravity_amplification" in table:
+        doc["gravity_amplification"] = float(table["gravity_amplification"].max())
     if args.plot:
         plot_fit(fit, phi, k, e, args.plot)
     if args.out:
@@ -69,13 +88,16 @@ def run_carman_kozeny(args) -> int:
 def run_esr(args) -> int:
     from rbcsed.esr_bridge import predict_esr_table
 
-    path = Path(args.fit)
-    if not path.is_file():
-        raise ParameterError("fit", str(path), "must be an existing JSON of 'rbcsed fit carman-kozeny --out'")
-    fit = json.loads(path.read_text())
-    for key in ("a2_over_kappa0_um2", "phim"):
-        if fit.get(key) is None:
-            raise ParameterError(f"fit key {key!r}", None, f"must be in {path}")
+    from rbcsed.errors import check_range
+    from rbcsed.inputs import read_json
+
+    for x in args.phi0:
+        check_range("--phi0", x, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+    check_range("--t0", args.t0, 0.0, None, unit="s")
+    check_range("--hours", args.hours, 0.0, None, low_inclusive=False, unit="h")
+    if args.gravity_amplification is not None:
+        check_range("--gravity-amplification", args.gravity_amplification, 1.0, None)
+    fit = read_json(args.fit, "Carman-Kozeny fit JSON", schema=CK_FIT_SCHEMA)
     cov = None
     if fit.get("a2_over_kappa0_err_um2") is not None and fit.get("phim_err") is not None:
         sa, sp, r = fit["a2_over_kappa0_err_um2"], fit["phim_err"], fit.get("correlation") or 0.0
@@ -84,10 +106,8 @@ def run_esr(args) -> int:
         "gravity_amplification", 1.0)
     reference = None
     if args.reference is not None:
-        ref_path = Path(args.reference)
-        if not ref_path.is_file():
-            raise ParameterError("--reference", str(ref_path), "must be an existing JSON list of recording fits")
-        reference = json.loads(ref_path.read_text())
+        reference = read_json(args.reference, "--reference recording fits", mapping=False,
+                              schema=REFERENCE_SCHEMA)
     rows, note = predict_esr_table(fit["a2_over_kappa0_um2"], fit["phim"], covariance=cov, phi0_values=args.phi0,
                                    t0_s=args.t0, t_s=args.hours * 3600.0, gravity_amplification=amp,
                                    reference=reference)

@@ -13,9 +13,22 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+OUTPUT_FILES = ("mesh.off", "topology.npz", "quality.json")
+
+
 def run(args) -> int:
+    from pathlib import Path
+
+    from rbcsed.errors import ParameterError
     from rbcsed.mesh import biconcave_mesh
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("--out", args.out, "is an existing file: must be a folder (nothing is overwritten)")
+    existing = [name for name in OUTPUT_FILES if (out / name).exists()]
+    if existing:
+        raise ParameterError("--out", args.out, f"already holds {', '.join(existing)}: choose a new folder "
+                                                "(nothing is overwritten)")
     summary = biconcave_mesh(args.nv).write(args.out)
     if args.json:
         print(json.dumps(summary))

@@ -2,7 +2,7 @@
 
     rbcsed scene spec CONFIG.yaml --kind equilibrium|sedimentation --phi P --epsilon-kBT E --seed S --out spec.yaml
     rbcsed scene render SPEC.yaml --out DIR      (data file, input script, MDAnalysis topology, resolved spec JSON)
-    rbcsed scene run DIR [--np N] [--resume] [--launcher mpirun|srun]   (exit 3 on a failed run, 4 incomplete)
+    rbcsed scene run DIR [--np N] [--resume] [--launcher mpirun|srun]   (exit 3 failed, 4 incomplete, 128+N signal N)
     rbcsed scene check DIR                       (exit 0 only if health.json says healthy)
 
 ``spec`` reads the workflow config (its ``scene`` section; a file that is itself a scene section, i.e. has no
@@ -46,10 +46,13 @@ def register(subparsers) -> None:
 
     u = sub.add_parser("run", help="run (or resume) a rendered scene; writes DIR/health.json")
     u.add_argument("dir")
-    u.add_argument("--np", type=int, default=1, help="MPI ranks")
+    u.add_argument("--np", type=int, default=1, help="MPI ranks (1 up to the cores available)")
+    u.add_argument("--oversubscribe", action="store_true",
+                   help="allow more MPI ranks than cores available (slow: ranks share cores)")
     u.add_argument("--resume", action="store_true", help="continue from the last restart file")
     u.add_argument("--launcher", default="mpirun", choices=["mpirun", "srun"])
-    u.add_argument("--timeout-s", type=float, default=None, help="stop LAMMPS after this wall time")
+    u.add_argument("--timeout-s", type=float, default=None,
+                   help="stop LAMMPS after this wall time (s, > 0); the run is then incomplete and resumable")
     u.add_argument("--json", action="store_true", help="print the health record as JSON")
     u.set_defaults(func=cmd_run)
 
@@ -60,22 +63,17 @@ def register(subparsers) -> None:
 
 
 def _scene_section(config_path: str) -> dict:
-    try:
-        data = yaml.safe_load(Path(config_path).read_text()) or {}
-    except FileNotFoundError:
-        raise ParameterError("config file", config_path, "must exist") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError("config file", config_path, f"must be valid YAML ({exc})") from None
-    if "presets" in data or "preset" in data:
-        try:
-            from rbcsed.config import apply_preset
+    from rbcsed.inputs import InputError, read_yaml
 
-            data = apply_preset(data)
-        except ImportError:
-            pass
+    data = read_yaml(config_path, "config file")
+    if "presets" in data or "preset" in data:
+        from rbcsed.config import apply_preset
+
+        data = apply_preset(data)
     section = data.get("scene", data)
     if not isinstance(section, dict):
-        raise ParameterError("config key scene", section, "must be a mapping")
+        raise InputError(config_path, "key scene", f"must be a mapping, not {type(section).__name__}", section,
+                         show_value=True)
     return section
 
 
@@ -93,10 +91,11 @@ def cmd_spec(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from rbcsed.inputs import read_yaml
     from rbcsed.scene.compose import compose
-    from rbcsed.scene.spec import load_spec
+    from rbcsed.scene.spec import SceneSpec
 
-    spec = load_spec(args.spec)
+    spec = SceneSpec.from_dict(read_yaml(args.spec, "scene spec"))
     resolved = compose(spec).write(args.out)
     if args.json:
         print(json.dumps(resolved, default=str))
@@ -128,19 +127,28 @@ def _exit_code(record: dict) -> int:
 
 
 def cmd_run(args) -> int:
+    from rbcsed.errors import check_mpi_ranks, check_range
     from rbcsed.scene.run import run_scene
 
-    if args.np < 1:
-        raise ParameterError("--np", args.np, "must be >= 1")
+    check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
+    if args.timeout_s is not None:
+        check_range("--timeout-s", args.timeout_s, 0.0, None, low_inclusive=False, unit="s")
+    scene = Path(args.dir)
+    if not scene.is_dir():
+        raise ParameterError("scene directory", args.dir, "must be an existing folder (run `rbcsed scene render`)")
     record = run_scene(args.dir, np=args.np, launcher=args.launcher, resume=args.resume, timeout_s=args.timeout_s)
     _report(record, args.json)
+    if record.get("signal"):
+        return 128 + int(record["signal"])
     return _exit_code(record)
 
 
 def cmd_check(args) -> int:
     from rbcsed.scene.health import load_health
 
-    record = load_health(args.dir)
+    if not Path(args.dir).is_dir():
+        raise ParameterError("scene directory", args.dir, "must be an existing folder")
+    record = load_health(args.dir, strict=True)
     if record is None:
         record = {"status": "missing", "healthy": False, "cause": "no_health_record",
                   "message": f"{args.dir}/health.json does not exist (the scene has not run)"}

@@ -5,13 +5,24 @@ SLURM allocation the launcher can be ``srun``. The caller does not care which (p
 
 LAMMPS errors are mapped to causes that a user can act on (:func:`diagnose`), and a failed run raises
 :class:`rbcsed.errors.SimulationFailed` instead of leaving NaNs in result files.
+
+Supervision (issue 15): LAMMPS (or its launcher) starts in its own session and process group, with a parent-death
+signal (Linux ``prctl(PR_SET_PDEATHSIG, SIGTERM)``): if the Python process dies, even by SIGKILL, the kernel sends
+SIGTERM to the launcher, which ends its ranks (MPICH's hydra forwards it). SIGINT, SIGTERM and SIGHUP to the Python
+process, and the wall-time limit, end the whole tree (the process group and every descendant: hydra puts its
+ranks into process groups of their own) with SIGTERM, then SIGKILL after a grace period; the caller gets
+:class:`Interrupted` (or ``subprocess.TimeoutExpired``).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
+import signal
 import subprocess
+import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -85,6 +96,143 @@ def parse_timing(text: str) -> dict:
     return out
 
 
+PR_SET_PDEATHSIG = 1
+STOP_GRACE_S = 5.0
+"""Seconds between SIGTERM and SIGKILL when a LAMMPS run is stopped."""
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(Exception):
+    """The Python process got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped."""
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+
+def _libc():
+    try:
+        return ctypes.CDLL(None, use_errno=True)
+    except OSError:  # not Linux / no libc: no parent-death signal (the signal handlers still stop the tree)
+        return None
+
+
+def _child_setup(parent_pid: int, libc):
+    """preexec_fn: SIGTERM when the parent dies; if it died already (before prctl), stop at once."""
+
+    def setup():
+        if libc is not None:
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return setup
+
+
+def _proc_table() -> dict[int, tuple[int, str]]:
+    """{pid: (ppid, state)} of every process, from /proc (empty where there is no /proc)."""
+    table = {}
+    for entry in os.listdir("/proc") if os.path.isdir("/proc") else []:
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        rest = stat[stat.rfind(")") + 2:].split()
+        table[int(entry)] = (int(rest[1]), rest[0])
+    return table
+
+
+def descendants(pid: int) -> list[int]:
+    """Every living descendant of ``pid`` (children first)."""
+    table = _proc_table()
+    children: dict[int, list[int]] = {}
+    for p, (pp, state) in table.items():
+        if state != "Z":
+            children.setdefault(pp, []).append(p)
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            stat = fh.read()
+        return stat[stat.rfind(")") + 2:].split()[0] != "Z"
+    except OSError:
+        try:
+            os.kill(pid, 0)
+            return True
+        except (ProcessLookupError, PermissionError):
+            return False
+
+
+def _signal(pid: int, sig: int, group: bool = False) -> None:
+    try:
+        (os.killpg if group else os.kill)(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def stop_tree(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> None:
+    """End ``proc``, its process group and all its descendants: SIGTERM, then SIGKILL after ``grace_s``."""
+    pids = descendants(proc.pid)
+    _signal(proc.pid, signal.SIGTERM, group=True)
+    for pid in pids:
+        _signal(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    while time.monotonic() < deadline and (proc.poll() is None or any(_alive(p) for p in pids)):
+        time.sleep(0.05)
+    pids += [p for p in descendants(proc.pid) if p not in pids]
+    if proc.poll() is None:
+        _signal(proc.pid, signal.SIGKILL, group=True)
+    for pid in pids:
+        if _alive(pid):
+            _signal(pid, signal.SIGKILL)
+    proc.wait()
+
+
+def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
+                   pass_fds: tuple[int, ...] = ()) -> tuple[int, str]:
+    """Run ``cmd`` under supervision (module docstring); return (exit code, stdout + stderr).
+
+    Raises :class:`Interrupted` after SIGINT/SIGTERM/SIGHUP and ``subprocess.TimeoutExpired`` after ``timeout_s``,
+    in both cases with the whole process tree ended.
+    """
+    stopping = {"signum": None}
+
+    def handler(signum, _frame):
+        if stopping["signum"] is None:
+            stopping["signum"] = signum
+            raise Interrupted(signum)
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    with tempfile.TemporaryFile() as out:
+        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True, pass_fds=pass_fds,
+                                preexec_fn=_child_setup(os.getpid(), _libc()))
+        previous = {}
+        try:
+            if main_thread:
+                previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+            try:
+                proc.wait(timeout=timeout_s)
+            except BaseException:  # Interrupted, TimeoutExpired, KeyboardInterrupt...: no LAMMPS left behind
+                stop_tree(proc)
+                raise
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+        out.seek(0)
+        return proc.returncode, out.read().decode(errors="replace")
+
+
 def run_lammps(
     input_file: str | Path,
     workdir: str | Path | None = None,
@@ -96,12 +244,14 @@ def run_lammps(
     timeout_s: float | None = None,
     extra_args: list[str] | None = None,
     check: bool = True,
+    pass_fds: tuple[int, ...] = (),
 ) -> RunResult:
     """Run ``lmp -in input_file`` in ``workdir`` on ``np`` MPI ranks.
 
     ``launcher`` is ``"mpirun"`` (the venv's MPICH hydra) or ``"srun"`` (inside a SLURM allocation); with ``np=1``
     and ``launcher="mpirun"`` the binary runs directly. ``variables`` become ``-var NAME VALUE``. With ``check`` a
-    non-zero exit raises :class:`SimulationFailed` with the diagnosed cause.
+    non-zero exit raises :class:`SimulationFailed` with the diagnosed cause. The run is supervised
+    (:func:`supervised_run`); ``pass_fds`` stay open in LAMMPS (e.g. the scene's lock, held while LAMMPS lives).
     """
     input_file = Path(input_file).resolve()
     workdir = Path(workdir).resolve() if workdir else input_file.parent
@@ -112,15 +262,13 @@ def run_lammps(
     cmd += list(extra_args or [])
     cmd = launcher_command(launcher, np) + cmd
     t0 = time.perf_counter()
-    proc = subprocess.run(
-        cmd, cwd=workdir, env=lammps_environment(), capture_output=True, text=True, timeout=timeout_s
-    )
+    returncode, output = supervised_run(cmd, cwd=workdir, env=lammps_environment(), timeout_s=timeout_s,
+                                        pass_fds=pass_fds)
     wall = time.perf_counter() - t0
     log_path = workdir / log_name
-    output = proc.stdout + proc.stderr
     text = log_path.read_text(errors="replace") if log_path.exists() else output
-    result = RunResult(proc.returncode, wall, log_path, output, parse_timing(text))
-    if check and proc.returncode != 0:
+    result = RunResult(returncode, wall, log_path, output, parse_timing(text))
+    if check and returncode != 0:
         cause, msg = diagnose(text + "\n" + output)
         raise SimulationFailed(cause, f"{msg}; input {input_file}, log {log_path}")
     ran_on = result.timing.get("procs")

@@ -192,6 +192,27 @@ def _default(obj):
     raise TypeError(type(obj))
 
 
-def load_health(scene_dir: str | Path) -> dict | None:
+HEALTH_SCHEMA = {
+    "type": "object",
+    "required": ["status", "healthy"],
+    "properties": {"status": {"enum": ["ok", "failed", "incomplete"]}, "healthy": {"type": "boolean"},
+                   "cause": {"type": ["string", "null"]}, "message": {"type": ["string", "null"]}},
+}
+"""The keys of a health record that ``rbcsed scene check`` relies on."""
+
+
+def load_health(scene_dir: str | Path, *, strict: bool = False) -> dict | None:
+    """``health.json`` of a scene, or None if there is none. With ``strict`` an empty, truncated or malformed
+    record is an :class:`rbcsed.inputs.InputError`; without, it counts as no record (a run rewrites it)."""
+    from rbcsed.errors import ParameterError
+    from rbcsed.inputs import read_json
+
     p = Path(scene_dir) / "health.json"
-    return json.loads(p.read_text()) if p.exists() else None
+    if not p.exists():
+        return None
+    try:
+        return read_json(p, "health record", schema=HEALTH_SCHEMA, allow_non_finite=True)
+    except ParameterError:
+        if strict:
+            raise
+        return None

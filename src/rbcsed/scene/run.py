@@ -15,11 +15,19 @@ counted twice. Results are assembled from the segments once the last step is rea
 name and renamed; ``health.json`` is written last. A failed run (LAMMPS error, a ``fix halt`` guard, a health bar
 missed) writes ``health.json`` with ``status: failed`` and its cause, removes any result file, and leaves the
 partial work files in ``run/`` with a ``run/FAILED`` marker: nothing downstream can mistake them for results.
+
+Supervision (issue 15): while a run is alive the scene folder is locked (``fcntl.flock`` on ``run.lock``, held by
+rbcsed and inherited by LAMMPS, so it lasts as long as either lives): a second ``rbcsed scene run`` or ``--resume``
+of the same folder is refused. LAMMPS is stopped with rbcsed (SIGINT, SIGTERM, SIGHUP, or rbcsed's death: see
+:mod:`rbcsed.lammps.run`); the record is then ``incomplete`` (with the ``signal``) and ``--resume`` continues.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 import shutil
 import subprocess
 import time
@@ -28,21 +36,59 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.errors import ParameterError, SimulationFailed
-from rbcsed.lammps.run import diagnose, run_lammps
+from rbcsed.lammps.run import Interrupted, diagnose, run_lammps
 from rbcsed.scene import health as H
 from rbcsed.scene.compose import FILES, TOPOLOGY_ATOM_STYLE
 
 RESULT_FILES = ("traj.dcd", "diagnostics.dat", "permeability.dat", "permeability_meta.json")
 RUN_DIR = "run"
 RESTART_FILES = ("restart.a", "restart.b")
+LOCK_FILE = "run.lock"
+
+
+@contextlib.contextmanager
+def scene_lock(scene_dir: Path):
+    """Hold the scene folder's lock (yield its file descriptor) or refuse: another run of the folder is alive."""
+    fd = os.open(scene_dir / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
+            raise ParameterError("scene directory", str(scene_dir),
+                                 f"is in use by a run that is still alive ({holder}; lock {LOCK_FILE}): wait for it "
+                                 "to end or stop it, then resume") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"rbcsed pid {os.getpid()}, started {time.strftime('%Y-%m-%dT%H:%M:%S')}\n".encode(), 0)
+        yield fd
+    finally:
+        os.close(fd)  # releases the lock unless LAMMPS still holds it (then it ends with LAMMPS)
 
 
 def load_resolved(scene_dir: Path) -> dict:
+    from rbcsed.inputs import read_json
+
     p = scene_dir / FILES["spec"]
     if not p.exists():
         raise ParameterError("scene directory", str(scene_dir), f"must hold {FILES['spec']} (run `rbcsed scene "
                                                                 "render` first)")
-    return json.loads(p.read_text())
+    return read_json(p, "rendered scene record", schema=RESOLVED_SCHEMA, allow_non_finite=True)
+
+
+_INT = {"type": "integer", "minimum": 1}
+RESOLVED_SCHEMA = {
+    "type": "object",
+    "required": ["spec", "derived", "components"],
+    "properties": {
+        "spec": {"type": "object", "required": ["run", "output", "cells"],
+                 "properties": {"run": {"type": "object", "required": ["n_steps"], "properties": {"n_steps": _INT}},
+                                "output": {"type": "object", "required": ["trajectory_every"],
+                                           "properties": {"trajectory_every": _INT}}}},
+        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us"]},
+        "components": {"type": "array"},
+    },
+}
+"""The keys of ``scene.json`` (written by ``rbcsed scene render``) that a run needs."""
 
 
 def restart_step(path: Path) -> int | None:
@@ -92,6 +138,13 @@ def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", r
     """
     scene_dir = Path(scene_dir).resolve()
     resolved = load_resolved(scene_dir)
+    with scene_lock(scene_dir) as lock_fd:
+        return _run_locked(scene_dir, resolved, np=np, launcher=launcher, resume=resume, timeout_s=timeout_s,
+                           stop_after_step=stop_after_step, lock_fd=lock_fd)
+
+
+def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeout_s, stop_after_step,
+                lock_fd) -> dict:
     n_steps = int(resolved["spec"]["run"]["n_steps"])
     run_dir = scene_dir / RUN_DIR
     previous = H.load_health(scene_dir)
@@ -124,9 +177,13 @@ def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", r
     t0 = time.perf_counter()
     try:
         result = run_lammps(scene_dir / FILES["input"], scene_dir, np=np, launcher=launcher, variables=variables,
-                            log_name=f"{RUN_DIR}/log.{seg}.lammps", timeout_s=timeout_s, check=False)
+                            log_name=f"{RUN_DIR}/log.{seg}.lammps", timeout_s=timeout_s, check=False,
+                            pass_fds=(lock_fd,))
     except subprocess.TimeoutExpired:
         return _incomplete(scene_dir, base, f"stopped after the wall-time limit of {timeout_s:g} s")
+    except Interrupted as exc:
+        base["signal"] = exc.signum
+        return _incomplete(scene_dir, base, f"LAMMPS stopped: rbcsed was {exc}")
     except OSError as exc:  # the launcher or the binary could not start
         return _fail(scene_dir, base, "launch", f"LAMMPS could not be started: {exc}")
     segments[-1]["wall_s"] = time.perf_counter() - t0

@@ -279,9 +279,11 @@ class SceneSpec:
                 if not isinstance(value, dict):
                     raise ParameterError(key, value, "must be a mapping")
                 _refuse_unknown(key, value, {f.name for f in dataclasses.fields(section_cls)})
+                _refuse_wrong_types(key, section_cls, value)
                 kwargs[key] = section_cls(**value)
             else:
                 kwargs[key] = value
+        _refuse_wrong_types("", cls, {k: v for k, v in data.items() if k not in _SECTIONS})
         return cls(**kwargs).validate()
 
     def with_overrides(self, overrides: dict) -> "SceneSpec":
@@ -302,6 +304,18 @@ class SceneSpec:
     def label(self) -> str:
         """A short file-name-safe label, e.g. ``sedimentation_phi0.300_eps2.5_seed1``."""
         return f"{self.kind}_phi{self.box.phi:.3f}_eps{self.attraction.epsilon_kBT:g}_seed{self.seed}"
+
+
+def _refuse_wrong_types(where: str, section_cls, values: dict) -> None:
+    """A number given as a string (``phi: '0.15'``) or as a boolean is refused, naming the field: checks convert
+    but the spec would keep the raw value (issue 15)."""
+    types = {f.name: str(f.type) for f in dataclasses.fields(section_cls)}
+    for name, value in values.items():
+        declared = types.get(name, "")
+        numeric = "float" in declared or "int" in declared
+        if numeric and (isinstance(value, (str, bool)) or (value is None and "None" not in declared)):
+            raise ParameterError(f"{where}.{name}" if where else name, value,
+                                 f"must be a number, not {type(value).__name__}")
 
 
 def _refuse_unknown(where: str, data: dict, allowed: set) -> None:
@@ -356,12 +370,21 @@ def from_workflow_config(
     variables (kind, phi, epsilon, seed) come from the arguments and win over the section. For kind
     ``sedimentation`` gravity is switched on; for ``equilibrium`` it is off.
     """
+    if not isinstance(config_scene_section, (dict, type(None))):
+        raise ParameterError("scene", config_scene_section, "must be a mapping of sections")
     section = dict(config_scene_section or {})
     by_kind = section.pop("by_kind", {}) or {}
     _choice("kind", kind, KINDS)
     if not isinstance(by_kind, dict):
         raise ParameterError("by_kind", by_kind, "must be a mapping kind -> overrides")
     _refuse_unknown("by_kind", by_kind, set(KINDS))
+    # a section that is not a mapping (``box: 12``) would be replaced by the sweep's overrides below: refuse it
+    for where, part in [("", section)] + [(f"by_kind.{k}.", v) for k, v in by_kind.items()]:
+        if not isinstance(part, (dict, type(None))):
+            raise ParameterError(where.rstrip("."), part, "must be a mapping of sections")
+        for key in _SECTIONS:
+            if part and key in part and not isinstance(part[key], dict):
+                raise ParameterError(f"{where}{key}", part[key], f"must be a mapping of {key} settings ({key}: {{...}})")
     merged = _deep_merge(section, by_kind.get(kind, {}) or {})
     merged = _deep_merge(merged, {
         "kind": kind,
