@@ -35,19 +35,16 @@ DEFAULT_PRESET = "demo"
 
 # --- reading and merging ---------------------------------------------------------------------------------------
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping; a syntax error or a non-mapping is a ParameterError naming the file."""
-    path = Path(path)
+    """Read a YAML mapping (:func:`rbcsed.inputs.read_yaml`): a missing, empty or unreadable file, a syntax error
+    or a non-mapping is a ParameterError naming the file; an empty document is ``{}``."""
+    from rbcsed.inputs import InputError, read_yaml
+
     try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError("config file", str(path), "must exist") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError("config file", str(path), f"must be valid YAML ({exc})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ParameterError("config file", str(path), "must hold a YAML mapping at the top level")
-    return data
+        return read_yaml(path, "config file")
+    except InputError as exc:
+        if exc.reason.endswith("holds no document (only comments or blank lines)"):
+            return {}
+        raise
 
 
 def deep_merge(base: dict, over: dict) -> dict:
@@ -229,15 +226,25 @@ def _check_collapse(cfg: dict) -> None:
 
 
 def _check_recordings(cfg: dict, base_dir: Path) -> None:
+    """Each recording must be a CSV that ``rbcsed collapse fit`` accepts (read and checked as it would be)."""
+    from rbcsed import esr_fit
+
     seen = set()
     for i, rec in enumerate(cfg["esr_recordings"]):
         if rec["name"] in seen:
             raise ParameterError(f"config key esr_recordings[{i}].name", rec["name"], "must be unique")
         seen.add(rec["name"])
         path = Path(rec["path"])
-        if not (path if path.is_absolute() else base_dir / path).is_file():
+        full = path if path.is_absolute() else base_dir / path
+        if not full.is_file():
             raise ParameterError(f"config key esr_recordings[{i}].path", rec["path"],
                                  f"must be an existing CSV file (relative to {base_dir})")
+        try:
+            for r in esr_fit.read_recordings(full, phi0=rec.get("phi0"), h0_m=rec.get("h0_m")):
+                esr_fit.check_recording(r.t_s, r.h_m, phi0=r.phi0, h0_m=r.h0_m)
+        except ParameterError as exc:
+            raise ParameterError(f"config key esr_recordings[{i}].path", rec["path"],
+                                 f"must be a recording that `rbcsed collapse fit` accepts: {exc}") from None
 
 
 def sweep_points(cfg: dict) -> list[dict]:

@@ -43,10 +43,12 @@ class InputError(ParameterError):
         self.path = str(path)
         self.field = field
         self.reason = _one_line(reason)
-        where = f"{self.path}: {field}" if field else self.path
         ParameterError.__init__(self, field or "file", value, self.reason)
         self.name = name or field or "file"
-        text = f"{where} = {value!r} is not allowed: {self.reason}" if show_value else f"{where}: {self.reason}"
+        if show_value:
+            text = f"{self.path}: {field} = {value!r} is not allowed: {self.reason}"
+        else:
+            text = f"{self.path}: {field} {self.reason}" if field else f"{self.path}: {self.reason}"
         self.args = (_one_line(text),)
 
     def __str__(self) -> str:
@@ -200,10 +202,6 @@ def read_yaml(path, what: str = "YAML file", *, mapping: bool = True, schema: di
     return _check_document(p, data, mapping=mapping, schema=schema, what=what)
 
 
-def _refuse_constant(name):
-    raise ValueError(f"{name} is not a finite number")
-
-
 def read_json(path, what: str = "JSON file", *, mapping: bool = True, schema: dict | None = None,
               allow_non_finite: bool = False) -> Any:
     """A JSON document (NaN and Infinity refused unless ``allow_non_finite``: a record's "not measured");
@@ -213,13 +211,11 @@ def read_json(path, what: str = "JSON file", *, mapping: bool = True, schema: di
     p = existing_file(path, what)
     text = read_text(p, what)
     try:
-        data = json.loads(text, **({} if allow_non_finite else {"parse_constant": _refuse_constant}))
+        data = json.loads(text)  # NaN / Infinity parse; refused below by key unless allowed
     except json.JSONDecodeError as exc:
         hint = " (truncated?)" if exc.pos >= len(text.rstrip()) else ""
         raise InputError(p, None, f"is not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}{hint}"
                          ) from None
-    except ValueError as exc:  # NaN / Infinity
-        raise InputError(p, None, f"is not allowed JSON: {exc}") from None
     return _check_document(p, data, mapping=mapping, schema=schema, what=what, finite=not allow_non_finite)
 
 

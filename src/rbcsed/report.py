@@ -38,7 +38,10 @@ NO_SIMULATIONS = "No simulations in this configuration (config key `simulate: fa
 
 # --- small helpers ---------------------------------------------------------------------------------------------
 def read_json(path: str | Path) -> dict:
-    return json.loads(Path(path).read_text())
+    """A JSON artifact of the workflow (:func:`rbcsed.inputs.read_json`: missing, empty or truncated refused)."""
+    from rbcsed.inputs import read_json as read
+
+    return read(path, "JSON input", mapping=False, allow_non_finite=True)
 
 
 def parse_key(path: str | Path) -> dict[str, str]:

@@ -21,18 +21,24 @@ import pandas as pd
 from snakemake.utils import Paramspace
 
 from rbcsed.config import resolve_config, sweep_points
+from rbcsed.errors import ParameterError
 
 # `rbcsed` in shell commands is the one of the Python environment running Snakemake, also when that environment is
 # not activated (e.g. `.venv/bin/snakemake ...`); cluster jobs re-read this file and do the same.
 os.environ.update(PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
 
 # The configuration: preset applied, defaults filled in, validated (rbcsed.config). An invalid value stops here,
-# before any job, with a ParameterError naming the key, the value and the allowed range.
-CFG = resolve_config(
-    config,
-    schema_path=Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml",
-    base_dir=Path.cwd(),
-)
+# before any job, with one line naming the key, the value and the allowed range, and exit code 2 (a raised
+# exception would come with Snakemake's traceback header and exit code 1).
+try:
+    CFG = resolve_config(
+        config,
+        schema_path=Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml",
+        base_dir=Path.cwd(),
+    )
+except ParameterError as exc:
+    print("rbcsed: config error: " + " ".join(str(exc).split()), file=sys.stderr)
+    sys.exit(2)
 R = CFG["results_dir"]
 SIMULATE = CFG["simulate"]
 

@@ -67,9 +67,8 @@ def main(argv: list[str] | None = None) -> int:
         print("rbcsed: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # an output path that cannot be written (no such folder, no permission, disk full)
-        if exc.filename is None:
-            raise
-        print(f"rbcsed: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        where = f"{exc.filename}: {exc.strerror}" if exc.filename is not None else _one_line(exc)
+        print(f"rbcsed: error: {where}", file=sys.stderr)
         return 2
     except SimulationFailed as exc:
         print(f"rbcsed: simulation failed: {exc}", file=sys.stderr)

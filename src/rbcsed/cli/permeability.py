@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 
-from rbcsed.errors import check_range
+from rbcsed.errors import ParameterError, check_mpi_ranks, check_range
 
 
 def register(subparsers) -> None:
@@ -24,7 +24,8 @@ def register(subparsers) -> None:
     s.add_argument("--spheres", default=8, help="number of spheres of a random array (default 8)")
     s.add_argument("--seed", default=1, help="seed of the random packing")
     s.add_argument("--reynolds", default=0.05, help="target particle Reynolds number U 2a / nu (default 0.05)")
-    s.add_argument("--np", default=1, help="MPI ranks")
+    s.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
+    s.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
     s.add_argument("--check-linear", action="store_true", help="repeat at half the force: linear-regime check")
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(func=run_sphere_array)
@@ -38,12 +39,15 @@ def run_sphere_array(args) -> int:
     phi = check_range("phi", args.phi, low, high)
     resolution = int(check_range("resolution", args.resolution, 8, 128))
     reynolds = check_range("reynolds", args.reynolds, 0.0, 1.0, low_inclusive=False)
-    np_ranks = int(check_range("np", args.np, 1, 1024))
+    np_ranks = check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     if lattice == "sc":
         array = pm.sc_array(phi, resolution)
     else:
         n = int(check_range("spheres", args.spheres, 1, 500))
-        array = pm.random_array(phi, resolution, n_spheres=n, seed=int(args.seed))
+        seed = check_range("seed", args.seed, 0, 2**31 - 1)
+        if seed != int(seed):
+            raise ParameterError("seed", args.seed, "must be an integer")
+        array = pm.random_array(phi, resolution, n_spheres=n, seed=int(seed))
     result = pm.measure(array, reynolds=reynolds, np_ranks=np_ranks)
     out = {
         "k_over_a2": result.k_over_a2,

@@ -96,7 +96,12 @@ def _cmd_master_curve(args) -> int:
     from rbcsed.provenance import write_text_atomic
     from rbcsed.report import master_curve_frame
 
-    df = master_curve_frame(_json_arg("--collapse", args.collapse), args.phi_min, args.phi_max, args.n)
+    from rbcsed.errors import check_range
+
+    check_range("--phi-min", args.phi_min, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+    check_range("--phi-max", args.phi_max, args.phi_min, 1.0, low_inclusive=False, high_inclusive=False)
+    n = int(check_range("--n", args.n, 2, 10**6))
+    df = master_curve_frame(_json_arg("--collapse", args.collapse), args.phi_min, args.phi_max, n)
     write_text_atomic(args.out, df.to_csv(index=False))
     return 0
 
@@ -107,7 +112,10 @@ def _cmd_ck_input(args) -> int:
     from rbcsed.provenance import write_text_atomic
     from rbcsed.report import ck_input
 
-    write_text_atomic(args.out, ck_input(pd.read_csv(args.table), args.epsilon_kBT).to_csv(index=False))
+    from rbcsed.inputs import read_csv
+
+    table = read_csv(args.table, "k(phi) table", numeric=("phi", "k_um2", "k_err_um2", "epsilon_kBT"), min_rows=0)
+    write_text_atomic(args.out, ck_input(table, args.epsilon_kBT).to_csv(index=False))
     return 0
 
 

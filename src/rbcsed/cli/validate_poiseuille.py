@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 
-from rbcsed.errors import check_range
+from rbcsed.errors import check_mpi_ranks, check_range
 
 
 def register(subparsers) -> None:
@@ -17,7 +17,8 @@ def register(subparsers) -> None:
     p.add_argument("--spacing", default=1.0, help="particle spacing in um (default 1)")
     p.add_argument("--peak-velocity", default=0.05, help="peak flow velocity in um/us (default 0.05)")
     p.add_argument("--sample-times", default=4.0, help="sampling window in slowest-mode decay times (default 4)")
-    p.add_argument("--np", default=1, help="MPI ranks")
+    p.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
+    p.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
 
@@ -33,7 +34,7 @@ def run(args) -> int:
         nz=int(check_range("nz", args.nz, 8, 400)),
         peak_velocity_um_per_us=check_range("peak-velocity", args.peak_velocity, 0.0, 1.0, low_inclusive=False),
         sample_times=check_range("sample-times", args.sample_times, 0.5, 100.0),
-        np_ranks=int(check_range("np", args.np, 1, 1024)),
+        np_ranks=check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe),
     )
     if args.json:
         print(json.dumps(result.as_dict()))

@@ -37,7 +37,8 @@ def register(subparsers) -> None:
                    help="override: force on bead contact discs of this diameter, um")
     p.add_argument("--rigid-patches", action="store_true", default=None,
                    help="override: each patch moves as one body (a bead)")
-    p.add_argument("--np", type=int, default=1, help="MPI ranks")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks (1 up to the cores available)")
+    p.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
     p.add_argument("--out", default=".", help="folder for the plot (table mode)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     p.set_defaults(func=run)
@@ -51,6 +52,9 @@ def run(args) -> int:
 
     from rbcsed.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
 
+    from rbcsed.errors import check_mpi_ranks
+
+    check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     for f in args.forces:
         check_range("force_pN", f, 0.0, FORCE_MAX_PN, unit="pN")
     moduli = published_moduli(args.moduli_set)
