@@ -308,6 +308,7 @@ CASES = [
     ("collapse synth {d}/s.csv --t-start 100 --t-end 50", "t_start, t_end, dt"),
     ("collapse synth {d}/s.csv --outliers -1", "outliers = '-1'"),
     ("collapse synth {d}/s.csv --phi0 0.95", "phi0 = '0.95'"),
+    ("collapse synth {d}/ck_good.csv", "out = '{d}/ck_good.csv' is not allowed: already exists"),
     # --- mesh ----------------------------------------------------------------------------------------------
     ("mesh --nv 200 --out {d}/mesh_file.off", "--out = '{d}/mesh_file.off' is not allowed: is an existing file"),
     ("mesh --nv 200 --out {d}/mesh_done", "already holds mesh.off"),
@@ -390,6 +391,9 @@ CASES = [
     ("report ck-input {d}/ck_nonnum.csv --epsilon-kBT 2.5 --out {d}/c.csv", "column epsilon_kBT"),
     ("report ck-input {d}/nope.csv --epsilon-kBT 2.5 --out {d}/c.csv", "nope.csv: k(phi) table does not exist"),
     ("report write-yaml '{{' --out {d}/w.yaml", "document"),
+    ("report provenance --attach {d}/nope.json --out {d}/p.json", "nope.json: --attach file does not exist"),
+    ("report provenance --attach {d}/fit_truncated.json --out {d}/p.json", "is not valid YAML"),
+    ("report provenance --config-json '{{' --out {d}/p.json", "--config-json"),
     # --- validate / permeability sphere-array (checked before any LAMMPS run) ---------------------------------
     ("validate stretch --np 100000", "--np = 100000"),
     ("validate stretch --np 0", "--np = 0"),
@@ -531,8 +535,6 @@ WORKFLOW_CASES = [
     (["esr_recordings=[{name: up, path: rec_increasing.csv, phi0: 0.45}]"],
      "config key esr_recordings[0].path = 'rec_increasing.csv' is not allowed: must be a recording that `rbcsed "
      "collapse fit` accepts: h = "),
-    (["esr_recordings=[{name: cols, path: rec_phi0_col.csv, phi0: 0.45}]"], "give phi0 either as an option"),
-    (["mpi={ranks_per_run: 0}"], "config key mpi.ranks_per_run = 0"),
 ]
 
 

@@ -97,11 +97,78 @@ def test_sigterm_stops_lammps_and_a_second_run_is_refused_meanwhile(long_scene, 
     _resume_and_check(long_scene)
 
 
-@pytest.mark.parametrize("ranks", [1, 2])
-def test_sigkill_of_rbcsed_alone_leaves_no_lammps(long_scene, ranks):
-    # with 2 ranks rbcsed starts mpirun (hydra), whose proxy and ranks sit in process groups of their own
-    proc, tree = _start(long_scene, "--np", str(ranks))
+def test_sigkill_of_rbcsed_alone_leaves_no_lammps(long_scene):
+    # 2 ranks: rbcsed starts mpirun (hydra), whose proxy and ranks sit in process groups of their own (the 1-rank
+    # case, LAMMPS started directly, is the stand-in test below)
+    proc, tree = _start(long_scene, "--np", "2")
     os.kill(proc.pid, signal.SIGKILL)  # the parent alone: LAMMPS must notice (parent-death signal) and stop
     proc.communicate(timeout=30)
     assert _wait_gone(long_scene, tree) == [], "LAMMPS outlived a SIGKILLed rbcsed"
     _resume_and_check(long_scene)
+
+
+# --- the supervisor itself, on a stand-in for LAMMPS (sleep; under mpirun: hydra's proxy and two ranks) -----------
+CHILD = """
+import sys
+from rbcsed.lammps.run import Interrupted, supervised_run
+try:
+    supervised_run(sys.argv[1:], cwd=".", env=None)
+except Interrupted as exc:
+    sys.exit(128 + exc.signum)
+"""
+
+
+def _sleepers(tag: str) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                state = fh.read().rsplit(")", 1)[1].split()[0]
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                args = fh.read().split(b"\0")
+        except OSError:
+            continue
+        if state != "Z" and args[0].endswith(b"sleep") and tag.encode() in args:  # the stand-ins themselves
+            found.append(int(entry))
+    return found
+
+
+def _until(predicate, within_s=10.0):
+    t0 = time.time()
+    while time.time() - t0 < within_s:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+def _stand_in(ranks: int, tag: str) -> list[str]:
+    from rbcsed.lammps.env import mpirun_binary
+
+    return ([str(mpirun_binary()), "-n", str(ranks)] if ranks > 1 else []) + ["sleep", tag]
+
+
+@pytest.mark.parametrize("sig, ranks", [(signal.SIGINT, 2), (signal.SIGHUP, 2), (signal.SIGHUP, 1),
+                                        (signal.SIGKILL, 1)])  # SIGTERM, and SIGKILL at 2 ranks: on LAMMPS above
+def test_supervisor_leaves_no_process_behind(sig, ranks):
+    tag = f"{600 + 10 * ranks + int(sig)}.{os.getpid()}"  # a sleep time no other process uses
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, *_stand_in(ranks, tag)], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert _until(lambda: len(_sleepers(tag)) == ranks), "the stand-in did not start"
+    proc.send_signal(sig)  # SIGKILL: the supervisor dies at once, the children must notice (parent-death signal)
+    proc.wait(timeout=20)
+    assert proc.returncode == (-sig if sig == signal.SIGKILL else 128 + sig)
+    assert _until(lambda: not _sleepers(tag)), f"left running: {_sleepers(tag)}"
+
+
+def test_timeout_ends_the_whole_tree():
+    from rbcsed.lammps.run import supervised_run
+
+    tag = f"700.{os.getpid()}"
+    t0 = time.time()
+    with pytest.raises(subprocess.TimeoutExpired):
+        supervised_run(_stand_in(2, tag), cwd=".", env=None, timeout_s=1.0)
+    assert time.time() - t0 < 10
+    assert _until(lambda: not _sleepers(tag), 5.0), f"left running: {_sleepers(tag)}"

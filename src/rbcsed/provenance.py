@@ -114,8 +114,6 @@ def collect(config: dict | None = None, attach: list[str | Path] = (), with_lamm
 
     ``attach`` files (e.g. a scene spec, a health record) are embedded as parsed JSON/YAML with their SHA-256.
     """
-    import yaml
-
     record: dict[str, Any] = {
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "host": platform.node(),
@@ -129,9 +127,12 @@ def collect(config: dict | None = None, attach: list[str | Path] = (), with_lamm
     if config is not None:
         record["config"] = config
     files = []
+    from rbcsed.inputs import read_yaml
+
     for path in attach:
+        content = read_yaml(path, "--attach file", mapping=False)  # JSON is YAML; refuses missing/empty/corrupt
         entry = file_digest(path)
-        entry["content"] = yaml.safe_load(Path(path).read_text())
+        entry["content"] = content
         files.append(entry)
     if files:
         record["attached"] = files

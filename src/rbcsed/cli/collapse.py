@@ -185,6 +185,8 @@ def run_synth(args) -> int:
         noise_m=noise * 1e-3, t_start_s=t_start, t_end_s=t_end, dt_s=dt,
         n_outliers=_positive_int("outliers", args.outliers), seed=_positive_int("seed", args.seed), **physics)
     out = Path(args.out)
+    if out.exists():
+        raise ParameterError("out", args.out, "already exists: choose a new file (nothing is overwritten)")
     out.parent.mkdir(parents=True, exist_ok=True)
     pd.DataFrame({"t_s": t, "h_m": h}).to_csv(out, index=False)
     print(f"wrote {out} ({t.size} points)")

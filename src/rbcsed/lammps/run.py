@@ -205,23 +205,27 @@ def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
     Raises :class:`Interrupted` after SIGINT/SIGTERM/SIGHUP and ``subprocess.TimeoutExpired`` after ``timeout_s``,
     in both cases with the whole process tree ended.
     """
-    stopping = {"signum": None}
+    state: dict = {"signum": None, "proc": None}
 
     def handler(signum, _frame):
-        if stopping["signum"] is None:
-            stopping["signum"] = signum
+        first = state["signum"] is None
+        state["signum"] = state["signum"] or signum
+        if first and state["proc"] is not None:
             raise Interrupted(signum)
 
     main_thread = threading.current_thread() is threading.main_thread()
+    previous = {}
     with tempfile.TemporaryFile() as out:
-        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, pass_fds=pass_fds,
-                                preexec_fn=_child_setup(os.getpid(), _libc()))
-        previous = {}
         try:
-            if main_thread:
+            if main_thread:  # before the start: a signal during the start must not be lost
                 previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+            proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=pass_fds,
+                                    preexec_fn=_child_setup(os.getpid(), _libc()))
             try:
+                state["proc"] = proc
+                if state["signum"] is not None:  # arrived while starting
+                    raise Interrupted(state["signum"])
                 proc.wait(timeout=timeout_s)
             except BaseException:  # Interrupted, TimeoutExpired, KeyboardInterrupt...: no LAMMPS left behind
                 stop_tree(proc)
