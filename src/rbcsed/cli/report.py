@@ -200,6 +200,29 @@ def _cmd_index(args) -> int:
     return 0
 
 
+def _checked(func):
+    """A report command whose inputs lack a key or hold the wrong kind of document: one line naming the key and the
+    inputs (the workflow writes these files; a hand-made or foreign one gets this instead of a traceback)."""
+
+    def run(args) -> int:
+        try:
+            return func(args)
+        except (KeyError, IndexError, TypeError, AttributeError) as exc:
+            files = [str(x) for x in (getattr(args, "inputs", None) or [getattr(args, "table", None)]) if x]
+            what = f"key {exc.args[0]!r} is missing" if isinstance(exc, KeyError) else _one_line(exc)
+            if not files:  # master-curve: the parameters come as --collapse JSON
+                raise ParameterError("--collapse", getattr(args, "collapse", None),
+                                     f"must be the collapse-model parameters of the config ({what})") from None
+            raise ParameterError(f"inputs of `rbcsed report {args.report_command}`", ", ".join(files)[:200],
+                                 f"must be files the workflow wrote ({what})") from None
+
+    return run
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("report", help="workflow aggregation: tables, figures, provenance, config check")
     sub = p.add_subparsers(dest="report_command", metavar="REPORT_COMMAND")
@@ -227,13 +250,13 @@ def register(subparsers) -> None:
     c.add_argument("--phi-max", type=float, required=True)
     c.add_argument("--n", type=int, default=200)
     c.add_argument("--out", required=True)
-    c.set_defaults(func=_cmd_master_curve)
+    c.set_defaults(func=_checked(_cmd_master_curve))
 
     c = sub.add_parser("ck-input", help="the rows of one epsilon of the k(phi) table, for rbcsed fit carman-kozeny")
     c.add_argument("table")
     c.add_argument("--epsilon-kBT", dest="epsilon_kBT", type=float, required=True)
     c.add_argument("--out", required=True)
-    c.set_defaults(func=_cmd_ck_input)
+    c.set_defaults(func=_checked(_cmd_ck_input))
 
     c = sub.add_parser("table", help="aggregate per-run/per-fit JSONs into a CSV + Markdown table")
     c.add_argument("name", choices=TABLES)
@@ -246,7 +269,7 @@ def register(subparsers) -> None:
     c.add_argument("--phi0", type=float, nargs="*", help="initial hematocrits of the ESR prediction")
     c.add_argument("--t-s", dest="t_s", type=float, default=3600.0, help="ESR reading time (s)")
     c.add_argument("--simulate", action="store_true", help="the simulation branch is on (for the empty-table note)")
-    c.set_defaults(func=_cmd_table)
+    c.set_defaults(func=_checked(_cmd_table))
 
     c = sub.add_parser("figure", help="draw one report figure as PNG")
     c.add_argument("name", choices=FIGURES)
@@ -254,11 +277,11 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True)
     c.add_argument("--collapse")
     c.add_argument("--recordings")
-    c.set_defaults(func=_cmd_figure)
+    c.set_defaults(func=_checked(_cmd_figure))
 
     c = sub.add_parser("index", help="write results/report/README.md from the tables, figures and provenance")
     c.add_argument("--tables", nargs="+", required=True)
     c.add_argument("--figures", nargs="+", required=True)
     c.add_argument("--provenance", required=True)
     c.add_argument("--out", required=True)
-    c.set_defaults(func=_cmd_index)
+    c.set_defaults(func=_checked(_cmd_index))
