@@ -221,15 +221,13 @@ def read_json(path, what: str = "JSON file", *, mapping: bool = True, schema: di
 
 # --- tables: CSV ----------------------------------------------------------------------------------------------
 def read_csv(path, what: str = "CSV file", *, numeric: Iterable[str] = (), optional_numeric: Iterable[str] = (),
-             required: Iterable[str] = (), allow_missing: Iterable[str] = (), one_of: Iterable[Iterable[str]] = (),
-             min_rows: int = 1):
+             required: Iterable[str] = (), allow_missing: Iterable[str] = (), min_rows: int = 1):
     """A CSV table as a DataFrame (:func:`pandas.read_csv`), its numeric columns converted to float and checked.
 
     ``numeric`` columns must exist, ``optional_numeric`` may; both are converted with :func:`pandas.to_numeric`
     (a cell that is not a number, an empty cell -- e.g. of a short row -- and NaN/inf are refused, naming the
     column and the line), except that ``allow_missing`` columns may have empty cells (left NaN for the caller).
-    ``required`` columns must exist (any type); of each group in ``one_of`` exactly one column must exist (and is
-    numeric).
+    ``required`` columns must exist (any type).
     """
     import pandas as pd
 
@@ -242,16 +240,7 @@ def read_csv(path, what: str = "CSV file", *, numeric: Iterable[str] = (), optio
     except pd.errors.ParserError as exc:
         raise InputError(p, None, f"{what} is not a valid CSV table: {_one_line(exc)}") from None
     df.columns = [str(c).strip() for c in df.columns]
-    if len(set(df.columns)) != len(df.columns):
-        raise InputError(p, "header", f"repeats a column name ({', '.join(df.columns)})")
     numeric, optional_numeric = list(numeric), list(optional_numeric)
-    for group in one_of:
-        group = list(group)
-        present = [c for c in group if c in df.columns]
-        if len(present) != 1:
-            raise InputError(p, "columns", f"need exactly one of {', '.join(group)} (found "
-                                           f"{', '.join(present) if present else 'none'} among {', '.join(df.columns)})")
-        numeric.append(present[0])
     for c in list(required) + numeric:
         if c not in df.columns:
             raise InputError(p, f"column {c}", f"is missing (columns: {', '.join(df.columns)})")

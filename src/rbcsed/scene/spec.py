@@ -384,7 +384,8 @@ def from_workflow_config(
             raise ParameterError(where.rstrip("."), part, "must be a mapping of sections")
         for key in _SECTIONS:
             if part and key in part and not isinstance(part[key], dict):
-                raise ParameterError(f"{where}{key}", part[key], f"must be a mapping of {key} settings ({key}: {{...}})")
+                raise ParameterError(f"{where}{key}", part[key],
+                                     f"must be a mapping of {key} settings ({key}: {{...}})")
     merged = _deep_merge(section, by_kind.get(kind, {}) or {})
     merged = _deep_merge(merged, {
         "kind": kind,
