@@ -32,6 +32,16 @@ class SimulationFailed(RuntimeError):
         super().__init__(f"[{cause}] {message}")
 
 
+class Interrupted(Exception):
+    """rbcsed got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped (rbcsed.lammps.run)."""
+
+    def __init__(self, signum: int):
+        import signal
+
+        self.signum = int(signum)
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+
 def as_float(name: str, value: Any) -> float:
     """Parse ``value`` as a finite float or raise :class:`ParameterError` naming ``name``."""
     try:

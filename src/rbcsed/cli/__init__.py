@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from rbcsed import __version__
-from rbcsed.errors import ParameterError, SimulationFailed
+from rbcsed.errors import Interrupted, ParameterError, SimulationFailed
 
 COMMAND_MODULES = [
     # one line per area; each module has register(subparsers)
@@ -53,8 +53,6 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from rbcsed.lammps.run import Interrupted
-
     try:
         return int(args.func(args) or 0)
     except Interrupted as exc:  # a LAMMPS run was stopped with rbcsed (it is not left running)

@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rbcsed.errors import ParameterError, SimulationFailed
+from rbcsed.errors import Interrupted, ParameterError, SimulationFailed
 from rbcsed.lammps.env import lammps_environment, lmp_binary, mpirun_binary
 
 # LAMMPS error text -> (cause tag, what it usually means for a membrane/fluid scene)
@@ -100,14 +100,6 @@ PR_SET_PDEATHSIG = 1
 STOP_GRACE_S = 5.0
 """Seconds between SIGTERM and SIGKILL when a LAMMPS run is stopped."""
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-class Interrupted(Exception):
-    """The Python process got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped."""
-
-    def __init__(self, signum: int):
-        self.signum = int(signum)
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
 def _libc():
