@@ -21,8 +21,8 @@ presets:
   # of 162-vertex cells (9-40 cells). Equilibrium in implicit solvent (weak Langevin friction: the cells move
   # ballistically at their thermal speed) for one tau_cell_motion (the time a free cell needs to move 1 um, ~3.6 ms
   # of Langevin time); sedimentation in the cheap deterministic SPH (Morris) plasma, started from the end of the
-  # equilibrium scene (the paper's protocol), time-mapped by S = 5 (viscosity / 5, t_phys = 5 t_sim), for 1.5
-  # tau_membrane (3.5 ms). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
+  # equilibrium scene (the paper's protocol), time-mapped by S = 5 (viscosity / 5, t_phys = 5 t_sim), for 1.25
+  # tau_membrane (2.9 ms). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
   # strongly finite-size, and at 1 um fluid spacing the plasma between the cells is barely resolved.
   demo:
     simulate: true
@@ -44,7 +44,7 @@ presets:
       by_kind:
         sedimentation:
           fluid: {kind: morris, time_mapping_S: 5.0}   # guard: S <= 5.8 (mapped inertial time <= 0.1 tau_membrane)
-          run: {duration_tau: 1.5}   # 1.5 tau_membrane = 3.5 ms physical (~13,700 steps)
+          run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~11,400 steps)
           output: {trajectory_every: 500, restart_every: 2500}
 
   # The study of the paper (Darras et al.; joint paper Dasanna et al.): L = 50 um, phi 0.15-0.40 (~200-500 cells),
