@@ -81,10 +81,11 @@ RESOLVED_SCHEMA = {
     "required": ["spec", "derived", "components"],
     "properties": {
         "spec": {"type": "object", "required": ["run", "output", "cells"],
-                 "properties": {"run": {"type": "object", "required": ["n_steps"], "properties": {"n_steps": _INT}},
-                                "output": {"type": "object", "required": ["trajectory_every"],
+                 "properties": {"output": {"type": "object", "required": ["trajectory_every"],
                                            "properties": {"trajectory_every": _INT}}}},
-        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us"]},
+        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us", "n_steps", "time_scales"],
+                    "properties": {"n_steps": _INT, "time_scales": {"type": "object",
+                                                                   "required": ["dt_physical_us", "time_mapping_S"]}}},
         "components": {"type": "array"},
     },
 }
