@@ -26,6 +26,7 @@ import jsonschema
 import yaml
 
 from rbcsed.errors import ParameterError
+from rbcsed.inputs import schema_reason
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_SCHEMA_PATH = REPO_ROOT / "workflow" / "schemas" / "config.schema.yaml"
@@ -154,42 +155,6 @@ def _key_path(path) -> str:
     return out or "(top level)"
 
 
-def _allowed_text(error: jsonschema.ValidationError) -> str:
-    """What the schema allows at the failing place, in words (bounds, choices, type)."""
-    s = error.schema if isinstance(error.schema, dict) else {}
-    v = error.validator
-    if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
-        parts = []
-        if "minimum" in s:
-            parts.append(f">= {s['minimum']:g}")
-        if "exclusiveMinimum" in s:
-            parts.append(f"> {s['exclusiveMinimum']:g}")
-        if "maximum" in s:
-            parts.append(f"<= {s['maximum']:g}")
-        if "exclusiveMaximum" in s:
-            parts.append(f"< {s['exclusiveMaximum']:g}")
-        return "must be " + " and ".join(parts)
-    if v == "enum":
-        return "must be one of " + ", ".join(str(x) for x in s["enum"])
-    if v == "type":
-        types = s["type"] if isinstance(s["type"], list) else [s["type"]]
-        return "must be of type " + " or ".join(types)
-    if v == "additionalProperties":
-        allowed = ", ".join(sorted(s.get("properties", {})))
-        return f"has unknown keys; allowed keys: {allowed}"
-    if v == "required":
-        return error.message
-    if v == "minItems":
-        return f"must have at least {s['minItems']} item(s)"
-    if v == "uniqueItems":
-        return "must not repeat a value"
-    if v == "pattern":
-        return f"must match {s['pattern']}"
-    if v == "minLength":
-        return "must not be empty"
-    return error.message
-
-
 def validate_against_schema(config: dict, schema: dict) -> None:
     """Raise ParameterError for the first schema violation (in key order), naming key path, value and range."""
     validator = jsonschema.Draft7Validator(schema)
@@ -201,8 +166,8 @@ def validate_against_schema(config: dict, schema: dict) -> None:
     if err.validator == "additionalProperties" and isinstance(value, dict):
         unknown = sorted(set(value) - set(err.schema.get("properties", {})))
         name = _key_path(list(err.absolute_path) + [unknown[0]]) if unknown else _key_path(err.absolute_path)
-        raise ParameterError(f"config key {name}", "(unknown key)", _allowed_text(err))
-    raise ParameterError(f"config key {_key_path(err.absolute_path)}", value, _allowed_text(err))
+        raise ParameterError(f"config key {name}", "(unknown key)", schema_reason(err))
+    raise ParameterError(f"config key {_key_path(err.absolute_path)}", value, schema_reason(err))
 
 
 # --- checks that span several keys -----------------------------------------------------------------------------
