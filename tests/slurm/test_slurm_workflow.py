@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from slurm_helpers import (
@@ -181,9 +182,35 @@ def test_scancel_of_a_lammps_job_then_resume(workflow_ready, tmp_path):
     assert ref.returncode == 0, ref.stdout[-4000:]
     got, want = json.loads((work / target).read_text()), json.loads((reference / target).read_text())
     print("resumed:", got, "\nuninterrupted:", want)
-    # A resume continues from the restart's exact state, but a thermostat's random stream restarts: the
-    # observables match statistically, not bit for bit. TODO(scenes): tighten once their errors are known.
+    # Up to the resume step the two runs are the same computation (same seeds, same 2-rank decomposition): their
+    # trajectory frames must agree to float32 rounding. This is what a resume guarantees.
+    start_step = segments[-1]["start_step"]
+    resumed_xyz, every = _frames(work / ONE_KEY)
+    uninterrupted_xyz, _ = _frames(reference / ONE_KEY)
+    assert resumed_xyz.shape == uninterrupted_xyz.shape
+    shared = start_step // every + 1
+    assert shared >= 2, (start_step, every)
+    assert np.allclose(resumed_xyz[:shared], uninterrupted_xyz[:shared], atol=1e-3), "frames before the resume differ"
+    # After it, a thermostat's random stream restarts (LAMMPS does not store it in a restart file), so the
+    # observables are two samples of the same statistics. The cells' RMS displacement is one sample of the noise
+    # realisation: for Gaussian displacements of N cells in 3 axes its relative sampling spread is 1/sqrt(6 N), so
+    # two runs must agree within 4 standard deviations of their difference. Everything else (cluster structure,
+    # contacts, percolation of 3 bound cells) is set by the geometry and must agree to 5 %.
+    n_cells = int(want["n_cells"])
+    a, b = got.pop("rms_displacement_um"), want.pop("rms_displacement_um")
+    assert a > 0 and b > 0
+    assert abs(a - b) <= 4 * math.sqrt(2) * b / math.sqrt(6 * n_cells), (a, b, n_cells)
     assert_tables_match({"percolation": [_flat(got)]}, {"percolation": [_flat(want)]}, rtol=0.05)
+
+
+def _frames(run_key_dir: Path) -> tuple[np.ndarray, int]:
+    """All membrane frames of a run's ``traj.dcd`` (n_frames, n_atoms, 3), and the steps between frames."""
+    import MDAnalysis as mda
+
+    scene = run_key_dir / "scene"
+    every = int(json.loads((scene / "scene.json").read_text())["spec"]["output"]["trajectory_every"])
+    reader = mda.coordinates.DCD.DCDReader(str(scene / "traj.dcd"))
+    return np.array([ts.positions.copy() for ts in reader]), every
 
 
 def _flat(record: dict, prefix="") -> dict:

@@ -58,6 +58,8 @@ def register(subparsers) -> None:
     u.add_argument("--timeout-s", type=float, default=None,
                    help="stop LAMMPS after this wall time (s, > 0); the run is then incomplete and resumable")
     u.add_argument("--json", action="store_true", help="print the health record as JSON")
+    u.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress report on stderr (default: a bar on a terminal, a line every 30 s in a log)")
     u.set_defaults(func=cmd_run)
 
     c = sub.add_parser("check", help="exit 0 only if DIR/health.json says the run is healthy")
@@ -144,7 +146,8 @@ def cmd_run(args) -> int:
     scene = Path(args.dir)
     if not scene.is_dir():
         raise ParameterError("scene directory", args.dir, "must be an existing folder (run `rbcsed scene render`)")
-    record = run_scene(args.dir, np=args.np, launcher=args.launcher, resume=args.resume, timeout_s=args.timeout_s)
+    record = run_scene(args.dir, np=args.np, launcher=args.launcher, resume=args.resume, timeout_s=args.timeout_s,
+                       progress_stream=sys.stderr if args.progress else None)
     _report(record, args.json)
     if record.get("signal"):
         return 128 + int(record["signal"])

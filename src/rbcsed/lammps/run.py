@@ -191,11 +191,12 @@ def stop_tree(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> None:
 
 
 def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
-                   pass_fds: tuple[int, ...] = ()) -> tuple[int, str]:
+                   pass_fds: tuple[int, ...] = (), on_tick=None) -> tuple[int, str]:
     """Run ``cmd`` under supervision (module docstring); return (exit code, stdout + stderr).
 
     Raises :class:`Interrupted` after SIGINT/SIGTERM/SIGHUP and ``subprocess.TimeoutExpired`` after ``timeout_s``,
-    in both cases with the whole process tree ended.
+    in both cases with the whole process tree ended. ``on_tick()``, if given, is called about every
+    :data:`TICK_S` seconds while the command runs (progress reports, :mod:`rbcsed.scene.progress`).
     """
     state: dict = {"signum": None, "proc": None}
 
@@ -218,7 +219,7 @@ def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
                 state["proc"] = proc
                 if state["signum"] is not None:  # arrived while starting
                     raise Interrupted(state["signum"])
-                proc.wait(timeout=timeout_s)
+                _wait(proc, timeout_s, on_tick)
             except BaseException:  # Interrupted, TimeoutExpired, KeyboardInterrupt...: no LAMMPS left behind
                 stop_tree(proc)
                 raise
@@ -227,6 +228,27 @@ def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
                 signal.signal(sig, old)
         out.seek(0)
         return proc.returncode, out.read().decode(errors="replace")
+
+
+TICK_S = 0.5
+"""Seconds between ``on_tick`` calls of :func:`supervised_run`."""
+
+
+def _wait(proc: subprocess.Popen, timeout_s: float | None, on_tick) -> None:
+    """``proc.wait(timeout_s)``, calling ``on_tick()`` every :data:`TICK_S` seconds meanwhile."""
+    if on_tick is None:
+        proc.wait(timeout=timeout_s)
+        return
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    while True:
+        left = None if deadline is None else deadline - time.monotonic()
+        if left is not None and left <= 0:
+            raise subprocess.TimeoutExpired(proc.args, timeout_s)
+        try:
+            proc.wait(timeout=TICK_S if left is None else min(TICK_S, left))
+            return
+        except subprocess.TimeoutExpired:
+            on_tick()
 
 
 def run_lammps(
@@ -241,13 +263,15 @@ def run_lammps(
     extra_args: list[str] | None = None,
     check: bool = True,
     pass_fds: tuple[int, ...] = (),
+    on_tick=None,
 ) -> RunResult:
     """Run ``lmp -in input_file`` in ``workdir`` on ``np`` MPI ranks.
 
     ``launcher`` is ``"mpirun"`` (the venv's MPICH hydra) or ``"srun"`` (inside a SLURM allocation); with ``np=1``
     and ``launcher="mpirun"`` the binary runs directly. ``variables`` become ``-var NAME VALUE``. With ``check`` a
     non-zero exit raises :class:`SimulationFailed` with the diagnosed cause. The run is supervised
-    (:func:`supervised_run`); ``pass_fds`` stay open in LAMMPS (e.g. the scene's lock, held while LAMMPS lives).
+    (:func:`supervised_run`); ``pass_fds`` stay open in LAMMPS (e.g. the scene's lock, held while LAMMPS lives);
+    ``on_tick`` is called every :data:`TICK_S` seconds while it runs.
     """
     input_file = Path(input_file).resolve()
     workdir = Path(workdir).resolve() if workdir else input_file.parent
@@ -259,7 +283,7 @@ def run_lammps(
     cmd = launcher_command(launcher, np) + cmd
     t0 = time.perf_counter()
     returncode, output = supervised_run(cmd, cwd=workdir, env=lammps_environment(), timeout_s=timeout_s,
-                                        pass_fds=pass_fds)
+                                        pass_fds=pass_fds, on_tick=on_tick)
     wall = time.perf_counter() - t0
     log_path = workdir / log_name
     text = log_path.read_text(errors="replace") if log_path.exists() else output

@@ -38,6 +38,7 @@ import numpy as np
 from rbcsed.errors import ParameterError, SimulationFailed
 from rbcsed.lammps.run import Interrupted, diagnose, run_lammps
 from rbcsed.scene import health as H
+from rbcsed.scene.progress import Progress
 from rbcsed.scene.compose import FILES, TOPOLOGY_ATOM_STYLE
 
 RESULT_FILES = ("traj.dcd", "diagnostics.dat", "permeability.dat", "permeability_meta.json")
@@ -131,21 +132,24 @@ def _clear_results(scene_dir: Path) -> None:
 
 
 def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", resume: bool = False,
-              timeout_s: float | None = None, stop_after_step: int | None = None) -> dict:
+              timeout_s: float | None = None, stop_after_step: int | None = None,
+              progress_stream=None) -> dict:
     """Run (or resume) the scene in ``scene_dir``; return its health record (also in ``health.json``).
 
     ``stop_after_step`` ends the segment early at that step (as a kill would, but cleanly): the record is then
     ``incomplete`` and ``resume=True`` continues. Raises nothing for a failed simulation: the record says why.
+    With ``progress_stream`` (e.g. ``sys.stderr``) the steps done, the simulated physical time and an ETA are
+    reported there while LAMMPS runs (:mod:`rbcsed.scene.progress`).
     """
     scene_dir = Path(scene_dir).resolve()
     resolved = load_resolved(scene_dir)
     with scene_lock(scene_dir) as lock_fd:
         return _run_locked(scene_dir, resolved, np=np, launcher=launcher, resume=resume, timeout_s=timeout_s,
-                           stop_after_step=stop_after_step, lock_fd=lock_fd)
+                           stop_after_step=stop_after_step, lock_fd=lock_fd, progress_stream=progress_stream)
 
 
 def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeout_s, stop_after_step,
-                lock_fd) -> dict:
+                lock_fd, progress_stream=None) -> dict:
     n_steps = int(resolved["derived"]["n_steps"])
     run_dir = scene_dir / RUN_DIR
     previous = H.load_health(scene_dir)
@@ -175,11 +179,14 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
     base = {"status": "ok", "scene": resolved["spec"], "dt_us": derived["dt_us"],
             "dt_limited_by": derived["dt_limited_by"], "dt_limits_us": derived["dt_limits_us"],
             "components": resolved["components"], "segments": segments, "n_steps": n_steps}
+    progress = (Progress.for_scene(resolved, run_dir / f"diagnostics.{seg}.dat", start_step,
+                                   int(variables.get("n_steps", n_steps)), stream=progress_stream)
+                if progress_stream is not None else None)
     t0 = time.perf_counter()
     try:
         result = run_lammps(scene_dir / FILES["input"], scene_dir, np=np, launcher=launcher, variables=variables,
                             log_name=f"{RUN_DIR}/log.{seg}.lammps", timeout_s=timeout_s, check=False,
-                            pass_fds=(lock_fd,))
+                            pass_fds=(lock_fd,), on_tick=progress.tick if progress else None)
     except subprocess.TimeoutExpired:
         return _incomplete(scene_dir, base, f"stopped after the wall-time limit of {timeout_s:g} s")
     except Interrupted as exc:
@@ -187,6 +194,9 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
         return _incomplete(scene_dir, base, f"LAMMPS stopped: rbcsed was {exc}")
     except OSError as exc:  # the launcher or the binary could not start
         return _fail(scene_dir, base, "launch", f"LAMMPS could not be started: {exc}")
+    finally:
+        if progress is not None:
+            progress.close()
     segments[-1]["wall_s"] = time.perf_counter() - t0
     segments[-1]["timing"] = result.timing
     _write_json(run_dir / "segments.json", segments)
