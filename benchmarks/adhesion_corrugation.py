@@ -1,0 +1,87 @@
+"""How smooth is the cell-cell attraction? The energy landscape of two rigid cells in face-to-face contact (issue 17).
+
+The attraction is a Morse potential between vertex pairs of different cells, the contact a WCA core between them
+(``rbcsed.scene.compose.morse_parameters`` / ``contact_parameters``; Fedosov et al. 2011, PNAS 108:35). A sum of
+pair potentials over two discrete meshes is corrugated on the scale of the vertex spacing (an "egg-box"): when its
+range is shorter than the edge length, the energy depends on the registry of the two meshes, not only on the
+overlap of the surfaces. A corrugation of many kBT locks cells in the registry of their first contact: they can
+neither slide nor roll into face-to-face stacks (rouleaux), and the structure cannot rearrange.
+
+Measured here: two cells of the scene template (biconcave, axis z) stacked face to face, the upper one rotated
+about the common axis by theta in 0-72 degrees (for an axisymmetric shape only the registry changes with theta),
+at each theta the gap that minimises the energy. Printed, one JSON line per case: the binding energy (the deepest
+minimum, kBT), the registry corrugation max - min over theta (kBT) and its ratio to the binding. Cases: the scenes'
+default (162 vertices, width 0.5 um, cutoff 1.2 um, 2.5 kBT per pair) and, for comparison at the same binding
+energy, a finer mesh (642 vertices) and a wider Morse well (width = edge).
+
+    .venv/bin/python benchmarks/adhesion_corrugation.py
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from rbcsed.scene.cellshape import cell_template
+from rbcsed.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
+from rbcsed.scene.spec import AttractionSpec
+
+THETAS_RAD = np.linspace(0.0, 0.4 * np.pi, 25)
+"""Rotations of the upper cell about the stacking axis (0-72 degrees: a 162-vertex icosphere repeats every 72)."""
+
+
+def pair_energy_kBT(a_um, b_um, *, eps_kBT, r0_um, width_um, cutoff_um, sigma_um) -> float:
+    """Morse + WCA energy (kBT) between the vertex sets ``a_um`` and ``b_um`` (the scenes' pair styles)."""
+    r = cdist(a_um, b_um)
+    rc_wca = 2.0 ** (1.0 / 6.0) * sigma_um
+    r = r[r < max(cutoff_um, rc_wca)]
+    morse = np.where(r < cutoff_um, eps_kBT * ((1.0 - np.exp(-(r - r0_um) / width_um)) ** 2 - 1.0), 0.0)
+    wca = np.where(r < rc_wca, 4 * CONTACT_EPSILON_KBT * ((sigma_um / r) ** 12 - (sigma_um / r) ** 6)
+                   + CONTACT_EPSILON_KBT, 0.0)
+    return float(morse.sum() + wca.sum())
+
+
+def landscape(n_vertices: int, *, eps_kBT: float, r0_um: float, width_um: float, cutoff_um: float) -> dict:
+    """Minimum-over-gap energy of the face-to-face pair at each rotation in :data:`THETAS_RAD`."""
+    mesh = cell_template(n_vertices)
+    v = mesh.vertices_um - mesh.vertices_um.mean(axis=0)
+    tri = mesh.triangles
+    edge_um = float(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1).mean())
+    sigma_um = CONTACT_SIGMA_PER_EDGE * edge_um
+    thickness_um = float(np.ptp(v[:, 2]))
+    gaps_um = thickness_um + np.linspace(-0.3, 1.5, 91)
+    energies = []
+    for theta in THETAS_RAD:
+        c, s = np.cos(theta), np.sin(theta)
+        upper = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        energies.append(min(pair_energy_kBT(v, upper + [0.0, 0.0, g], eps_kBT=eps_kBT, r0_um=r0_um,
+                                            width_um=width_um, cutoff_um=cutoff_um, sigma_um=sigma_um)
+                            for g in gaps_um))
+    e = np.array(energies)
+    return {"n_vertices": n_vertices, "edge_um": edge_um, "eps_kBT_per_pair": eps_kBT, "width_um": width_um,
+            "cutoff_um": cutoff_um, "binding_kBT": float(-e.min()), "corrugation_kBT": float(e.max() - e.min()),
+            "corrugation_over_binding": float((e.max() - e.min()) / -e.min())}
+
+
+def main() -> None:
+    default = AttractionSpec()
+    base = dict(r0_um=default.r0_um, width_um=default.width_um, cutoff_um=default.cutoff_um)
+    t0 = time.perf_counter()
+    ref = landscape(162, eps_kBT=default.epsilon_kBT, **base)
+    print(json.dumps({"case": "scenes_default", **ref, "wall_s": time.perf_counter() - t0}))
+    for name, nv, params in [
+        ("finer_mesh_642", 642, base),
+        ("wider_well_162", 162, dict(r0_um=default.r0_um, width_um=1.0, cutoff_um=default.r0_um + 3.4)),
+    ]:
+        t0 = time.perf_counter()
+        unit = landscape(nv, eps_kBT=1.0, **params)  # then scaled to the default's binding energy
+        eps = ref["binding_kBT"] / unit["binding_kBT"]
+        out = landscape(nv, eps_kBT=eps, **params)
+        print(json.dumps({"case": name, **out, "wall_s": time.perf_counter() - t0}))
+
+
+if __name__ == "__main__":
+    main()
