@@ -1,0 +1,105 @@
+"""Speed as physics per cost: core-seconds per cell per tau_membrane of simulated physical time (issue 14, item 3).
+
+A step's cost alone says little: the time mapping (``fluid.time_mapping_S``) makes each step cover S times more
+physical time, and a bigger box holds more cells. The figure that decides what a study costs is
+
+    core-s per cell per tau_membrane = (loop wall s / steps) x ranks x (tau_membrane / dt_physical) / cells
+
+with dt_physical = S dt and tau_membrane = eta D0 / mu0 (``derived.time_scales`` of the scene; docs/scenes.md
+section 7). Cases: the demo preset's sedimentation scene at phi 0.45 (20 um box) and a study-sized one (30 um box,
+phi 0.30, the demo's fluid and time mapping), each on 1 and 2 MPI ranks with the preset's coupling
+(``--coupling`` overrides it). Each case is rendered once (packing and minimisation excluded from the cost) and
+run for ``--steps`` steps; the cost is LAMMPS's loop time. Printed, one JSON line per case: the figure above, ms
+per step, dt, S, cells, particles, the LAMMPS timing breakdown in % (Pair, Bond, Neigh, Comm, Modify incl. the
+plugin fixes and bounce-back, Output, Other), the 2-rank speed-up (on the 2-rank line), and the load average (the
+machine may be shared: the figures are then upper bounds).
+
+    .venv/bin/python benchmarks/physics_per_cost.py [--steps 300] [--cases demo_phi0.45,study_phi0.30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from rbcsed.config import load_config
+from rbcsed.scene.compose import compose
+from rbcsed.scene.run import run_scene
+from rbcsed.scene.spec import from_workflow_config
+
+CASES = {
+    "demo_phi0.45": {"phi": 0.45, "box": None},
+    "study_phi0.30": {"phi": 0.30, "box": 30.0},
+}
+"""Case name -> hematocrit and box edge (um; None: the demo preset's box)."""
+
+
+def case_spec(phi: float, box_um: float | None, steps: int, coupling: str | None):
+    cfg = load_config(overrides={"preset": "demo"})
+    spec = from_workflow_config(cfg["scene"], kind="sedimentation", phi=phi, epsilon_kBT=2.5, seed=1)
+    over: dict = {"run": {"n_steps": steps, "duration_tau": None},
+                  "output": {"restart_every": 10 * steps, "trajectory_every": steps, "series_every": 10,
+                             "thermo_every": 100}}
+    if box_um is not None:
+        over["box"] = {"L_um": box_um, "phi": phi}
+    if coupling is not None:
+        over["fluid"] = {"coupling": coupling}
+    return spec.with_overrides(over)
+
+
+def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: str | None, root: Path) -> list:
+    spec = case_spec(phi, box_um, steps, coupling)
+    scene_dir = root / name
+    scene = compose(spec)
+    scene.write(scene_dir)
+    resolved = json.loads((scene_dir / "scene.json").read_text())
+    ts = resolved["derived"]["time_scales"]
+    n_cells = int(resolved["derived"]["n_cells"])
+    lines, per_step = [], {}
+    for np_ in (1, 2):
+        record = run_scene(scene_dir, np=np_)
+        if not record.get("healthy"):
+            raise SystemExit(f"{name} on {np_} ranks: {record.get('cause')}: {record.get('message')}")
+        timing = record["timing"]
+        ms = 1e3 * timing["loop_s"] / timing["steps"]
+        per_step[np_] = ms
+        steps_per_tau = ts["tau_membrane_us"] / ts["dt_physical_us"]
+        line = {
+            "case": name, "ranks": np_, "coupling": spec.fluid.coupling, "phi": phi, "box_um": spec.box.L_um,
+            "cells": n_cells, "ms_per_step": ms, "dt_us": ts["dt_simulated_us"], "time_mapping_S": ts["time_mapping_S"],
+            "tau_membrane_us": ts["tau_membrane_us"], "steps_per_tau_membrane": steps_per_tau,
+            "particles": resolved["derived"]["n_membrane_atoms"] + resolved["derived"]["n_fluid_atoms"],
+            "core_s_per_cell_per_tau_membrane": ms * 1e-3 * np_ * steps_per_tau / n_cells,
+            "wall_s_per_tau_membrane": ms * 1e-3 * steps_per_tau,
+            "timing_percent": {k: v for k, v in timing.items() if k[:1].isupper()},
+            "steps": timing["steps"], "load_average_1min": os.getloadavg()[0],
+        }
+        if np_ == 2:
+            line["speedup_2_ranks"] = per_step[1] / ms
+        lines.append(line)
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--coupling", choices=["skin", "bounceback"], default=None)
+    ap.add_argument("--out", default=None, help="keep the scenes here (default: a temporary folder)")
+    args = ap.parse_args()
+    names = args.cases.split(",")
+    for n in names:
+        if n not in CASES:
+            raise SystemExit(f"--cases: unknown case {n!r}; allowed: {', '.join(CASES)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(args.out or tmp)
+        for n in names:
+            for line in measure(n, CASES[n]["phi"], CASES[n]["box"], args.steps, args.coupling, root):
+                print(json.dumps(line), flush=True)
+
+
+if __name__ == "__main__":
+    main()
