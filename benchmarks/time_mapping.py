@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.analysis.permeability import darcy_permeability_um2, permeability_from_series, read_ave_time
+from rbcsed.analysis.permeability import permeability_from_series, read_ave_time, superficial_velocity_um_per_us
+from rbcsed.permeability import darcy_k_um2
 from rbcsed.scene.cellshape import cell_template
 from rbcsed.scene.compose import compose
 from rbcsed.scene.packing import _read_final_dump, packing_from_scene
@@ -74,12 +75,13 @@ def main() -> None:
         cols = read_ave_time(d / "permeability.dat")
         step = cols["TimeStep"]
         t = (step - step[0]) * meta["dt_us"]
-        k_t = darcy_permeability_um2(cols["v_vrel_z"], cols["v_fbody_z"], meta["phi"], meta["viscosity_mPa_s"])
+        u_sup = superficial_velocity_um_per_us(cols["v_vrel_z"], meta["phi"], cols.get("v_usup_z"))
+        k_t = darcy_k_um2(u_sup, meta["viscosity_mPa_s"], cols["v_fbody_z"])
         edges = np.linspace(0.0, t[-1], 9)
         windows = [float(k_t[(t >= a) & (t < b)].mean()) for a, b in zip(edges[:-1], edges[1:])]
         half = permeability_from_series(step, cols["v_vrel_z"], cols["v_fbody_z"], phi=meta["phi"],
                                         viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"], wall_s=wall,
-                                        equilibration_us=0.5 * t[-1])
+                                        equilibration_us=0.5 * t[-1], superficial_um_per_us=cols.get("v_usup_z"))
         ts = json.loads((d / "scene.json").read_text())["derived"]["time_scales"]
         rows.append({"S": S, "n_steps": ts["n_steps"], "dt_simulated_us": ts["dt_simulated_us"],
                      "simulated_time_us": ts["simulated_time_us"], "wall_s": round(wall, 1),

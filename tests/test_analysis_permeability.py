@@ -10,9 +10,10 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.analysis.permeability import (combine_seeds, darcy_permeability_um2, permeability_from_run,
-                                          permeability_from_series, permeability_table, read_ave_time,
+from rbcsed.analysis.permeability import (combine_seeds, permeability_from_run, permeability_from_series,
+                                          permeability_table, read_ave_time, superficial_velocity_um_per_us,
                                           write_ave_time)
+from rbcsed.permeability import darcy_k_um2
 from rbcsed.errors import ParameterError
 
 PHI, ETA, G, V_INF = 0.3, 1.2, 2.0e-3, 5.0e-4  # mPa s, pg/(um^2 us^2), um/us
@@ -51,7 +52,8 @@ def run_files(tmp_path, n=6000, a=0.8, rel_noise=0.05, seed=0, drift=0.0, with_f
 
 
 def test_darcy_formula():
-    assert darcy_permeability_um2(V_INF, G, PHI, ETA) == pytest.approx(0.21)
+    # without a measured volume flux U = (1 - phi) v_rel (Darras et al. 2022, Fig. 3b): 0.7 x 5e-4 x 1.2 / 2e-3
+    assert darcy_k_um2(superficial_velocity_um_per_us(V_INF, PHI), ETA, G) == pytest.approx(0.21)
 
 
 def test_known_k_and_its_error(tmp_path):
@@ -142,21 +144,22 @@ def test_cli_permeability(tmp_path, capsys):
 
 
 def test_k_from_the_plasmas_volume_flux(tmp_path):
-    """Issue 13: with the columns v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) and v_gplasma_z (the drive per
-    actual plasma volume) k = U eta / G_plasma, whatever phi says. Case: the plasma fills only 0.5 of the box (a
-    skin doubles the cells' volume at mesh phi 0.3): U = 0.5 v, G = F / (0.5 V) = G_mesh (0.7 / 0.5); the mesh-phi
-    formula overstates k by (0.7/0.5)^2 = 1.96 (issue 13's 'mixes two volume fractions')."""
-    from rbcsed.permeability import darcy_k_um2
-
-    series, meta = run_files(tmp_path, rel_noise=0.0)
-    cols = read_ave_time(series)
+    """Issue 13: with the column v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) k = U eta / G, whatever phi
+    says. Case: the plasma fills only 0.5 of the box (a skin doubles the cells' volume at mesh phi 0.3), so the
+    scene's G (drive per plasma volume, rbcsed.scene.derived) is F / (0.5 V) = G_mesh (0.7 / 0.5) and U = 0.5 v:
+    k = 0.5 v eta / G, while the mesh-phi formula (1 - phi) v eta / G_mesh overstates it by (0.7/0.5)^2 = 1.96 (issue
+    13's 'mixes two volume fractions')."""
     g_plasma = G * 0.7 / 0.5
+    series, meta = run_files(tmp_path, rel_noise=0.0, with_force_column=False, body_force_density_micro=g_plasma)
+    cols = read_ave_time(series)
     cols["v_usup_z"] = 0.5 * cols["v_vrel_z"]
-    cols["v_gplasma_z"] = np.full(len(cols["TimeStep"]), g_plasma)
     write_ave_time(series, cols)
     r = permeability_from_run(series, meta)
     k_flux = 0.5 * V_INF * ETA / g_plasma
     assert r.k_um2 == pytest.approx(k_flux, rel=1e-3)
     assert K_TRUE / r.k_um2 == pytest.approx(1.96, rel=1e-3)
     assert darcy_k_um2(0.5 * V_INF, ETA, g_plasma) == pytest.approx(k_flux, rel=1e-12)
-    assert darcy_permeability_um2(V_INF, G, PHI, ETA) == pytest.approx(darcy_k_um2((1 - PHI) * V_INF, ETA, G))
+    cols["v_usup_z"][5] = np.nan
+    write_ave_time(series, cols)
+    with pytest.raises(ParameterError, match="v_usup_z"):
+        permeability_from_run(series, meta)

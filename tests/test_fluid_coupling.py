@@ -205,7 +205,7 @@ def test_scene_timestep_respects_the_coupling_limit():
     mesh = cell_template(162)
     coeffs = membrane_coefficients(mesh, membrane_moduli(spec))
     m_v = CELL_DENSITY_PG_PER_UM3 * mesh.volume_um3 / mesh.nv
-    fluid = plasma_parameters(spec, 20.0, 20, mesh.volume_um3, 1e-6, mesh, coeffs, m_v)
+    fluid = plasma_parameters(spec, 20.0, 1.0, 1e-6, 0.0, mesh, coeffs, m_v)
     dt, limited_by, limits = choose_timestep(spec, mesh, coeffs, m_v, fluid)
     assert limited_by == "coupling_friction" and dt == limits["coupling_friction"] < limits["membrane_guard"]
     assert 0.015 < dt < 0.035  # 0.025 us for 162-vertex cells in Morris plasma at 1 um spacing

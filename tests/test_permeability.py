@@ -20,7 +20,7 @@ def test_darcy_convention_uniform_drive():
     rho, eta, g, v, phi, vol = 1.0205, 1.2, 1e-3, 2e-3, 0.3, 1000.0
     dpdz = pm.drive_pressure_gradient(total_fluid_force=rho * (1 - phi) * vol * g, fluid_volume_um3=(1 - phi) * vol)
     assert dpdz == pytest.approx(rho * g)
-    assert pm.darcy_permeability_um2(v, phi, eta, dpdz) == pytest.approx((1 - phi) * eta / rho * v / g, rel=1e-12)
+    assert pm.darcy_k_um2((1 - phi) * v, eta, dpdz) == pytest.approx((1 - phi) * eta / rho * v / g, rel=1e-12)
 
 
 def test_channel_formula_limits():

@@ -12,7 +12,7 @@ the solid's holding force, so the fluid flow is the same as under the body force
 superficial velocity U = (1 - phi) v_rel (v_rel the mean fluid velocity relative to the solid) gives the seed
 paper's Fig. 3b definition (Darras et al.)
 
-    k = (1 - phi) v_rel eta / (dP/dz)          [:func:`darcy_permeability_um2`],
+    k = (1 - phi) v_rel eta / (dP/dz)          [:func:`darcy_k_um2` with U = (1 - phi) v_rel],
 
 which for the uniform drive reads k = (1 - phi) nu v_rel / g. With |grad P| = n F_total this is Zick & Homsy's
 convention k/a^2 = 2/(9 phi K) (:mod:`rbcsed.stokes_flow`); the solid's measured drag is (1 - phi) F_total, van der
@@ -76,14 +76,6 @@ def darcy_k_um2(superficial_velocity_um_per_us, viscosity_pg_per_um_us, pressure
     Units: um^2 from um/us, pg/(um us) and pg/(um^2 us^2); elementwise on arrays."""
     return np.asarray(superficial_velocity_um_per_us) * viscosity_pg_per_um_us / \
         np.asarray(pressure_gradient_pg_per_um2_us2)
-
-
-def darcy_permeability_um2(relative_velocity_um_per_us: float, solid_fraction: float,
-                           viscosity_pg_per_um_us: float, pressure_gradient_pg_per_um2_us2: float) -> float:
-    """k = (1 - phi) v_rel eta / (dP/dz): :func:`darcy_k_um2` with the superficial velocity estimated as
-    (1 - phi) v_rel (exact when the fluid fills the volume fraction 1 - phi at its rest density)."""
-    return darcy_k_um2((1.0 - solid_fraction) * relative_velocity_um_per_us, viscosity_pg_per_um_us,
-                       pressure_gradient_pg_per_um2_us2)
 
 
 def drive_pressure_gradient(total_fluid_force: float, fluid_volume_um3: float) -> float:
@@ -467,8 +459,9 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
 
     Run length (:func:`run_length_us`): ``relax_times`` Darcy times or ``relax_times / 2`` pressure-diffusion times
     of :func:`flow_relaxation_time_us` (for the reference k), whichever is longer, then ``sample_times`` x the larger
-    time of sampling. k = (1 - phi) nu <v_f> / g over the sampling window (the uniform drive's form of
-    :func:`darcy_permeability_um2`; the frozen solid has v = 0), its error by block averaging. The whole run is
+    time of sampling. k = U eta / G (:func:`darcy_k_um2`) with U = (1 - phi) <v_f> (the frozen solid has v = 0;
+    each lattice particle stands for dx^3) and G = rho g, i.e. (1 - phi) nu <v_f> / g, over the sampling window,
+    its error by block averaging. The whole run is
     recorded: ``settle_time_us`` is when the series entered (for good) the band +-0.2 % around the result
     (:func:`settle_time_us`; < ``run_us`` minus the sampling window means the relaxation was long enough), and
     ``drift_rel`` the relative difference of the second and first half of the sampling window (|drift| << 1 at a
@@ -487,7 +480,8 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
     v_fluid, steps, wall = run_driven(along_axis(array, flow_axis), fluid, g, relax_us, sample_us,
                                       np_ranks=np_ranks, workdir=workdir, timeout_s=timeout_s,
                                       record_relaxation=True, sample_every=every)
-    k_all = (1.0 - array.phi) * nu * v_fluid / g / (a * a)
+    k_all = darcy_k_um2((1.0 - array.phi) * v_fluid, fluid.viscosity_pg_per_um_us,
+                        drive_pressure_gradient(fluid.particle_mass_pg * g, fluid.spacing_um**3)) / (a * a)
     times = (np.arange(len(k_all)) + 2) * every * fluid.dt_us  # first sample 2 x every steps in
     n_sample = max(40, round(sample_us / fluid.dt_us / every))
     k_series = k_all[-n_sample:]

@@ -1,32 +1,36 @@
 """Permeability k of the RBC network from one sedimentation run, and the table k(phi) across runs.
 
-Darcy's law in the convention of Darras et al. 2022 (PRL 128:088101), Eq. 3 and Fig. 3b:
+Darcy's law (Darras et al. 2022, PRL 128:088101, Eq. 3 and Fig. 3b), the package's one definition
+:func:`rbcsed.permeability.darcy_k_um2`:
 
-    k = (1 - phi) v_rel eta / G,      G = -dP/dz
+    k = U eta / G,      G = -dP/dz
 
-with ``v_rel`` the mean fluid velocity relative to the cells (interstitial; (1 - phi) v_rel is the superficial
-flux) and ``G`` the driving pressure gradient. In a periodic sedimentation box there is no macroscopic pressure
-gradient: the cells are pushed down and the fluid up with equal and opposite total forces; the body force on the
-fluid per unit *fluid* volume plays the role of G (paper Eq. 2: -(1 - phi) dP/dz = drho g phi, i.e. the cells'
-net weight per box volume spread over the fluid fraction). With this G the formula is also the Zick & Homsy
-convention k/a^2 = 2/(9 phi K) of the fluid issue (for fixed spheres in pressure-driven flow), so both agree.
+with ``U`` the superficial velocity of the plasma relative to the cells (its volume flux per box cross-section) and
+``G`` the driving pressure gradient. In a periodic sedimentation box there is no macroscopic pressure gradient: the
+cells are pushed down and the plasma up with equal and opposite total forces F; the body force on the plasma per
+unit plasma volume plays the role of G (paper Eq. 2), G = F / V_plasma (:mod:`rbcsed.scene.derived`). A scene
+measures U from the plasma's actual volume flux, U = sum_i (m_i / rho_i)(v_i,z - v_cells,z) / V_box (column
+``v_usup_z``, issue 13), so k needs no volume fraction. For fixed spheres in pressure-driven flow this is Zick &
+Homsy's convention k/a^2 = 2/(9 phi K) of the fluid issue.
 
 Input format (what a sedimentation scene writes; documented in docs/analysis.md)
 -------------------------------------------------------------------------------
 1. A time series as written by LAMMPS ``fix ave/time ... mode scalar file permeability.dat`` whose header's last
-   comment line names the columns, e.g. ``# TimeStep v_vrel_z v_fbody_z``:
+   comment line names the columns, e.g. ``# TimeStep v_vrel_z v_fbody_z v_usup_z``:
 
    * ``TimeStep`` -- the step number;
    * ``v_vrel_z`` -- <v_fluid,z> - <v_cells,z> in um/us (fluid particles' mean minus membrane vertices' mean),
      positive along the fluid's body force;
-   * ``v_fbody_z`` (optional) -- G, the body force on the fluid per unit fluid volume, in LAMMPS micro units
-     pg/(um^2 us^2) (= 1e9 Pa/m). If absent, the metadata's ``body_force_density_micro`` is used.
+   * ``v_fbody_z`` (optional) -- G in LAMMPS micro units pg/(um^2 us^2) (= 1e9 Pa/m). If absent, the metadata's
+     ``body_force_density_micro`` is used;
+   * ``v_usup_z`` (optional; every scene with a fluid writes it) -- U in um/us. Without it U = (1 - phi) v_rel,
+     the superficial velocity of a fluid that fills the volume fraction 1 - phi (series from other tools).
 
-2. A JSON of run metadata: ``phi`` (achieved hematocrit), ``viscosity_mPa_s`` (plasma; 1 mPa s = 1 pg/(um us)),
-   ``dt_us``, ``wall_s`` (wall time of the whole run), optionally ``body_force_density_micro``,
+2. A JSON of run metadata: ``phi`` (the mesh hematocrit; the table's phi), ``viscosity_mPa_s`` (plasma; 1 mPa s =
+   1 pg/(um us)), ``dt_us``, ``wall_s`` (wall time of the whole run), optionally ``body_force_density_micro`` (G),
    ``equilibration_us`` (samples before it are dropped; default: the first 20 % of the series),
    ``gravity_amplification`` (the explicit forcing factor of the scene), and any labels (``seed``,
-   ``epsilon_kBT``, ``kind``...), which are carried into the table.
+   ``epsilon_kBT``, ``kind``, ``phi_hydrodynamic``...), which are carried into the table.
 
 k is in um^2 (micro units: (pg/(um us)) (um/us) / (pg/(um^2 us^2)) = um^2).
 """
@@ -48,9 +52,7 @@ VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
 SUPERFICIAL_COLUMN = "v_usup_z"
 """Optional (issue 13): U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's
-actual volume flux. With it (and ``v_gplasma_z``, the drive per actual plasma volume) k = U eta / G_plasma
-(:func:`rbcsed.permeability.darcy_k_um2`), which does not need phi."""
-GPLASMA_COLUMN = "v_gplasma_z"
+actual volume flux. With it k = U eta / G (:func:`rbcsed.permeability.darcy_k_um2`), which does not need phi."""
 STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
 DRIFT_FLAG_SIGMA = 2.0
@@ -78,14 +80,12 @@ def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeabil
             f.write(" ".join(f"{int(v)}" if k == 0 else f"{v:.10g}" for k, v in enumerate(row)) + "\n")
 
 
-def darcy_permeability_um2(vrel_um_per_us, body_force_density_micro, phi, viscosity_mPa_s):
-    """k = (1 - phi) v_rel eta / G (Darras et al. 2022, Eq. 3 / Fig. 3b), in um^2, with eta in mPa s (= micro
-    viscosity pg/(um us)) and G in pg/(um^2 us^2); works elementwise on arrays. The package's one Darcy law is
-    :func:`rbcsed.permeability.darcy_k_um2` (k = U eta / G); this is it with U = (1 - phi) v_rel."""
-    from rbcsed.permeability import darcy_k_um2
-
-    return darcy_k_um2((1.0 - phi) * np.asarray(vrel_um_per_us, dtype=float), viscosity_mPa_s,
-                       body_force_density_micro)
+def superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us=None):
+    """U: the measured volume flux ``superficial_um_per_us`` (``v_usup_z``) if given, else (1 - phi) v_rel (a fluid
+    filling the volume fraction 1 - phi); elementwise."""
+    if superficial_um_per_us is not None:
+        return np.asarray(superficial_um_per_us, dtype=float)
+    return (1.0 - phi) * np.asarray(vrel_um_per_us, dtype=float)
 
 
 @dataclass
@@ -151,20 +151,20 @@ def load_metadata(path) -> dict:
 
 def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_mPa_s, dt_us,
                              wall_s, equilibration_us=None, gravity_amplification=1.0, labels=None,
-                             n_blocks=None, density_kg_per_m3=None, superficial_um_per_us=None,
-                             plasma_gradient_micro=None) -> PermeabilityResult:
+                             n_blocks=None, density_kg_per_m3=None,
+                             superficial_um_per_us=None) -> PermeabilityResult:
     """k of one run from its series (see the module docstring); samples before ``equilibration_us`` are dropped
     (default: the first 20 %). ``steady`` is False when the means of the two halves of the production part differ
     by more than 3 combined standard errors (``drift_sigma`` says by how many), ``drift_flagged`` when by more than
     2; the error ``k_err_um2`` includes the drift (see :class:`PermeabilityResult`).
 
-    ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U = (1 - phi)
-    |<v_rel>| the superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition
+    ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U the
+    superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition
     of van der Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.permeability);
     rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.fluid). Re << 1: the Stokes regime Darcy's law assumes.
 
-    With ``superficial_um_per_us`` (the series U of the plasma's actual volume flux) and ``plasma_gradient_micro``
-    (G per actual plasma volume), k = U eta / G (issue 13) and U is the Reynolds number's velocity."""
+    k = U eta / G (:func:`rbcsed.permeability.darcy_k_um2`) with U the series ``superficial_um_per_us`` (the
+    plasma's actual volume flux, issue 13) if given, else (1 - phi) v_rel."""
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -172,7 +172,10 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     step = np.asarray(step, dtype=float)
     if step.size < 2 or np.any(np.diff(step) <= 0):
         raise ParameterError("TimeStep", step[:3].tolist(), "must increase from sample to sample")
-    for name, x in (("v_vrel_z", vrel_um_per_us), ("body force density", body_force_density_micro)):
+    for name, x in (("v_vrel_z", vrel_um_per_us), ("body force density", body_force_density_micro),
+                    (SUPERFICIAL_COLUMN, superficial_um_per_us)):
+        if x is None:
+            continue
         x = np.asarray(x, dtype=float)
         if not np.all(np.isfinite(x)):
             raise ParameterError(name, float(x[~np.isfinite(x)].flat[0]), "must be finite in every sample")
@@ -184,14 +187,10 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         equilibration_us = DEFAULT_EQUILIBRATION_FRACTION * t_us[-1]
     equilibration_us = check_range("equilibration_us", equilibration_us, 0.0, None, unit="us")
     keep = t_us >= equilibration_us
-    if superficial_um_per_us is not None:
-        from rbcsed.permeability import darcy_k_um2
+    from rbcsed.permeability import darcy_k_um2
 
-        u_sup = np.asarray(superficial_um_per_us, dtype=float)[keep]
-        gp = np.broadcast_to(np.asarray(plasma_gradient_micro, dtype=float), step.shape)[keep]
-        k_t = darcy_k_um2(u_sup, eta, gp)
-    else:
-        k_t = darcy_permeability_um2(np.asarray(vrel_um_per_us, dtype=float)[keep], fb[keep], phi, eta)
+    u_sup = superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us)[keep]
+    k_t = darcy_k_um2(u_sup, eta, fb[keep])
     if k_t.size < 16:
         raise ParameterError("production samples", int(k_t.size),
                              "must be >= 16 after the equilibration (longer run or denser fix ave/time)")
@@ -201,8 +200,7 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     if density_kg_per_m3 is None:
         from rbcsed.fluid import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3
     rho = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3")
-    superficial = (abs(float(np.mean(u_sup))) if superficial_um_per_us is not None
-                   else (1.0 - phi) * abs(float(np.mean(np.asarray(vrel_um_per_us, dtype=float)[keep]))))
+    superficial = abs(float(np.mean(u_sup)))
     # micro units: rho pg/um^3 = 1e-3 kg/m^3 x ..., eta pg/(um us) = mPa s
     reynolds = rho * KG_PER_M3_TO_MICRO_DENSITY * superficial * 2.0 * RBC_EQUIVALENT_RADIUS_UM / eta
     half = k_t.size // 2
@@ -228,13 +226,10 @@ def production_series(series_path, metadata_path):
     t_us = (step - step[0]) * float(meta["dt_us"])
     eq = meta.get("equilibration_us", DEFAULT_EQUILIBRATION_FRACTION * t_us[-1])
     keep = t_us >= eq
-    if SUPERFICIAL_COLUMN in cols and GPLASMA_COLUMN in cols:
-        from rbcsed.permeability import darcy_k_um2
+    from rbcsed.permeability import darcy_k_um2
 
-        k_t = darcy_k_um2(cols[SUPERFICIAL_COLUMN][keep], float(meta["viscosity_mPa_s"]), cols[GPLASMA_COLUMN][keep])
-    else:
-        k_t = darcy_permeability_um2(vrel[keep], np.broadcast_to(fb, step.shape)[keep], float(meta["phi"]),
-                                     float(meta["viscosity_mPa_s"]))
+    u_sup = superficial_velocity_um_per_us(vrel, float(meta["phi"]), cols.get(SUPERFICIAL_COLUMN))
+    k_t = darcy_k_um2(u_sup[keep], float(meta["viscosity_mPa_s"]), np.broadcast_to(fb, step.shape)[keep])
     return t_us[keep], k_t, meta
 
 
@@ -261,14 +256,12 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
     cols, meta = read_ave_time(series_path), load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
     labels = {k: v for k, v in meta.items() if k not in _META_KEYS and isinstance(v, (str, int, float, bool))}
-    flux = SUPERFICIAL_COLUMN in cols and GPLASMA_COLUMN in cols
     return permeability_from_series(
         step, vrel, fb, phi=meta["phi"], viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"],
         wall_s=meta["wall_s"], equilibration_us=meta.get("equilibration_us"),
         gravity_amplification=meta.get("gravity_amplification", 1.0), labels=labels, n_blocks=n_blocks,
         density_kg_per_m3=meta.get("density_kg_per_m3"),
-        superficial_um_per_us=cols[SUPERFICIAL_COLUMN] if flux else None,
-        plasma_gradient_micro=cols[GPLASMA_COLUMN] if flux else None)
+        superficial_um_per_us=cols.get(SUPERFICIAL_COLUMN))
 
 
 def permeability_table(results):

@@ -110,7 +110,7 @@ def cmd_render(args) -> int:
     else:
         d = resolved["derived"]
         print(f"rendered {args.out}: {d['n_cells']} cells, {d['n_fluid_atoms']} fluid particles, box "
-              f"{d['box_edge_um']:.3f} um, phi {d['phi_achieved']:.4f}, dt {d['dt_us']:.4g} us "
+              f"{d['box_edge_um']:.3f} um, phi {d['phi_mesh']:.4f}, dt {d['dt_us']:.4g} us "
               f"({d['dt_limited_by']}); components: {', '.join(resolved['components'])}")
     return 0
 

@@ -48,6 +48,7 @@ from rbcsed.membrane import (
     published_moduli,
 )
 from rbcsed.scene.cellshape import cell_template, mean_edge_um
+from rbcsed.scene.derived import SceneDerived, lattice_spacing_um, plasma_acceleration_um_per_us2
 from rbcsed.scene.packing import Packing, pack
 from rbcsed.scene import timescales as T
 from rbcsed.scene.spec import SceneSpec
@@ -134,6 +135,11 @@ class Scene:
     coeffs: object = None
     """The membrane coefficients (rbcsed.membrane.MembraneCoefficients): writes the per-triangle rest areas."""
     derived: dict = field(default_factory=dict)
+    """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_dict``) and the counts,
+    time scales and component parameters."""
+    quantities: SceneDerived | None = None
+    """The scene's derived quantities (phi, plasma volume, drive, G, timestep), computed once
+    (:mod:`rbcsed.scene.derived`): the template, scene.json, the analysis metadata and the report read them."""
 
     def input_text(self) -> str:
         return render("scene.lmp.j2", **self.params)
@@ -224,23 +230,25 @@ def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
 
 
 # --- timestep ------------------------------------------------------------------------------------------------------
-def plasma_parameters(spec: SceneSpec, L: float, n_cells: int, cell_volume_um3: float, force_cell: float, mesh,
-                      coeffs, vertex_mass: float):
+def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration_um_per_us2: float,
+                      force_cell: float, mesh, coeffs, vertex_mass: float):
     """The fluid's parameters (:func:`rbcsed.fluid.plasma`, issue 4), or None for an implicit solvent.
 
-    The fluid is simulated with the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound
-    speed must keep the Mach number <= 0.1 for the largest flow velocity of the simulation, estimated as twice the
-    Stokes velocity of one free cell under the (amplified) gravity at that viscosity (a gel sediments slower), and at
-    least 1e-3 um/us; the body acceleration is the plasma's share of the cells' total weight (net zero force)."""
+    ``spacing_um`` is the lattice constant of the box (:func:`rbcsed.scene.derived.lattice_spacing_um`), so that the
+    particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma particles'
+    body acceleration (:attr:`rbcsed.scene.derived.SceneDerived.plasma_acceleration_um_per_us2`). The fluid is
+    simulated with the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound speed must keep
+    the Mach number <= 0.1 for the largest flow velocity of the simulation, estimated as twice the Stokes velocity
+    of one free cell under the (amplified) gravity ``force_cell`` at that viscosity (a gel sediments slower), and at
+    least 1e-3 um/us."""
     if spec.fluid.kind == "none":
         return None
-    from rbcsed.fluid import PLASMA_DENSITY_KG_PER_M3, plasma
+    from rbcsed.fluid import plasma
 
     eta_sim = simulated_viscosity_mPa_s(spec)
     v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
-    plasma_mass = (L**3 - n_cells * cell_volume_um3) * PLASMA_DENSITY_KG_PER_M3 * units.KG_PER_M3_TO_MICRO_DENSITY
-    return plasma(spec.fluid.kind, spacing_um=spec.fluid.spacing_um, max_velocity_um_per_us=v_max,
-                  length_scale_um=L, body_acceleration_um_per_us2=force_cell * n_cells / plasma_mass,
+    return plasma(spec.fluid.kind, spacing_um=spacing_um, max_velocity_um_per_us=v_max,
+                  length_scale_um=L, body_acceleration_um_per_us2=acceleration_um_per_us2,
                   viscosity_pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
                   membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
 
@@ -360,6 +368,15 @@ def components_of(spec: SceneSpec, n_cells: int) -> list:
     return components + ["outputs", "restart"]
 
 
+def lattice_exclusion_um(spacing_um: float, coupling) -> float:
+    """Radius around the membranes left empty of fluid sites: with the skin coupling max(0.5 dx,
+    ``FLUID_EXCLUSION_PER_SIGMA`` sigma) from every vertex (no site inside the WCA core); with the bounce-back
+    coupling the coupling's ``fluid_exclusion_um`` (0.35 dx) from vertices, triangle centroids and edge midpoints."""
+    if coupling.bounceback_group:
+        return coupling.fluid_exclusion_um
+    return max(0.5 * spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
+
+
 def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     """Build the scene of ``spec`` (packs the cells unless ``packing`` is given)."""
     spec.validate()
@@ -377,25 +394,37 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     vertex_mass = CELL_DENSITY_PG_PER_UM3 * mesh.volume_um3 / mesh.nv
 
     force_cell = gravity_force_per_cell_micro(spec, mesh.volume_um3) if spec.gravity.enabled else 0.0
-    fluid = plasma_parameters(spec, L, n_cells, mesh.volume_um3, force_cell, mesh, coeffs, vertex_mass)
-    coupling = plasma_coupling(spec, fluid, edge)
+    # the fluid: lattice first (its gap at the membranes is the coupling's, which does not depend on the drive), then
+    # the drive of the plasma particles it holds, then the fluid's parameters and coupling with that drive
+    types = atom_types(spec.fluid.kind != "none")
+    fluid_x, fluid_types, fluid, coupling, spacing = np.zeros((0, 3)), np.zeros(0, dtype=np.int64), None, None, None
+    acceleration = 0.0
+    if spec.fluid.kind != "none":
+        spacing = lattice_spacing_um(L, spec.fluid.spacing_um)
+        probe_fluid = plasma_parameters(spec, L, spacing, 0.0, force_cell, mesh, coeffs, vertex_mass)
+        probe = plasma_coupling(spec, probe_fluid, edge)
+        exclusion = lattice_exclusion_um(spacing, probe)
+        fluid_x, inside = fluid_lattice(packing, spacing, exclusion_um=exclusion, faces=bool(probe.bounceback_group))
+        fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
+        n_plasma = int(np.sum(fluid_types == FLUID_OUT_TYPE))
+        if force_cell:
+            acceleration = plasma_acceleration_um_per_us2(force_cell * n_cells, n_plasma, probe_fluid.particle_mass_pg)
+        fluid = plasma_parameters(spec, L, spacing, acceleration, force_cell, mesh, coeffs, vertex_mass)
+        coupling = plasma_coupling(spec, fluid, edge)
+        assert lattice_exclusion_um(spacing, coupling) == exclusion  # the lattice's gap does not depend on the drive
     dt, limited_by, limits = choose_timestep(spec, mesh, coeffs, vertex_mass, fluid, coupling)
+    derived = SceneDerived(
+        box_edge_um=L, n_cells=n_cells, cell_volume_um3=mesh.volume_um3,
+        phi_mesh=float(packing.record["phi_achieved"]), gravity_force_per_cell_micro=force_cell,
+        dt_us=dt, dt_limited_by=limited_by, dt_limits_us=dict(limits), fluid_spacing_um=spacing,
+        n_plasma=int(np.sum(fluid_types == FLUID_OUT_TYPE)), n_cytoplasm=int(np.sum(fluid_types == FLUID_IN_TYPE)),
+        fluid_particle_mass_pg=fluid.particle_mass_pg if fluid is not None else None,
+        fluid_density_pg_per_um3=fluid.density_pg_per_um3 if fluid is not None else None)
 
     # particles
-    types = atom_types(fluid is not None)
     x_mem, img_mem = packing.wrapped()
     mol = packing.cell_ids
     bonds, angles, diheds = cell_topology(mesh, coeffs, n_cells)
-    fluid_x = np.zeros((0, 3))
-    fluid_types = np.zeros(0, dtype=np.int64)
-    if fluid is not None:
-        # no fluid site inside the fluid-membrane WCA core (rbcsed.fluid.coupling_parameters: sigma = 0.75 edge)
-        exclusion = max(0.5 * spec.fluid.spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
-        if coupling.bounceback_group:  # bounce-back (issue 13): the fluid reaches the triangles
-            exclusion = coupling.fluid_exclusion_um
-        fluid_x, inside = fluid_lattice(packing, spec.fluid.spacing_um, exclusion_um=exclusion,
-                                        faces=bool(coupling.bounceback_group))
-        fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
     n_fluid = len(fluid_x)
     atom_style = "hybrid sph molecular" if fluid is not None else "molecular"
     masses = ([fluid.particle_mass_pg] * 2 if fluid is not None else []) + [vertex_mass]
@@ -425,27 +454,15 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     morse = morse_parameters(spec)
     scales = scene_time_scales(spec, mesh, vertex_mass, force_cell, dt, fluid, contact,
                                morse if "attraction" in components else None)
-    params = _template_params(spec, components, coeffs, contact, morse, fluid, dt, limited_by, L, n_cells,
-                              mesh.volume_um3, force_cell, int(np.sum(fluid_types == FLUID_OUT_TYPE)), vertex_mass,
-                              types, coupling, scales.n_steps)
-    derived = {
-        "n_cells": n_cells,
+    params = _template_params(spec, components, coeffs, contact, morse, fluid, derived, types, coupling,
+                              scales.n_steps)
+    record = derived.to_dict()
+    record.update({
         "n_membrane_atoms": int(len(x_mem)),
         "n_fluid_atoms": int(n_fluid),
-        "n_fluid_inside": int(np.sum(fluid_types == FLUID_IN_TYPE)),
-        "box_edge_um": L,
-        "phi_achieved": packing.record.get("phi_achieved"),
-        # the solid fraction the plasma sees: every plasma particle stands for dx^3 (the volume rule of the validated
-        # coupling, docs/fluid.md): the no-slip surface lies ~1.05 sigma outside the membrane vertices
-        "phi_hydrodynamic": (1.0 - int(np.sum(fluid_types == FLUID_OUT_TYPE)) * spec.fluid.spacing_um**3 / L**3
-                             if fluid is not None else None),
         "vertex_mass_pg": vertex_mass,
-        "cell_volume_um3": mesh.volume_um3,
         "cell_area_um2": mesh.area_um2,
         "mean_edge_um": edge,
-        "dt_us": dt,
-        "dt_limited_by": limited_by,
-        "dt_limits_us": limits,
         "n_steps": scales.n_steps,
         "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
         "time_scales": scales.to_dict(),
@@ -454,14 +471,13 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "attraction": morse if "attraction" in components else None,
         "gravity_force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE if force_cell else 0.0,
         "capillary_number": capillary_number(spec, force_cell),
-        "body_force_density_micro": (force_cell * n_cells / ((1.0 - packing.record["phi_achieved"]) * L**3)
-                                     if force_cell else 0.0),
         "fluid": fluid.template_params() if fluid is not None else None,
+        "coupling": spec.fluid.coupling if fluid is not None else None,
         "max_bond_length_um": coeffs.max_bond_length_um,
         "atom_style": atom_style,
         "types": types,
-    }
-    return Scene(spec, packing, components, data, topology, params, coeffs, derived)
+    })
+    return Scene(spec, packing, components, data, topology, params, coeffs, record, derived)
 
 
 def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
@@ -500,9 +516,11 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
     return sites, inside
 
 
-def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limited_by, L, n_cells, v_cell,
-                     force_cell, n_plasma, vertex_mass, types, coupling, n_steps) -> dict:
+def _template_params(spec, components, coeffs, contact, morse, fluid, derived: SceneDerived, types, coupling,
+                     n_steps) -> dict:
+    """What ``scene.lmp.j2`` reads; every derived quantity (timestep, drive, pressure gradient) from ``derived``."""
     has = set(components)
+    dt, L = derived.dt_us, derived.box_edge_um
     substyles = []
     if coupling is not None:
         coupling = coupling.template_params()
@@ -519,19 +537,17 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limite
     # the dominant communication cost on 2 ranks: benchmarks/mpi_scaling.py)
     comm_cutoff = max(coeffs.min_comm_cutoff_um, pair_cut) + NEIGHBOR_SKIN_UM
     speed_limit = 0.2 * min(contact["sigma_um"], fluid.spacing_um if fluid is not None else math.inf) / dt
-    n_plasma = max(1, n_plasma)
     drive = None
     if "gravity" in has:
-        total = force_cell * n_cells
         drive = {"mode": "uniform", "direction": "z",
-                 "acceleration_um_per_us2": total / (n_plasma * fluid.particle_mass_pg)}
+                 "acceleration_um_per_us2": derived.plasma_acceleration_um_per_us2}
     membrane_text = membrane_block(coeffs, group="membrane", fix_id="rbc_av", plugin=str(plugin_path()),
                                    maxdrift=0.2, seed=spec.seed, local_area_file=FILES["local_area"])
     every = spec.output
     return {
         "label": spec.label(),
         "components": components,
-        "spec_summary": f"kind {spec.kind}, phi {spec.box.phi:g}, L {L:.4f} um, {n_cells} cells x "
+        "spec_summary": f"kind {spec.kind}, phi {spec.box.phi:g}, L {L:.4f} um, {derived.n_cells} cells x "
                         f"{spec.cells.vertices_per_cell} vertices, fluid {spec.fluid.kind}, epsilon "
                         f"{spec.attraction.epsilon_kBT:g} kBT, seed {spec.seed}",
         "atom_style": "hybrid sph molecular" if fluid is not None else "molecular",
@@ -551,8 +567,8 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limite
         "attraction": morse,
         "gravity": {
             "amplification": spec.gravity.amplification, "drho_kg_per_m3": spec.gravity.drho_kg_per_m3,
-            "g_m_per_s2": spec.gravity.g_m_per_s2, "force_per_cell_micro": force_cell,
-            "force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE,
+            "g_m_per_s2": spec.gravity.g_m_per_s2, "force_per_cell_micro": derived.gravity_force_per_cell_micro,
+            "force_per_cell_pN": derived.gravity_force_per_cell_micro / units.PN_TO_MICRO_FORCE,
         },
         "drive": drive,
         "thermostat": {"temperature_K": spec.temperature_K, "damp_us": spec.fluid.langevin_damp_us,
@@ -562,7 +578,7 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limite
         "skin_um": NEIGHBOR_SKIN_UM,
         "minimize": {"ftol": 1e-10, "iterations": 300, "evaluations": 3000},
         "dt_us": dt,
-        "dt_limited_by": limited_by,
+        "dt_limited_by": derived.dt_limited_by,
         "n_steps": n_steps,
         "output": {
             "thermo_every": every.thermo_every, "trajectory_every": every.trajectory_every,
@@ -575,8 +591,6 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, dt, limite
             "drift": 0.1,
             "every": every.series_every,
         },
-        "box_volume_um3": L**3,
-        "phi": n_cells * v_cell / L**3,
+        "derived": derived.to_dict(),
         "has": {c: c in has for c in ALL_COMPONENTS},
-        "vertex_mass_pg": vertex_mass,
     }

@@ -83,7 +83,9 @@ RESOLVED_SCHEMA = {
         "spec": {"type": "object", "required": ["run", "output", "cells"],
                  "properties": {"output": {"type": "object", "required": ["trajectory_every"],
                                            "properties": {"trajectory_every": _INT}}}},
-        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us", "n_steps", "time_scales"],
+        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us", "n_steps", "time_scales",
+                                                   "phi_mesh", "phi_hydrodynamic", "plasma_volume_um3",
+                                                   "pressure_gradient_micro", "plasma_acceleration_um_per_us2"],
                     "properties": {"n_steps": _INT, "time_scales": {"type": "object",
                                                                    "required": ["dt_physical_us", "time_mapping_S"]}}},
         "components": {"type": "array"},
@@ -223,26 +225,30 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
 
 
 def permeability_metadata(resolved: dict, wall_s: float) -> dict:
-    """Run metadata that :mod:`rbcsed.analysis.permeability` reads beside ``permeability.dat``."""
+    """Run metadata that :mod:`rbcsed.analysis.permeability` reads beside ``permeability.dat``: phi, the driving
+    pressure gradient G and the plasma volume as the scene's :class:`rbcsed.scene.derived.SceneDerived` holds them
+    (``scene.json`` ``derived.*``), nothing recomputed."""
     spec, d = resolved["spec"], resolved["derived"]
     return {
-        "phi": d["phi_achieved"],
+        "phi": d["phi_mesh"],
         # the simulated (time-mapped) viscosity goes with the simulated velocities of permeability.dat, so that
-        # k = (1 - phi) v_sim eta_sim / G is the physical k; times are physical (dt x S)
+        # k = U eta_sim / G is the physical k; times are physical (dt x S)
         "viscosity_mPa_s": d["viscosity_simulated_mPa_s"],
         "dt_us": d["time_scales"]["dt_physical_us"],
         "time_mapping_S": d["time_scales"]["time_mapping_S"],
         "wall_s": wall_s,
-        "body_force_density_micro": d["body_force_density_micro"],
+        "body_force_density_micro": d["pressure_gradient_micro"],
         "gravity_amplification": spec["gravity"]["amplification"],
         "kind": spec["kind"],
         "seed": spec["seed"],
         "epsilon_kBT": spec["attraction"]["epsilon_kBT"],
         "fluid": spec["fluid"]["kind"],
+        "coupling": spec["fluid"]["coupling"],
         "n_cells": d["n_cells"],
         "box_edge_um": d["box_edge_um"],
         "vertices_per_cell": spec["cells"]["vertices_per_cell"],
-        "phi_hydrodynamic": d.get("phi_hydrodynamic"),
+        "phi_hydrodynamic": d["phi_hydrodynamic"],
+        "plasma_volume_um3": d["plasma_volume_um3"],
     }
 
 

@@ -117,8 +117,9 @@ class FluidSpec:
     the Boltzmann distribution). The default damping is weak (2 ms): a cell then moves ballistically at its thermal
     speed, the fastest decorrelation of the cell positions the membrane's timestep allows
     (:mod:`rbcsed.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle spacing.
-    ``coupling``: the fluid-membrane coupling, ``skin`` (WCA skin + friction, the default) or ``bounceback`` (the
-    plugin's fix rbc/bounceback on the triangles; rbcsed.fluid.coupling_parameters, docs/fluid.md).
+    ``coupling``: the fluid-membrane coupling, ``bounceback`` (the default: the plugin's fix rbc/bounceback on the
+    membrane triangles, the fluid reaches the membrane; issue 13) or ``skin`` (WCA skin + friction, the no-slip
+    surface ~0.8 um outside the vertices); rbcsed.fluid.coupling_parameters, docs/fluid.md.
 
     ``time_mapping_S`` (explicit fluid only): the plasma and cytoplasm viscosities are divided by S in the
     simulation and every time is mapped back, t_phys = S t_sim (Stokes-flow time mapping,
@@ -131,7 +132,7 @@ class FluidSpec:
     viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
     langevin_damp_us: float = 2000.0
     time_mapping_S: float = 1.0
-    coupling: str = "skin"
+    coupling: str = "bounceback"
 
     def validate(self) -> None:
         _choice("fluid.kind", self.kind, FLUID_KINDS)
