@@ -22,7 +22,7 @@ presets:
   # ballistically at their thermal speed) for one tau_cell_motion (the time a free cell needs to move 1 um, ~3.6 ms
   # of Langevin time); sedimentation in the cheap deterministic SPH (Morris) plasma, started from the end of the
   # equilibrium scene (the paper's protocol), time-mapped by S = 5 (viscosity / 5, t_phys = 5 t_sim), for 1.25
-  # tau_membrane (2.9 ms). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
+  # tau_membrane (2.9 ms), with the bounce-back fluid-membrane coupling (the plasma reaches the membrane). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
   # strongly finite-size, and at 1 um fluid spacing the plasma between the cells is barely resolved.
   demo:
     simulate: true
@@ -36,7 +36,7 @@ presets:
     scene:
       box: {L_um: 20.0}
       cells: {vertices_per_cell: 162}
-      fluid: {kind: none, spacing_um: 1.0}
+      fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}   # coupling: the sedimentation scenes' (docs/fluid.md)
       attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 500.0}   # capillary number ~0.16: cells keep their shape (docs/scenes.md)
       run: {duration_tau: 1.0, pack_steps: 2000}   # 1 tau_cell_motion (~70,000 steps)
@@ -62,7 +62,7 @@ presets:
     scene:
       box: {L_um: 50.0}
       cells: {vertices_per_cell: 500}
-      fluid: {kind: sdpd, spacing_um: 1.0}
+      fluid: {kind: sdpd, spacing_um: 1.0, coupling: bounceback}
       attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 1.0e+4}
       run: {duration_tau: 2.0, pack_steps: 20000}   # equilibrium: 2 tau_cell_motion
@@ -84,7 +84,7 @@ presets:
     scene:
       box: {L_um: 12.0}
       cells: {vertices_per_cell: 100}
-      fluid: {kind: none, spacing_um: 1.0}
+      fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
       attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 1.0e+4}
       run: {n_steps: 300, pack_steps: 200}

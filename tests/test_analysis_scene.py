@@ -94,10 +94,11 @@ def test_permeability_of_a_tiny_sedimentation_scene(tmp_path):
     cols = read_ave_time(d / "permeability.dat")
     t = (cols["TimeStep"] - cols["TimeStep"][0]) * meta["dt_us"]
     keep = t >= doc["equilibration_us"]
-    k_direct = np.mean((1 - meta["phi"]) * cols["v_vrel_z"][keep] * meta["viscosity_mPa_s"] / cols["v_fbody_z"][keep])
+    # Darcy k = U eta / G with U the plasma's volume flux (issue 13) and G the scene's constant pressure gradient
+    k_direct = np.mean(cols["v_usup_z"][keep] * meta["viscosity_mPa_s"] / meta["body_force_density_micro"])
     assert doc["k_um2"] == pytest.approx(k_direct, rel=1e-9)
     assert np.isfinite(doc["k_err_um2"]) and doc["k_err_um2"] >= 0
     assert doc["wall_s"] > 0 and doc["gravity_amplification"] == 1000.0
-    # the plasma sees the cells larger than their mesh (no-slip ~1 sigma outside the vertices, docs/fluid.md)
-    assert meta["phi"] < doc["phi_hydrodynamic"] < 1.0
+    # the plasma fills the box up to the lattice gap at the membranes (bounce-back, the default coupling)
+    assert meta["phi"] < doc["phi_hydrodynamic"] < meta["phi"] + 0.15
     assert 0.0 < doc["reynolds"] < 0.1

@@ -1,4 +1,4 @@
-"""Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, issue 13; off by default): the
+"""Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, issue 13; the default): the
 rendered input carries fix rbc/bounceback and no SPH between plasma and cytoplasm, the timestep is no smaller than
 with the skin coupling, and a short run is healthy with no fluid particle crossing a membrane (the scene's own
 winding-number leakage check, rbcsed.scene.health)."""
@@ -37,12 +37,16 @@ def test_bounceback_scene_input_and_timestep(packing):
     assert re.search(r"^fix\s+rbc_bounceback fluid rbc/bounceback vertices moving$", text, re.M)
     assert re.search(r"^pair_coeff\s+1 2 none$", text, re.M)
     assert text.index("pair_coeff      1 2 none") > text.index("sph/taitwater/morris 1.0205")
-    assert "rbc_bounceback" not in skin.input_text()
-    # the friction's stability limit is what limits both; the bounce-back coupling's is higher (measured 0.0292
-    # vs 0.0251 us): the step is no smaller than today's
+    assert "rbc_bounceback" not in skin.input_text() and "1 2 none" not in skin.input_text()
+    # the default coupling is bounce-back (the skin stays selectable)
+    assert SceneSpec.from_dict(BASE).fluid.coupling == "bounceback"
+    assert text == compose(SceneSpec.from_dict(BASE).with_overrides({"run": {"n_steps": 200}}),
+                           packing=packing).input_text()
+    # the friction's stability limit is what limits both; the bounce-back coupling's is higher (measured 0.0288
+    # vs 0.0247 us at the box's lattice constant 0.992 um): the step is no smaller than the skin's
     assert bb.params["dt_us"] >= skin.params["dt_us"]
     # the fluid fills the space up to 0.35 dx from the triangles, not 1.05 sigma = 0.87 um from the vertices
-    assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]  # measured 2249 vs 1665
+    assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]  # measured 2258 vs 1665
     with pytest.raises(Exception, match="fluid.coupling"):
         SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": "morris", "coupling": "glue"}}).validate()
 

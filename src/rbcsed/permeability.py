@@ -543,7 +543,7 @@ def measure_wall_offset_um(spacing_um: float = 1.0, smoothing_ratio: float | Non
                    body_acceleration_um_per_us2=g, **kw)
     tau = (width + 2 * spacing_um) ** 2 / (math.pi**2 * nu)  # slowest mode of the channel
     v, _, _ = run_driven(array, fluid, g, 8.0 * tau, 2.0 * tau, np_ranks=np_ranks)
-    k = nu * v.mean() / g
+    k = float(darcy_k_um2(v.mean(), fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g))  # U = <v>, G = rho g
     return brentq(lambda d: channel_k_um2(width, d) - k, -width / 4, width / 4)
 
 
