@@ -89,7 +89,8 @@ def test_scene_derived_is_the_one_source_of_template_scene_json_and_analysis(pac
     text = scene.input_text()
     assert re.search(rf"^variable\s+drive_g equal {re.escape(repr(q.plasma_acceleration_um_per_us2))}$", text, re.M)
     assert re.search(rf"^variable\s+fbody_z equal {re.escape(repr(q.pressure_gradient_micro))}$", text, re.M)
-    assert re.findall(r"^timestep\s+(\S+)$", text, re.M)[-1] == repr(q.dt_us)
+    assert set(re.findall(r"^timestep\s+(\S+)$", text, re.M)) == {repr(q.dt_us)}
+    assert derived["fluid"]["dt_us"] == q.dt_us  # the fluid record's timestep is the scene's, not the fluid's own
     assert f"mass            1*2 {masses[1]!r}" in text
     assert "gplasma" not in text and "1.0 - phi" not in text
 

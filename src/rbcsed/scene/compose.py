@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +48,7 @@ from rbcsed.membrane import (
     published_moduli,
 )
 from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.derived import SceneDerived, lattice_spacing_um, plasma_acceleration_um_per_us2
+from rbcsed.scene.derived import SceneDerived, lattice_spacing_um
 from rbcsed.scene.packing import Packing, pack
 from rbcsed.scene import timescales as T
 from rbcsed.scene.spec import SceneSpec
@@ -394,11 +394,11 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     vertex_mass = CELL_DENSITY_PG_PER_UM3 * mesh.volume_um3 / mesh.nv
 
     force_cell = gravity_force_per_cell_micro(spec, mesh.volume_um3) if spec.gravity.enabled else 0.0
-    # the fluid: lattice first (its gap at the membranes is the coupling's, which does not depend on the drive), then
-    # the drive of the plasma particles it holds, then the fluid's parameters and coupling with that drive
+    # the fluid: the lattice first (its gap at the membranes is the coupling's, which does not depend on the drive),
+    # then the scene's derived quantities (the drive of the plasma particles it holds), then the fluid's parameters
+    # and coupling with that drive, and last the timestep
     types = atom_types(spec.fluid.kind != "none")
-    fluid_x, fluid_types, fluid, coupling, spacing = np.zeros((0, 3)), np.zeros(0, dtype=np.int64), None, None, None
-    acceleration = 0.0
+    fluid_x, fluid_types, probe_fluid, spacing = np.zeros((0, 3)), np.zeros(0, dtype=np.int64), None, None
     if spec.fluid.kind != "none":
         spacing = lattice_spacing_um(L, spec.fluid.spacing_um)
         probe_fluid = plasma_parameters(spec, L, spacing, 0.0, force_cell, mesh, coeffs, vertex_mass)
@@ -406,20 +406,21 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         exclusion = lattice_exclusion_um(spacing, probe)
         fluid_x, inside = fluid_lattice(packing, spacing, exclusion_um=exclusion, faces=bool(probe.bounceback_group))
         fluid_types = np.where(inside, FLUID_IN_TYPE, FLUID_OUT_TYPE)
-        n_plasma = int(np.sum(fluid_types == FLUID_OUT_TYPE))
-        if force_cell:
-            acceleration = plasma_acceleration_um_per_us2(force_cell * n_cells, n_plasma, probe_fluid.particle_mass_pg)
-        fluid = plasma_parameters(spec, L, spacing, acceleration, force_cell, mesh, coeffs, vertex_mass)
-        coupling = plasma_coupling(spec, fluid, edge)
-        assert lattice_exclusion_um(spacing, coupling) == exclusion  # the lattice's gap does not depend on the drive
-    dt, limited_by, limits = choose_timestep(spec, mesh, coeffs, vertex_mass, fluid, coupling)
     derived = SceneDerived(
         box_edge_um=L, n_cells=n_cells, cell_volume_um3=mesh.volume_um3,
         phi_mesh=float(packing.record["phi_achieved"]), gravity_force_per_cell_micro=force_cell,
-        dt_us=dt, dt_limited_by=limited_by, dt_limits_us=dict(limits), fluid_spacing_um=spacing,
+        dt_us=math.nan, dt_limited_by="", fluid_spacing_um=spacing,
         n_plasma=int(np.sum(fluid_types == FLUID_OUT_TYPE)), n_cytoplasm=int(np.sum(fluid_types == FLUID_IN_TYPE)),
-        fluid_particle_mass_pg=fluid.particle_mass_pg if fluid is not None else None,
-        fluid_density_pg_per_um3=fluid.density_pg_per_um3 if fluid is not None else None)
+        fluid_particle_mass_pg=probe_fluid.particle_mass_pg if probe_fluid is not None else None,
+        fluid_density_pg_per_um3=probe_fluid.density_pg_per_um3 if probe_fluid is not None else None)
+    fluid = plasma_parameters(spec, L, spacing, derived.plasma_acceleration_um_per_us2, force_cell, mesh, coeffs,
+                              vertex_mass)
+    coupling = plasma_coupling(spec, fluid, edge)
+    if fluid is not None:  # the lattice's gap and the particle mass do not depend on the drive
+        assert lattice_exclusion_um(spacing, coupling) == exclusion
+        assert fluid.particle_mass_pg == derived.fluid_particle_mass_pg
+    dt, limited_by, limits = choose_timestep(spec, mesh, coeffs, vertex_mass, fluid, coupling)
+    derived = replace(derived, dt_us=dt, dt_limited_by=limited_by, dt_limits_us=dict(limits))
 
     # particles
     x_mem, img_mem = packing.wrapped()
@@ -471,7 +472,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "attraction": morse if "attraction" in components else None,
         "gravity_force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE if force_cell else 0.0,
         "capillary_number": capillary_number(spec, force_cell),
-        "fluid": fluid.template_params() if fluid is not None else None,
+        "fluid": params["fluid"],
         "coupling": spec.fluid.coupling if fluid is not None else None,
         "max_bond_length_um": coeffs.max_bond_length_um,
         "atom_style": atom_style,
@@ -561,7 +562,9 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, derived: S
         "solid_group": "membrane",
         "pair_substyles": substyles,
         "pair_hybrid": True,
-        "fluid": fluid.template_params() if fluid is not None else None,
+        # the fluid block's timestep line and comment are the scene's (the fluid's own limits are among derived's)
+        "fluid": (dict(fluid.template_params(), dt_us=dt, dt_limited_by=derived.dt_limited_by,
+                       dt_limits_us=dict(derived.dt_limits_us)) if fluid is not None else None),
         "coupling": coupling,
         "contact": contact,
         "attraction": morse,
