@@ -445,8 +445,8 @@ def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_ty
     - LAMMPS form: for the Morris fluid the plugin's ``pair_style rbc/noslip`` (the same WCA + friction forces in one
       pass without random numbers); for SDPD ``lj/cut`` + ``dpd/tstat`` (see :class:`CouplingParameters`).
 
-    ``method="bounceback"`` (issue 13; the scenes' default, fluid.coupling): impermeability from the plugin's fix rbc/bounceback on the
-    membrane triangles (group ``bounceback_group``), so the WCA is only a numerical core,
+    ``method="bounceback"`` (issue 13; the scenes' default, fluid.coupling): impermeability from the plugin's fix
+    rbc/bounceback on the membrane triangles (group ``bounceback_group``), so the WCA is only a numerical core,
     sigma = ``BOUNCEBACK_WCA_SIGMA_PER_SPACING`` dx, the friction cutoff ``BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING``
     dx with the same slip-length rule (z0 = sigma), plasma and cytoplasm (``separate_fluids`` "I J") do not interact
     by SPH across the membrane, and the lattice leaves sites within ``BOUNCEBACK_LATTICE_GAP_PER_SPACING`` dx of a
