@@ -1,7 +1,10 @@
-"""``rbcsed permeability sphere-array``: k/a^2 of fixed sphere arrays from body-force-driven flow (issue 4).
+"""``rbcsed permeability``: k/a^2 of fixed sphere arrays (issue 4) and k of frozen cells (issue 13).
 
     rbcsed permeability sphere-array --lattice sc --phi 0.125 [--resolution N] --json
     -> {"k_over_a2": ..., "k_over_a2_err": ..., "reynolds": ..., "wall_s": ..., ...}
+    rbcsed permeability frozen-cells MESH --box LX LY LZ [--axis x|y|z] [--spacing-um DX] --json
+    -> {"k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s", ...}
+    rbcsed permeability export-frame SCENE_DIR --out cells.ply      (a scene's last frame as a MESH)
 
 ``--resolution`` is the number of fluid-particle spacings per box side (default 24); ``--check-linear`` repeats the
 run at half the force and reports whether k is unchanged (Stokes regime).
@@ -29,6 +32,25 @@ def register(subparsers) -> None:
     s.add_argument("--check-linear", action="store_true", help="repeat at half the force: linear-regime check")
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(func=run_sphere_array)
+
+    f = sub.add_parser("frozen-cells", help="k of frozen cell surfaces (OBJ/PLY, um) with the scenes' bounce-back "
+                                            "coupling")
+    f.add_argument("mesh", metavar="MESH", help="OBJ or PLY file of closed cell surfaces, one connected component "
+                                                "per cell, in um")
+    f.add_argument("--box", nargs=3, required=True, metavar=("LX", "LY", "LZ"), help="periodic box lengths (um)")
+    f.add_argument("--axis", default="z", help="flow direction x, y or z (default z)")
+    f.add_argument("--spacing-um", default=1.0, help="fluid particle spacing (um, default 1.0: the scenes')")
+    f.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
+    f.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
+    f.add_argument("--series", action="store_true", help="also print the k(t) series (with --json)")
+    f.add_argument("--json", action="store_true", help="print one JSON document")
+    f.set_defaults(func=run_frozen_cells)
+
+    e = sub.add_parser("export-frame", help="write a scene's last frame as a MESH for frozen-cells")
+    e.add_argument("scene_dir", metavar="SCENE_DIR", help="a scene directory (scene.json, topology.data, traj.dcd)")
+    e.add_argument("--out", required=True, help="output mesh (.ply or .obj)")
+    e.add_argument("--json", action="store_true", help="print one JSON document")
+    e.set_defaults(func=run_export_frame)
 
 
 def run_sphere_array(args) -> int:
@@ -67,4 +89,38 @@ def run_sphere_array(args) -> int:
         print(f"{lattice} phi {result.phi:.4f} (target {phi}), resolution {resolution}: k/a^2 = {result.k_over_a2:.5g}"
               f" +- {result.k_over_a2_err:.2g} (reference {result.k_over_a2_reference:.5g}, {100 * result.rel_err:+.1f} %),"
               f" Re {result.reynolds:.3g}, {result.wall_s:.1f} s")
+    return 0
+
+
+def run_frozen_cells(args) -> int:
+    from rbcsed import frozen_cells as fc
+
+    box = fc.check_box(args.box)
+    axis = fc.check_axis(args.axis)
+    spacing = check_range("spacing-um", args.spacing_um, *fc.SPACING_RANGE_UM, unit="um")
+    fc.lattice_counts(box, spacing)
+    np_ranks = check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
+    cells = fc.read_cells(args.mesh, box)
+    result = fc.measure(cells, spacing_um=spacing, axis=axis, np_ranks=np_ranks)
+    keys = ("k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s")
+    d = result.as_dict(series=args.series)
+    out = {k: d[k] for k in keys} | {k: v for k, v in d.items() if k not in keys}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{cells.n_cells} cells, phi_mesh {result.phi_mesh:.4f} (hydrodynamic {result.phi_hydrodynamic:.4f}), "
+              f"flow along {axis}, spacing {result.spacing_um:.3g} um: k = {result.k_um2:.4g} +- "
+              f"{result.k_err_um2:.2g} um^2 ({'stationary' if result.stationary else 'NOT stationary'}: drift "
+              f"{100 * result.k_drift_rel:+.2f} %), {result.wall_s:.1f} s")
+    return 0
+
+
+def run_export_frame(args) -> int:
+    from rbcsed import frozen_cells as fc
+
+    cells = fc.scene_last_frame(args.scene_dir)
+    path = fc.write_cells(args.out, cells)
+    out = {"out": str(path), "n_cells": cells.n_cells, "phi_mesh": cells.phi_mesh, "box_um": cells.box_um.tolist()}
+    print(json.dumps(out) if args.json else f"{path}: {cells.n_cells} cells, phi_mesh {cells.phi_mesh:.4f}, box "
+          f"{' '.join(f'{b:.10g}' for b in cells.box_um)} um")
     return 0

@@ -1,0 +1,88 @@
+"""Frozen RBC configurations: k of ``rbcsed permeability frozen-cells`` (SPH + bounce-back, rbcsed.frozen_cells)
+against the exact Stokes k of the same geometry (lattice Boltzmann, rbcsed.lbm_reference) at two or three voxel
+spacings (issue 13, item 5.2; bar: |k_sph / k_lbm - 1| <= 10 %, k_lbm at the finest spacing).
+
+Configurations: Evans-Fung cells (162 vertices, the demo's) at random positions and orientations (random sequential
+addition, rbcsed.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.30 (random sequential addition
+jams near 0.35), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random
+dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.frozen_cells.scene_last_frame.
+
+    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|demo] [--spacings 0.4 0.32] [--runs DIR]
+
+One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary), k_lbm at each spacing,
+ratio k_sph / k_lbm(finest), wall times. Measured on a shared 2-core machine: wall times are upper bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+RANDOM = [  # (phi, seed)
+    (0.15, 1), (0.20, 2), (0.25, 3), (0.30, 4), (0.30, 5),
+]
+DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
+DEFAULT_RUNS = Path("/work/main/results/runs")
+
+
+def configurations(only, runs: Path, box_um: float):
+    from rbcsed import frozen_cells as fc
+
+    if only in (None, "random"):
+        for phi, seed in RANDOM:
+            yield {"source": "random", "phi_target": phi, "seed": seed, "box_um": box_um}, \
+                fc.random_configuration(phi, box_um, seed=seed)
+    if only in (None, "demo"):
+        for kind, phi in DEMO:
+            d = runs / f"kind~{kind}" / f"phi~{phi}" / "epsilon_kBT~2.5" / "seed~1" / "scene"
+            if (d / "traj.dcd").is_file():
+                yield {"source": f"demo {kind}", "phi_target": phi, "scene": str(d)}, fc.scene_last_frame(d)
+            else:
+                print(json.dumps({"source": f"demo {kind}", "phi_target": phi, "skipped": f"no {d}/traj.dcd"}))
+
+
+def compare(meta: dict, cells, spacings, axis: str = "z") -> dict:
+    from rbcsed import frozen_cells as fc
+    from rbcsed import lbm_reference as lb
+
+    out = dict(meta)
+    out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
+    try:
+        sph = fc.measure(cells, axis=axis)
+        out.update(k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2, phi_hydrodynamic=sph.phi_hydrodynamic,
+                   sph_stationary=sph.stationary, sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s,
+                   sph_steps=sph.steps, sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out)
+    except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
+        out.update(k_sph_um2=None, sph_error=str(exc)[:300])
+    k_lbm = {}
+    for dx in spacings:
+        res, t_vox = lb.permeability(cells, dx, axis=axis, rel_tol=1e-6)
+        k_lbm[f"{res.spacing_um:.4g}"] = {"k_um2": res.k_um2, "phi_voxels": res.phi_voxels, "steps": res.steps,
+                                          "converged": res.converged, "wall_s": res.wall_s, "voxelise_s": t_vox}
+    out["k_lbm"] = k_lbm
+    finest = min(k_lbm, key=float)
+    out["k_lbm_finest_um2"] = k_lbm[finest]["k_um2"]
+    coarse = max(k_lbm, key=float)
+    out["lbm_convergence_rel"] = k_lbm[coarse]["k_um2"] / k_lbm[finest]["k_um2"] - 1.0
+    if out.get("k_sph_um2"):
+        out["ratio"] = out["k_sph_um2"] / out["k_lbm_finest_um2"]
+        out["within_10pct"] = abs(out["ratio"] - 1.0) <= 0.10
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", choices=["random", "demo"], default=None)
+    p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
+    p.add_argument("--box-um", type=float, default=16.0)
+    p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
+    args = p.parse_args(argv)
+    for meta, cells in configurations(args.only, args.runs, args.box_um):
+        print(json.dumps(compare(meta, cells, args.spacings)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

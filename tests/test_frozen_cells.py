@@ -1,0 +1,152 @@
+"""rbcsed.frozen_cells (issue 13 item 4) and the lbmpy reference rbcsed.lbm_reference (item 5.2), fast parts.
+
+- Bad meshes are refused before any run, with a reason naming the cell: open, inconsistently oriented,
+  self-intersecting, overlapping or nested cells, a cell larger than the box; bad box / axis / spacing values.
+- A cell crossing the periodic boundary, written wrapped to PLY and OBJ, reads back whole: its volume is the
+  template's to rounding.
+- The voxeliser (winding number) gives the mesh volume fraction to 1e-3 at 0.25 um voxels.
+- The lattice-Boltzmann reference: one sphere in a periodic cube (SC array) against Zick & Homsy (1982, J. Fluid
+  Mech. 115:13, Table 2), within 5 % at a = 7.4 voxels (the staircase surface; measured -3.6 %; at a = 9.9 voxels
+  -0.9 %, benchmarks/frozen_cells_vs_lbm.py's reference resolution).
+The SPH-against-LBM bar itself is the slow test tests/test_frozen_cells_slow.py.
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+
+import numpy as np
+import pytest
+
+from rbcsed import frozen_cells as fc
+from rbcsed.cli import main
+from rbcsed.errors import ParameterError
+from rbcsed.scene.cellshape import cell_template
+
+
+@pytest.fixture(scope="module")
+def cell():
+    m = cell_template(162)
+    return m.vertices_um.copy(), m.triangles.copy(), m.volume_um3
+
+
+def test_cell_across_the_boundary_reads_back_whole(cell, tmp_path):
+    v, t, vol = cell
+    box = np.array([12.0, 13.0, 14.0])
+    shifted = v + np.array([0.5, 6.5, 13.8])  # crosses x = 0 and z = L_z
+    cells = fc.check_cells([(shifted, t)], box)
+    for suffix in (".ply", ".obj"):
+        path = fc.write_cells(tmp_path / f"c{suffix}", cells)
+        back = fc.read_cells(path, box)
+        assert back.n_cells == 1
+        assert back.phi_mesh == pytest.approx(vol / box.prod(), rel=1e-6)
+        assert np.all(back.cells[0][0].max(axis=0) - back.cells[0][0].min(axis=0) < 8.0)
+
+
+def two_cells(v, t, gap_um):
+    """Two parallel discs stacked along z, ``gap_um`` between their rims' bounding planes."""
+    h = v[:, 2].max() - v[:, 2].min()
+    return [(v + [6.0, 6.0, 4.0], t), (v + [6.0, 6.0, 4.0 + h + gap_um], t)]
+
+
+@pytest.mark.parametrize("case, reason", [
+    ("open", "cell 0 is open"),
+    ("flipped", "cell 0 is not consistently oriented"),
+    ("self", "cell 0 is self-intersecting"),
+    ("overlap", "cells 0 and 1 overlap"),
+    ("nested", "cell 1 lies inside cell 0"),
+    ("large", "cell 0 is larger than the box"),
+])
+def test_bad_meshes_are_refused_with_the_reason(cell, case, reason):
+    v, t, _ = cell
+    box = [14.0, 14.0, 14.0]
+    if case == "open":
+        comps = [(v + 7.0, t[1:])]
+    elif case == "flipped":
+        t2 = t.copy()
+        t2[0] = t2[0, [0, 2, 1]]
+        comps = [(v + 7.0, t2)]
+    elif case == "self":
+        w = v.copy()
+        top = int(np.argmax(w[:, 0]))  # push the rim vertex at +x through the opposite side of the disc
+        w[top, 0] -= 2.0 * w[top, 0] + 0.5
+        comps = [(w + 7.0, t)]
+        box = [20.0, 20.0, 20.0]  # its new edges (~8 um) stay below L/2
+    elif case == "overlap":
+        comps = two_cells(v, t, -1.0)
+    elif case == "nested":
+        comps = [(v + 7.0, t), (0.1 * v + 7.0 + np.array([2.8, 0.0, 0.0]), t)]
+    else:
+        comps = [(v + 4.0, t)]
+        box = [7.0, 14.0, 14.0]
+    with pytest.raises(ParameterError) as err:
+        fc.check_cells(comps, box)
+    assert reason in str(err.value)
+
+
+def test_good_neighbours_pass(cell):
+    v, t, _ = cell
+    assert fc.check_cells(two_cells(v, t, 0.3), [14.0, 14.0, 14.0]).n_cells == 2
+
+
+def test_split_components_and_unused_vertices(cell):
+    v, t, _ = cell
+    comps = fc.split_components(np.vstack([v, v + 8.0]), np.vstack([t, t + len(v)]))
+    assert len(comps) == 2 and all(len(c[0]) == len(v) for c in comps)
+    with pytest.raises(ParameterError, match="vertices in no triangle"):
+        fc.split_components(np.vstack([v, [[0.0, 0.0, 0.0]]]), t)
+
+
+@pytest.mark.parametrize("args, needle", [
+    ("--box 20 20", "--box: expected 3 arguments"),
+    ("--box 20 20 -1", "box Lz = '-1' is not allowed"),
+    ("--box 20 20 nan", "box Lz"),
+    ("--box 20 20 20 --axis w", "axis = 'w' is not allowed"),
+    ("--box 20 20 20 --spacing-um 0.1", "spacing-um = '0.1' is not allowed"),
+    ("--box 20 20 20 --spacing-um 1.99 --box 5 5 5", "must leave >= 8 sites per box side"),
+])
+def test_cli_refuses_bad_values_in_one_line(cell, tmp_path, capsys, args, needle):
+    v, t, _ = cell
+    mesh = fc.write_cells(tmp_path / "c.ply", fc.check_cells([(v + 7.0, t)], [14.0] * 3))
+    capsys.readouterr()
+    try:
+        code = main(["permeability", "frozen-cells", str(mesh)] + shlex.split(args) + ["--json"])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert needle in lines[-1], err
+    assert "Traceback" not in err
+
+
+def test_cli_refuses_missing_and_unknown_files(tmp_path, capsys):
+    for path, needle in ((tmp_path / "none.ply", "mesh file does not exist"),
+                         (tmp_path / "x.stl", "must be a OBJ or PLY file")):
+        if path.suffix == ".stl":
+            path.write_text("solid x\nendsolid x\n")
+        capsys.readouterr()
+        code = main(["permeability", "frozen-cells", str(path), "--box", "10", "10", "10"])
+        err = capsys.readouterr().err
+        assert code == 2 and needle in err, err
+
+
+def test_voxel_fraction_equals_mesh_fraction():
+    from rbcsed.lbm_reference import voxelise
+
+    cells = fc.random_configuration(0.2, 12.0, seed=7)
+    solid = voxelise(cells, (48, 48, 48))
+    assert abs(solid.mean() - cells.phi_mesh) < 1e-3, (solid.mean(), cells.phi_mesh)
+
+
+def test_lbm_sphere_array_against_zick_homsy():
+    from rbcsed.lbm_reference import solve, sphere_mask
+    from rbcsed.stokes_flow import zick_homsy_sc_k_over_a2
+
+    n, a = 24, 7.4
+    res = solve(sphere_mask(n, a), rel_tol=1e-6)
+    phi = 4.0 * math.pi * a**3 / (3.0 * n**3)
+    rel = res.k_lattice / a**2 / zick_homsy_sc_k_over_a2(phi) - 1.0
+    assert res.converged
+    assert -0.05 < rel < 0.0, rel  # staircase surface: slightly below (measured -3.6 %)
