@@ -3,11 +3,12 @@ against the exact Stokes k of the same geometry (lattice Boltzmann, rbcsed.lbm_r
 spacings (issue 13, item 5.2; bar: |k_sph / k_lbm - 1| <= 10 %, k_lbm at the finest spacing).
 
 Configurations: Evans-Fung cells (162 vertices, the demo's) at random positions and orientations (random sequential
-addition, rbcsed.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.30 (random sequential addition
-jams near 0.35), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random
+addition, rbcsed.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.24 (random sequential addition
+jams there), packed by the scenes' packer at phi 0.30-0.45 (rbcsed.frozen_cells.packed_configuration: random
+positions and orientations, rigid then deformable compression), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random
 dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.frozen_cells.scene_last_frame.
 
-    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|demo] [--spacings 0.4 0.32] [--runs DIR]
+    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...] [--spacings 0.4 0.32] [--runs DIR]
 
 One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary), k_lbm at each spacing,
 ratio k_sph / k_lbm(finest), wall times. Measured on a shared 2-core machine: wall times are upper bounds.
@@ -20,22 +21,30 @@ import json
 import sys
 from pathlib import Path
 
-RANDOM = [  # (phi, seed)
-    (0.15, 1), (0.20, 2), (0.25, 3), (0.30, 4), (0.30, 5),
+RANDOM = [  # (phi, seed): random sequential addition (jams at ~0.24 in a 16 um box)
+    (0.15, 1), (0.20, 2), (0.25, 3),
 ]
+PACKED = [(0.30, 11), (0.35, 12), (0.45, 13)]  # (phi, seed): the scenes' packer (rigid, then deformable compression)
 DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
 DEFAULT_RUNS = Path("/work/main/results/runs")
 
 
-def configurations(only, runs: Path, box_um: float):
+def configurations(only, runs: Path, box_um: float, phis=None):
     from rbcsed import frozen_cells as fc
 
+    def wanted(phi):
+        return phis is None or any(abs(phi - p) < 1e-9 for p in phis)
+
     if only in (None, "random"):
-        for phi, seed in RANDOM:
+        for phi, seed in filter(lambda c: wanted(c[0]), RANDOM):
             yield {"source": "random", "phi_target": phi, "seed": seed, "box_um": box_um}, \
                 fc.random_configuration(phi, box_um, seed=seed)
+    if only in (None, "packed"):
+        for phi, seed in filter(lambda c: wanted(c[0]), PACKED):
+            yield {"source": "packed", "phi_target": phi, "seed": seed}, \
+                fc.packed_configuration(phi, box_um, seed=seed)
     if only in (None, "demo"):
-        for kind, phi in DEMO:
+        for kind, phi in filter(lambda c: wanted(c[1]), DEMO):
             d = runs / f"kind~{kind}" / f"phi~{phi}" / "epsilon_kBT~2.5" / "seed~1" / "scene"
             if (d / "traj.dcd").is_file():
                 yield {"source": f"demo {kind}", "phi_target": phi, "scene": str(d)}, fc.scene_last_frame(d)
@@ -43,17 +52,19 @@ def configurations(only, runs: Path, box_um: float):
                 print(json.dumps({"source": f"demo {kind}", "phi_target": phi, "skipped": f"no {d}/traj.dcd"}))
 
 
-def compare(meta: dict, cells, spacings, axis: str = "z") -> dict:
+def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None) -> dict:
     from rbcsed import frozen_cells as fc
     from rbcsed import lbm_reference as lb
 
     out = dict(meta)
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
     try:
-        sph = fc.measure(cells, axis=axis)
+        kw = {} if dt_cap_us is None else {"dt_cap_us": dt_cap_us}
+        sph = fc.measure(cells, axis=axis, **kw)
         out.update(k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2, phi_hydrodynamic=sph.phi_hydrodynamic,
                    sph_stationary=sph.stationary, sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s,
-                   sph_steps=sph.steps, sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out)
+                   sph_steps=sph.steps, sph_dt_us=sph.dt_us, sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out,
+                   sph_collisions_per_step=sph.collisions_per_step)
     except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
         out.update(k_sph_um2=None, sph_error=str(exc)[:300])
     k_lbm = {}
@@ -74,13 +85,15 @@ def compare(meta: dict, cells, spacings, axis: str = "z") -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", choices=["random", "demo"], default=None)
+    p.add_argument("--only", choices=["random", "packed", "demo"], default=None)
+    p.add_argument("--phi", nargs="+", type=float, default=None, help="only the configurations of these phi targets")
+    p.add_argument("--dt-cap-us", type=float, default=None, help="cap of the SPH timestep (default: the scenes')")
     p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
     p.add_argument("--box-um", type=float, default=16.0)
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
     args = p.parse_args(argv)
-    for meta, cells in configurations(args.only, args.runs, args.box_um):
-        print(json.dumps(compare(meta, cells, args.spacings)), flush=True)
+    for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi):
+        print(json.dumps(compare(meta, cells, args.spacings, dt_cap_us=args.dt_cap_us)), flush=True)
     return 0
 
 

@@ -150,3 +150,31 @@ def test_lbm_sphere_array_against_zick_homsy():
     rel = res.k_lattice / a**2 / zick_homsy_sc_k_over_a2(phi) - 1.0
     assert res.converged
     assert -0.05 < rel < 0.0, rel  # staircase surface: slightly below (measured -3.6 %)
+
+
+def test_short_run_of_one_cell(plugin, cell):
+    """A short SPH run (1 Darcy-time rule unit of relaxation) on one cell across the boundary: it runs, k > 0, no
+    leak, the plasma's volume below the mesh's free volume (the lattice gap at the membrane)."""
+    v, t, vol = cell
+    cells = fc.check_cells([(v + 9.0, t)], [10.0] * 3)
+    r = fc.measure(cells, axis="x", relax_times=1.0, sample_times=0.5)
+    assert r.k_um2 > 0 and r.n_samples >= 100
+    assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
+    assert r.phi_hydrodynamic > r.phi_mesh == pytest.approx(vol / 1000.0, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_cli_runs_a_small_configuration(plugin, cell, tmp_path, capsys):
+    """End to end on one cell in a 10 um box (SPH, ~50 s under load): the issue's keys, a positive k, no leak."""
+    import json
+
+    v, t, vol = cell
+    mesh = fc.write_cells(tmp_path / "one.obj", fc.check_cells([(v + 9.0, t)], [10.0] * 3))  # crosses x, y, z = L
+    capsys.readouterr()
+    assert main(["permeability", "frozen-cells", str(mesh), "--box", "10", "10", "10", "--axis", "x", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert list(out)[:7] == ["k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s"]
+    assert out["n_cells"] == 1 and out["phi_mesh"] == pytest.approx(vol / 1000.0, rel=1e-6)
+    assert out["phi_hydrodynamic"] > out["phi_mesh"]  # the lattice gap at the membrane
+    assert out["k_um2"] > 0 and out["k_err_um2"] < 0.05 * out["k_um2"]
+    assert out["leak_plasma_in"] == 0 and out["leak_cytoplasm_out"] == 0

@@ -63,6 +63,10 @@ frozen-cell runs use it as a cap so that the coupling is run at the scenes' step
 DEFAULT_REYNOLDS = 0.05
 SAMPLE_EVERY_STEPS = 10
 DEGENERATE_AREA_UM2 = 1e-10
+STATIONARY_DRIFT_REL = 0.005
+"""The sampled k series counts as stationary when the half-drift test (rbcsed.stats.half_drift) does not flag it, or
+when its halves differ by at most this fraction of k: the deterministic (Morris) fluid has almost no noise, so the
+test flags the last 0.1 % of the start-up transient, far below the 10 % bar the command serves."""
 WCA_STEPS_RULE = 0.25
 """Cap of dt c0 / sigma_WCA when the sound speed is raised: the coupling's WCA epsilon is rho c0^2 dx^3, so its core's
 time scale is sigma / c0. The demo scenes run at dt c0 / sigma ~0.2 (c0 0.79 um/us, dt 0.051 us, sigma 0.2 um); the
@@ -640,7 +644,7 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
         wall_s=time.perf_counter() - t0, axis=plan["axis"],
         phi_lattice=1.0 - n_plasma * plan["spacing_um"] ** 3 / cells.box_volume_um3,
         k_drift_rel=float(hd.drift / hd.mean) if hd.mean else float("nan"), k_drift_sigma=hd.drift_sigma,
-        stationary=not hd.flagged, n_samples=int(n_sample),
+        stationary=bool(not hd.flagged or abs(hd.drift / hd.mean) <= STATIONARY_DRIFT_REL), n_samples=int(n_sample),
         settle_time_us=settle_time_us(times, k_all, est.mean, rel_tol=1e-2), run_us=plan["steps"] * fluid.dt_us,
         steps=plan["steps"], dt_us=fluid.dt_us, acceleration_um_per_us2=g,
         reynolds=float(est.mean * g / nu * 2.0 * plan["a_cell_um"] / nu), k_estimate_um2=plan["k_estimate_um2"],
@@ -677,6 +681,7 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
     rng = np.random.default_rng(seed)
     placed: list[np.ndarray] = []
     attempts = 0
+    tree = None  # of the placed cells' vertices, rebuilt when a cell is added
     while len(placed) < n_cells:
         attempts += 1
         if attempts > max_attempts:
@@ -685,9 +690,8 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
         v = Rotation.random(random_state=rng).apply(v0) + rng.uniform(0.0, L, 3)
         ok = True
         if placed:
-            others = np.vstack(placed)
-            d, _ = cKDTree(np.mod(others, L) % L, boxsize=L).query(np.mod(v, L) % L, k=1)
-            if d.min() < min_gap_um:
+            d, _ = tree.query(np.mod(v, L) % L, k=1, distance_upper_bound=min_gap_um)
+            if np.isfinite(d).any():
                 continue
             centre = v.mean(axis=0)
             for w in placed:
@@ -699,7 +703,25 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
                         break
         if ok:
             placed.append(v)
+            tree = cKDTree(np.mod(np.vstack(placed), L) % L, boxsize=L)
     return check_cells([(v, mesh.triangles.copy()) for v in placed], box)
+
+
+def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1) -> FrozenCells:
+    """Evans-Fung cells packed as the scenes pack them (:func:`rbcsed.scene.packing.pack`: random positions and
+    orientations in a dilute box, rigid compression to ~0.32, beyond that a deformable compression with the
+    membrane model), with the scenes' contact sigma (``CONTACT_SIGMA_PER_EDGE`` mean edges): the dense
+    configurations (phi 0.3-0.45) that random sequential addition cannot reach."""
+    from rbcsed.scene.cellshape import cell_template, mean_edge_um
+    from rbcsed.scene.compose import CONTACT_SIGMA_PER_EDGE
+    from rbcsed.scene.packing import pack
+
+    phi = check_range("phi", phi, 0.01, 0.55)
+    m = cell_template(int(nv))
+    p = pack(m, phi, float(box_um), int(seed), sigma_um=CONTACT_SIGMA_PER_EDGE * mean_edge_um(m))
+    x = p.positions_um
+    comps = [(x[i * m.nv:(i + 1) * m.nv], m.triangles.copy()) for i in range(p.n_cells)]
+    return check_cells(comps, np.full(3, float(p.box_edge_um)))
 
 
 def scene_last_frame(scene_dir) -> FrozenCells:

@@ -59,8 +59,9 @@ def voxelise(cells, n_voxels) -> np.ndarray:
     h = box / n
     solid = np.zeros(tuple(n), dtype=bool)
     for v, t in cells.cells:
-        lo = np.floor(v.min(axis=0) / h - 0.5).astype(int)
-        hi = np.ceil(v.max(axis=0) / h - 0.5).astype(int)
+        # voxel centres (i + 1/2) h within the cell's extent (< L: at most n per axis, so no index repeats)
+        lo = np.ceil(v.min(axis=0) / h - 0.5).astype(int)
+        hi = np.floor(v.max(axis=0) / h - 0.5).astype(int)
         idx = [np.arange(lo[d], hi[d] + 1) for d in range(3)]
         g = np.stack(np.meshgrid(*[(i + 0.5) * h[d] for d, i in enumerate(idx)], indexing="ij"), axis=-1)
         pts = g.reshape(-1, 3)
