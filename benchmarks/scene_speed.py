@@ -9,6 +9,7 @@ block (``lammps_inputs/blocks/fluid.lmp.j2``) on a simple cubic lattice holding 
 holds atoms (fluid + membrane vertices), same timestep, thermo every 100 steps. Cost per step = LAMMPS loop time /
 steps (set-up excluded); ``--repeats`` rounds of (scene on 1 rank, fluid-only box, scene on 2 ranks) run back to back,
 and the ratios are the medians of the per-round ratios (the shared virtual machine's speed drifts between rounds).
+``--coupling skin|bounceback`` picks the scene's fluid-membrane coupling (``fluid.coupling``; default skin).
 
 Each round also runs the fluid-only box on 2 ranks and two 1-rank copies of the scene at once: the speed-up of
 pure SPH on this host, and the host's "ceiling" (2 x the copy-alone over the copies-together time; 2.0 on two
@@ -18,6 +19,16 @@ Prints one JSON line: ms per step of each run (wall, and CPU for the 1-rank runs
 which other jobs on a shared machine do not inflate), the ratios per particle, the speed-up, the scene's timing
 breakdown (%), the load average, and whether each bar is met (the ratio bar on the CPU ratio, the speed-up bar on
 wall times: it is only meaningful on an otherwise idle machine).
+
+``--coupling compare`` (issue 13, item 5.5) instead runs the demo preset's sedimentation scene (config/config.yaml,
+``--phi``, default 0.45) with the skin coupling (today's) and with bounce-back, one packing for both, 1 rank,
+interleaved skin / bounce-back / skin / ... for ``--repeats`` rounds (the load of a shared machine drifts: each
+round's ratio compares runs made side by side). Bar: the bounce-back step <= 1.25 x the skin step, with a time step
+no smaller. Prints one JSON line: per run the ms per step and its LAMMPS breakdown in ms per step (Pair, Bond, Neigh,
+Comm, Modify: the bounce-back fix is in Modify), the time step of each coupling, the per-round ratios and their
+median, the load average after each run, and whether the bar is met (median ratio). ``--fix-off`` adds to each
+round a run of the bounce-back scene with its fix removed (it then leaks; only its Modify time matters): the fix's
+own cost is the difference of the Modify times.
 """
 
 from __future__ import annotations
@@ -41,13 +52,15 @@ from mpi_scaling import concurrent_pair  # noqa: E402
 
 BAR_RATIO = 1.3
 BAR_SPEEDUP = 1.7
+BAR_COUPLING_RATIO = 1.25
+"""Issue 13, item 5.5: the bounce-back step over the skin step on the demo scene at phi 0.45."""
 
 
-def scene_spec(fluid: str, L_um: float, phi: float, nv: int) -> SceneSpec:
+def scene_spec(fluid: str, L_um: float, phi: float, nv: int, coupling: str = "skin") -> SceneSpec:
     return SceneSpec.from_dict({
         "kind": "sedimentation", "seed": 1,
         "box": {"L_um": L_um, "phi": phi}, "cells": {"vertices_per_cell": nv},
-        "fluid": {"kind": fluid, "spacing_um": 1.0},
+        "fluid": {"kind": fluid, "spacing_um": 1.0, "coupling": coupling},
         "gravity": {"enabled": True, "amplification": 1000.0},
         "run": {"n_steps": 100000, "pack_steps": 3000},
         "output": {"thermo_every": 100, "trajectory_every": 500, "series_every": 10, "restart_every": 100000},
@@ -90,19 +103,103 @@ def timing_of(result) -> dict:
     return t
 
 
+SECTIONS = ("Pair", "Bond", "Neigh", "Comm", "Modify", "Output", "Other")
+
+
+def demo_sedimentation_spec(phi: float, coupling: str, seed: int = 1) -> SceneSpec:
+    """The demo preset's sedimentation scene (config/config.yaml) at ``phi`` with the given coupling."""
+    from rbcsed.config import load_config
+    from rbcsed.scene.spec import from_workflow_config
+
+    cfg = load_config(check_scenes=False)
+    spec = from_workflow_config(cfg["scene"], kind="sedimentation", phi=phi, epsilon_kBT=2.5, seed=seed)
+    return spec.with_overrides({"fluid": {"coupling": coupling}})
+
+
+def run_record(result) -> dict:
+    """ms per step, its LAMMPS breakdown in ms per step, the CPU fraction and the load average after the run."""
+    t = timing_of(result)
+    ms = ms_per_step(t)
+    rec = {"ms_per_step": ms, "cpu_fraction": t["cpu_fraction"], "load_average_1min": os.getloadavg()[0]}
+    rec.update({f"{k.lower()}_ms": ms * t.get(k, 0.0) / 100.0 for k in SECTIONS})
+    return rec
+
+
+def compare_couplings(args) -> dict:
+    """Skin against bounce-back on the demo scene, interleaved, 1 rank (issue 13, item 5.5)."""
+    with tempfile.TemporaryDirectory(prefix="rbcsed-coupling-speed-") as tmp:
+        tmp = Path(tmp)
+        skin = compose(demo_sedimentation_spec(args.phi, "skin"))
+        bb = compose(demo_sedimentation_spec(args.phi, "bounceback"), packing=skin.packing)
+        dirs = {}
+        for name, scene in (("skin", skin), ("bounceback", bb)):
+            scene.write(tmp / name)
+            (tmp / name / "run").mkdir()
+            dirs[name] = tmp / name
+        if args.fix_off:
+            bb.write(tmp / "fix_off")
+            (tmp / "fix_off" / "run").mkdir()
+            text = (tmp / "fix_off" / "in.scene").read_text()
+            line = next(ln for ln in text.splitlines() if "rbc/bounceback" in ln and ln.startswith("fix"))
+            (tmp / "fix_off" / "in.scene").write_text(text.replace(line, "# (benchmark: fix removed) " + line))
+            dirs["fix_off"] = tmp / "fix_off"
+
+        def run(name):
+            return run_record(run_lammps(dirs[name] / "in.scene", dirs[name], np=1, timeout_s=1800,
+                                         variables={"seg": 0, "n_steps": args.steps}))
+
+        rounds = []
+        for _ in range(args.repeats):
+            r = {"skin": run("skin"), "bounceback": run("bounceback")}
+            if args.fix_off:
+                r["fix_off"] = run("fix_off")
+            rounds.append(r)
+    ratios = [r["bounceback"]["ms_per_step"] / r["skin"]["ms_per_step"] for r in rounds]
+    ratio = float(np.median(ratios))
+    dt_skin, dt_bb = skin.derived["dt_us"], bb.derived["dt_us"]
+    out = {
+        "benchmark": "scene_speed_coupling",
+        "scene": f"demo preset sedimentation, phi {args.phi}",
+        "n_cells": skin.derived["n_cells"],
+        "atoms": {"skin": skin.data.n_atoms, "bounceback": bb.data.n_atoms},
+        "fluid_atoms": {"skin": skin.derived["n_fluid_atoms"], "bounceback": bb.derived["n_fluid_atoms"]},
+        "dt_us": {"skin": dt_skin, "bounceback": dt_bb},
+        "dt_limited_by": {"skin": skin.derived.get("dt_limited_by"), "bounceback": bb.derived.get("dt_limited_by")},
+        "steps": args.steps,
+        "ranks": 1,
+        "rounds": rounds,
+        "per_round_ratio": [round(x, 3) for x in ratios],
+        "median_ratio": ratio,
+        "bar_ratio": BAR_COUPLING_RATIO,
+        "ratio_ok": ratio <= BAR_COUPLING_RATIO,
+        "timestep_ok": dt_bb >= dt_skin,
+    }
+    if args.fix_off:
+        fix_ms = [r["bounceback"]["modify_ms"] - r["fix_off"]["modify_ms"] for r in rounds]
+        out["bounceback_fix_ms_per_step"] = [round(x, 3) for x in fix_ms]
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fluid", default="morris", choices=["morris", "sdpd"])
+    ap.add_argument("--coupling", default="skin", choices=["skin", "bounceback", "compare"])
     ap.add_argument("--L-um", type=float, default=20.0)
-    ap.add_argument("--phi", type=float, default=0.3)
+    ap.add_argument("--phi", type=float, default=None, help="default 0.3 (0.45 with --coupling compare)")
     ap.add_argument("--nv", type=int, default=162)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--fix-off", action="store_true", help="with --coupling compare: also the scene without the fix")
     args = ap.parse_args(argv)
+    if args.coupling == "compare":
+        args.phi = 0.45 if args.phi is None else args.phi
+        print(json.dumps(compare_couplings(args)))
+        return 0
+    args.phi = 0.3 if args.phi is None else args.phi
 
     with tempfile.TemporaryDirectory(prefix="rbcsed-scene-speed-") as tmp:
         tmp = Path(tmp)
-        scene = compose(scene_spec(args.fluid, args.L_um, args.phi, args.nv))
+        scene = compose(scene_spec(args.fluid, args.L_um, args.phi, args.nv, args.coupling))
         scene.write(tmp / "scene")
         (tmp / "scene" / "run").mkdir()
         n_atoms = scene.data.n_atoms
@@ -148,6 +245,7 @@ def main(argv=None) -> int:
     out = {
         "benchmark": "scene_speed",
         "fluid": args.fluid,
+        "coupling": args.coupling,
         "n_cells": scene.derived["n_cells"],
         "vertices_per_cell": args.nv,
         "scene_atoms": n_atoms,

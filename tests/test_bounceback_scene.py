@@ -56,3 +56,44 @@ def test_bounceback_scene_runs_healthy_without_leakage(packing, tmp_path, kind, 
     assert h["status"] == "ok", {k: h.get(k) for k in ("cause", "message")}
     leak = h["leakage"]
     assert leak["outside_to_inside"] == 0 and leak["inside_to_outside"] == 0, leak
+
+
+# --- the scene-level leakage check (rbcsed.bounceback.scene_leakage: winding number on dumped frames) ---------------
+# Static cells (vertices frozen, not integrated), the fluid-membrane pair forces off and a fluid kicked to 0.5 um/us:
+# only the fix keeps the fluid out, and it is hit ~100 times in 200 steps (with the friction on, the fluid near a
+# membrane moves with it and a short scene run hardly hits a triangle; kicked fluid blows up free membranes).
+KICK = {"fluid_kick_um_per_us": 0.5, "fix_only": True, "frozen_cells": True, "check_every": 50}
+
+
+def test_scene_leakage_check_catches_broken_reflection(packing):
+    """`position no` (velocities reflected, crossed particles left where they are) must show as crossings in the
+    frame check and in the scene's own end-of-run check, and fail the scene's health; the intact fix, same run,
+    none. Measured: 10948 collisions, 88 particles crossed (58 at the end by the scene's check); intact: 112
+    collisions, 0 crossed."""
+    from rbcsed.bounceback import scene_leakage
+
+    spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"coupling": "bounceback"}})
+    broken = scene_leakage(spec, packing=packing, correct_position=False, **KICK)
+    assert broken.collisions >= 1000, broken
+    assert broken.crossings >= 10, broken
+    sc = broken.scene_check
+    assert sc["outside_to_inside"] + sc["inside_to_outside"] >= 5, broken
+    assert broken.status == "failed", broken
+    intact = scene_leakage(spec, packing=packing, **KICK)
+    assert intact.collisions >= 30, intact
+    assert intact.crossings == 0 and intact.status == "ok", intact
+    assert intact.scene_check["outside_to_inside"] + intact.scene_check["inside_to_outside"] == 0, intact
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("np_ranks", [1, 2])
+def test_no_leakage_over_1e5_steps_at_phi_045(np_ranks):
+    """Issue 13, item 5.3: the demo's sedimentation scene at phi 0.45 with gravity, bounce-back on, in a 13 um box
+    (11 cells): no fluid particle changes cell over 1e5 steps (winding number every 5000 steps). ~15 min per rank
+    count on a loaded 2-core machine (benchmarks/leakage_long.py prints the same figures)."""
+    from rbcsed.bounceback import demo_leakage_spec, scene_leakage
+
+    r = scene_leakage(demo_leakage_spec(13.0, 0.45, 100000, 5000), np_ranks=np_ranks, check_every=5000)
+    assert r.status == "ok" and r.steps_done == 100000 and r.frames_checked == 21, r
+    assert r.collisions > 0, r  # the fix was exercised
+    assert r.crossings == 0, r

@@ -244,3 +244,177 @@ def _frames(path: Path) -> list[np.ndarray]:
         else:
             i += 1
     return out
+
+
+# --- leakage of a whole scene over a long run (issue 13, item 5.3) --------------------------------------------------
+@dataclass(frozen=True)
+class SceneLeakage:
+    """Fluid particles of a bounce-back scene that crossed a membrane during a run, checked on dumped frames."""
+
+    ranks: int
+    steps: int
+    """Steps the run was asked for."""
+    steps_done: int
+    """Step of the last frame checked."""
+    check_every: int
+    frames_checked: int
+    crossings: int
+    """Distinct fluid particles whose cell (winding number: which cell holds it, or none) at some checked frame
+    differs from their cell at step 0 (the frame after the scene's set-up minimisation)."""
+    crossings_per_frame_max: int
+    particles: int
+    """Fluid particles (plasma + cytoplasm)."""
+    n_cells: int
+    phi: float
+    box_um: float
+    dt_us: float
+    collisions: float
+    """Bounces of the fix over the run (its vector element 2)."""
+    rescues: float
+    unresolved: float
+    status: str
+    """The scene's health status (ok | failed | incomplete)."""
+    scene_check: dict
+    """The scene's own end-of-run check (rbcsed.scene.health.leakage_record: side at the end against the fluid type
+    written at composition), or {} if the run did not finish."""
+    wall_s: float
+
+
+def _cell_owner(atoms: dict, triangles: np.ndarray, derived: dict) -> np.ndarray:
+    """Index of the cell holding each fluid particle (-1: plasma), sorted by atom ID (winding number)."""
+    from rbcsed.leakage import inside_any_cell
+
+    n_cells = derived["n_cells"]
+    nv = derived["n_membrane_atoms"] // n_cells
+    mem = atoms["type"] == derived["types"]["membrane"]
+    xm = atoms["x"][mem].reshape(n_cells, nv, 3)
+    return inside_any_cell(atoms["x"][~mem], [(xm[c], triangles) for c in range(n_cells)],
+                           box_um=derived["box_edge_um"])
+
+
+def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=None, correct_position: bool = True,
+                  fluid_kick_um_per_us: float = 0.0, fix_only: bool = False, frozen_cells: bool = False,
+                  workdir: str | Path | None = None,
+                  timeout_s: float | None = None) -> SceneLeakage:
+    """Run the sedimentation scene of ``spec`` (its ``fluid.coupling`` must be ``bounceback``) and count the fluid
+    particles that crossed a membrane: every ``check_every`` steps all atoms are dumped and each fluid particle's
+    cell is found by winding number (:func:`rbcsed.leakage.inside_any_cell`); any change from step 0 is a crossing.
+
+    ``correct_position=False`` renders the fix with ``position no`` (velocities reflected, crossed particles left
+    where they are: a broken reflection that this count and the scene's own check must catch).
+    ``fluid_kick_um_per_us`` > 0 gives the fluid random Gaussian velocities of that standard deviation per component
+    after the set-up (``velocity create``, zero net momentum), so that a short run hits the membranes often (a
+    sedimenting scene's fluid moves ~1e-3 um/us and, 0.35 dx from the triangles at the start, barely reaches them
+    in a few hundred steps). ``fix_only`` zeroes the fluid-membrane pair forces (the thin WCA core and the friction
+    of rbc/noslip: epsilon = gamma = 0), so that only the fix keeps the fluid out, as in :func:`run_system` (with
+    the friction on, the fluid near a membrane moves with it and a short run has few collisions). ``frozen_cells``
+    stops integrating the membrane vertices and renders the fix with ``vertices frozen``: static cells, which a
+    kicked fluid cannot blow up (a vertex is lighter than a fluid particle)."""
+    import time
+
+    from rbcsed.errors import ParameterError
+    from rbcsed.scene.cellshape import cell_template
+    from rbcsed.scene.compose import compose
+    from rbcsed.scene.health import leakage_record, read_final_dump
+    from rbcsed.scene.run import run_scene
+
+    if spec.fluid.coupling != "bounceback":
+        raise ParameterError("fluid.coupling", spec.fluid.coupling, "must be bounceback for scene_leakage")
+    steps = spec.run.fixed_steps
+    if steps is None:
+        raise ParameterError("run.n_steps", steps, "must be set (a fixed step count) for scene_leakage")
+    check_every = int(check_range("check_every", check_every, 1, steps))
+    kick = check_range("fluid_kick_um_per_us", fluid_kick_um_per_us, 0.0, 10.0, unit="um/us")
+    scene = compose(spec, packing=packing)
+    triangles = cell_template(spec.cells.vertices_per_cell).triangles
+    with tempfile.TemporaryDirectory(prefix="rbcsed-leak-") as tmp:
+        wd = Path(workdir) if workdir else Path(tmp)
+        scene_dir = wd / "scene"
+        resolved = scene.write(scene_dir)
+        derived = resolved["derived"]
+        text = (scene_dir / "in.scene").read_text()
+        fix_line = "rbc/bounceback vertices moving"
+        if fix_line not in text:
+            raise RuntimeError("the scene input has no fix rbc/bounceback line to check")
+        if frozen_cells:
+            integrate = "fix             membrane_integrate membrane nve"
+            if integrate not in text:
+                raise RuntimeError("the scene input has no membrane integration line to remove")
+            text = text.replace(integrate, "# (frozen cells) " + integrate).replace(
+                fix_line, fix_line.replace("moving", "frozen"))
+            fix_line = fix_line.replace("moving", "frozen")
+        if not correct_position:
+            text = text.replace(fix_line, fix_line + " position no")
+        run_line = next(ln for ln in text.splitlines() if ln.startswith("run "))
+        extra = (f"dump            leak_check all custom {check_every} run/leak.*.dump id type mol x y z ix iy iz\n"
+                 f"dump_modify     leak_check sort id format float %.10g\n"
+                 f"fix             leak_bb all ave/time {check_every} 1 {check_every} f_rbc_bounceback[2] "
+                 f"f_rbc_bounceback[3] f_rbc_bounceback[7] file run/bounceback.dat\n")
+        if fix_only:
+            lines = text.splitlines()
+            for k, ln in enumerate(lines):
+                parts = ln.split()
+                if parts[:1] == ["pair_coeff"] and len(parts) == 8 and parts[3] == "rbc/noslip":
+                    parts[4] = parts[6] = "0.0"  # epsilon, gamma
+                    lines[k] = " ".join(parts)
+            text = "\n".join(lines) + "\n"
+        if kick > 0.0:
+            from rbcsed.units import kbt_micro
+
+            t_equiv = scene.params["fluid"]["particle_mass_pg"] * kick**2 / kbt_micro(1.0)
+            extra = f"velocity        fluid create {t_equiv!r} 4711 dist gaussian\n" + extra
+        text = text.replace(run_line + "\n", extra + run_line + "\n", 1)
+        (scene_dir / "in.scene").write_text(text)
+        t0 = time.perf_counter()
+        health = run_scene(scene_dir, np=np_ranks, timeout_s=timeout_s)
+        wall = time.perf_counter() - t0
+        frames = sorted((scene_dir / "run").glob("leak.*.dump"), key=lambda p: int(p.name.split(".")[1]))
+        owner0, ever, per_frame, last = None, None, [], 0
+        for f in frames:
+            try:
+                atoms = read_final_dump(f, derived["box_edge_um"])
+            except (StopIteration, ValueError):  # a frame cut short by a crash
+                continue
+            owner = _cell_owner(atoms, triangles, derived)
+            if owner0 is None:
+                owner0, ever = owner, np.zeros(len(owner), bool)
+            moved = owner != owner0
+            ever |= moved
+            per_frame.append(int(moved.sum()))
+            last = int(f.name.split(".")[1])
+        tallies = np.zeros(3)
+        bb = scene_dir / "run" / "bounceback.dat"
+        if bb.exists():
+            rows = [ln.split() for ln in bb.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+            if rows:
+                tallies = np.array([float(v) for v in rows[-1][1:4]])
+        scene_check = health.get("leakage") or {}
+        finals = sorted((scene_dir / "run").glob("final.*.dump"))
+        if not scene_check and finals:  # a failed run still wrote its last frame: the same check on it
+            scene_check = leakage_record(read_final_dump(finals[-1], derived["box_edge_um"]), triangles, derived,
+                                         resolved)
+    return SceneLeakage(
+        ranks=np_ranks, steps=steps, steps_done=last, check_every=check_every, frames_checked=len(per_frame),
+        crossings=int(ever.sum()) if ever is not None else 0, crossings_per_frame_max=max(per_frame, default=0),
+        particles=int(derived["n_fluid_atoms"]), n_cells=int(derived["n_cells"]),
+        phi=float(derived.get("phi_achieved") or spec.box.phi), box_um=float(derived["box_edge_um"]),
+        dt_us=float(derived["dt_us"]), collisions=float(tallies[0]), rescues=float(tallies[1]),
+        unresolved=float(tallies[2]), status=str(health.get("status")), scene_check=dict(scene_check), wall_s=wall)
+
+
+def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000, check_every: int = 5000,
+                      seed: int = 1):
+    """The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
+    x 500) with ``fluid.coupling: bounceback`` in a box of ``L_um``, a fixed step count and few outputs: the scene
+    of the long leakage check (benchmarks/leakage_long.py, issue 13 item 5.3)."""
+    from rbcsed.config import load_config
+    from rbcsed.scene.spec import from_workflow_config
+
+    cfg = load_config(check_scenes=False)
+    spec = from_workflow_config(cfg["scene"], kind="sedimentation", phi=phi, epsilon_kBT=2.5, seed=seed)
+    return spec.with_overrides({
+        "box": {"L_um": L_um}, "fluid": {"coupling": "bounceback"},
+        "run": {"n_steps": steps, "duration_tau": None},
+        "output": {"thermo_every": 1000, "trajectory_every": check_every, "series_every": 10,
+                   "restart_every": steps},
+    })
