@@ -25,8 +25,9 @@ wall times: it is only meaningful on an otherwise idle machine).
 interleaved skin / bounce-back / skin / ... for ``--repeats`` rounds (the load of a shared machine drifts: each
 round's ratio compares runs made side by side). Bar: the bounce-back step <= 1.25 x the skin step, with a time step
 no smaller. Prints one JSON line: per run the ms per step and its LAMMPS breakdown in ms per step (Pair, Bond, Neigh,
-Comm, Modify: the bounce-back fix is in Modify), the time step of each coupling, the per-round ratios and their
-median, the load average after each run, and whether the bar is met (median ratio). ``--fix-off`` adds to each
+Comm, Modify: the bounce-back fix is in Modify), the time step of each coupling, the per-round ratios (wall, and
+CPU: wall x LAMMPS's "% CPU use") and their median, the ratio of the best (least disturbed) run of each, the load
+average after each run, and whether the bar is met (on the median wall ratio). ``--fix-off`` adds to each
 round a run of the bounce-back scene with its fix removed (it then leaks; only its Modify time matters): the fix's
 own cost is the difference of the Modify times.
 """
@@ -156,6 +157,9 @@ def compare_couplings(args) -> dict:
             rounds.append(r)
     ratios = [r["bounceback"]["ms_per_step"] / r["skin"]["ms_per_step"] for r in rounds]
     ratio = float(np.median(ratios))
+    cpu = [(r["bounceback"]["ms_per_step"] * r["bounceback"]["cpu_fraction"])
+           / (r["skin"]["ms_per_step"] * r["skin"]["cpu_fraction"]) for r in rounds]
+    best = {k: min(r[k]["ms_per_step"] for r in rounds) for k in rounds[0]}
     dt_skin, dt_bb = skin.derived["dt_us"], bb.derived["dt_us"]
     out = {
         "benchmark": "scene_speed_coupling",
@@ -170,6 +174,9 @@ def compare_couplings(args) -> dict:
         "rounds": rounds,
         "per_round_ratio": [round(x, 3) for x in ratios],
         "median_ratio": ratio,
+        "per_round_ratio_cpu": [round(x, 3) for x in cpu],
+        "best_of_ms_per_step": best,
+        "best_of_ratio": best["bounceback"] / best["skin"],
         "bar_ratio": BAR_COUPLING_RATIO,
         "ratio_ok": ratio <= BAR_COUPLING_RATIO,
         "timestep_ok": dt_bb >= dt_skin,
@@ -177,6 +184,8 @@ def compare_couplings(args) -> dict:
     if args.fix_off:
         fix_ms = [r["bounceback"]["modify_ms"] - r["fix_off"]["modify_ms"] for r in rounds]
         out["bounceback_fix_ms_per_step"] = [round(x, 3) for x in fix_ms]
+        out["bounceback_fix_ms_per_step_best_of"] = (min(r["bounceback"]["modify_ms"] for r in rounds)
+                                                     - min(r["fix_off"]["modify_ms"] for r in rounds))
     return out
 
 
