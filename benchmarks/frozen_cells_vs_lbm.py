@@ -26,7 +26,7 @@ RANDOM = [  # (phi, seed): random sequential addition (jams at ~0.24 in a 16 um 
 ]
 PACKED = [(0.30, 11), (0.35, 12), (0.45, 13)]  # (phi, seed): the scenes' packer (rigid, then deformable compression)
 DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
-DEFAULT_RUNS = Path("/work/main/results/runs")
+DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the repository root
 
 
 def configurations(only, runs: Path, box_um: float, phis=None):

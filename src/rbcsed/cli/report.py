@@ -55,7 +55,9 @@ NOTES = {
                    "of cells in clusters of s cells. Drift: mean of the second half of the frames minus the first, "
                    "with its standard error; **DRIFT** marks |drift| > 2 standard errors (not stationary). "
                    "docs/analysis.md defines each.",
-    "permeability": "k = (1 - phi) v eta / (dP/dz) (rbcsed analyze permeability). Its error is the "
+    "permeability": "k = U eta / G (Darcy, rbcsed analyze permeability): U the plasma's volume flux relative to "
+                    "the cells per box cross-section (the superficial velocity, (1 - phi) v in the paper's Fig. 3b), "
+                    "G the driving pressure gradient. Its error is the "
                     "block-averaged standard error combined with the drift: 0.5 sqrt(D^2 - (2 sigma_D)^2) for a "
                     "drift D (second half of the production window minus the first) larger than 2 of its standard "
                     "errors sigma_D, which is then marked **DRIFT**; wall_s is the run's own wall time.",

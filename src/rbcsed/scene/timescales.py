@@ -23,7 +23,7 @@ back, t_phys = S t_sim (and every velocity, v_phys = v_sim / S). Stokes dynamics
 inertial times stay small against the physical ones: in the mapped dynamics the momentum time and the viscous
 time become S^2 tau_momentum and S^2 tau_viscous (in physical time), and the particle Reynolds number S^2 Re. The
 guard (:data:`MAX_INERTIAL_FRACTION_OF_TAU_MEMBRANE`, :data:`MAX_MAPPED_REYNOLDS`) refuses an S beyond them. The
-permeability k = (1 - phi) v eta / G is invariant (v_sim eta_sim = v_phys eta). The capillary number Ca = eta
+permeability k = U eta / G is invariant (U_sim eta_sim = U_phys eta). The capillary number Ca = eta
 v_Stokes / mu0 = F / (6 pi a mu0) does not depend on the viscosity, so it is the same at every S.
 
 Implicit solvent (equilibrium structure, Langevin thermostat on the vertices): the Boltzmann distribution does not
