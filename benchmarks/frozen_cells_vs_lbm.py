@@ -53,7 +53,7 @@ def configurations(only, runs: Path, box_um: float, phis=None):
 
 
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
-            sph_spacing_um: float = 1.0) -> dict:
+            sph_spacing_um: float = 1.0, reynolds: float | None = None) -> dict:
     from rbcsed import frozen_cells as fc
     from rbcsed import lbm_reference as lb
 
@@ -61,6 +61,8 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
     try:
         kw = {} if dt_cap_us is None else {"dt_cap_us": dt_cap_us}
+        if reynolds is not None:
+            kw["reynolds"] = reynolds
         sph = fc.measure(cells, axis=axis, spacing_um=sph_spacing_um, **kw)
         out.update(sph_spacing_um=sph.spacing_um, k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2, phi_hydrodynamic=sph.phi_hydrodynamic,
                    sph_stationary=sph.stationary, sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s,
@@ -91,12 +93,14 @@ def main(argv=None) -> int:
     p.add_argument("--sph-spacing-um", type=float, default=1.0, help="SPH particle spacing (default 1 um: the scenes')")
     p.add_argument("--dt-cap-us", type=float, default=None, help="cap of the SPH timestep (default: the scenes')")
     p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
+    p.add_argument("--reynolds", type=float, default=None,
+                   help="Reynolds number that sets the SPH drive (default: rbcsed.frozen_cells.DEFAULT_REYNOLDS)")
     p.add_argument("--box-um", type=float, default=16.0)
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
     args = p.parse_args(argv)
     for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi):
         print(json.dumps(compare(meta, cells, args.spacings, dt_cap_us=args.dt_cap_us,
-                                   sph_spacing_um=args.sph_spacing_um)), flush=True)
+                                   sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds)), flush=True)
     return 0
 
 
