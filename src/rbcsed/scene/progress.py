@@ -18,7 +18,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Callable, TextIO
 
 LOG_EVERY_S = 30.0
 """Seconds between progress lines when the output is not a terminal."""
@@ -75,12 +75,11 @@ class Progress:
     unit_name: str
     stream: TextIO = field(default_factory=lambda: sys.stderr)
     tty: bool | None = None
-    clock: callable = time.monotonic
+    clock: Callable[[], float] = time.monotonic
     _t0: float = field(init=False, default=0.0)
     _last_print: float = field(init=False, default=float("-inf"))
     _first: tuple[float, int] | None = field(init=False, default=None)
     _drawn: bool = field(init=False, default=False)
-    lines: list[str] = field(init=False, default_factory=list)
 
     def __post_init__(self):
         if self.tty is None:
@@ -122,7 +121,6 @@ class Progress:
             self._first = (now, step)
         self._last_print = now
         text = self.line(step, now)
-        self.lines.append(text)
         if self.tty:
             frac = min(1.0, step / self.n_steps) if self.n_steps else 1.0
             filled = int(round(BAR_WIDTH * frac))
