@@ -3,6 +3,7 @@
 # Resolution order (later wins): schema defaults < presets[preset] < the keys set at the top level of this file
 # or with `snakemake --config key=value`. So: pick a preset below, and put your own settings at the top level.
 #   snakemake --cores all                          # demo preset (what `make run` does)
+#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (<= 2 h)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
 # Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
@@ -45,6 +46,35 @@ presets:
         sedimentation:
           fluid: {kind: morris, time_mapping_S: 5.0}   # guard: S <= 5.8 (mapped inertial time <= 0.1 tau_membrane)
           run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~11,400 steps)
+          output: {trajectory_every: 500, restart_every: 2500}
+
+  # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and sedimentation at
+  # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0) at phi 0.25 and 0.35; a 30 um
+  # box (45-121 cells of 162 vertices), the demo's models and run lengths (1 tau_cell_motion of Langevin
+  # equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last frame). One MPI rank per
+  # run, two runs at a time (`snakemake --cores 2`). Cost: docs/scenes.md section 8 ("The study preset").
+  study:
+    simulate: true
+    sweep:
+      kinds: [equilibrium, sedimentation]
+      phi: [0.15, 0.20, 0.25, 0.30, 0.35, 0.40]
+      epsilon_kBT: [2.5]
+      seeds: [1, 2]
+      controls: [{phi: 0.25, epsilon_kBT: 0.0}, {phi: 0.35, epsilon_kBT: 0.0}]
+    mpi: {ranks_per_run: 1, launcher: mpirun}
+    resources: {scene_run_runtime_min: 120, scene_run_mem_mb_per_rank: 2000}
+    scene:
+      box: {L_um: 30.0}
+      cells: {vertices_per_cell: 162}
+      fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
+      attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
+      gravity: {amplification: 500.0}
+      run: {duration_tau: 1.0, pack_steps: 3000}
+      output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
+      by_kind:
+        sedimentation:
+          fluid: {kind: morris, time_mapping_S: 5.0}
+          run: {duration_tau: 1.25}
           output: {trajectory_every: 500, restart_every: 2500}
 
   # The study of the paper (Darras et al.; joint paper Dasanna et al.): L = 50 um, phi 0.15-0.40 (~200-500 cells),

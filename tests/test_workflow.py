@@ -52,7 +52,7 @@ def test_dry_run_demo_collapse_only(tmp_path):
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
     assert counts["collapse_curve"] == 4  # phi0 = 0.35, 0.40, 0.45, 0.50 (Fig. 2-like)
-    assert counts["table"] == 8 and counts["report_index"] == 1
+    assert counts["table"] == 9 and counts["report_index"] == 1
     assert "scene_run" not in counts  # simulate: false leaves the simulation branch out
     assert not (tmp_path / "results").exists()
 
@@ -76,6 +76,17 @@ def test_dry_run_paper_preset(tmp_path):
     assert counts["analyze_permeability"] == 18
     assert re.search(r"rbcsed scene run \S+/scene --np 32 --launcher mpirun --resume", out.stdout)
     assert "tasks=32" in out.stdout and "cpus_per_task=1" in out.stdout
+
+
+def test_dry_run_study_preset(tmp_path):
+    out = snakemake(tmp_path, "-n", "--cores", "2", "--config", "preset=study")
+    assert out.returncode == 0, out.stderr + out.stdout
+    counts = job_counts(out.stdout)
+    # (6 hematocrits x 2.5 kBT + 2 no-attraction controls) x 2 kinds x 2 seeds; one CK fit (the controls have 2 phi)
+    assert counts["scene_run"] == 32 and counts["analyze_permeability"] == 16
+    assert counts["fit_carman_kozeny"] == 1 and counts["figure_structure"] == 1
+    assert "epsilon_kBT~0.0/seed~2" in out.stdout
+    assert re.search(r"rbcsed scene run \S+/scene --np 1 --launcher mpirun --resume", out.stdout)
 
 
 def test_lint_is_clean(tmp_path):

@@ -213,11 +213,19 @@ def _check_recordings(cfg: dict, base_dir: Path) -> None:
 
 
 def sweep_points(cfg: dict) -> list[dict]:
-    """Every simulation of the sweep: dicts with kind, phi, epsilon_kBT, seed (the Paramspace rows)."""
+    """Every simulation of the sweep: dicts with kind, phi, epsilon_kBT, seed (the Paramspace rows).
+
+    The product kinds x phi x epsilon_kBT x seeds, then the ``controls`` (phi, epsilon_kBT) points for every kind and
+    seed, each point once (a control already in the product is not repeated)."""
     sw = cfg["sweep"]
+    pairs = [(float(phi), float(eps)) for phi, eps in itertools.product(sw["phi"], sw["epsilon_kBT"])]
+    for control in sw.get("controls", []):
+        pair = (float(control["phi"]), float(control["epsilon_kBT"]))
+        if pair not in pairs:
+            pairs.append(pair)
     return [
-        {"kind": kind, "phi": float(phi), "epsilon_kBT": float(eps), "seed": int(seed)}
-        for kind, phi, eps, seed in itertools.product(sw["kinds"], sw["phi"], sw["epsilon_kBT"], sw["seeds"])
+        {"kind": kind, "phi": phi, "epsilon_kBT": eps, "seed": int(seed)}
+        for kind, (phi, eps), seed in itertools.product(sw["kinds"], pairs, sw["seeds"])
     ]
 
 

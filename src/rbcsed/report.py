@@ -412,6 +412,25 @@ def carman_kozeny_table(fit_files: Iterable[str | Path]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
+def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: Iterable[str | Path],
+                           attraction_kBT: float = 2.5) -> pd.DataFrame:
+    """The study beside the paper's statements about its simulations (rbcsed.paper_comparison): p(phi) from the
+    runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, and the box
+    edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json)."""
+    from rbcsed import paper_comparison
+
+    percolation_files = list(percolation_files)
+    perc = percolation_table(percolation_files)
+    fits = {float(parse_key(p)["epsilon_kBT"]): read_json(p) for p in ck_files}
+    box_um = None
+    for path in percolation_files:
+        scene = Path(path).parent / "scene" / "scene.json"
+        if scene.is_file():
+            box_um = float(read_json(scene)["derived"]["box_edge_um"])
+            break
+    return paper_comparison.compare(perc, fits, box_um, attraction_kBT=attraction_kBT)
+
+
 def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable[str | Path],
                          recordings: dict[str, dict], collapse: dict, phi0_values: Iterable[float],
                          t_s: float = 3600.0) -> pd.DataFrame:
@@ -588,6 +607,29 @@ def figure_percolation(table_csv: str | Path, out: str | Path) -> None:
         ax.set(xlabel="hematocrit phi", ylabel="percolation probability p", ylim=(-0.05, 1.05))
         ax.legend(fontsize=8)
     ax.set_title("Percolation of the largest cluster in x and y")
+    save_figure(fig, out)
+
+
+def figure_structure(table_csv: str | Path, out: str | Path) -> None:
+    """The structure against phi: contacts per cell and the face-to-face (rouleau) fraction, per kind and epsilon,
+    with their standard errors (the percolation table; rbcsed.analysis.structure)."""
+    plt = _pyplot()
+    df = pd.read_csv(table_csv)
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
+    if df.empty:
+        _placeholder(axes[0], NO_SIMULATIONS)
+    for (kind, eps), g in df.groupby(["kind", "epsilon_kBT"]):
+        g = g.sort_values("phi")
+        label = f"{kind}, epsilon = {eps:g} kBT"
+        axes[0].errorbar(g["phi"], g["mean_contacts"], yerr=g["mean_contacts_err"], marker="o", capsize=3,
+                         label=label)
+        axes[1].errorbar(g["phi"], g["face_to_face_fraction"], yerr=g["face_to_face_fraction_err"], marker="o",
+                         capsize=3, label=label)
+    if not df.empty:
+        axes[0].set(xlabel="hematocrit phi", ylabel="contacts per cell")
+        axes[1].set(xlabel="hematocrit phi", ylabel="face-to-face fraction of contacts")
+        axes[1].legend(fontsize=7)
+    fig.suptitle("Structure of the cell network")
     save_figure(fig, out)
 
 

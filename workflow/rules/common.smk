@@ -87,13 +87,18 @@ def run_keys(kind=None, epsilon_kBT=None):
 
 
 def epsilon_labels():
-    """The attraction depths as they appear in the run keys (one Carman-Kozeny fit each)."""
-    return sorted({key_fields(k)["epsilon_kBT"] for k in run_keys("sedimentation")}, key=float)
+    """The attraction depths as they appear in the run keys that get a Carman-Kozeny fit (2 parameters): those with
+    sedimentation runs at >= 3 hematocrits (a control epsilon at two phi gets none)."""
+    phis = {}
+    for key in run_keys("sedimentation"):
+        fields = key_fields(key)
+        phis.setdefault(fields["epsilon_kBT"], set()).add(fields["phi"])
+    return sorted((eps for eps, values in phis.items() if len(values) >= 3), key=float)
 
 
 def ck_fittable():
-    """A Carman-Kozeny fit (2 parameters) needs sedimentation runs at >= 3 hematocrits."""
-    return SIMULATE and "sedimentation" in CFG["sweep"]["kinds"] and len(CFG["sweep"]["phi"]) >= 3
+    """Whether any Carman-Kozeny fit is made (see epsilon_labels)."""
+    return SIMULATE and bool(epsilon_labels())
 
 
 # The paper's protocol (config protocol.sedimentation_from_equilibrium): a sedimentation scene starts from the end
@@ -198,9 +203,9 @@ def cost_observables(wildcards=None):
             + convergence_tables())
 
 
-REPORT_TABLES = ["collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
-                 "error_vs_runtime", "time_scales"]
-REPORT_FIGURES = ["percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"]
+REPORT_TABLES = ["paper_comparison", "collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny",
+                 "esr_prediction", "error_vs_runtime", "time_scales"]
+REPORT_FIGURES = ["percolation", "structure", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"]
 
 
 def report_items(wildcards=None):
@@ -237,6 +242,7 @@ def table_inputs(name):
         "esr_prediction": lambda wildcards: ck_fit_jsons() + esr_fit_jsons(),
         "error_vs_runtime": lambda wildcards: cost_observables() + cost_benchmarks(),
         "time_scales": health_gates,
+        "paper_comparison": lambda wildcards: percolation_jsons() + ck_fit_jsons(),
     }[name]
 
 

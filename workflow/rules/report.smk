@@ -55,6 +55,26 @@ rule figure_percolation:
         "rbcsed report figure percolation {input} --out {output} > {log} 2>&1"
 
 
+rule figure_structure:
+    input:
+        f"{R}/report/tables/percolation.csv",
+    output:
+        report(f"{R}/report/figures/structure.png", caption="../report/figure_structure.rst",
+               category="Figures"),
+    log:
+        f"{R}/logs/figure/structure.log",
+    benchmark:
+        f"{R}/benchmarks/figure/structure.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/rbcsed.yaml"
+    shell:
+        "rbcsed report figure structure {input} --out {output} > {log} 2>&1"
+
+
 rule figure_permeability:
     input:
         table=f"{R}/report/tables/permeability.csv",

@@ -54,6 +54,20 @@ properties:
         uniqueItems: true
         items: {type: integer, minimum: 1, maximum: 2147483647}
         default: [1]
+      controls:
+        type: array
+        default: []
+        description: >
+          extra (phi, epsilon_kBT) points outside the product, each run for every kind and seed: e.g. the
+          no-attraction control {phi: 0.25, epsilon_kBT: 0} at a few hematocrits only. A Carman-Kozeny fit is made
+          for every epsilon with sedimentation runs at >= 3 hematocrits.
+        items:
+          type: object
+          additionalProperties: false
+          required: [phi, epsilon_kBT]
+          properties:
+            phi: {type: number, minimum: 0.05, maximum: 0.55}
+            epsilon_kBT: {type: number, minimum: 0, maximum: 20}
   protocol:
     type: object
     default: {}

@@ -21,8 +21,8 @@ from pathlib import Path
 from rbcsed.errors import ParameterError
 
 TABLES = ("collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
-          "error_vs_runtime", "time_scales")
-FIGURES = ("percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime")
+          "error_vs_runtime", "time_scales", "paper_comparison")
+FIGURES = ("percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime", "structure")
 
 TITLES = {
     "collapse_curves": "Collapse-model curves h(t) (Darras Fig. 2)",
@@ -33,9 +33,16 @@ TITLES = {
     "esr_prediction": "ESR predicted from the Carman-Kozeny fit, beside the fitted recordings",
     "error_vs_runtime": "Error against run time",
     "time_scales": "Time scales of every run (physical time)",
+    "paper_comparison": "The simulations beside the paper's statements (Darras et al. 2022)",
 }
 
 NOTES = {
+    "paper_comparison": "Each statement of Darras et al. 2022 about their simulations (L = 50 um), evaluated on this "
+                        "study with criteria fixed in advance (rbcsed.paper_comparison): always percolating = p >= "
+                        "0.9; the onset = the lowest phi from which every higher phi always percolates; sharp = p "
+                        "rises by >= 0.5 between neighbouring phi; a close Carman-Kozeny fit = chi2_red <= 2 with "
+                        "phim inside its bounds; rouleaux = face-to-face fraction above the epsilon = 0 control by "
+                        "> 5 standard errors. Nothing is tuned to the paper.",
     "time_scales": "Each run's simulated physical time in its own time scales (docs/scenes.md section 7): "
                    "tau_membrane = eta D0 / mu0; tau_settling = D0 / v_Stokes; tau_momentum = M / (6 pi eta a) "
                    "(Langevin damping time in implicit solvent); tau_cell_motion = time a free cell needs to move "
@@ -178,6 +185,9 @@ def _cmd_table(args) -> int:
                                          opt["collapse"], args.phi0 or [], args.t_s)
     elif name == "time_scales":
         df = report.time_scales_table(inputs)
+    elif name == "paper_comparison":
+        perc = [p for p in inputs if Path(p).name == "percolation.json"]
+        df = report.paper_comparison_table(perc, _split(inputs, ck=True))
     else:  # error_vs_runtime
         obs = [p for p in inputs if not str(p).endswith(".tsv")]
         df = report.error_vs_runtime_table(obs, _split(inputs, bench=True))
@@ -213,6 +223,8 @@ def _cmd_figure(args) -> int:
     elif name == "master_curve":
         report.figure_master_curve(inputs[0], args.out, recordings=opt["recordings"],
                                    fit_files=_split(inputs[1:], esr=True))
+    elif name == "structure":
+        report.figure_structure(inputs[0], args.out)
     else:
         report.figure_error_vs_runtime(inputs[0], args.out)
     return 0
