@@ -30,6 +30,12 @@ FLUID_KINDS = ("sdpd", "morris")
 
 PAIR_STYLES = {"sdpd": "sdpd/taitwater/isothermal", "morris": "sph/taitwater/morris"}
 
+PLUGIN_PAIR_STYLES = {"morris": "rbc/morris"}
+"""Plugin pair styles with the same forces as the mainline one of a kind (``FluidParameters.plugin_pair``): the
+plugin's ``rbc/morris`` computes the forces, density and energy rates of ``sph/taitwater/morris`` to rounding
+(tests/test_plugin_morris.py) in a cheaper loop (issue 13, item 5.5). Usable only where the input loads the plugin
+before its ``pair_style`` line (the scenes do, in their membrane block)."""
+
 PLASMA_VISCOSITY_PA_S = PAPER_ETA_PA_S
 """Plasma viscosity 1.2 mPa s (seed paper; reference notes: 1.1-1.3 mPa s at 37 C)."""
 
@@ -130,10 +136,14 @@ class FluidParameters:
     seed: int
     dt_limits_us: dict = field(default_factory=dict)
     dt_limited_by: str = ""
+    plugin_pair: bool = False
+    """True: the plugin's pair style of the same forces where there is one (:data:`PLUGIN_PAIR_STYLES`)."""
 
     @property
     def pair_style(self) -> str:
-        """The LAMMPS pair style name of this fluid kind."""
+        """The LAMMPS pair style name of this fluid kind (the plugin's, with ``plugin_pair``, where it has one)."""
+        if self.plugin_pair and self.kind in PLUGIN_PAIR_STYLES:
+            return PLUGIN_PAIR_STYLES[self.kind]
         return PAIR_STYLES[self.kind]
 
     @property

@@ -2,12 +2,14 @@
      bond_style rbc/wlcpow     WLC-POW in-plane spring of Fedosov et al. 2010 (+ optional membrane viscosity)
      fix rbc/areavolume        per-cell global area, local area and volume constraints (Fedosov et al. 2010)
      pair_style rbc/noslip     WCA + deterministic DPD-form friction: no-slip fluid-membrane coupling
-     fix rbc/bounceback        bounce-back of fluid particles on the moving membrane triangles */
+     fix rbc/bounceback        bounce-back of fluid particles on the moving membrane triangles
+     pair_style rbc/morris     Morris SPH fluid (the forces of sph/taitwater/morris in a cheaper loop) */
 #include "lammpsplugin.h"
 
 #include "bond_rbc_wlcpow.h"
 #include "fix_rbc_areavolume.h"
 #include "fix_rbc_bounceback.h"
+#include "pair_rbc_morris.h"
 #include "pair_rbc_noslip.h"
 #include "rbcsed_timers.h"
 
@@ -20,6 +22,7 @@ double areavolume_seconds = 0.0;
 
 static Bond *wlcpow_creator(LAMMPS *lmp) { return new BondRBCWLCPOW(lmp); }
 static Pair *noslip_creator(LAMMPS *lmp) { return new PairRBCNoSlip(lmp); }
+static Pair *morris_creator(LAMMPS *lmp) { return new PairRBCMorris(lmp); }
 static Fix *areavolume_creator(LAMMPS *lmp, int narg, char **arg)
 {
   return new FixRBCAreaVolume(lmp, narg, arg);
@@ -60,5 +63,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = "rbc/noslip";
   plugin.info = "WCA repulsion + deterministic DPD-form friction (no-slip fluid-membrane coupling)";
   plugin.creator.v1 = (lammpsplugin_factory1 *) &noslip_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.style = "pair";
+  plugin.name = "rbc/morris";
+  plugin.info = "Morris SPH fluid with the Tait equation of state: sph/taitwater/morris's forces, cheaper loop";
+  plugin.creator.v1 = (lammpsplugin_factory1 *) &morris_creator;
   (*register_plugin)(&plugin, lmp);
 }
