@@ -36,7 +36,7 @@ def test_bounceback_scene_input_and_timestep(packing):
     text = bb.input_text()
     assert re.search(r"^fix\s+rbc_bounceback fluid rbc/bounceback vertices moving$", text, re.M)
     assert re.search(r"^pair_coeff\s+1 2 none$", text, re.M)
-    assert text.index("pair_coeff      1 2 none") > text.index("sph/taitwater/morris 1.0205")
+    assert text.index("pair_coeff      1 2 none") > text.index("rbc/morris 1.0205")
     assert "rbc_bounceback" not in skin.input_text() and "1 2 none" not in skin.input_text()
     # the default coupling is bounce-back (the skin stays selectable)
     assert SceneSpec.from_dict(BASE).fluid.coupling == "bounceback"

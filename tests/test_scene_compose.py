@@ -51,8 +51,9 @@ def test_attraction_gravity_and_fluid_add_their_blocks_and_particles(packing, tm
     text = scene.input_text()
     assert _header_components(text) == ["membrane", "contact", "fluid", "coupling", "attraction", "gravity",
                                         "outputs", "restart"]
-    # the Morris fluid's coupling is the plugin's rbc/noslip (no random numbers); the contact has its own lj/cut
-    assert re.search(r"^pair_style\s+hybrid/overlay sph/taitwater/morris rbc/noslip \S+ lj/cut \S+ morse \S+$", text,
+    # the Morris fluid is the plugin's rbc/morris, its coupling the plugin's rbc/noslip (no random numbers); the
+    # contact has its own lj/cut
+    assert re.search(r"^pair_style\s+hybrid/overlay rbc/morris rbc/noslip \S+ lj/cut \S+ morse \S+$", text,
                      re.M)
     assert text.index("plugin load") < text.index("pair_style      hybrid/overlay") and "dpd/tstat" not in text
     assert "langevin" not in text  # the thermostat is the implicit-solvent component only
