@@ -10,9 +10,12 @@ neither slide nor roll into face-to-face stacks (rouleaux), and the structure ca
 Measured here: two cells of the scene template (biconcave, axis z) stacked face to face, the upper one rotated
 about the common axis by theta in 0-72 degrees (for an axisymmetric shape only the registry changes with theta),
 at each theta the gap that minimises the energy. Printed, one JSON line per case: the binding energy (the deepest
-minimum, kBT), the registry corrugation max - min over theta (kBT) and its ratio to the binding. Cases: the scenes'
-default (162 vertices, width 0.5 um, cutoff 1.2 um, 2.5 kBT per pair) and, for comparison at the same binding
-energy, a finer mesh (642 vertices) and a wider Morse well (width = edge).
+minimum, kBT), the registry corrugation max - min over theta (kBT) and its ratio to the binding, the gap between
+the nearest vertices at the minimum, and (``gauss``) the adhesion energy per area. Cases: the Morse reference
+(162 vertices, width 0.5 um, cutoff 1.2 um, 2.5 kBT per pair) and, for comparison at the same binding energy, a
+finer mesh (642 vertices) and a wider Morse well (width = edge); then the presets' ``gauss`` potential
+(:mod:`rbcsed.scene.adhesion`: soft Gaussian repulsion + wider Gaussian attraction, calibrated per area) at 162 and
+642 vertices, as the scenes build it (no rescaling: its binding at 162 vertices checks the calibration).
 
     .venv/bin/python benchmarks/adhesion_corrugation.py
 """
@@ -25,6 +28,8 @@ import time
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from rbcsed.config import load_config
+from rbcsed.scene import adhesion
 from rbcsed.scene.cellshape import cell_template
 from rbcsed.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
 from rbcsed.scene.spec import AttractionSpec
@@ -33,18 +38,23 @@ THETAS_RAD = np.linspace(0.0, 0.4 * np.pi, 25)
 """Rotations of the upper cell about the stacking axis (0-72 degrees: a 162-vertex icosphere repeats every 72)."""
 
 
-def pair_energy_kBT(a_um, b_um, *, eps_kBT, r0_um, width_um, cutoff_um, sigma_um) -> float:
-    """Morse + WCA energy (kBT) between the vertex sets ``a_um`` and ``b_um`` (the scenes' pair styles)."""
+def pair_energy_kBT(a_um, b_um, *, params: dict, sigma_um: float) -> float:
+    """Attraction (``params`` of :func:`rbcsed.scene.adhesion.attraction_parameters`) + WCA energy (kBT) between
+    the vertex sets ``a_um`` and ``b_um`` (the scenes' pair styles)."""
     r = cdist(a_um, b_um)
     rc_wca = 2.0 ** (1.0 / 6.0) * sigma_um
-    r = r[r < max(cutoff_um, rc_wca)]
-    morse = np.where(r < cutoff_um, eps_kBT * ((1.0 - np.exp(-(r - r0_um) / width_um)) ** 2 - 1.0), 0.0)
+    r = r[r < max(params["cutoff_um"], rc_wca)]
     wca = np.where(r < rc_wca, 4 * CONTACT_EPSILON_KBT * ((sigma_um / r) ** 12 - (sigma_um / r) ** 6)
                    + CONTACT_EPSILON_KBT, 0.0)
-    return float(morse.sum() + wca.sum())
+    return float(adhesion.pair_energy_kBT(r, params).sum() + wca.sum())
 
 
-def landscape(n_vertices: int, *, eps_kBT: float, r0_um: float, width_um: float, cutoff_um: float) -> dict:
+def morse_params(*, eps_kBT, r0_um, width_um, cutoff_um) -> dict:
+    return {"potential": "morse", "epsilon_kBT": eps_kBT, "r0_um": r0_um, "width_um": width_um,
+            "cutoff_um": cutoff_um}
+
+
+def landscape(n_vertices: int, params: dict) -> dict:
     """Minimum-over-gap energy of the face-to-face pair at each rotation in :data:`THETAS_RAD`."""
     mesh = cell_template(n_vertices)
     v = mesh.vertices_um - mesh.vertices_um.mean(axis=0)
@@ -52,35 +62,55 @@ def landscape(n_vertices: int, *, eps_kBT: float, r0_um: float, width_um: float,
     edge_um = float(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1).mean())
     sigma_um = CONTACT_SIGMA_PER_EDGE * edge_um
     thickness_um = float(np.ptp(v[:, 2]))
-    gaps_um = thickness_um + np.linspace(-0.3, 1.5, 91)
-    energies = []
+    gaps_um = thickness_um + np.linspace(-0.3, 2.0, 116)
+    energies, nearest = [], []
     for theta in THETAS_RAD:
         c, s = np.cos(theta), np.sin(theta)
         upper = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        energies.append(min(pair_energy_kBT(v, upper + [0.0, 0.0, g], eps_kBT=eps_kBT, r0_um=r0_um,
-                                            width_um=width_um, cutoff_um=cutoff_um, sigma_um=sigma_um)
-                            for g in gaps_um))
+        e = [pair_energy_kBT(v, upper + [0.0, 0.0, g], params=params, sigma_um=sigma_um) for g in gaps_um]
+        i = int(np.argmin(e))
+        energies.append(e[i])
+        nearest.append(float(cdist(v, upper + [0.0, 0.0, gaps_um[i]]).min()))
     e = np.array(energies)
-    return {"n_vertices": n_vertices, "edge_um": edge_um, "eps_kBT_per_pair": eps_kBT, "width_um": width_um,
-            "cutoff_um": cutoff_um, "binding_kBT": float(-e.min()), "corrugation_kBT": float(e.max() - e.min()),
-            "corrugation_over_binding": float((e.max() - e.min()) / -e.min())}
+    out = {"n_vertices": n_vertices, "edge_um": edge_um, "potential": params["potential"],
+           "cutoff_um": params["cutoff_um"], "wca_cutoff_um": 2.0 ** (1.0 / 6.0) * sigma_um,
+           "binding_kBT": float(-e.min()), "corrugation_kBT": float(e.max() - e.min()),
+           "corrugation_over_binding": float((e.max() - e.min()) / -e.min()),
+           "nearest_vertex_distance_um": [min(nearest), max(nearest)]}
+    if params["potential"] == "morse":
+        out.update(eps_kBT_per_pair=params["epsilon_kBT"], width_um=params["width_um"])
+    else:
+        out.update({k: params[k] for k in ("repulsion_kBT_per_pair", "attraction_kBT_per_pair", "repulsion_width_um",
+                                           "attraction_width_um", "gap_um", "adhesion_energy_kBT_per_um2",
+                                           "adhesion_energy_J_per_m2", "contact_distance_um")})
+    return out
 
 
 def main() -> None:
     default = AttractionSpec()
     base = dict(r0_um=default.r0_um, width_um=default.width_um, cutoff_um=default.cutoff_um)
     t0 = time.perf_counter()
-    ref = landscape(162, eps_kBT=default.epsilon_kBT, **base)
-    print(json.dumps({"case": "scenes_default", **ref, "wall_s": time.perf_counter() - t0}))
+    ref = landscape(162, morse_params(eps_kBT=default.epsilon_kBT, **base))
+    print(json.dumps({"case": "morse_reference", **ref, "wall_s": time.perf_counter() - t0}), flush=True)
     for name, nv, params in [
-        ("finer_mesh_642", 642, base),
-        ("wider_well_162", 162, dict(r0_um=default.r0_um, width_um=1.0, cutoff_um=default.r0_um + 3.4)),
+        ("morse_finer_mesh_642", 642, base),
+        ("morse_wider_well_162", 162, dict(r0_um=default.r0_um, width_um=1.0, cutoff_um=default.r0_um + 3.4)),
     ]:
         t0 = time.perf_counter()
-        unit = landscape(nv, eps_kBT=1.0, **params)  # then scaled to the default's binding energy
+        unit = landscape(nv, morse_params(eps_kBT=1.0, **params))  # then scaled to the reference's binding energy
         eps = ref["binding_kBT"] / unit["binding_kBT"]
-        out = landscape(nv, eps_kBT=eps, **params)
-        print(json.dumps({"case": name, **out, "wall_s": time.perf_counter() - t0}))
+        out = landscape(nv, morse_params(eps_kBT=eps, **params))
+        print(json.dumps({"case": name, **out, "wall_s": time.perf_counter() - t0}), flush=True)
+    demo = load_config(overrides={"preset": "demo"})["scene"]["attraction"]
+    gauss = AttractionSpec(**{"epsilon_kBT": default.epsilon_kBT, **demo})
+    gauss.validate()
+    for nv in (162, 642):
+        t0 = time.perf_counter()
+        params = adhesion.attraction_parameters(gauss, cell_template(nv), 310.0)
+        out = landscape(nv, params)
+        print(json.dumps({"case": f"gauss_presets_{nv}", **out,
+                          "binding_over_morse_reference": out["binding_kBT"] / ref["binding_kBT"],
+                          "wall_s": time.perf_counter() - t0}), flush=True)
 
 
 if __name__ == "__main__":

@@ -40,20 +40,31 @@ def dump_json(doc) -> str:
 
 
 def contact_cutoff_from_spec(path) -> float:
-    """``attraction.cutoff_um`` of a scene spec (YAML, or the ``scene.json`` of ``rbcsed scene render``)."""
+    """The contact distance of a scene spec (YAML, or the ``scene.json`` of ``rbcsed scene render``): the range of its
+    attraction (:func:`rbcsed.scene.adhesion.contact_distance_um`: ``attraction.cutoff_um`` for the Morse
+    potential, the half-depth gap for ``gauss``)."""
     from rbcsed.errors import as_float
     from rbcsed.inputs import InputError, read_yaml
+    from rbcsed.scene.adhesion import contact_distance_um
+    from rbcsed.scene.spec import AttractionSpec
 
     spec = read_yaml(path, "--spec")  # JSON is YAML
     if "spec" in spec:  # scene.json of 'rbcsed scene render' nests the spec
         spec = spec["spec"]
     try:
-        value = spec["attraction"]["cutoff_um"]
-    except (KeyError, TypeError):
+        section = dict(spec["attraction"])
+        value = section["cutoff_um"]
+    except (KeyError, TypeError, ValueError):
         raise InputError(path, "key attraction.cutoff_um", "is missing (needed for the contact cutoff)") from None
     if isinstance(value, (str, bool)):
         raise InputError(path, "key attraction.cutoff_um", "must be a number", value, show_value=True)
-    return as_float(f"{path}: attraction.cutoff_um", value)
+    section["cutoff_um"] = as_float(f"{path}: attraction.cutoff_um", value)
+    if section.get("potential", "morse") == "morse":
+        return section["cutoff_um"]
+    known = {k: v for k, v in section.items() if k in AttractionSpec.__dataclass_fields__}
+    attraction = AttractionSpec(**known)
+    attraction.validate()
+    return contact_distance_um(attraction)
 
 
 def check_axes(text: str) -> tuple[str, ...]:

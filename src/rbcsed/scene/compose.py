@@ -50,6 +50,7 @@ from rbcsed.membrane import (
 from rbcsed.scene.cellshape import cell_template, mean_edge_um
 from rbcsed.scene.derived import SceneDerived, lattice_spacing_um
 from rbcsed.scene.packing import Packing, pack
+from rbcsed.scene import adhesion
 from rbcsed.scene import timescales as T
 from rbcsed.scene.spec import SceneSpec
 from rbcsed.scene.timescales import TimeScales
@@ -182,17 +183,10 @@ def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
                        bending_rigidity_J=spec.cells.bending_rigidity_scale)
 
 
-def morse_parameters(spec: SceneSpec) -> dict:
-    """Morse coefficients in units micro: D0 = epsilon kBT, alpha = 1 / width (see AttractionSpec)."""
-    a = spec.attraction
-    return {
-        "epsilon_kBT": a.epsilon_kBT,
-        "D0_micro": a.epsilon_kBT * units.kbt_micro(spec.temperature_K),
-        "alpha_per_um": 1.0 / a.width_um,
-        "r0_um": a.r0_um,
-        "width_um": a.width_um,
-        "cutoff_um": a.cutoff_um,
-    }
+def attraction_parameters(spec: SceneSpec, mesh) -> dict:
+    """The attraction's coefficients (kBT and LAMMPS micro units) for either potential
+    (:func:`rbcsed.scene.adhesion.attraction_parameters`; morse: D0 = epsilon kBT, alpha = 1 / width)."""
+    return adhesion.attraction_parameters(spec.attraction, mesh, spec.temperature_K)
 
 
 def contact_parameters(spec: SceneSpec, edge_um: float) -> dict:
@@ -260,7 +254,7 @@ def simulated_viscosity_mPa_s(spec: SceneSpec) -> float:
 
 
 def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: float, dt_us: float, fluid,
-                      contact: dict, morse: dict | None) -> TimeScales:
+                      contact: dict, attraction: dict | None) -> TimeScales:
     """The scene's :class:`~rbcsed.scene.timescales.TimeScales`: tau_membrane of the spec's moduli and plasma,
     settling, momentum and viscous times, the run's step count from ``run.duration_tau`` (or ``run.n_steps``), and
     the dimensionless numbers. Refuses a time mapping S beyond its guards (``fluid.time_mapping_S``)."""
@@ -291,12 +285,13 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
     n_steps = (T.steps_for_duration(spec.run.duration_tau, unit_us, dt_phys, multiple_of=every)
                if spec.run.duration_tau is not None else spec.run.fixed_steps)
     ratio = None
-    if morse is not None and force_cell:
-        f_adh = T.face_to_face_attraction_force_micro(
-            mesh.vertices_um, epsilon_micro=morse["D0_micro"], r0_um=morse["r0_um"], width_um=morse["width_um"],
-            cutoff_um=morse["cutoff_um"], contact_cutoff_um=contact["cutoff_um"])
+    if attraction is not None and force_cell:
+        kbt = units.kbt_micro(spec.temperature_K)
+        f_adh = T.face_to_face_force_micro(
+            mesh.vertices_um, lambda r: kbt * adhesion.pair_force_kBT_per_um(r, attraction),
+            cutoff_um=attraction["cutoff_um"], contact_cutoff_um=contact["cutoff_um"])
         ratio = force_cell / f_adh if f_adh > 0 else None
-    elif morse is not None:
+    elif attraction is not None:
         ratio = 0.0
     t_sim = n_steps * dt_phys
     return TimeScales(
@@ -452,10 +447,10 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     )
 
     components = components_of(spec, n_cells)
-    morse = morse_parameters(spec)
+    attraction = attraction_parameters(spec, mesh)
     scales = scene_time_scales(spec, mesh, vertex_mass, force_cell, dt, fluid, contact,
-                               morse if "attraction" in components else None)
-    params = _template_params(spec, components, coeffs, contact, morse, fluid, derived, types, coupling,
+                               attraction if "attraction" in components else None)
+    params = _template_params(spec, components, coeffs, contact, attraction, fluid, derived, types, coupling,
                               scales.n_steps)
     record = derived.to_dict()
     record.update({
@@ -469,7 +464,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "time_scales": scales.to_dict(),
         "start": packing.record.get("start", "packing"),
         "contact": contact,
-        "attraction": morse if "attraction" in components else None,
+        "attraction": attraction if "attraction" in components else None,
         "gravity_force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE if force_cell else 0.0,
         "capillary_number": capillary_number(spec, force_cell),
         "fluid": params["fluid"],
@@ -517,7 +512,7 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
     return sites, inside
 
 
-def _template_params(spec, components, coeffs, contact, morse, fluid, derived: SceneDerived, types, coupling,
+def _template_params(spec, components, coeffs, contact, attraction, fluid, derived: SceneDerived, types, coupling,
                      n_steps) -> dict:
     """What ``scene.lmp.j2`` reads; every derived quantity (timestep, drive, pressure gradient) from ``derived``."""
     has = set(components)
@@ -530,9 +525,11 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, derived: S
         substyles += [fluid.pair_style_args, coupling["pair_style_args"]]
     if "contact" in has and not any(s.startswith("lj/cut") for s in substyles):
         substyles.append(f"lj/cut {contact['cutoff_um']!r}")
-    if "attraction" in has:
-        substyles.append(f"morse {morse['cutoff_um']!r}")
-    pair_cut = max([contact["cutoff_um"], morse["cutoff_um"] if "attraction" in has else 0.0,
+    if "attraction" in has and attraction["potential"] == "morse":
+        substyles.append(f"morse {attraction['cutoff_um']!r}")
+    elif "attraction" in has:  # gauss: the attraction (pair gauss) and the soft repulsion (pair gauss/cut)
+        substyles += [f"gauss {attraction['cutoff_um']!r}", f"gauss/cut {attraction['cutoff_um']!r}"]
+    pair_cut = max([contact["cutoff_um"], attraction["cutoff_um"] if "attraction" in has else 0.0,
                     fluid.smoothing_length_um if fluid is not None else 0.0])
     # ghost shell: bond partners (<= lmax) and pair partners, each plus the neighbour skin (the ghost cutoff is
     # the dominant communication cost on 2 ranks: benchmarks/mpi_scaling.py)
@@ -567,7 +564,7 @@ def _template_params(spec, components, coeffs, contact, morse, fluid, derived: S
                        dt_limits_us=dict(derived.dt_limits_us)) if fluid is not None else None),
         "coupling": coupling,
         "contact": contact,
-        "attraction": morse,
+        "attraction": attraction,
         "gravity": {
             "amplification": spec.gravity.amplification, "drho_kg_per_m3": spec.gravity.drho_kg_per_m3,
             "g_m_per_s2": spec.gravity.g_m_per_s2, "force_per_cell_micro": derived.gravity_force_per_cell_micro,

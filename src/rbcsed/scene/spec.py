@@ -15,7 +15,8 @@ Sections (YAML keys)::
     box:        {L_um, phi}
     cells:      {vertices_per_cell, moduli_set, shear_modulus_scale, bending_rigidity_scale, contact_sigma_um}
     fluid:      {kind: sdpd|morris|none, spacing_um, viscosity_mPa_s, langevin_damp_us, time_mapping_S}
-    attraction: {epsilon_kBT, r0_um, width_um, cutoff_um}
+    attraction: {epsilon_kBT, potential: morse|gauss, r0_um, width_um, cutoff_um, repulsion_width_um,
+                 attraction_width_um, gap_um}
     gravity:    {enabled, drho_kg_per_m3, g_m_per_s2, amplification}
     temperature_K: 310.0
     run:        {duration_tau | n_steps, dt_us, pack_steps, initial_structure, rouleau_length}
@@ -148,24 +149,49 @@ class FluidSpec:
 
 @dataclass
 class AttractionSpec:
-    """Morse attraction between vertices of different cells (the aggregating effect of fibrinogen).
+    """Attraction between vertices of different cells (the aggregating effect of fibrinogen), on top of the WCA
+    excluded-volume core (:mod:`rbcsed.scene.adhesion` has the formulas, the calibration and the measurements).
 
-    U(r) = epsilon [exp(-2 (r - r0)/w) - 2 exp(-(r - r0)/w)] for r < cutoff (Morse 1929; used for RBC aggregation
-    by Fedosov et al. 2011, PNAS 108:35 and the joint paper Dasanna et al. 2022), with depth ``epsilon_kBT`` in kBT
-    per vertex pair, minimum at ``r0_um`` and width ``width_um`` (= 1/alpha). Paper default 2.5 kBT; 0 leaves the
-    component out of the scene.
+    ``potential``:
+
+    * ``morse``: U(r) = epsilon [exp(-2 (r - r0)/w) - 2 exp(-(r - r0)/w)] for r < cutoff (Morse 1929; used for RBC
+      aggregation by Fedosov et al. 2011, PNAS 108:35 and the joint paper Dasanna et al. 2022), depth
+      ``epsilon_kBT`` per vertex pair, minimum at ``r0_um``, width ``width_um`` (= 1/alpha). Corrugated on the mesh
+      scale at 162 vertices (cells lock at first contact: ``benchmarks/adhesion_corrugation.py``).
+    * ``gauss`` (the presets' choice): a soft Gaussian repulsion of width ``repulsion_width_um`` plus a Gaussian
+      attraction of width ``attraction_width_um``, shifted to 0 at ``cutoff_um``, their ratio putting the sheet
+      adhesion minimum at the surface gap ``gap_um``; the adhesion energy per area is proportional to
+      ``epsilon_kBT`` (:data:`rbcsed.scene.adhesion.GAUSS_ADHESION_KBT_PER_UM2_PER_EPSILON_KBT`: the same
+      face-to-face binding as ``morse`` at the same epsilon for 162-vertex cells), the per-pair amplitudes follow
+      from the mesh's vertex density.
+
+    ``epsilon_kBT``: the sweep's aggregation strength, paper default 2.5; 0 leaves the component out of the scene.
     """
 
     epsilon_kBT: float = 2.5
+    potential: str = "morse"
     r0_um: float = 0.3
     width_um: float = 0.5
     cutoff_um: float = 1.2
+    repulsion_width_um: float = 0.5
+    attraction_width_um: float = 0.8
+    gap_um: float = 1.2
 
     def validate(self) -> None:
         check_range("attraction.epsilon_kBT", self.epsilon_kBT, 0.0, EPSILON_MAX_KBT, unit="kBT")
+        _choice("attraction.potential", self.potential, ("morse", "gauss"))
         check_range("attraction.r0_um", self.r0_um, 0.05, 1.0, unit="um")
         check_range("attraction.width_um", self.width_um, 0.05, 2.0, unit="um")
         check_range("attraction.cutoff_um", self.cutoff_um, self.r0_um, 3.0, low_inclusive=False, unit="um")
+        check_range("attraction.repulsion_width_um", self.repulsion_width_um, 0.1, 1.5, unit="um")
+        check_range("attraction.attraction_width_um", self.attraction_width_um, self.repulsion_width_um, 2.0,
+                    low_inclusive=False, unit="um")
+        check_range("attraction.gap_um", self.gap_um, 0.5, 2.0, unit="um")
+        if self.potential == "gauss":
+            check_range("attraction.cutoff_um", self.cutoff_um, 2.5 * self.attraction_width_um, 3.0, unit="um")
+            if self.cutoff_um <= self.gap_um:
+                raise ParameterError("attraction.cutoff_um", self.cutoff_um,
+                                     f"must be > attraction.gap_um = {self.gap_um:g} um")
 
     @property
     def enabled(self) -> bool:

@@ -125,6 +125,20 @@ def face_to_face_attraction_force_micro(vertices_um: np.ndarray, *, epsilon_micr
     Pair force of U = eps [exp(-2 (r - r0)/w) - 2 exp(-(r - r0)/w)] (the attraction block, Fedosov et al. 2011,
     PNAS 108:35): -dU/dr = (2 eps / w) [exp(-2 (r - r0)/w) - exp(-(r - r0)/w)] (< 0: attractive for r > r0); the
     total z force on the upper cell is the sum over vertex pairs within the cutoff of -dU/dr dz / r."""
+
+    def pair_force(r):
+        s = (r - r0_um) / width_um
+        return 2.0 * epsilon_micro / width_um * (np.exp(-2.0 * s) - np.exp(-s))
+
+    return face_to_face_force_micro(vertices_um, pair_force, cutoff_um=cutoff_um,
+                                    contact_cutoff_um=contact_cutoff_um, n_gaps=n_gaps)
+
+
+def face_to_face_force_micro(vertices_um: np.ndarray, pair_force, *, cutoff_um: float, contact_cutoff_um: float,
+                             n_gaps: int = 200) -> float:
+    """The largest attraction force between two cells of rest shape ``vertices_um`` (axis z) stacked face to face,
+    over the separations at which no vertex pair is closer than ``contact_cutoff_um`` (the WCA core);
+    ``pair_force(r)`` is -dU/dr of the pair potential (> 0 repulsive, in the unit of the result)."""
     from scipy.spatial import cKDTree
 
     x = np.asarray(vertices_um, dtype=float)
@@ -142,8 +156,7 @@ def face_to_face_attraction_force_micro(vertices_um: np.ndarray, *, epsilon_micr
         r = np.linalg.norm(dr, axis=1)
         if r.min() < contact_cutoff_um:
             continue
-        s = (r - r0_um) / width_um
-        f_r = 2.0 * epsilon_micro / width_um * (np.exp(-2.0 * s) - np.exp(-s))
+        f_r = pair_force(r)
         best = max(best, float(-np.sum(f_r * dr[:, 2] / r)))
     return best
 
