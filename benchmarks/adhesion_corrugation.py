@@ -25,28 +25,11 @@ from __future__ import annotations
 import json
 import time
 
-import numpy as np
-from scipy.spatial.distance import cdist
-
 from rbcsed.config import load_config
 from rbcsed.scene import adhesion
-from rbcsed.scene.cellshape import cell_template
+from rbcsed.scene.cellshape import cell_template, mean_edge_um
 from rbcsed.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
 from rbcsed.scene.spec import AttractionSpec
-
-THETAS_RAD = np.linspace(0.0, 0.4 * np.pi, 25)
-"""Rotations of the upper cell about the stacking axis (0-72 degrees: a 162-vertex icosphere repeats every 72)."""
-
-
-def pair_energy_kBT(a_um, b_um, *, params: dict, sigma_um: float) -> float:
-    """Attraction (``params`` of :func:`rbcsed.scene.adhesion.attraction_parameters`) + WCA energy (kBT) between
-    the vertex sets ``a_um`` and ``b_um`` (the scenes' pair styles)."""
-    r = cdist(a_um, b_um)
-    rc_wca = 2.0 ** (1.0 / 6.0) * sigma_um
-    r = r[r < max(params["cutoff_um"], rc_wca)]
-    wca = np.where(r < rc_wca, 4 * CONTACT_EPSILON_KBT * ((sigma_um / r) ** 12 - (sigma_um / r) ** 6)
-                   + CONTACT_EPSILON_KBT, 0.0)
-    return float(adhesion.pair_energy_kBT(r, params).sum() + wca.sum())
 
 
 def morse_params(*, eps_kBT, r0_um, width_um, cutoff_um) -> dict:
@@ -55,28 +38,13 @@ def morse_params(*, eps_kBT, r0_um, width_um, cutoff_um) -> dict:
 
 
 def landscape(n_vertices: int, params: dict) -> dict:
-    """Minimum-over-gap energy of the face-to-face pair at each rotation in :data:`THETAS_RAD`."""
+    """:func:`rbcsed.scene.adhesion.face_to_face_landscape` of two template cells with the scenes' WCA core."""
     mesh = cell_template(n_vertices)
-    v = mesh.vertices_um - mesh.vertices_um.mean(axis=0)
-    tri = mesh.triangles
-    edge_um = float(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1).mean())
+    edge_um = mean_edge_um(mesh)
     sigma_um = CONTACT_SIGMA_PER_EDGE * edge_um
-    thickness_um = float(np.ptp(v[:, 2]))
-    gaps_um = thickness_um + np.linspace(-0.3, 2.0, 116)
-    energies, nearest = [], []
-    for theta in THETAS_RAD:
-        c, s = np.cos(theta), np.sin(theta)
-        upper = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        e = [pair_energy_kBT(v, upper + [0.0, 0.0, g], params=params, sigma_um=sigma_um) for g in gaps_um]
-        i = int(np.argmin(e))
-        energies.append(e[i])
-        nearest.append(float(cdist(v, upper + [0.0, 0.0, gaps_um[i]]).min()))
-    e = np.array(energies)
     out = {"n_vertices": n_vertices, "edge_um": edge_um, "potential": params["potential"],
            "cutoff_um": params["cutoff_um"], "wca_cutoff_um": 2.0 ** (1.0 / 6.0) * sigma_um,
-           "binding_kBT": float(-e.min()), "corrugation_kBT": float(e.max() - e.min()),
-           "corrugation_over_binding": float((e.max() - e.min()) / -e.min()),
-           "nearest_vertex_distance_um": [min(nearest), max(nearest)]}
+           **adhesion.face_to_face_landscape(mesh, params, sigma_um=sigma_um, core_epsilon_kBT=CONTACT_EPSILON_KBT)}
     if params["potential"] == "morse":
         out.update(eps_kBT_per_pair=params["epsilon_kBT"], width_um=params["width_um"])
     else:

@@ -16,9 +16,15 @@ after the equilibration). Printed, one JSON line: the observables of each run, a
 * ``attraction`` (item 6): 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
   and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
 
+The attraction is the preset's (``attraction.potential: gauss``, :mod:`rbcsed.scene.adhesion`); ``--potential
+morse`` runs the earlier Morse model (r0 0.3 um, width 0.5 um, cutoff 1.2 um) instead. Contacts are counted within
+the potential's contact distance (``rbcsed.scene.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
+cutoff for morse), the same for epsilon 0 and 2.5.
+
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
 
-    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--out results/benchmarks/equilibration]
+    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse]
+                                                 [--out results/benchmarks/equilibration]
 """
 
 from __future__ import annotations
@@ -45,9 +51,15 @@ EQUILIBRATION_KEYS = ("mean_contacts", "largest_cluster_fraction_mean")
 ATTRACTION_KEYS = ("mean_contacts", "face_to_face_fraction", "weight_average_cluster_size")
 
 
-def variant_spec(phi: float, overrides: dict, epsilon_kBT: float) -> SceneSpec:
+MORSE = {"attraction": {"potential": "morse", "r0_um": 0.3, "width_um": 0.5, "cutoff_um": 1.2}}
+"""The earlier attraction (``--potential morse``)."""
+
+
+def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset") -> SceneSpec:
     cfg = load_config(overrides={"preset": "demo"})
     spec = from_workflow_config(cfg["scene"], kind="equilibrium", phi=phi, epsilon_kBT=epsilon_kBT, seed=1)
+    if potential == "morse":
+        spec = spec.with_overrides(MORSE)
     return spec.with_overrides(overrides)
 
 
@@ -92,12 +104,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phi", type=float, default=0.25)
     ap.add_argument("--np", type=int, default=2)
+    ap.add_argument("--potential", choices=("preset", "morse"), default="preset")
     ap.add_argument("--out", default="results/benchmarks/equilibration")
     args = ap.parse_args()
     out = Path(args.out)
     runs = {}
     for name, (overrides, eps) in VARIANTS.items():
-        spec = variant_spec(args.phi, overrides, eps)
+        spec = variant_spec(args.phi, overrides, eps, args.potential)
         wall = ensure_run(spec, out / name, args.np)
         res = analyse(out / name)
         ts = json.loads((out / name / "scene.json").read_text())["derived"]["time_scales"]
@@ -108,9 +121,9 @@ def main() -> None:
             "largest_cluster_fraction_mean", "largest_cluster_fraction_err", "weight_average_cluster_size",
             "weight_average_cluster_size_err", "p_percolating", "rms_displacement_um",
             "rms_displacement_whole_run_um", "frames", "frames_total", "n_cells", "wall_s", "simulated_time_us",
-            "simulated_time_over_tau_cell_motion")
+            "simulated_time_over_tau_cell_motion", "cluster_size_distribution", "cutoff_um")
     print(json.dumps({
-        "benchmark": "equilibration", "phi": args.phi,
+        "benchmark": "equilibration", "phi": args.phi, "potential": args.potential,
         "runs": {n: {k: r.get(k) for k in keep} for n, r in runs.items()},
         "equilibration": compare(runs["dispersed_eps2.5"], runs["rouleaux_eps2.5"], EQUILIBRATION_KEYS, 2.0, False),
         "attraction": compare(runs["dispersed_eps0"], runs["dispersed_eps2.5"], ATTRACTION_KEYS, 5.0, True),

@@ -214,3 +214,47 @@ def pair_force_kBT_per_um(r_um, params: dict):
                                        attraction_kBT=params["attraction_kBT_per_pair"],
                                        attraction_width_um=params["attraction_width_um"],
                                        cutoff_um=params["cutoff_um"])
+
+
+# --- the face-to-face landscape of two rigid template cells (benchmarks/adhesion_corrugation.py, tests) ----------
+REGISTRY_ANGLES_RAD = np.linspace(0.0, 0.4 * np.pi, 25)
+"""Rotations of the upper cell about the stacking axis (0-72 degrees: a 162-vertex icosphere repeats every 72)."""
+
+
+def pair_energy_with_core_kBT(a_um, b_um, params: dict, *, sigma_um: float, core_epsilon_kBT: float) -> float:
+    """Attraction (``params`` of :func:`attraction_parameters`) + WCA core (the contact block: diameter
+    ``sigma_um``, strength ``core_epsilon_kBT``) energy (kBT) between the vertex sets ``a_um`` and ``b_um``."""
+    from scipy.spatial.distance import cdist
+
+    r = cdist(a_um, b_um)
+    rc_wca = 2.0 ** (1.0 / 6.0) * sigma_um
+    r = r[r < max(params["cutoff_um"], rc_wca)]
+    wca = np.where(r < rc_wca, 4 * core_epsilon_kBT * ((sigma_um / r) ** 12 - (sigma_um / r) ** 6)
+                   + core_epsilon_kBT, 0.0)
+    return float(pair_energy_kBT(r, params).sum() + wca.sum())
+
+
+def face_to_face_landscape(mesh, params: dict, *, sigma_um: float, core_epsilon_kBT: float,
+                           angles_rad=REGISTRY_ANGLES_RAD) -> dict:
+    """Two rigid cells of ``mesh`` (axis z) stacked face to face, the upper one turned about the common axis by each
+    angle (for an axisymmetric shape only the registry of the two meshes changes), the energy at the best gap:
+    the binding (deepest minimum, kBT), the registry corrugation (max - min over the angles, kBT) and the range of
+    the nearest vertex-vertex distance at the minima (um)."""
+    from scipy.spatial.distance import cdist
+
+    v = mesh.vertices_um - mesh.vertices_um.mean(axis=0)
+    thickness_um = float(np.ptp(v[:, 2]))
+    gaps_um = thickness_um + np.linspace(-0.3, 2.0, 116)
+    energies, nearest = [], []
+    for theta in angles_rad:
+        c, s = np.cos(theta), np.sin(theta)
+        upper = v @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        e = [pair_energy_with_core_kBT(v, upper + [0.0, 0.0, g], params, sigma_um=sigma_um,
+                                       core_epsilon_kBT=core_epsilon_kBT) for g in gaps_um]
+        i = int(np.argmin(e))
+        energies.append(e[i])
+        nearest.append(float(cdist(v, upper + [0.0, 0.0, gaps_um[i]]).min()))
+    e = np.array(energies)
+    return {"binding_kBT": float(-e.min()), "corrugation_kBT": float(e.max() - e.min()),
+            "corrugation_over_binding": float((e.max() - e.min()) / -e.min()),
+            "nearest_vertex_distance_um": [min(nearest), max(nearest)]}
