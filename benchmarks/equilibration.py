@@ -21,6 +21,10 @@ morse`` runs the earlier Morse model (r0 0.3 um, width 0.5 um, cutoff 1.2 um) in
 the potential's contact distance (``rbcsed.scene.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
 cutoff for morse), the same for epsilon 0 and 2.5.
 
+``--continue-tau T`` then continues each run from its last frame (``rbcsed scene render --start-from``: positions
+kept, a fresh thermalisation, the same seed) for T more tau_cell_motion, analyses the second half of each
+continuation and prints a second JSON line with the same comparisons (``--only`` limits both to some runs).
+
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
 
     .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse]
@@ -63,7 +67,7 @@ def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str
     return spec.with_overrides(overrides)
 
 
-def ensure_run(spec: SceneSpec, scene_dir: Path, np: int) -> float:
+def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> float:
     """Render and run the scene unless ``scene_dir`` already holds a healthy run of this spec; the wall time."""
     resolved = scene_dir / "scene.json"
     health = scene_dir / "health.json"
@@ -71,7 +75,13 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int) -> float:
         same = json.loads(resolved.read_text())["spec"] == json.loads(json.dumps(spec.to_dict()))
         if same and json.loads(health.read_text()).get("healthy"):
             return float(json.loads(health.read_text()).get("wall_s", float("nan")))
-    compose(spec).write(scene_dir)
+    packing = None
+    if start_from is not None:
+        from rbcsed.scene.cellshape import cell_template
+        from rbcsed.scene.packing import packing_from_scene
+
+        packing = packing_from_scene(start_from, spec, cell_template(spec.cells.vertices_per_cell))
+    compose(spec, packing=packing).write(scene_dir)
     t0 = time.perf_counter()
     record = run_scene(scene_dir, np=np)
     if not record["healthy"]:
@@ -100,34 +110,62 @@ def compare(a: dict, b: dict, keys, bar: float, above: bool) -> dict:
     return {"bar_sigma": bar, "must_differ": above, "pass": ok and len(diff) == len(keys), "observables": diff}
 
 
+KEEP = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_face_fraction_err",
+        "largest_cluster_fraction_mean", "largest_cluster_fraction_err", "weight_average_cluster_size",
+        "weight_average_cluster_size_err", "p_percolating", "rms_displacement_um", "rms_displacement_whole_run_um",
+        "frames", "frames_total", "n_cells", "wall_s", "simulated_time_us", "simulated_time_over_tau_cell_motion",
+        "cluster_size_distribution", "cutoff_um", "stationarity")
+
+
+def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> dict:
+    wall = ensure_run(spec, scene_dir, np, start_from)
+    res = analyse(scene_dir)
+    ts = json.loads((scene_dir / "scene.json").read_text())["derived"]["time_scales"]
+    res.update(wall_s=wall, simulated_time_us=ts["simulated_time_us"],
+               simulated_time_over_tau_cell_motion=ts["simulated_time_over_run_unit"])
+    return {k: res.get(k) for k in KEEP}
+
+
+def comparisons(runs: dict, suffix: str = "") -> dict:
+    out = {}
+    if f"dispersed_eps2.5{suffix}" in runs and f"rouleaux_eps2.5{suffix}" in runs:
+        out["equilibration"] = compare(runs[f"dispersed_eps2.5{suffix}"], runs[f"rouleaux_eps2.5{suffix}"],
+                                       EQUILIBRATION_KEYS, 2.0, False)
+    if f"dispersed_eps0{suffix}" in runs and f"dispersed_eps2.5{suffix}" in runs:
+        out["attraction"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"dispersed_eps2.5{suffix}"],
+                                    ATTRACTION_KEYS, 5.0, True)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phi", type=float, default=0.25)
     ap.add_argument("--np", type=int, default=2)
     ap.add_argument("--potential", choices=("preset", "morse"), default="preset")
+    ap.add_argument("--continue-tau", type=float, default=None, help="continue each run for this many more "
+                                                                     "tau_cell_motion")
+    ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=tuple(VARIANTS))
     ap.add_argument("--out", default="results/benchmarks/equilibration")
     args = ap.parse_args()
+    if args.continue_tau is not None and not 0.0 < args.continue_tau <= 20.0:
+        raise SystemExit(f"--continue-tau: {args.continue_tau} must be in (0, 20] tau_cell_motion")
     out = Path(args.out)
     runs = {}
-    for name, (overrides, eps) in VARIANTS.items():
-        spec = variant_spec(args.phi, overrides, eps, args.potential)
-        wall = ensure_run(spec, out / name, args.np)
-        res = analyse(out / name)
-        ts = json.loads((out / name / "scene.json").read_text())["derived"]["time_scales"]
-        res.update(wall_s=wall, simulated_time_us=ts["simulated_time_us"],
-                   simulated_time_over_tau_cell_motion=ts["simulated_time_over_run_unit"])
-        runs[name] = res
-    keep = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_face_fraction_err",
-            "largest_cluster_fraction_mean", "largest_cluster_fraction_err", "weight_average_cluster_size",
-            "weight_average_cluster_size_err", "p_percolating", "rms_displacement_um",
-            "rms_displacement_whole_run_um", "frames", "frames_total", "n_cells", "wall_s", "simulated_time_us",
-            "simulated_time_over_tau_cell_motion", "cluster_size_distribution", "cutoff_um")
-    print(json.dumps({
-        "benchmark": "equilibration", "phi": args.phi, "potential": args.potential,
-        "runs": {n: {k: r.get(k) for k in keep} for n, r in runs.items()},
-        "equilibration": compare(runs["dispersed_eps2.5"], runs["rouleaux_eps2.5"], EQUILIBRATION_KEYS, 2.0, False),
-        "attraction": compare(runs["dispersed_eps0"], runs["dispersed_eps2.5"], ATTRACTION_KEYS, 5.0, True),
-    }))
+    for name in args.only:
+        overrides, eps = VARIANTS[name]
+        runs[name] = measure(name, variant_spec(args.phi, overrides, eps, args.potential), out / name, args.np)
+    print(json.dumps({"benchmark": "equilibration", "phi": args.phi, "potential": args.potential, "runs": runs,
+                      **comparisons(runs)}), flush=True)
+    if args.continue_tau is None:
+        return
+    cont = {}
+    for name in args.only:
+        overrides, eps = VARIANTS[name]
+        spec = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(
+            {"run": {"duration_tau": args.continue_tau}})
+        cont[name + "+cont"] = measure(name, spec, out / f"{name}+cont", args.np, start_from=out / name)
+    print(json.dumps({"benchmark": "equilibration_continued", "phi": args.phi, "potential": args.potential,
+                      "continue_tau": args.continue_tau, "runs": cont, **comparisons(cont, "+cont")}))
 
 
 if __name__ == "__main__":
