@@ -1,11 +1,14 @@
 """Equilibration from two starts, and the effect of the attraction (issue 17, items 5 and 6), on the demo's
-equilibrium scene at phi 0.25: the slow validations behind benchmarks/equilibration.py (three runs of one
-tau_cell_motion each, 2-4 min each on 2 cores).
+equilibrium scene at phi 0.25 with the presets' smooth attraction (``attraction.potential: gauss``): the slow
+validations behind benchmarks/equilibration.py (three runs of one tau_cell_motion each, 6-10 min each on 1 busy
+core).
 
-Measured (docs/scenes.md section 8): the attraction raises the contact number by 9 standard errors, but at
-2.5 kBT a face-to-face contact binds by ~58 kBT, so contacts never break within a run: the structure remembers its
-start (an arrested gel) and the two starts do not converge. The tests that encode the issue's bars and fail for that
-reason are strict xfails: they turn into failures the day the physics or the protocol makes them pass."""
+Measured (docs/scenes.md section 8): the attraction raises the contact number by 11 standard errors. The
+registry corrugation is gone (1.2 kBT of 92), but within 1 tau_cell_motion the structure still remembers its start
+(dispersed and rouleaux starts 19 standard errors apart in the contact number, closing), no rouleaux form beyond
+what the packing's own relaxation gives without attraction (face to face 0.050 against 0.046), and at phi 0.25 in
+a 20 um box every frame is one cluster with or without attraction. The tests that encode the issue's bars and fail
+for those reasons are strict xfails: they turn into failures the day the physics or the protocol makes them pass."""
 
 import json
 import subprocess
@@ -15,8 +18,8 @@ from pathlib import Path
 import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "equilibration.py"
-ARRESTED = ("arrested gel: at 2.5 kBT per vertex pair a face-to-face contact binds by ~58 kBT, no contact breaks "
-            "within 1 tau_cell_motion, so the structure keeps the memory of its start (measured 37 sigma apart)")
+ARRESTED = ("arrested gel: a face-to-face contact binds by ~92 kBT and each cell holds ~7 contacts, so within "
+            "1 tau_cell_motion the structure keeps the memory of its start (measured 19 sigma apart, closing)")
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +28,13 @@ def measured(tmp_path_factory, plugin):
     done = subprocess.run([sys.executable, str(BENCH), "--phi", "0.25", "--np", "2", "--out", str(out)],
                           check=True, capture_output=True, text=True, timeout=3600)
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_the_runs_use_the_presets_smooth_attraction(measured):
+    assert measured["potential"] == "preset"
+    for run in measured["runs"].values():
+        assert run["cutoff_um"] > 1.2, run  # gauss contact distance (1.64 um), not the Morse cutoff
 
 
 @pytest.mark.slow
@@ -42,13 +52,19 @@ def test_the_attraction_raises_the_contact_number_by_more_than_5_standard_errors
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="no rouleaux form from a dispersed start within 1 tau_cell_motion (face to "
-                                       "face 0.017 with attraction, 0.037 without), and at phi 0.25 in a 20 um box "
-                                       "every frame is one cluster with or without attraction")
-def test_the_attraction_changes_face_to_face_order_and_cluster_sizes(measured):
-    att = measured["attraction"]["observables"]
-    for key in ("face_to_face_fraction", "weight_average_cluster_size"):
-        assert att[key]["sigma"] > 5.0, att[key]
+@pytest.mark.xfail(strict=True, reason="within 1 tau_cell_motion no rouleaux form beyond the packing's own "
+                                       "relaxation: face to face 0.050 with attraction, 0.046 without (0.8 sigma)")
+def test_the_attraction_raises_the_face_to_face_fraction(measured):
+    f2f = measured["attraction"]["observables"]["face_to_face_fraction"]
+    assert f2f["b"] > f2f["a"] and f2f["sigma"] > 5.0, f2f
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="at phi 0.25 in a 20 um box (2.5 cell diameters) every frame is one "
+                                       "cluster of all 22 cells, with or without attraction")
+def test_the_attraction_changes_the_cluster_sizes(measured):
+    sizes = measured["attraction"]["observables"]["weight_average_cluster_size"]
+    assert sizes["sigma"] > 5.0, sizes
 
 
 @pytest.mark.slow
