@@ -89,6 +89,35 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
     return time.perf_counter() - t0
 
 
+def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
+    """Excluded volume: in every ``every``-th trajectory frame, the vertices of one cell that lie inside another
+    (winding number, :func:`rbcsed.leakage.inside_closed_surface`; cells unwrapped by the minimum image about their
+    first vertex). A vertex through another cell's triangle ends up inside it, so 0 means no crossing was seen."""
+    import numpy as np
+
+    from rbcsed.analysis.universe import open_scene
+    from rbcsed.leakage import inside_closed_surface
+    from rbcsed.scene.cellshape import cell_template
+
+    resolved = json.loads((scene_dir / "scene.json").read_text())
+    u = open_scene(scene_dir / "topology.data", scene_dir / "traj.dcd")
+    nv = resolved["spec"]["cells"]["vertices_per_cell"]
+    triangles = cell_template(nv).triangles
+    worst, frames = 0, 0
+    for ts in u.trajectory[::every]:
+        box = ts.dimensions[:3]
+        x = u.atoms.positions.astype(float).reshape(-1, nv, 3)
+        x = x - box * np.round((x - x[:, :1]) / box)  # each cell whole
+        flat = x.reshape(-1, 3)
+        owner = np.repeat(np.arange(len(x)), nv)
+        inside = 0
+        for i in range(len(x)):
+            others = owner != i
+            inside += int(inside_closed_surface(flat[others], x[i], triangles, box_um=box).sum())
+        worst, frames = max(worst, inside), frames + 1
+    return {"vertices_inside_other_cells_max": worst, "frames_checked": frames}
+
+
 def analyse(scene_dir: Path) -> dict:
     """``rbcsed analyze percolation`` over the second half of the frames, plus the whole-run RMS displacement."""
     n_frames = json.loads((scene_dir / "scene.json").read_text())["derived"]["n_steps"] // json.loads(
@@ -101,6 +130,7 @@ def analyse(scene_dir: Path) -> dict:
     whole = json.loads(subprocess.run(common, check=True, capture_output=True, text=True).stdout)
     half["rms_displacement_whole_run_um"] = whole["rms_displacement_um"]
     half["frames_total"] = n_frames
+    half.update(vertices_inside_other_cells(scene_dir))
     return half
 
 
@@ -114,7 +144,8 @@ KEEP = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_
         "largest_cluster_fraction_mean", "largest_cluster_fraction_err", "weight_average_cluster_size",
         "weight_average_cluster_size_err", "p_percolating", "rms_displacement_um", "rms_displacement_whole_run_um",
         "frames", "frames_total", "n_cells", "wall_s", "simulated_time_us", "simulated_time_over_tau_cell_motion",
-        "cluster_size_distribution", "cutoff_um", "stationarity")
+        "cluster_size_distribution", "cutoff_um", "stationarity", "vertices_inside_other_cells_max",
+        "frames_checked")
 
 
 def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> dict:

@@ -68,6 +68,12 @@ def test_the_attraction_changes_the_cluster_sizes(measured):
 
 
 @pytest.mark.slow
+def test_no_vertex_enters_another_cell(measured):
+    for run in measured["runs"].values():
+        assert run["frames_checked"] >= 10 and run["vertices_inside_other_cells_max"] == 0, run
+
+
+@pytest.mark.slow
 def test_the_cells_moved(measured):
     for run in measured["runs"].values():
         assert run["rms_displacement_whole_run_um"] >= 0.5, run
