@@ -47,7 +47,7 @@ properties:
         uniqueItems: true
         items: {type: number, minimum: 0, maximum: 20}
         default: [2.5]
-        description: Morse attraction depth between cells in kBT (paper 2.5; 0 = no attraction)
+        description: aggregation strength in kBT (paper 2.5; 0 = no attraction); the Morse depth per vertex pair, or for attraction.potential gauss 1.291 kBT/um^2 of adhesion energy per kBT (rbcsed.scene.adhesion)
       seeds:
         type: array
         minItems: 1
