@@ -122,3 +122,16 @@ run 0""")
 def test_bad_gauss_parameters_are_refused_by_name(field, value):
     with pytest.raises(ParameterError, match=f"attraction.{field}"):
         AttractionSpec(**{"potential": "gauss", "cutoff_um": 2.4, field: value}).validate()
+
+
+def test_the_analysis_reads_the_contact_distance_of_the_spec(tmp_path):
+    import json
+
+    from rbcsed.cli.analyze import contact_cutoff_from_spec
+    from rbcsed.scene.spec import SceneSpec
+
+    spec = SceneSpec().with_overrides({"attraction": {"potential": "gauss", "cutoff_um": 2.4}})
+    (tmp_path / "scene.json").write_text(json.dumps({"spec": spec.to_dict()}))
+    assert contact_cutoff_from_spec(tmp_path / "scene.json") == adhesion.contact_distance_um(GAUSS)
+    (tmp_path / "morse.json").write_text(json.dumps({"spec": SceneSpec().to_dict()}))
+    assert contact_cutoff_from_spec(tmp_path / "morse.json") == 1.2
