@@ -16,8 +16,8 @@ after the equilibration). Printed, one JSON line: the observables of each run, a
 * ``attraction`` (item 6): 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
   and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
 
-The attraction is the preset's (``attraction.potential: gauss``, :mod:`rbcsed.scene.adhesion`); ``--potential
-morse`` runs the earlier Morse model (r0 0.3 um, width 0.5 um, cutoff 1.2 um) instead. Contacts are counted within
+The attraction is the demo preset's (Morse, r0 0.3 um, width 0.5 um, cutoff 1.2 um) or, with ``--potential gauss``,
+the smooth one (:mod:`rbcsed.scene.adhesion`; ``--potential morse`` forces Morse). Contacts are counted within
 the potential's contact distance (``rbcsed.scene.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
 cutoff for morse), the same for epsilon 0 and 2.5.
 
@@ -27,7 +27,7 @@ continuation and prints a second JSON line with the same comparisons (``--only``
 
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
 
-    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse]
+    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse|gauss]
                                                  [--out results/benchmarks/equilibration]
 """
 
@@ -56,7 +56,10 @@ ATTRACTION_KEYS = ("mean_contacts", "face_to_face_fraction", "weight_average_clu
 
 
 MORSE = {"attraction": {"potential": "morse", "r0_um": 0.3, "width_um": 0.5, "cutoff_um": 1.2}}
-"""The earlier attraction (``--potential morse``)."""
+"""The Morse attraction (``--potential morse``; the presets' choice)."""
+GAUSS = {"attraction": {"potential": "gauss", "repulsion_width_um": 0.5, "attraction_width_um": 0.8, "gap_um": 1.2,
+                        "cutoff_um": 2.4}}
+"""The smooth attraction (``--potential gauss``, rbcsed.scene.adhesion; docs/scenes.md section 8)."""
 
 
 def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset") -> SceneSpec:
@@ -64,6 +67,8 @@ def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str
     spec = from_workflow_config(cfg["scene"], kind="equilibrium", phi=phi, epsilon_kBT=epsilon_kBT, seed=1)
     if potential == "morse":
         spec = spec.with_overrides(MORSE)
+    elif potential == "gauss":
+        spec = spec.with_overrides(GAUSS)
     return spec.with_overrides(overrides)
 
 
@@ -172,7 +177,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phi", type=float, default=0.25)
     ap.add_argument("--np", type=int, default=2)
-    ap.add_argument("--potential", choices=("preset", "morse"), default="preset")
+    ap.add_argument("--potential", choices=("preset", "morse", "gauss"), default="preset")
     ap.add_argument("--continue-tau", type=float, default=None, help="continue each run for this many more "
                                                                      "tau_cell_motion")
     ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=tuple(VARIANTS))

@@ -38,7 +38,7 @@ presets:
       box: {L_um: 20.0}
       cells: {vertices_per_cell: 162}
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}   # coupling: the sedimentation scenes' (docs/fluid.md)
-      attraction: {potential: gauss, repulsion_width_um: 0.5, attraction_width_um: 0.8, gap_um: 1.2, cutoff_um: 2.4}   # smooth on the mesh scale (rbcsed.scene.adhesion)
+      attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}   # gauss: smooth, 2.45x the step cost (docs/scenes.md section 8)
       gravity: {amplification: 500.0}   # capillary number ~0.16: cells keep their shape (docs/scenes.md)
       run: {duration_tau: 1.0, pack_steps: 2000}   # 1 tau_cell_motion (~70,000 steps)
       output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
@@ -67,7 +67,7 @@ presets:
       box: {L_um: 30.0}
       cells: {vertices_per_cell: 162}
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
-      attraction: {r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
+      attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 500.0}
       run: {duration_tau: 1.0, pack_steps: 3000}
       output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
@@ -93,7 +93,7 @@ presets:
       box: {L_um: 50.0}
       cells: {vertices_per_cell: 500}
       fluid: {kind: sdpd, spacing_um: 1.0, coupling: bounceback}
-      attraction: {potential: gauss, repulsion_width_um: 0.5, attraction_width_um: 0.8, gap_um: 1.2, cutoff_um: 2.4}   # smooth on the mesh scale (rbcsed.scene.adhesion)
+      attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 1.0e+4}
       run: {duration_tau: 2.0, pack_steps: 20000}   # equilibrium: 2 tau_cell_motion
       output: {thermo_every: 1000, trajectory_every: 2000, series_every: 20, restart_every: 10000}
@@ -115,7 +115,7 @@ presets:
       box: {L_um: 12.0}
       cells: {vertices_per_cell: 100}
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
-      attraction: {potential: gauss, repulsion_width_um: 0.5, attraction_width_um: 0.8, gap_um: 1.2, cutoff_um: 2.0}   # smooth on the mesh scale (rbcsed.scene.adhesion)
+      attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 1.0e+4}
       run: {n_steps: 300, pack_steps: 200}
       output: {thermo_every: 100, trajectory_every: 50, series_every: 10, restart_every: 100}

@@ -1,5 +1,5 @@
 """Equilibration from two starts, and the effect of the attraction (issue 17, items 5 and 6), on the demo's
-equilibrium scene at phi 0.25 with the presets' smooth attraction (``attraction.potential: gauss``): the slow
+equilibrium scene at phi 0.25 with the smooth attraction (``attraction.potential: gauss``, opt-in): the slow
 validations behind benchmarks/equilibration.py (three runs of one tau_cell_motion each, 6-10 min each on 1 busy
 core).
 
@@ -25,14 +25,15 @@ ARRESTED = ("arrested gel: a face-to-face contact binds by ~92 kBT and each cell
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory, plugin):
     out = tmp_path_factory.mktemp("equilibration")
-    done = subprocess.run([sys.executable, str(BENCH), "--phi", "0.25", "--np", "2", "--out", str(out)],
+    done = subprocess.run([sys.executable, str(BENCH), "--phi", "0.25", "--np", "2", "--potential", "gauss",
+                           "--out", str(out)],
                           check=True, capture_output=True, text=True, timeout=3600)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.slow
-def test_the_runs_use_the_presets_smooth_attraction(measured):
-    assert measured["potential"] == "preset"
+def test_the_runs_use_the_smooth_attraction(measured):
+    assert measured["potential"] == "gauss"
     for run in measured["runs"].values():
         assert run["cutoff_um"] > 1.2, run  # gauss contact distance (1.64 um), not the Morse cutoff
 

@@ -123,7 +123,7 @@ def _raw(**over):
 
 
 @pytest.mark.parametrize("over, name, allowed", [
-    ({"preset": "huge"}, "config key preset", "must be one of demo, paper, tiny"),
+    ({"preset": "huge"}, "config key preset", "must be one of demo, paper, study, tiny"),
     ({"simulat": True}, "config key simulat", "unknown keys"),
     ({"sweep": {"seeds": [0]}}, "config key sweep.seeds[0]", "must be >= 1"),
     ({"sweep": {"kinds": ["flowing"]}}, "config key sweep.kinds[0]", "equilibrium, sedimentation"),

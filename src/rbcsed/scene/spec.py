@@ -158,7 +158,7 @@ class AttractionSpec:
       aggregation by Fedosov et al. 2011, PNAS 108:35 and the joint paper Dasanna et al. 2022), depth
       ``epsilon_kBT`` per vertex pair, minimum at ``r0_um``, width ``width_um`` (= 1/alpha). Corrugated on the mesh
       scale at 162 vertices (cells lock at first contact: ``benchmarks/adhesion_corrugation.py``).
-    * ``gauss`` (the presets' choice): a soft Gaussian repulsion of width ``repulsion_width_um`` plus a Gaussian
+    * ``gauss`` (opt-in; 2.45x the equilibrium step cost of ``morse``, the presets' choice): a soft Gaussian repulsion of width ``repulsion_width_um`` plus a Gaussian
       attraction of width ``attraction_width_um``, shifted to 0 at ``cutoff_um``, their ratio putting the sheet
       adhesion minimum at the surface gap ``gap_um``; the adhesion energy per area is proportional to
       ``epsilon_kBT`` (:data:`rbcsed.scene.adhesion.GAUSS_ADHESION_KBT_PER_UM2_PER_EPSILON_KBT`: the same
