@@ -6,8 +6,8 @@
   template's to rounding.
 - The voxeliser (winding number) gives the mesh volume fraction to 1e-3 at 0.25 um voxels.
 - The lattice-Boltzmann reference: one sphere in a periodic cube (SC array) against Zick & Homsy (1982, J. Fluid
-  Mech. 115:13, Table 2), within 5 % at a = 7.4 voxels (the staircase surface; measured -3.6 %; at a = 9.9 voxels
-  -0.9 %, benchmarks/frozen_cells_vs_lbm.py's reference resolution).
+  Mech. 115:13, Table 2), within 6 % at a = 7.4 voxels (the staircase surface; measured -4.2 %), and plane
+  Poiseuille flow between voxel walls exact to 1e-6 at two omegas (the velocity readout, rbcsed.lbm_reference).
 The SPH-against-LBM bar itself is the slow test tests/test_frozen_cells_slow.py.
 """
 
@@ -149,7 +149,25 @@ def test_lbm_sphere_array_against_zick_homsy():
     phi = 4.0 * math.pi * a**3 / (3.0 * n**3)
     rel = res.k_lattice / a**2 / zick_homsy_sc_k_over_a2(phi) - 1.0
     assert res.converged
-    assert -0.05 < rel < 0.0, rel  # staircase surface: slightly below (measured -3.6 %)
+    assert -0.06 < rel < 0.0, rel  # staircase surface: slightly below (measured -4.2 %; -3.6 % before the velocity fix)
+
+
+@pytest.mark.parametrize("width, omega", [(2, 1.0), (4, 1.0), (3, 0.6)])
+def test_lbm_plane_poiseuille_is_exact(width, omega):
+    """Force-driven flow between voxel walls (a fluid slab of ``width`` voxels in a period of width + 3): TRT with
+    Lambda = 3/16 and halfway bounce-back gives the parabola u = f x (W - x) / (2 nu) at the nodes x = j + 1/2 exactly,
+    for every omega (Ginzburg, Verhaeghe & d'Humieres 2008), so k_lattice = (W^3 / 12 + W / 24) / N (the node sum).
+    Reading lbmpy's velocity getter without subtracting the force (rbcsed.lbm_reference docstring) gave 1 + 2.5 / W^2
+    of that at omega 1 and 1 + 5.2 / W^2 at omega 0.6."""
+    from rbcsed.lbm_reference import solve
+
+    period = width + 3
+    solid = np.zeros((period, 4, 4), dtype=bool)
+    solid[width:] = True
+    res = solve(solid, axis="z", omega=omega, rel_tol=1e-10)
+    exact = (width**3 / 12.0 + width / 24.0) / period
+    assert res.converged
+    assert res.k_lattice == pytest.approx(exact, rel=1e-6)
 
 
 def test_short_run_of_one_cell(plugin, cell):

@@ -17,6 +17,15 @@ Method (the recipe of shared/reference/EXACT_STOKES.md, re-checked here):
 - Permeability: with a body force f per node on the fluid nodes, at steady state k = nu <u>_box / f, <u>_box =
   (sum of fluid-node velocities) / (all nodes) (the superficial velocity), nu = (1/omega - 1/2) / 3 in lattice
   units; k_um2 = k_lattice dx^2. Inside the fluid a body force is a pressure gradient G = f (no (1 - phi) factor).
+- The fluid velocity is Guo's u = (sum_i f_i c_i + f / 2) / rho of the *pre*-collision populations. lbmpy's
+  stream-pull-collide kernel leaves the *post*-collision populations in its source array, whose momentum carries
+  the full Guo source f (the momentum moment is conserved: its correction factor 1 - 0/2 is 1), and the periodic
+  scenario's ``velocity`` getter adds f / 2 to them: it reads u + f at every fluid node. :func:`solve` subtracts f.
+  Measured (``tests/test_frozen_cells.py``, plane Poiseuille flow between voxel walls): the getter's profile is the
+  exact parabola plus f, in channels of 2-6 voxels and at omega 0.6 and 1; with f subtracted the profile is exact to
+  rounding and k no longer depends on omega, as halfway bounce-back with TRT at Lambda = 3/16 must give
+  (Ginzburg, Verhaeghe & d'Humieres 2008). The bias is nu f per fluid node, a k error of nu (1 - phi) voxel^2: 1 %
+  for the SC sphere at a = 7.4 voxels, 20-36 % at phi 0.45 with 0.25-0.4 um voxels (k_lattice ~0.5-1).
 - Steady state: run in blocks of ``check_every`` steps until <u> changes by less than ``rel_tol`` per block.
 """
 
@@ -107,6 +116,13 @@ class LBMResult:
         return d
 
 
+def _superficial_velocity(sc, solid: np.ndarray, comp: int, force_lattice: float) -> float:
+    """<u>_box along ``comp``: the fluid nodes' Guo velocity (the getter's value minus the force, module
+    docstring), summed, over all nodes."""
+    u = np.asarray(sc.velocity[:, :, :, comp].filled(0.0))
+    return float((u.sum() - force_lattice * np.count_nonzero(~solid)) / u.size)
+
+
 def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega: float = DEFAULT_OMEGA,
           force_lattice: float = DEFAULT_FORCE_LATTICE, rel_tol: float = 1e-7, check_every: int = 200,
           max_steps: int = 200_000) -> LBMResult:
@@ -145,8 +161,7 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
     while steps < max_steps:
         sc.run(check_every)
         steps += check_every
-        u = np.asarray(sc.velocity[:, :, :, comp].filled(0.0))
-        mean = float(u.sum() / u.size)
+        mean = _superficial_velocity(sc, solid, comp, force_lattice)
         if prev is not None and mean != 0.0:
             rel = abs(mean - prev) / abs(mean)
             if rel < rel_tol:
@@ -154,7 +169,7 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
                 break
         prev = mean
     wall = time.perf_counter() - t0
-    u_all = np.asarray(sc.velocity[:, :, :, :].filled(0.0))
+    u_all = np.asarray(sc.velocity[:, :, :, :].filled(0.0)) - np.where(solid, 0.0, 1.0)[..., None] * np.asarray(force)
     k_lat = nu * mean / force_lattice
     return LBMResult(k_lattice=k_lat, k_um2=k_lat * spacing_um**2, spacing_um=spacing_um, shape=tuple(int(m) for m in n),
                      phi_voxels=float(solid.mean()), steps=steps, converged=converged, last_rel_change=rel,
