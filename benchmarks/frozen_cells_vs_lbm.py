@@ -10,8 +10,9 @@ dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.frozen_ce
 
     .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...] [--spacings 0.4 0.32] [--runs DIR]
 
-One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary), k_lbm at each spacing,
-ratio k_sph / k_lbm(finest), wall times. Measured on a shared 2-core machine: wall times are upper bounds.
+One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary, leaks), k_lbm at each
+spacing, lbm_convergence_rel (the change of k_lbm between its two finest spacings), ratio k_sph / k_lbm(finest), wall
+times. Measured on a shared 2-core machine: wall times are upper bounds.
 """
 
 from __future__ import annotations
@@ -52,14 +53,20 @@ def configurations(only, runs: Path, box_um: float, phis=None):
                 print(json.dumps({"source": f"demo {kind}", "phi_target": phi, "skipped": f"no {d}/traj.dcd"}))
 
 
+class _Skipped(Exception):
+    """--no-sph: the reference only."""
+
+
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
-            sph_spacing_um: float = 1.0, reynolds: float | None = None) -> dict:
+            sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True) -> dict:
     from rbcsed import frozen_cells as fc
     from rbcsed import lbm_reference as lb
 
     out = dict(meta)
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
     try:
+        if not run_sph:
+            raise _Skipped
         kw = {} if dt_cap_us is None else {"dt_cap_us": dt_cap_us}
         if reynolds is not None:
             kw["reynolds"] = reynolds
@@ -67,7 +74,10 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
         out.update(sph_spacing_um=sph.spacing_um, k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2, phi_hydrodynamic=sph.phi_hydrodynamic,
                    sph_stationary=sph.stationary, sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s,
                    sph_steps=sph.steps, sph_dt_us=sph.dt_us, sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out,
-                   sph_collisions_per_step=sph.collisions_per_step)
+                   sph_collisions_per_step=sph.collisions_per_step, sph_reynolds=sph.reynolds,
+                   sph_acceleration_um_per_us2=sph.acceleration_um_per_us2)
+    except _Skipped:
+        out.update(k_sph_um2=None)
     except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
         out.update(k_sph_um2=None, sph_error=str(exc)[:300])
     k_lbm = {}
@@ -76,10 +86,10 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
         k_lbm[f"{res.spacing_um:.4g}"] = {"k_um2": res.k_um2, "phi_voxels": res.phi_voxels, "steps": res.steps,
                                           "converged": res.converged, "wall_s": res.wall_s, "voxelise_s": t_vox}
     out["k_lbm"] = k_lbm
-    finest = min(k_lbm, key=float)
-    out["k_lbm_finest_um2"] = k_lbm[finest]["k_um2"]
-    coarse = max(k_lbm, key=float)
-    out["lbm_convergence_rel"] = k_lbm[coarse]["k_um2"] / k_lbm[finest]["k_um2"] - 1.0
+    by_dx = sorted(k_lbm, key=float)
+    out["k_lbm_finest_um2"] = k_lbm[by_dx[0]]["k_um2"]
+    if len(by_dx) > 1:  # the reference's own convergence: the change between its two finest spacings
+        out["lbm_convergence_rel"] = k_lbm[by_dx[1]]["k_um2"] / k_lbm[by_dx[0]]["k_um2"] - 1.0
     if out.get("k_sph_um2"):
         out["ratio"] = out["k_sph_um2"] / out["k_lbm_finest_um2"]
         out["within_10pct"] = abs(out["ratio"] - 1.0) <= 0.10
@@ -95,12 +105,14 @@ def main(argv=None) -> int:
     p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
     p.add_argument("--reynolds", type=float, default=None,
                    help="Reynolds number that sets the SPH drive (default: rbcsed.frozen_cells.DEFAULT_REYNOLDS)")
+    p.add_argument("--no-sph", action="store_true", help="the lbmpy reference only (its convergence in voxel size)")
     p.add_argument("--box-um", type=float, default=16.0)
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
     args = p.parse_args(argv)
     for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi):
         print(json.dumps(compare(meta, cells, args.spacings, dt_cap_us=args.dt_cap_us,
-                                   sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds)), flush=True)
+                                   sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds,
+                                   run_sph=not args.no_sph)), flush=True)
     return 0
 
 

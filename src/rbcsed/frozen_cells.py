@@ -60,7 +60,13 @@ PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
 SCENE_DT_US = 0.0504
 """The 162-vertex cell scenes' timestep at dx = 1 um (their membrane guard, = rbcsed.coupling_check.SCENE_DT_US): the
 frozen-cell runs use it as a cap so that the coupling is run at the scenes' step."""
-DEFAULT_REYNOLDS = 0.05
+DEFAULT_REYNOLDS = 5e-4
+"""Particle Reynolds number k g 2a / nu^2 (Kozeny-Carman k, a the cells' volume radius) that sets the plasma's drive
+g. At 0.05 (the sphere arrays' value) the drive was ~300x the demo scenes' gravity drive and, at phi 0.45, pushed
+plasma through the membranes (52 leaks on the demo frame, k 0.56 of the reference; 23 leaks still at 0.005). At
+5e-4 (acceleration 0.0016 um/us^2, ~3x the demo scenes' 0.00053) the phi 0.45 configurations run with no leak and no
+collision at the scenes' timestep, and k does not change when the drive is lowered 3.3x (docs/fluid.md "Frozen
+cells": the measured drive check)."""
 SAMPLE_EVERY_STEPS = 10
 DEGENERATE_AREA_UM2 = 1e-10
 STATIONARY_DRIFT_REL = 0.005
