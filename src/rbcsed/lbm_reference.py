@@ -25,7 +25,8 @@ Method (the recipe of shared/reference/EXACT_STOKES.md, re-checked here):
   exact parabola plus f, in channels of 2-6 voxels and at omega 0.6 and 1; with f subtracted the profile is exact to
   rounding and k no longer depends on omega, as halfway bounce-back with TRT at Lambda = 3/16 must give
   (Ginzburg, Verhaeghe & d'Humieres 2008). The bias is nu f per fluid node, a k error of nu (1 - phi) voxel^2: 1 %
-  for the SC sphere at a = 7.4 voxels, 20-36 % at phi 0.45 with 0.25-0.4 um voxels (k_lattice ~0.5-1).
+  for the SC sphere at a = 7.4 voxels, 24 / 10 % on a packed phi 0.45 frame at 0.40 / 0.25 um voxels
+  (k_lattice 0.4-1).
 - Steady state: run in blocks of ``check_every`` steps until <u> changes by less than ``rel_tol`` per block.
 """
 
