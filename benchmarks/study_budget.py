@@ -39,6 +39,10 @@ from rbcsed.scene.run import run_scene
 from rbcsed.scene.spec import from_workflow_config
 
 
+_PACKINGS: dict = {}
+"""(phi, box) -> (packing, seconds it took): measured once, its time counted for every kind."""
+
+
 def measure(cfg: dict, kind: str, phi: float, steps: int, ranks: int, root: Path,
             box_um: float | None = None) -> dict:
     spec = from_workflow_config(cfg["scene"], kind=kind, phi=phi, epsilon_kBT=max(cfg["sweep"]["epsilon_kBT"]),
@@ -47,8 +51,10 @@ def measure(cfg: dict, kind: str, phi: float, steps: int, ranks: int, root: Path
     if box_um is not None:
         spec = spec.with_overrides({"box": {"L_um": box_um, "phi": phi}})
     t0 = time.perf_counter()
-    full = compose(spec)
-    compose_s = time.perf_counter() - t0
+    cached = _PACKINGS.get((phi, spec.box.L_um))  # both kinds of one phi share the packing (same phi, box, seed)
+    full = compose(spec, packing=cached[0] if cached else None)
+    compose_s = time.perf_counter() - t0 + (cached[1] if cached else 0.0)
+    _PACKINGS[(phi, spec.box.L_um)] = (full.packing, compose_s)
     n_steps_full = int(full.derived["n_steps"])
     short = spec.with_overrides({"run": {"n_steps": steps, "duration_tau": None},
                                  "output": {"restart_every": 10 * steps, "trajectory_every": steps,

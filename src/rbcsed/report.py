@@ -615,7 +615,7 @@ def figure_structure(table_csv: str | Path, out: str | Path) -> None:
     with their standard errors (the percolation table; rbcsed.analysis.structure)."""
     plt = _pyplot()
     df = pd.read_csv(table_csv)
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
     if df.empty:
         _placeholder(axes[0], NO_SIMULATIONS)
     for (kind, eps), g in df.groupby(["kind", "epsilon_kBT"]):
@@ -630,6 +630,7 @@ def figure_structure(table_csv: str | Path, out: str | Path) -> None:
         axes[1].set(xlabel="hematocrit phi", ylabel="face-to-face fraction of contacts")
         axes[1].legend(fontsize=7)
     fig.suptitle("Structure of the cell network")
+    fig.tight_layout()
     save_figure(fig, out)
 
 
