@@ -44,12 +44,14 @@ _PACKINGS: dict = {}
 
 
 def measure(cfg: dict, kind: str, phi: float, steps: int, ranks: int, root: Path,
-            box_um: float | None = None) -> dict:
+            box_um: float | None = None, pack_steps: int | None = None) -> dict:
     spec = from_workflow_config(cfg["scene"], kind=kind, phi=phi, epsilon_kBT=max(cfg["sweep"]["epsilon_kBT"]),
                                 seed=1)
     preset_box_um = spec.box.L_um
     if box_um is not None:
         spec = spec.with_overrides({"box": {"L_um": box_um, "phi": phi}})
+    if pack_steps is not None:  # a shorter packing: its cost (compose_s) is then not the preset's
+        spec = spec.with_overrides({"run": {"pack_steps": pack_steps}})
     t0 = time.perf_counter()
     cached = _PACKINGS.get((phi, spec.box.L_um))  # both kinds of one phi share the packing (same phi, box, seed)
     full = compose(spec, packing=cached[0] if cached else None)
@@ -94,6 +96,8 @@ def main() -> None:
     ap.add_argument("--box-um", type=float, default=None,
                     help="measure in this box instead of the preset's, and extrapolate the core-hours per scene to "
                          "the preset's box by its volume (cost proportional to the particles, perfect MPI scaling)")
+    ap.add_argument("--pack-steps", type=int, default=None,
+                    help="override the packing's compression steps (the per-step cost does not depend on them)")
     ap.add_argument("--from-jsonl", default=None, help="summarise these measured lines instead of measuring")
     args = ap.parse_args()
     cfg = load_config(overrides={"preset": args.preset})
@@ -110,7 +114,8 @@ def main() -> None:
         root = Path(args.out or tmp)
         for kind in [] if args.from_jsonl else args.kinds:
             for phi in args.phis:
-                line = measure(cfg, kind, phi, args.steps, ranks, root, box_um=args.box_um)
+                line = measure(cfg, kind, phi, args.steps, ranks, root, box_um=args.box_um,
+                               pack_steps=args.pack_steps)
                 print(json.dumps(line), flush=True)
                 measured.setdefault(kind, []).append(line)
     if set(args.kinds) != set(cfg["sweep"]["kinds"]):

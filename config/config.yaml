@@ -49,7 +49,7 @@ presets:
           output: {trajectory_every: 500, restart_every: 2500}
 
   # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and sedimentation at
-  # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0) at phi 0.25 and 0.35; a 30 um
+  # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed) at phi 0.25 and 0.35; a 30 um
   # box (45-121 cells of 162 vertices), the demo's models and run lengths (1 tau_cell_motion of Langevin
   # equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last frame). One MPI rank per
   # run, two runs at a time (`snakemake --cores 2`). Cost: docs/scenes.md section 8 ("The study preset").
@@ -60,7 +60,7 @@ presets:
       phi: [0.15, 0.20, 0.25, 0.30, 0.35, 0.40]
       epsilon_kBT: [2.5]
       seeds: [1, 2]
-      controls: [{phi: 0.25, epsilon_kBT: 0.0}, {phi: 0.35, epsilon_kBT: 0.0}]
+      controls: [{phi: 0.25, epsilon_kBT: 0.0, seeds: [1]}, {phi: 0.35, epsilon_kBT: 0.0, seeds: [1]}]
     mpi: {ranks_per_run: 1, launcher: mpirun}
     resources: {scene_run_runtime_min: 120, scene_run_mem_mb_per_rank: 2000}
     scene:

@@ -94,3 +94,6 @@ def test_sweep_controls_add_points_for_every_kind_and_seed_once():
     assert len(points) == 2 * 3 * 2  # the control at 2.5 kBT is already in the product
     zero = [p for p in points if p["epsilon_kBT"] == 0.0]
     assert {(p["kind"], p["seed"]) for p in zero} == {(k, s) for k in cfg["sweep"]["kinds"] for s in (1, 2)}
+    cfg["sweep"]["controls"][0]["seeds"] = [2]  # a control's own seeds
+    zero = [p for p in sweep_points(cfg) if p["epsilon_kBT"] == 0.0]
+    assert {p["seed"] for p in zero} == {2} and len(zero) == 2

@@ -82,10 +82,11 @@ def test_dry_run_study_preset(tmp_path):
     out = snakemake(tmp_path, "-n", "--cores", "2", "--config", "preset=study")
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
-    # (6 hematocrits x 2.5 kBT + 2 no-attraction controls) x 2 kinds x 2 seeds; one CK fit (the controls have 2 phi)
-    assert counts["scene_run"] == 32 and counts["analyze_permeability"] == 16
+    # 6 hematocrits x 2.5 kBT x 2 seeds + 2 no-attraction controls x 1 seed, x 2 kinds; one CK fit (the controls have
+    # 2 phi)
+    assert counts["scene_run"] == 28 and counts["analyze_permeability"] == 14
     assert counts["fit_carman_kozeny"] == 1 and counts["figure_structure"] == 1
-    assert "epsilon_kBT~0.0/seed~2" in out.stdout
+    assert "epsilon_kBT~0.0/seed~1" in out.stdout and "epsilon_kBT~0.0/seed~2" not in out.stdout
     assert re.search(r"rbcsed scene run \S+/scene --np 1 --launcher mpirun --resume", out.stdout)
 
 

@@ -216,17 +216,18 @@ def sweep_points(cfg: dict) -> list[dict]:
     """Every simulation of the sweep: dicts with kind, phi, epsilon_kBT, seed (the Paramspace rows).
 
     The product kinds x phi x epsilon_kBT x seeds, then the ``controls`` (phi, epsilon_kBT) points for every kind and
-    seed, each point once (a control already in the product is not repeated)."""
+    for the control's own ``seeds`` (default: the sweep's), each point once (one already in the product is not
+    repeated)."""
     sw = cfg["sweep"]
-    pairs = [(float(phi), float(eps)) for phi, eps in itertools.product(sw["phi"], sw["epsilon_kBT"])]
+    seeds = [int(s) for s in sw["seeds"]]
+    points = [(float(phi), float(eps), seed) for phi, eps, seed in itertools.product(sw["phi"], sw["epsilon_kBT"], seeds)]
     for control in sw.get("controls", []):
-        pair = (float(control["phi"]), float(control["epsilon_kBT"]))
-        if pair not in pairs:
-            pairs.append(pair)
-    return [
-        {"kind": kind, "phi": phi, "epsilon_kBT": eps, "seed": int(seed)}
-        for kind, (phi, eps), seed in itertools.product(sw["kinds"], pairs, sw["seeds"])
-    ]
+        for seed in control.get("seeds", seeds):
+            point = (float(control["phi"]), float(control["epsilon_kBT"]), int(seed))
+            if point not in points:
+                points.append(point)
+    return [{"kind": kind, "phi": phi, "epsilon_kBT": eps, "seed": seed}
+            for kind, (phi, eps, seed) in itertools.product(sw["kinds"], points)]
 
 
 def _check_scenes(cfg: dict) -> None:

@@ -58,7 +58,7 @@ properties:
         type: array
         default: []
         description: >
-          extra (phi, epsilon_kBT) points outside the product, each run for every kind and seed: e.g. the
+          extra (phi, epsilon_kBT) points outside the product, each run for every kind and seed (or its own seeds): e.g. the
           no-attraction control {phi: 0.25, epsilon_kBT: 0} at a few hematocrits only. A Carman-Kozeny fit is made
           for every epsilon with sedimentation runs at >= 3 hematocrits.
         items:
@@ -68,6 +68,12 @@ properties:
           properties:
             phi: {type: number, minimum: 0.05, maximum: 0.55}
             epsilon_kBT: {type: number, minimum: 0, maximum: 20}
+            seeds:
+              type: array
+              minItems: 1
+              uniqueItems: true
+              items: {type: integer, minimum: 1, maximum: 2147483647}
+              description: the seeds of this control (default the sweep's seeds)
   protocol:
     type: object
     default: {}
