@@ -22,7 +22,8 @@ the potential's contact distance (``rbcsed.scene.adhesion.contact_distance_um``:
 cutoff for morse), the same for epsilon 0 and 2.5.
 
 ``--continue-tau T`` then continues each run from its last frame (``rbcsed scene render --start-from``: positions
-kept, a fresh thermalisation, the same seed) for T more tau_cell_motion, analyses the second half of each
+kept, a fresh thermalisation, the seed + ``CONTINUATION_SEED_OFFSET`` so that the noise is new) for T more
+tau_cell_motion, analyses the second half of each
 continuation and prints a second JSON line with the same comparisons (``--only`` limits both to some runs).
 
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
@@ -60,6 +61,11 @@ MORSE = {"attraction": {"potential": "morse", "r0_um": 0.3, "width_um": 0.5, "cu
 GAUSS = {"attraction": {"potential": "gauss", "repulsion_width_um": 0.5, "attraction_width_um": 0.8, "gap_um": 1.2,
                         "cutoff_um": 2.4}}
 """The smooth attraction (``--potential gauss``, rbcsed.scene.adhesion; docs/scenes.md section 8)."""
+
+
+CONTINUATION_SEED_OFFSET = 1000
+"""A continuation's seed is the first run's plus this (its thermostat, and the thermalisation's seed + 1, then draw
+new random numbers; the packing is not redone: the continuation starts from the first run's last frame)."""
 
 
 def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset") -> SceneSpec:
@@ -197,8 +203,10 @@ def main() -> None:
     cont = {}
     for name in args.only:
         overrides, eps = VARIANTS[name]
-        spec = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(
-            {"run": {"duration_tau": args.continue_tau}})
+        first = variant_spec(args.phi, overrides, eps, args.potential)
+        # a fresh Langevin stream: the same seed would replay the first run's noise (CONTINUATION_SEED_OFFSET)
+        spec = first.with_overrides({"run": {"duration_tau": args.continue_tau},
+                                     "seed": first.seed + CONTINUATION_SEED_OFFSET})
         cont[name + "+cont"] = measure(name, spec, out / f"{name}+cont", args.np, start_from=out / name)
     print(json.dumps({"benchmark": "equilibration_continued", "phi": args.phi, "potential": args.potential,
                       "continue_tau": args.continue_tau, "runs": cont, **comparisons(cont, "+cont")}))

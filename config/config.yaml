@@ -3,7 +3,7 @@
 # Resolution order (later wins): schema defaults < presets[preset] < the keys set at the top level of this file
 # or with `snakemake --config key=value`. So: pick a preset below, and put your own settings at the top level.
 #   snakemake --cores all                          # demo preset (what `make run` does)
-#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (<= 2 h)
+#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (2 h 15 min measured)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
 # Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
@@ -48,7 +48,7 @@ presets:
           run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~11,400 steps)
           output: {trajectory_every: 500, restart_every: 2500}
 
-  # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and sedimentation at
+  # The paper's simulation results on one 2-core machine (target <= 2 h wall time; measured 2 h 15 min): equilibrium and sedimentation at
   # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed) at phi 0.25 and 0.35; a 30 um
   # box (45-121 cells of 162 vertices), the demo's models and run lengths (1 tau_cell_motion of Langevin
   # equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last frame). One MPI rank per

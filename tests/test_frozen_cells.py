@@ -105,6 +105,8 @@ def test_split_components_and_unused_vertices(cell):
     ("--box 20 20 20 --axis w", "axis = 'w' is not allowed"),
     ("--box 20 20 20 --spacing-um 0.1", "spacing-um = '0.1' is not allowed"),
     ("--box 20 20 20 --spacing-um 1.99 --box 5 5 5", "must leave >= 8 sites per box side"),
+    ("--box 20 20 20 --reynolds 0", "reynolds = '0' is not allowed"),
+    ("--box 20 20 20 --reynolds 2", "reynolds = '2' is not allowed"),
 ])
 def test_cli_refuses_bad_values_in_one_line(cell, tmp_path, capsys, args, needle):
     v, t, _ = cell

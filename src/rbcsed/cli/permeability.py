@@ -2,7 +2,7 @@
 
     rbcsed permeability sphere-array --lattice sc --phi 0.125 [--resolution N] --json
     -> {"k_over_a2": ..., "k_over_a2_err": ..., "reynolds": ..., "wall_s": ..., ...}
-    rbcsed permeability frozen-cells MESH --box LX LY LZ [--axis x|y|z] [--spacing-um DX] --json
+    rbcsed permeability frozen-cells MESH --box LX LY LZ [--axis x|y|z] [--spacing-um DX] [--reynolds RE] --json
     -> {"k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s", ...}
     rbcsed permeability export-frame SCENE_DIR --out cells.ply      (a scene's last frame as a MESH)
 
@@ -40,6 +40,8 @@ def register(subparsers) -> None:
     f.add_argument("--box", nargs=3, required=True, metavar=("LX", "LY", "LZ"), help="periodic box lengths (um)")
     f.add_argument("--axis", default="z", help="flow direction x, y or z (default z)")
     f.add_argument("--spacing-um", default=1.0, help="fluid particle spacing (um, default 1.0: the scenes')")
+    f.add_argument("--reynolds", default=None, help="target Reynolds number U 2 a_cell / nu of the driven plasma "
+                                                    "(default 5e-4: no leak at phi 0.45; range (0, 1])")
     f.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
     f.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
     f.add_argument("--series", action="store_true", help="also print the k(t) series (with --json)")
@@ -99,9 +101,11 @@ def run_frozen_cells(args) -> int:
     axis = fc.check_axis(args.axis)
     spacing = check_range("spacing-um", args.spacing_um, *fc.SPACING_RANGE_UM, unit="um")
     fc.lattice_counts(box, spacing)
+    reynolds = fc.DEFAULT_REYNOLDS if args.reynolds is None else check_range("reynolds", args.reynolds, 0.0, 1.0,
+                                                                                low_inclusive=False)
     np_ranks = check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     cells = fc.read_cells(args.mesh, box)
-    result = fc.measure(cells, spacing_um=spacing, axis=axis, np_ranks=np_ranks)
+    result = fc.measure(cells, spacing_um=spacing, axis=axis, reynolds=reynolds, np_ranks=np_ranks)
     keys = ("k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s")
     d = result.as_dict(series=args.series)
     out = {k: d[k] for k in keys} | {k: v for k, v in d.items() if k not in keys}

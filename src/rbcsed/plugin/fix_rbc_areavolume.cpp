@@ -29,6 +29,9 @@ static inline void cross(const double *a, const double *b, double *c)
 
 /* minimum-image convention for an orthogonal box (same rule as Domain::minimum_image, without its
    per-call std::string argument, which dominated the cost of this fix) */
+/* doubles kept per owned triangle between the two passes of evaluate() */
+static constexpr int TRIGEOM = 10;
+
 static inline void min_image(const Domain *domain, double *d)
 {
   if (domain->triclinic) {
@@ -259,7 +262,7 @@ void FixRBCAreaVolume::evaluate(int vflag)
     maxtri = nanglelist;
     memory->destroy(trigeom);
     memory->destroy(triinfo);
-    memory->create(trigeom, 9 * maxtri, "rbc/areavolume:trigeom");
+    memory->create(trigeom, TRIGEOM * maxtri, "rbc/areavolume:trigeom");
     memory->create(triinfo, 5 * maxtri, "rbc/areavolume:triinfo");
   }
   ntri_mine = 0;
@@ -268,7 +271,7 @@ void FixRBCAreaVolume::evaluate(int vflag)
     int c;
     if (!triangle(n, c)) continue;
     const int i1 = al[n][0], i2 = al[n][1], i3 = al[n][2];
-    double *g = trigeom + 9 * ntri_mine;    // d1 (3), e2 = x2 - x1 (3), e3 = x3 - x1 (3)
+    double *g = trigeom + TRIGEOM * ntri_mine;    // d1 (3), e2 = x2 - x1 (3), e3 = x3 - x1 (3), |e2 x e3|
     int *info = triinfo + 5 * ntri_mine;
     info[0] = i1;
     info[1] = i2;
@@ -289,7 +292,8 @@ void FixRBCAreaVolume::evaluate(int vflag)
     double nrm[3], t[3];
     cross(g + 3, g + 6, nrm);
     cross(d2, d3, t);
-    cellbuf_mine[6 * c + 0] += 0.5 * std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+    g[9] = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);    // kept: pass 2 needs it too
+    cellbuf_mine[6 * c + 0] += 0.5 * g[9];
     cellbuf_mine[6 * c + 1] += (g[0] * t[0] + g[1] * t[1] + g[2] * t[2]) / 6.0;
     cellbuf_mine[6 * c + 2] += g[0];    // offsets of the triangles' first vertices from the centre
     cellbuf_mine[6 * c + 3] += g[1];
@@ -327,7 +331,7 @@ void FixRBCAreaVolume::evaluate(int vflag)
   // pass 2: forces of the owned triangles on their (local or ghost) atoms
   e_area_local_mine = 0.0;
   for (int k = 0; k < ntri_mine; k++) {
-    const double *g = trigeom + 9 * k;
+    const double *g = trigeom + TRIGEOM * k;
     const int *info = triinfo + 5 * k;
     const int c = info[3];
     double d[3][3];
@@ -338,7 +342,7 @@ void FixRBCAreaVolume::evaluate(int vflag)
     }
     double nrm[3];
     cross(g + 3, g + 6, nrm);
-    const double nlen = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+    const double nlen = g[9];
     const double At = 0.5 * nlen;
     const double *cc = cellcoef + 4 * c;
     const double At0 = type_area ? type_area[info[4]] : cc[2];

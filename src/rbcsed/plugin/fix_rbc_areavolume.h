@@ -51,7 +51,7 @@ class FixRBCAreaVolume : public Fix {
   double e_area_global, e_area_local_mine, e_volume, area_total, volume_total, dev_area, dev_volume;
   int have_center;
   int maxtri, ntri_mine;  // owned triangles of this evaluation
-  double *trigeom;       // per owned triangle: d1, x2 - x1, x3 - x1 (minimum image)
+  double *trigeom;       // per owned triangle: d1, x2 - x1, x3 - x1 (minimum image), twice its area
   int *triinfo;          // per owned triangle: local atom indices (3) and cell
   double *cellcoef;      // per cell: dU/dA (global), dU/dV, Aj0, 1/Aj0
   double *type_area;     // per angle type: Aj0 from local_area_file (stress-free), or null
