@@ -27,11 +27,11 @@ static inline void cross(const double *a, const double *b, double *c)
   c[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-/* minimum-image convention for an orthogonal box (same rule as Domain::minimum_image, without its
-   per-call std::string argument, which dominated the cost of this fix) */
 /* doubles kept per owned triangle between the two passes of evaluate() */
 static constexpr int TRIGEOM = 10;
 
+/* minimum-image convention for an orthogonal box (same rule as Domain::minimum_image, without its
+   per-call std::string argument, which dominated the cost of this fix) */
 static inline void min_image(const Domain *domain, double *d)
 {
   if (domain->triclinic) {
