@@ -3,7 +3,7 @@
 # Resolution order (later wins): schema defaults < presets[preset] < the keys set at the top level of this file
 # or with `snakemake --config key=value`. So: pick a preset below, and put your own settings at the top level.
 #   snakemake --cores all                          # demo preset (what `make run` does)
-#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (2 h 15 min measured)
+#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (<= 2 h)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
 # Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
@@ -20,11 +20,13 @@ esr_recordings: []
 presets:
   # A small but complete study for a laptop (2 cores, <= 20 min): 4 hematocrits x 2 kinds, one seed, a 20 um box
   # of 162-vertex cells (9-40 cells). Equilibrium in implicit solvent (weak Langevin friction: the cells move
-  # ballistically at their thermal speed) for one tau_cell_motion (the time a free cell needs to move 1 um, ~3.6 ms
-  # of Langevin time); sedimentation in the cheap deterministic SPH (Morris) plasma, started from the end of the
+  # ballistically at their thermal speed) for two tau_cell_motion (tau_cell_motion: the time a free cell needs to move
+  # 1 um, ~3.6 ms of Langevin time); sedimentation in the cheap deterministic SPH (Morris) plasma, started from the end of the
   # equilibrium scene (the paper's protocol), time-mapped by S = 5 (viscosity / 5, t_phys = 5 t_sim), for 1.25
-  # tau_membrane (2.9 ms), with the bounce-back fluid-membrane coupling (the plasma reaches the membrane). It does not resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is
-  # strongly finite-size, and at 1 um fluid spacing the plasma between the cells is barely resolved.
+  # tau_membrane (2.9 ms), with the bounce-back fluid-membrane coupling (the plasma reaches the membrane). The scenes'
+  # volume penalty (cells.volume_modulus_Pa, 2.5 kPa; docs/membrane.md) lets the step be 3x F-BJ's. It does not
+  # resolve the paper's numbers: 20 um is 2.5 cell diameters, so percolation is strongly finite-size, and at 1 um
+  # fluid spacing the plasma between the cells is barely resolved.
   demo:
     simulate: true
     sweep:
@@ -40,17 +42,17 @@ presets:
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}   # coupling: the sedimentation scenes' (docs/fluid.md)
       attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}   # gauss: smooth, 2.45x the step cost (docs/scenes.md section 8)
       gravity: {amplification: 500.0}   # capillary number ~0.16: cells keep their shape (docs/scenes.md)
-      run: {duration_tau: 1.0, pack_steps: 2000}   # 1 tau_cell_motion (~70,000 steps)
-      output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
+      run: {duration_tau: 2.0, pack_steps: 2000}   # 2 tau_cell_motion (~45,400 steps of 0.159 us)
+      output: {thermo_every: 1000, trajectory_every: 320, series_every: 10, restart_every: 1600}   # a frame per 51 us
       by_kind:
         sedimentation:
           fluid: {kind: morris, time_mapping_S: 5.0}   # guard: S <= 5.8 (mapped inertial time <= 0.1 tau_membrane)
-          run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~11,400 steps)
-          output: {trajectory_every: 500, restart_every: 2500}
+          run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~4,000 steps of 0.145 us)
+          output: {trajectory_every: 160, restart_every: 800}   # a frame per 116 us physical
 
-  # The paper's simulation results on one 2-core machine (target <= 2 h wall time; measured 2 h 15 min): equilibrium and sedimentation at
-  # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed) at phi 0.25 and 0.35; a 30 um
-  # box (45-121 cells of 162 vertices), the demo's models and run lengths (1 tau_cell_motion of Langevin
+  # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and sedimentation at
+  # phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed) at phi 0.25 and
+  # 0.35; a 30 um box (45-121 cells of 162 vertices), the demo's models and run lengths (2 tau_cell_motion of Langevin
   # equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last frame). One MPI rank per
   # run, two runs at a time (`snakemake --cores 2`). Cost: docs/scenes.md section 8 ("The study preset").
   study:
@@ -69,13 +71,13 @@ presets:
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
       attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
       gravity: {amplification: 500.0}
-      run: {duration_tau: 1.0, pack_steps: 3000}
-      output: {thermo_every: 1000, trajectory_every: 1000, series_every: 10, restart_every: 5000}
+      run: {duration_tau: 2.0, pack_steps: 3000}
+      output: {thermo_every: 1000, trajectory_every: 320, series_every: 10, restart_every: 1600}
       by_kind:
         sedimentation:
           fluid: {kind: morris, time_mapping_S: 5.0}
           run: {duration_tau: 1.25}
-          output: {trajectory_every: 500, restart_every: 2500}
+          output: {trajectory_every: 160, restart_every: 800}
 
   # The study of the paper (Darras et al.; joint paper Dasanna et al.): L = 50 um, phi 0.15-0.40 (~200-500 cells),
   # SDPD plasma as in the paper, three seeds, for a cluster (workflow/profiles/slurm). At 1e4 x gravity the mapped

@@ -128,7 +128,9 @@ def test_equilibrium_time_scales_count_in_cell_motion_times():
     assert t["tau_momentum_us"] == spec.fluid.langevin_damp_us
     assert t["tau_cell_motion_us"] == pytest.approx(
         T.cell_motion_time_us(scene.derived["vertex_mass_pg"] * 100, spec.fluid.langevin_damp_us, 310.0))
-    assert t["simulated_time_over_run_unit"] == pytest.approx(0.01, rel=0.05)
+    # the step count is rounded up to the output interval (50 steps): at most one interval more than asked for
+    interval = 50 * t["dt_physical_us"] / t["run_time_unit_us"]
+    assert 0.01 <= t["simulated_time_over_run_unit"] <= 0.01 + interval + 1e-12
     assert "velocity membrane create 310.0" in scene.input_text()
 
 
@@ -178,3 +180,42 @@ def test_start_from_an_equilibrium_scene_checks_the_spec(tmp_path):
 
     with pytest.raises(ParameterError, match="--start-from"):
         packing_from_scene(tmp_path, _spec(), cell_template(100))
+
+
+def test_the_scene_volume_penalty_lengthens_the_step_and_leaves_k_and_the_trajectory_unchanged(tmp_path):
+    """cells.volume_modulus_Pa (rbcsed.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa) against F-BJ's 50 kPa: the same
+    tiny sedimentation scene from the same packing over the same physical time. The softer penalty's breathing mode
+    no longer sets the membrane guard (the step is >= 2x longer), and k over the second half, the cells' final centres
+    and their volumes agree: kv holds the volume, and nothing else changes."""
+    from rbcsed.analysis.permeability import permeability_from_run
+    from rbcsed.scene.compose import compose
+    from rbcsed.scene.packing import _read_final_dump
+    from rbcsed.scene.run import run_scene
+
+    packing = compose(_spec(box={"phi": 0.25})).packing
+    results = {}
+    for kv in (5.0e4, 2.5e3):
+        out = tmp_path / f"kv{kv:g}"
+        # S = 4 lifts the coupling-friction limit above both membrane guards, so the membrane sets the step
+        scene = compose(_spec(box={"phi": 0.25}, cells={"volume_modulus_Pa": kv}, fluid={"time_mapping_S": 4.0},
+                              run={"duration_tau": 0.6}), packing=packing)
+        scene.write(out)
+        record = run_scene(out, np=1)
+        assert record["healthy"], record
+        derived = json.loads((out / "scene.json").read_text())["derived"]
+        meta = json.loads((out / "permeability_meta.json").read_text())
+        meta["equilibration_us"] = 0.5 * derived["time_scales"]["simulated_time_us"]
+        (out / "permeability_meta.json").write_text(json.dumps(meta))
+        k = permeability_from_run(out / "permeability.dat", out / "permeability_meta.json")
+        ids, mol, x = _read_final_dump(sorted((out / "run").glob("final.*.dump"))[-1])
+        x = x[np.argsort(ids)][mol[np.argsort(ids)] > 0]
+        results[kv] = (k, x.reshape(-1, 100, 3).mean(axis=1), derived["dt_us"], record["volume_drift_max"])
+    (k_stiff, c_stiff, dt_stiff, dv_stiff), (k_soft, c_soft, dt_soft, dv_soft) = results[5.0e4], results[2.5e3]
+    assert dt_soft >= 2.0 * dt_stiff, (dt_soft, dt_stiff)
+    assert dv_stiff < 1e-3 and dv_soft < 1e-3, (dv_stiff, dv_soft)
+    err = math.hypot(k_stiff.k_err_um2, k_soft.k_err_um2)
+    assert abs(k_stiff.k_um2 - k_soft.k_um2) <= max(2.0 * err, 0.01 * k_stiff.k_um2), (k_stiff.k_um2, k_soft.k_um2)
+    start = packing.centres_um()
+    moved = np.sqrt(np.mean(np.sum((c_stiff - c_stiff.mean(0) - (start - start.mean(0)))**2, axis=1)))
+    diff = np.sqrt(np.mean(np.sum((c_stiff - c_stiff.mean(0) - (c_soft - c_soft.mean(0)))**2, axis=1)))
+    assert diff < 0.1 * moved, (diff, moved)

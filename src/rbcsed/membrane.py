@@ -134,6 +134,18 @@ diameters within 10 % of Mills et al. 2004 at every force, at 500 and 2000 verti
 the F-BJ defaults of :class:`MembraneModuli` miss the transverse diameter by 17-23 %."""
 
 
+SCENE_VOLUME_MODULUS_PA = 2.5e3
+"""The scenes' volume modulus kv (F-BJ Eq. 5's penalty on the enclosed volume, the incompressible cytoplasm), 20x
+below F-BJ's 5e4 Pa (:data:`DEFAULT_VOLUME_MODULUS_PA`, kept for the stretching validation). kv is a penalty, not a
+measured modulus: it must hold the volume, and nothing else. At 5e4 Pa the cell's breathing mode is the stiffest
+mode of the membrane (94 % of omega_max^2 of the 162-vertex cell; exact Hessian omega_max 9.71 against 2.89 / us at
+2.5e3 Pa) and sets the time step of every scene. At 2.5e3 Pa the membrane guard rises 3.1x (0.0509 to 0.159 us),
+the thermal volume fluctuation is sqrt(kBT / (kv V0)) = 1.4e-4, and a pressure of 1-4 Pa (a cell's weight at 500 g
+over its face, a stretched cell's tension over its radius) changes the volume by 0.04-0.16 %. Measured: the bead
+stretching curve stays within 10 % of Mills 2004 (docs/membrane.md), the scenes' worst volume deviation stays below
+the health limit (docs/scenes.md section 6)."""
+
+
 def published_moduli(name: str, **changes) -> "MembraneModuli":
     """The :data:`PUBLISHED_MODULI` set ``name`` as :class:`MembraneModuli` (``changes``: other fields, e.g.
     ``temperature_K``)."""

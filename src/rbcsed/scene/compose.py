@@ -177,8 +177,10 @@ def _atomic_write(path: Path, text: str) -> None:
 # --- physics of the components --------------------------------------------------------------------------------------
 def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
     """The spec's published moduli set (``cells.moduli_set``, default economides2021: the set validated against the
-    Mills et al. 2004 stretching data, issue 3) scaled by its rigidity factors, at the scene temperature."""
-    base = published_moduli(spec.cells.moduli_set, temperature_K=spec.temperature_K)
+    Mills et al. 2004 stretching data, issue 3) scaled by its rigidity factors, with the scene's volume penalty
+    (``cells.volume_modulus_Pa``), at the scene temperature."""
+    base = published_moduli(spec.cells.moduli_set, temperature_K=spec.temperature_K,
+                            volume_modulus_Pa=spec.cells.volume_modulus_Pa)
     return base.scaled(shear_modulus_N_per_m=spec.cells.shear_modulus_scale,
                        bending_rigidity_J=spec.cells.bending_rigidity_scale)
 
@@ -454,7 +456,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     scales = scene_time_scales(spec, mesh, vertex_mass, force_cell, dt, fluid, contact,
                                attraction if "attraction" in components else None)
     params = _template_params(spec, components, coeffs, contact, attraction, fluid, derived, types, coupling,
-                              scales.n_steps)
+                              scales.n_steps, start=packing.record.get("start", "packing"))
     record = derived.to_dict()
     record.update({
         "n_membrane_atoms": int(len(x_mem)),
@@ -516,7 +518,7 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
 
 
 def _template_params(spec, components, coeffs, contact, attraction, fluid, derived: SceneDerived, types, coupling,
-                     n_steps) -> dict:
+                     n_steps, start: str = "packing") -> dict:
     """What ``scene.lmp.j2`` reads; every derived quantity (timestep, drive, pressure gradient) from ``derived``."""
     has = set(components)
     dt, L = derived.dt_us, derived.box_edge_um
@@ -579,7 +581,10 @@ def _template_params(spec, components, coeffs, contact, attraction, fluid, deriv
         "comm_cutoff_um": comm_cutoff,
         "comm_vel": coupling is not None,
         "skin_um": NEIGHBOR_SKIN_UM,
-        "minimize": {"ftol": 1e-10, "iterations": 300, "evaluations": 3000},
+        # a fresh packing starts from the rest mesh and is minimised first; a scene that starts from the end of another
+        # (the paper's protocol) is already a state of the same membrane model, and minimising it would move the
+        # membranes over fluid sites placed around them (no bounce-back during a minimisation)
+        "minimize": (None if start == "scene" else {"ftol": 1e-10, "iterations": 300, "evaluations": 3000}),
         "dt_us": dt,
         "dt_limited_by": derived.dt_limited_by,
         "n_steps": n_steps,

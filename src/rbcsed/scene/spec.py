@@ -13,7 +13,8 @@ Sections (YAML keys)::
     kind: equilibrium | sedimentation
     seed: 1
     box:        {L_um, phi}
-    cells:      {vertices_per_cell, moduli_set, shear_modulus_scale, bending_rigidity_scale, contact_sigma_um}
+    cells:      {vertices_per_cell, moduli_set, shear_modulus_scale, bending_rigidity_scale, volume_modulus_Pa,
+                 contact_sigma_um}
     fluid:      {kind: sdpd|morris|none, spacing_um, viscosity_mPa_s, langevin_damp_us, time_mapping_S}
     attraction: {epsilon_kBT, potential: morse|gauss, r0_um, width_um, cutoff_um, repulsion_width_um,
                  attraction_width_um, gap_um}
@@ -33,7 +34,7 @@ from typing import Any
 import yaml
 
 from rbcsed.errors import ParameterError, check_range
-from rbcsed.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET
+from rbcsed.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET, SCENE_VOLUME_MODULUS_PA
 from rbcsed.units import PAPER_DRHO_KG_PER_M3, PAPER_ETA_PA_S, PAPER_G_M_PER_S2
 
 KINDS = ("equilibrium", "sedimentation")
@@ -88,7 +89,9 @@ class CellSpec:
     ``moduli_set`` names the published membrane parameters (rbcsed.membrane.PUBLISHED_MODULI; default
     ``economides2021``, the set validated against Mills et al. 2004 in issue 3; ``fedosov2010`` for F-BJ's).
     ``shear_modulus_scale`` multiplies mu0 (and the WLC spring constants), ``bending_rigidity_scale`` multiplies kc;
-    a "rigidity sweep" (joint paper) scales both. ``contact_sigma_um`` is the WCA diameter of the repulsion between
+    a "rigidity sweep" (joint paper) scales both. ``volume_modulus_Pa`` is the penalty kv that holds each cell's
+    volume (F-BJ Eq. 5; default rbcsed.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa: stiff enough to hold the volume to
+    ~0.1 %, soft enough that the breathing mode does not set the time step). ``contact_sigma_um`` is the WCA diameter of the repulsion between
     vertices of different cells (None: 0.7 x the mean edge length, so that no vertex slips through a triangle).
     """
 
@@ -96,6 +99,7 @@ class CellSpec:
     moduli_set: str = SCENE_MODULI_SET
     shear_modulus_scale: float = 1.0
     bending_rigidity_scale: float = 1.0
+    volume_modulus_Pa: float = SCENE_VOLUME_MODULUS_PA
     contact_sigma_um: float | None = None
 
     def validate(self) -> None:
@@ -105,6 +109,7 @@ class CellSpec:
             raise ParameterError("cells.moduli_set", self.moduli_set, f"must be one of {sorted(PUBLISHED_MODULI)}")
         check_range("cells.shear_modulus_scale", self.shear_modulus_scale, 0.01, 100.0)
         check_range("cells.bending_rigidity_scale", self.bending_rigidity_scale, 0.01, 100.0)
+        check_range("cells.volume_modulus_Pa", self.volume_modulus_Pa, 500.0, 1e6, unit="Pa")
         if self.contact_sigma_um is not None:
             check_range("cells.contact_sigma_um", self.contact_sigma_um, 0.05, 2.0, unit="um")
 
