@@ -1,7 +1,8 @@
 """Equilibration and the effect of the attraction, measured on the demo's equilibrium scene (issue 17, items 5 and 6).
 
 Three equilibrium scenes of the demo preset (config/config.yaml, 20 um box, 162-vertex cells, implicit solvent,
-weak Langevin friction) at one phi (default 0.25), each run for the preset's duration (1 tau_cell_motion):
+weak Langevin friction) at one phi (default 0.25), each run for the preset's duration (2 tau_cell_motion) or
+``--tau T``:
 
 * ``dispersed_eps2.5``: today's start, single cells packed at random, epsilon = 2.5 kBT;
 * ``rouleaux_eps2.5``: the cells pre-stacked in rouleaux of 3 (``run.initial_structure: rouleaux``), 2.5 kBT;
@@ -28,7 +29,7 @@ continuation and prints a second JSON line with the same comparisons (``--only``
 
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
 
-    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse|gauss]
+    .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse|gauss] [--tau T]
                                                  [--out results/benchmarks/equilibration]
 """
 
@@ -184,6 +185,8 @@ def main() -> None:
     ap.add_argument("--phi", type=float, default=0.25)
     ap.add_argument("--np", type=int, default=2)
     ap.add_argument("--potential", choices=("preset", "morse", "gauss"), default="preset")
+    ap.add_argument("--tau", type=float, default=None, help="run length in tau_cell_motion (default: the demo "
+                                                            "preset's)")
     ap.add_argument("--continue-tau", type=float, default=None, help="continue each run for this many more "
                                                                      "tau_cell_motion")
     ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=tuple(VARIANTS))
@@ -191,11 +194,15 @@ def main() -> None:
     args = ap.parse_args()
     if args.continue_tau is not None and not 0.0 < args.continue_tau <= 20.0:
         raise SystemExit(f"--continue-tau: {args.continue_tau} must be in (0, 20] tau_cell_motion")
+    if args.tau is not None and not 0.0 < args.tau <= 20.0:
+        raise SystemExit(f"--tau: {args.tau} must be in (0, 20] tau_cell_motion")
+    length = {} if args.tau is None else {"run": {"duration_tau": args.tau}}
     out = Path(args.out)
     runs = {}
     for name in args.only:
         overrides, eps = VARIANTS[name]
-        runs[name] = measure(name, variant_spec(args.phi, overrides, eps, args.potential), out / name, args.np)
+        spec = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(length)
+        runs[name] = measure(name, spec, out / name, args.np)
     print(json.dumps({"benchmark": "equilibration", "phi": args.phi, "potential": args.potential, "runs": runs,
                       **comparisons(runs)}), flush=True)
     if args.continue_tau is None:

@@ -53,10 +53,6 @@ def configurations(only, runs: Path, box_um: float, phis=None):
                 print(json.dumps({"source": f"demo {kind}", "phi_target": phi, "skipped": f"no {d}/traj.dcd"}))
 
 
-class _Skipped(Exception):
-    """--no-sph: the reference only."""
-
-
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
             sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True) -> dict:
     from rbcsed import frozen_cells as fc
@@ -64,22 +60,22 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
 
     out = dict(meta)
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
-    try:
-        if not run_sph:
-            raise _Skipped
+    out.update(k_sph_um2=None)  # --no-sph: the reference only
+    if run_sph:
         kw = {} if dt_cap_us is None else {"dt_cap_us": dt_cap_us}
         if reynolds is not None:
             kw["reynolds"] = reynolds
-        sph = fc.measure(cells, axis=axis, spacing_um=sph_spacing_um, **kw)
-        out.update(sph_spacing_um=sph.spacing_um, k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2, phi_hydrodynamic=sph.phi_hydrodynamic,
-                   sph_stationary=sph.stationary, sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s,
-                   sph_steps=sph.steps, sph_dt_us=sph.dt_us, sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out,
-                   sph_collisions_per_step=sph.collisions_per_step, sph_reynolds=sph.reynolds,
-                   sph_acceleration_um_per_us2=sph.acceleration_um_per_us2)
-    except _Skipped:
-        out.update(k_sph_um2=None)
-    except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
-        out.update(k_sph_um2=None, sph_error=str(exc)[:300])
+        try:
+            sph = fc.measure(cells, axis=axis, spacing_um=sph_spacing_um, **kw)
+        except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
+            out.update(sph_error=str(exc)[:300])
+        else:
+            out.update(sph_spacing_um=sph.spacing_um, k_sph_um2=sph.k_um2, k_sph_err_um2=sph.k_err_um2,
+                       phi_hydrodynamic=sph.phi_hydrodynamic, sph_stationary=sph.stationary,
+                       sph_drift_rel=sph.k_drift_rel, sph_wall_s=sph.wall_s, sph_steps=sph.steps, sph_dt_us=sph.dt_us,
+                       sph_leak=sph.leak_plasma_in + sph.leak_cytoplasm_out,
+                       sph_collisions_per_step=sph.collisions_per_step, sph_reynolds=sph.reynolds,
+                       sph_acceleration_um_per_us2=sph.acceleration_um_per_us2)
     k_lbm = {}
     for dx in spacings:
         res, t_vox = lb.permeability(cells, dx, axis=axis, rel_tol=1e-6)

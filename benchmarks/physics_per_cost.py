@@ -12,9 +12,11 @@ phi 0.30, the demo's fluid and time mapping), each on 1 and 2 MPI ranks with the
 run for ``--steps`` steps; the cost is LAMMPS's loop time. Printed, one JSON line per case: the figure above, ms
 per step, dt, S, cells, particles, the LAMMPS timing breakdown in % (Pair, Bond, Neigh, Comm, Modify incl. the
 plugin fixes and bounce-back, Output, Other), the 2-rank speed-up (on the 2-rank line), and the load average (the
-machine may be shared: the figures are then upper bounds).
+machine may be shared: the figures are then upper bounds). With ``--repeats N`` each case runs N rounds of (1 rank,
+2 ranks) back to back; the figures are medians over the rounds, the speed-up the median of the per-round ratios,
+and the rounds are printed too.
 
-    .venv/bin/python benchmarks/physics_per_cost.py [--steps 300] [--cases demo_phi0.45,study_phi0.30]
+    .venv/bin/python benchmarks/physics_per_cost.py [--steps 300] [--repeats 1] [--cases demo_phi0.45,study_phi0.30]
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import tempfile
 from pathlib import Path
 
@@ -50,7 +53,8 @@ def case_spec(phi: float, box_um: float | None, steps: int, coupling: str | None
     return spec.with_overrides(over)
 
 
-def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: str | None, root: Path) -> list:
+def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: str | None, root: Path,
+            repeats: int = 1) -> list:
     spec = case_spec(phi, box_um, steps, coupling)
     scene_dir = root / name
     scene = compose(spec)
@@ -58,18 +62,28 @@ def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: s
     resolved = json.loads((scene_dir / "scene.json").read_text())
     ts = resolved["derived"]["time_scales"]
     n_cells = int(resolved["derived"]["n_cells"])
-    lines, per_step = [], {}
+    # rounds of (1 rank, 2 ranks) back to back: this VM's speed drifts by 10-30 % within minutes (docs/scenes.md
+    # section 6), so the figures are medians over rounds and the speed-up is the median of the per-round ratios
+    rounds = {1: [], 2: []}
+    timings = {}
+    for _ in range(repeats):
+        for np_ in (1, 2):
+            record = run_scene(scene_dir, np=np_)
+            if not record.get("healthy"):
+                raise SystemExit(f"{name} on {np_} ranks: {record.get('cause')}: {record.get('message')}")
+            timing = record["timing"]
+            rounds[np_].append(1e3 * timing["loop_s"] / timing["steps"])
+            timings[np_] = timing
+    ratios = [a / b for a, b in zip(rounds[1], rounds[2])]
+    lines = []
     for np_ in (1, 2):
-        record = run_scene(scene_dir, np=np_)
-        if not record.get("healthy"):
-            raise SystemExit(f"{name} on {np_} ranks: {record.get('cause')}: {record.get('message')}")
-        timing = record["timing"]
-        ms = 1e3 * timing["loop_s"] / timing["steps"]
-        per_step[np_] = ms
+        ms = statistics.median(rounds[np_])
+        timing = timings[np_]
         steps_per_tau = ts["tau_membrane_us"] / ts["dt_physical_us"]
         line = {
             "case": name, "ranks": np_, "coupling": spec.fluid.coupling, "phi": phi, "box_um": spec.box.L_um,
-            "cells": n_cells, "ms_per_step": ms, "dt_us": ts["dt_simulated_us"], "time_mapping_S": ts["time_mapping_S"],
+            "cells": n_cells, "ms_per_step": ms, "ms_per_step_rounds": [round(x, 2) for x in rounds[np_]],
+            "dt_us": ts["dt_simulated_us"], "time_mapping_S": ts["time_mapping_S"],
             "tau_membrane_us": ts["tau_membrane_us"], "steps_per_tau_membrane": steps_per_tau,
             "particles": resolved["derived"]["n_membrane_atoms"] + resolved["derived"]["n_fluid_atoms"],
             "core_s_per_cell_per_tau_membrane": ms * 1e-3 * np_ * steps_per_tau / n_cells,
@@ -78,7 +92,8 @@ def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: s
             "steps": timing["steps"], "load_average_1min": os.getloadavg()[0],
         }
         if np_ == 2:
-            line["speedup_2_ranks"] = per_step[1] / ms
+            line["speedup_2_ranks"] = statistics.median(ratios)
+            line["speedup_2_ranks_rounds"] = [round(r, 3) for r in ratios]
         lines.append(line)
     return lines
 
@@ -86,6 +101,7 @@ def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: s
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=1, help="rounds of (1 rank, 2 ranks); the figures are medians")
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--coupling", choices=["skin", "bounceback"], default=None)
     ap.add_argument("--out", default=None, help="keep the scenes here (default: a temporary folder)")
@@ -97,7 +113,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.out or tmp)
         for n in names:
-            for line in measure(n, CASES[n]["phi"], CASES[n]["box"], args.steps, args.coupling, root):
+            for line in measure(n, CASES[n]["phi"], CASES[n]["box"], args.steps, args.coupling, root,
+                                repeats=args.repeats):
                 print(json.dumps(line), flush=True)
 
 

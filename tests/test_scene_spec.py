@@ -22,6 +22,7 @@ def test_defaults_validate_and_round_trip(tmp_path):
     ("box", "phi", 0.6, "<= 0.55"),
     ("box", "phi", 0.01, ">= 0.05"),
     ("cells", "vertices_per_cell", 20, ">= 100"),
+    ("cells", "volume_modulus_Pa", 100.0, ">= 500"),
     ("attraction", "epsilon_kBT", -1.0, ">= 0"),
     ("fluid", "kind", "water", "sdpd, morris, none"),
     ("gravity", "amplification", 0.5, ">= 1"),

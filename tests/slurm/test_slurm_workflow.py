@@ -137,8 +137,11 @@ def test_tiny_workflow_on_slurm_equals_local(local_tiny, tmp_path):
 
 ONE_SCENE = ["sweep={kinds: [equilibrium], phi: [0.15], epsilon_kBT: [2.5], seeds: [1]}"]
 ONE_KEY = "results/runs/kind~equilibrium/phi~0.15/epsilon_kBT~2.5/seed~1"
-LONGER = "scene={run: {n_steps: 3000}, output: {restart_every: 100}}"
-"""Long enough a LAMMPS job to cancel it after its first restart file (tiny runs 300 steps)."""
+LONGER = "scene={run: {n_steps: 3000, dt_us: 0.05}, output: {restart_every: 100}}"
+"""Long enough a LAMMPS job to cancel it after its first restart file (tiny runs 300 steps). The step is fixed at
+0.05 us (150 us in all, the tiny cells' membrane guard before the scenes' 2.5 kPa volume penalty): the comparison
+after the resume counts on the 3 bound cells staying one cluster, which holds over 150 us but not over the 490 us
+of 3000 steps at today's guard (the uninterrupted run's cluster broke in 18 % of its frames there)."""
 
 
 def test_scancel_of_a_lammps_job_then_resume(workflow_ready, tmp_path):

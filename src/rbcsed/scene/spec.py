@@ -91,8 +91,9 @@ class CellSpec:
     ``shear_modulus_scale`` multiplies mu0 (and the WLC spring constants), ``bending_rigidity_scale`` multiplies kc;
     a "rigidity sweep" (joint paper) scales both. ``volume_modulus_Pa`` is the penalty kv that holds each cell's
     volume (F-BJ Eq. 5; default rbcsed.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa: stiff enough to hold the volume to
-    ~0.1 %, soft enough that the breathing mode does not set the time step). ``contact_sigma_um`` is the WCA diameter of the repulsion between
-    vertices of different cells (None: 0.7 x the mean edge length, so that no vertex slips through a triangle).
+    ~0.1 %, soft enough that the breathing mode does not set the time step). ``contact_sigma_um`` is the WCA
+    diameter of the repulsion between vertices of different cells (None: 0.7 x the mean edge length, so that no
+    vertex slips through a triangle).
     """
 
     vertices_per_cell: int = 162
@@ -163,8 +164,9 @@ class AttractionSpec:
       aggregation by Fedosov et al. 2011, PNAS 108:35 and the joint paper Dasanna et al. 2022), depth
       ``epsilon_kBT`` per vertex pair, minimum at ``r0_um``, width ``width_um`` (= 1/alpha). Corrugated on the mesh
       scale at 162 vertices (cells lock at first contact: ``benchmarks/adhesion_corrugation.py``).
-    * ``gauss`` (opt-in; 2.45x the equilibrium step cost of ``morse``, the presets' choice): a soft Gaussian repulsion of width ``repulsion_width_um`` plus a Gaussian
-      attraction of width ``attraction_width_um``, shifted to 0 at ``cutoff_um``, their ratio putting the sheet
+    * ``gauss`` (opt-in; 2.45x the equilibrium step cost of ``morse``, the presets' choice): a soft Gaussian
+      repulsion of width ``repulsion_width_um`` plus a Gaussian attraction of width ``attraction_width_um``,
+      shifted to 0 at ``cutoff_um``, their ratio putting the sheet
       adhesion minimum at the surface gap ``gap_um``; the adhesion energy per area is proportional to
       ``epsilon_kBT`` (:data:`rbcsed.scene.adhesion.GAUSS_ADHESION_KBT_PER_UM2_PER_EPSILON_KBT`: the same
       face-to-face binding as ``morse`` at the same epsilon for 162-vertex cells), the per-pair amplitudes follow
