@@ -455,8 +455,9 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     attraction = attraction_parameters(spec, mesh)
     scales = scene_time_scales(spec, mesh, vertex_mass, force_cell, dt, fluid, contact,
                                attraction if "attraction" in components else None)
+    start = packing.record.get("start", "packing")  # "scene": the end of a finished scene (--start-from)
     params = _template_params(spec, components, coeffs, contact, attraction, fluid, derived, types, coupling,
-                              scales.n_steps, start=packing.record.get("start", "packing"))
+                              scales.n_steps, start=start)
     record = derived.to_dict()
     record.update({
         "n_membrane_atoms": int(len(x_mem)),
@@ -467,7 +468,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "n_steps": scales.n_steps,
         "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
         "time_scales": scales.to_dict(),
-        "start": packing.record.get("start", "packing"),
+        "start": start,
         "contact": contact,
         "attraction": attraction if "attraction" in components else None,
         "gravity_force_per_cell_pN": force_cell / units.PN_TO_MICRO_FORCE if force_cell else 0.0,
