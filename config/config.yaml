@@ -3,7 +3,7 @@
 # Resolution order (later wins): schema defaults < presets[preset] < the keys set at the top level of this file
 # or with `snakemake --config key=value`. So: pick a preset below, and put your own settings at the top level.
 #   snakemake --cores all                          # demo preset (what `make run` does)
-#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (64 min measured)
+#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (<= 2 h)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
 # Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
@@ -50,9 +50,10 @@ presets:
           run: {duration_tau: 1.25}   # 1.25 tau_membrane = 2.9 ms physical (~4,000 steps of 0.145 us)
           output: {trajectory_every: 160, restart_every: 800}   # a frame per 116 us physical
 
-  # The paper's simulation results on one 2-core machine (target <= 2 h wall time; measured 64 min): equilibrium and
+  # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and
   # sedimentation at phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed)
-  # at phi 0.25 and 0.35; a 30 um box (45-121 cells of 162 vertices), the demo's models and run lengths (2
+  # at phi 0.25 and 0.35; a 34 um box (65-174 cells of 162 vertices; the largest the 2 h allows: 30 um took 64 min,
+  # cost ~ box volume), the demo's models and run lengths (2
   # tau_cell_motion of Langevin equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last
   # frame). One MPI rank per run, two runs at a time (`snakemake --cores 2`). Cost and results: docs/scenes.md
   # section 9.
@@ -67,7 +68,7 @@ presets:
     mpi: {ranks_per_run: 1, launcher: mpirun}
     resources: {scene_run_runtime_min: 120, scene_run_mem_mb_per_rank: 2000}
     scene:
-      box: {L_um: 30.0}
+      box: {L_um: 34.0}
       cells: {vertices_per_cell: 162}
       fluid: {kind: none, spacing_um: 1.0, coupling: bounceback}
       attraction: {potential: morse, r0_um: 0.3, width_um: 0.5, cutoff_um: 1.2}
