@@ -13,7 +13,11 @@ between the measured hematocrits (the cell count grows with phi), and
 the sweep's wall time on ``--cores`` cores is the sum over points divided by the runs that fit side by side
 (cores / ranks_per_run). Sedimentation scenes that start from an equilibrium scene (the paper's protocol) are
 costed without the packing (compose_s), which they skip. Analyses and the report are not included (minutes in the
-demo). ``--from-jsonl FILE`` re-does the summary from measured lines printed before.
+demo). The steps are measured one run at a time; runs side by side share the memory bandwidth, and in the study
+(docs/scenes.md section 9) each 1-rank sedimentation step was 15-25 % slower next to another run. The summary
+gives both ``predicted_wall_h`` (one run at a time, the raw sum over lanes) and ``predicted_wall_h_side_by_side``
+(the same times ``--side-by-side-slowdown``, 1.2 by default, when more than one run fits on the cores).
+``--from-jsonl FILE`` re-does the summary from measured lines printed before.
 
 One JSON line per measured scene and one summary line: predicted wall h, core-h per scene (mean), the slowest
 scene. The machine may be shared (the load average is printed): the figures are then upper bounds.
@@ -38,6 +42,10 @@ from rbcsed.scene.compose import compose
 from rbcsed.scene.run import run_scene
 from rbcsed.scene.spec import from_workflow_config
 
+
+SIDE_BY_SIDE_SLOWDOWN = 1.2
+"""Wall time of a 1-rank run beside another on this 2-core machine over its time alone: 1.15-1.25 for the study's
+sedimentation steps (41-50 against 37-39 ms; docs/scenes.md section 9)."""
 
 _PACKINGS: dict = {}
 """(phi, box) -> (packing, seconds it took): measured once, its time counted for every kind."""
@@ -99,6 +107,8 @@ def main() -> None:
     ap.add_argument("--pack-steps", type=int, default=None,
                     help="override the packing's compression steps (the per-step cost does not depend on them)")
     ap.add_argument("--from-jsonl", default=None, help="summarise these measured lines instead of measuring")
+    ap.add_argument("--side-by-side-slowdown", type=float, default=SIDE_BY_SIDE_SLOWDOWN,
+                    help="factor on every run's wall time when runs share the machine (measured 1.15-1.25)")
     args = ap.parse_args()
     cfg = load_config(overrides={"preset": args.preset})
     ranks = int(args.ranks or cfg["mpi"]["ranks_per_run"])
@@ -145,6 +155,8 @@ def main() -> None:
         total_s += wall
     print(json.dumps({"summary": True, "preset": args.preset, "scenes": len(per_scene), "ranks_per_run": ranks,
                       "cores": args.cores, "predicted_wall_h": total_s / lanes / 3600.0,
+                      "predicted_wall_h_side_by_side": total_s / lanes / 3600.0
+                      * (args.side_by_side_slowdown if lanes > 1 else 1.0),
                       "core_h_per_scene_mean": float(np.mean(per_scene)) * ranks / 3600.0,
                       "slowest_scene_h": max(per_scene) / 3600.0,
                       "load_average_1min": os.getloadavg()[0]}), flush=True)

@@ -24,6 +24,15 @@ def table(p_sed, p_eq, f2f=None):
     return pd.DataFrame(rows)
 
 
+def perm_table(pairs):
+    """Sedimentation k per (phi, seed): {(phi, seed): ((k at 2.5, err), (k at 0, err))}."""
+    rows = []
+    for (phi, seed), ((ka, ea), (k0, e0)) in pairs.items():
+        rows.append({"phi": phi, "epsilon_kBT": 2.5, "seed": seed, "k_um2": ka, "k_err_um2": ea})
+        rows.append({"phi": phi, "epsilon_kBT": 0.0, "seed": seed, "k_um2": k0, "k_err_um2": e0})
+    return pd.DataFrame(rows)
+
+
 FIT_CLOSE = {"a2_over_kappa0_um2": 0.1, "a2_over_kappa0_err_um2": 0.01, "phim": 0.84, "phim_err": 0.03,
              "chi2_red": 1.2, "n_points": 6, "phim_at_bound": False}
 PHI = [0.15, 0.20, 0.25, 0.30, 0.35, 0.40]
@@ -43,25 +52,39 @@ def test_onset_and_jump():
 def test_a_study_like_the_paper_agrees_everywhere():
     sed = dict(zip(PHI, [0.0, 0.1, 0.3, 1.0, 1.0, 1.0]))
     eq = dict(zip(PHI, [0.0, 0.05, 0.95, 1.0, 1.0, 1.0]))
-    df = pc.compare(table(sed, eq, {("equilibrium", 0.25): (0.02, 0.01)}), {2.5: FIT_CLOSE}, 30.0)
+    perm = perm_table({(0.25, 1): ((0.80, 0.02), (0.60, 0.02))})
+    df = pc.compare(table(sed, eq, {("equilibrium", 0.25): (0.02, 0.01)}), {2.5: FIT_CLOSE}, 30.0, perm=perm)
     v = df.set_index("statement")["verdict"]
-    assert list(v) == ["not a claim"] + ["agrees"] * 5, df.to_string()
+    assert list(v) == ["not a claim"] + ["agrees"] * 6, df.to_string()
+    assert "+33%" in df.iloc[-1]["this_study"] and "+7.1 sigma" in df.iloc[-1]["this_study"]
     assert "0.60 of the paper's edge" in df.iloc[0]["this_study"]
 
 
 def test_finite_size_percolation_everywhere_and_a_bounded_fit_do_not_agree():
     every = dict(zip(PHI, [1.0] * 6))
     at_bound = dict(FIT_CLOSE, phim=1.0, phim_err=0.2, chi2_red=35.0, phim_at_bound=True)
-    df = pc.compare(table(every, every, {("equilibrium", 0.25): (0.29, 0.02)}), {2.5: at_bound}, 20.0)
+    perm = perm_table({(0.25, 1): ((0.80, 0.05), (0.60, 0.05))})  # higher, but by 2.8 sigma only
+    df = pc.compare(table(every, every, {("equilibrium", 0.25): (0.29, 0.02)}), {2.5: at_bound}, 20.0, perm=perm)
     v = list(df["verdict"])
-    assert v[1:] == ["does not agree"] * 5, df.to_string()
+    assert v[1:] == ["does not agree"] * 6, df.to_string()
     assert "onset lies below the range" in df.iloc[1]["this_study"]
     assert "at its bound" in df.iloc[3]["this_study"]
 
 
 def test_missing_runs_are_not_tested():
     df = pc.compare(table({0.35: 1.0, 0.45: 1.0}, {}), {}, None)
-    assert list(df["verdict"]) == ["not a claim"] + ["not tested"] * 4, df.to_string()
+    assert list(df["verdict"]) == ["not a claim"] + ["not tested"] * 5, df.to_string()
+
+
+def test_permeability_pairs_match_phi_and_seed_only():
+    perm = perm_table({(0.25, 1): ((0.80, 0.02), (0.60, 0.02)), (0.35, 1): ((0.20, 0.01), (0.25, 0.01))})
+    extra = pd.DataFrame([{"phi": 0.25, "epsilon_kBT": 2.5, "seed": 2, "k_um2": 9.0, "k_err_um2": 0.1}])
+    pairs = pc.permeability_pairs(pd.concat([perm, extra]), 2.5)
+    assert [(phi, seed) for phi, seed, *_ in pairs] == [(0.25, 1), (0.35, 1)]  # seed 2 has no control
+    assert pairs[1][4] == pytest.approx(-0.05 / (0.01 * 2 ** 0.5))
+    df = pc.compare(table({0.35: 1.0}, {}), {}, None, perm=perm)
+    assert df.iloc[-1]["verdict"] == "does not agree"  # lower at phi 0.35
+    assert pc.permeability_pairs(None, 2.5) == [] and pc.permeability_pairs(perm, 1.0) == []
 
 
 def test_report_table_reads_runs_and_box(tmp_path):

@@ -12,6 +12,12 @@ The statements are those of Darras et al. 2022, PRL 128:088101 (the seed paper),
   epsilon = 2.5 kBT.
 * P5 (Fig. 3a, the ESR fits): phim = 0.86 +- 0.04, the maximal packing of the collapse; the same phim enters Eq. 4.
 
+and one of the joint paper (Dasanna et al., "Erythrocyte sedimentation: Effect of aggregation energy on gel
+structure during collapse", arXiv:2108.13848, 2021; its abstract):
+
+* P6: "an increase in the attraction strength between cells results in a cell network with larger void spaces
+  [...] and leads to an increased gel permeability".
+
 Each statement is evaluated on this study's tables with the criteria below, fixed before any run (no tuning):
 
 * "always percolating" at a hematocrit: p >= ``ALWAYS_P`` (0.9, over the independent frames of all seeds);
@@ -21,6 +27,10 @@ Each statement is evaluated on this study's tables with the criteria below, fixe
 * rouleaux: the face-to-face fraction at epsilon > 0 exceeds the epsilon = 0 control at the same phi by more than
   ``DISTINCT_SIGMA`` (5) combined standard errors.
 * phim: |phim_sim - 0.86| <= 2 sqrt(err_sim^2 + 0.04^2).
+* permeability: at every phi with an epsilon = 0 control, the sedimentation k at epsilon > 0 exceeds the control's
+  by more than ``DISTINCT_SIGMA`` combined standard errors, compared seed by seed (the same seed gives the same
+  packing, so the pair differs only by the attraction). Unlike the others, P6 and this criterion were added after
+  the first study runs had been seen (k 18-19 % lower without attraction); the criterion is P4's, not a new one.
 
 The verdict of each row is ``agrees``, ``does not agree`` or ``not tested`` (the study lacks the runs it needs),
 and the row says what was measured, so a reader can judge the criterion too.
@@ -34,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 PAPER = "Darras et al. 2022, PRL 128:088101"
+JOINT_PAPER = "Dasanna et al., arXiv:2108.13848"
 PAPER_BOX_UM = 50.0
 PAPER_SED_ONSET_PHI = 0.30
 PAPER_PHIM = 0.86
@@ -88,11 +99,32 @@ def _row(statement, paper, this_study, verdict):
     return {"statement": statement, "paper": paper, "this_study": this_study, "verdict": verdict}
 
 
+def permeability_pairs(perm: pd.DataFrame, attraction_kBT: float) -> list[tuple[float, int, float, float, float]]:
+    """(phi, seed, k at ``attraction_kBT``, k at epsilon 0, difference in combined standard errors) for every
+    sedimentation run at epsilon 0 that has a run at ``attraction_kBT`` with the same phi and seed."""
+    pairs = []
+    if perm is None or perm.empty:
+        return pairs
+    zero = perm[np.isclose(perm["epsilon_kBT"].astype(float), 0.0)]
+    for r in zero.to_dict(orient="records"):
+        att = perm[np.isclose(perm["phi"].astype(float), r["phi"]) & (perm["seed"] == r["seed"])
+                   & np.isclose(perm["epsilon_kBT"].astype(float), attraction_kBT)]
+        if att.empty:
+            continue
+        a = att.iloc[0]
+        err = math.hypot(float(a["k_err_um2"]), float(r["k_err_um2"]))
+        diff = float(a["k_um2"]) - float(r["k_um2"])
+        pairs.append((float(r["phi"]), int(r["seed"]), float(a["k_um2"]), float(r["k_um2"]),
+                      diff / err if err > 0 else math.copysign(math.inf, diff)))
+    return pairs
+
+
 def compare(perc: pd.DataFrame, ck_fits: dict[float, dict], box_um: float | None,
-            attraction_kBT: float = 2.5) -> pd.DataFrame:
+            attraction_kBT: float = 2.5, perm: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per paper statement (module docstring). ``perc``: the report's percolation table (columns kind,
     epsilon_kBT, phi, p_percolating, face_to_face_fraction[_err]); ``ck_fits``: the Carman-Kozeny fit per epsilon
-    (rbcsed.carman_kozeny.CarmanKozenyFit as a dict); ``box_um``: this study's box edge."""
+    (rbcsed.carman_kozeny.CarmanKozenyFit as a dict); ``box_um``: this study's box edge; ``perm``: the report's
+    permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2), for the joint paper's statement P6."""
     rows = []
     box = "unknown box" if box_um is None else f"L = {box_um:.3g} um"
     rows.append(_row("Box (finite size)", f"L = {PAPER_BOX_UM:g} um, 200-500 cells",
@@ -181,4 +213,18 @@ def compare(perc: pd.DataFrame, ck_fits: dict[float, dict], box_um: float | None
         rows.append(_row(f"Rouleaux form at {attraction_kBT:g} kBT, not without attraction (Fig. 1b/1c)",
                          "face-to-face stacks only with attraction",
                          "needs epsilon = 0 controls at a phi of the sweep", "not tested"))
+
+    # P6 (the joint paper): more attraction, larger voids, higher permeability.
+    statement = f"More attraction gives a more permeable network ({JOINT_PAPER})"
+    claim = "k rises with the attraction strength"
+    pairs = permeability_pairs(perm, attraction_kBT)
+    if pairs:
+        text = "; ".join(f"phi {phi:g} seed {seed}: k {ka:.3g} vs {k0:.3g} um^2 without attraction "
+                         f"({ka / k0 - 1.0:+.0%}, {z:+.1f} sigma)" for phi, seed, ka, k0, z in pairs)
+        ok = all(z > DISTINCT_SIGMA for *_, z in pairs)
+        rows.append(_row(statement, claim, f"epsilon 0 against {attraction_kBT:g} kBT, sedimentation: " + text,
+                         "agrees" if ok else "does not agree"))
+    else:
+        rows.append(_row(statement, claim, "needs epsilon = 0 sedimentation controls at a phi and seed of the sweep",
+                         "not tested"))
     return pd.DataFrame(rows, columns=COLUMNS)

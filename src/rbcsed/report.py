@@ -413,10 +413,12 @@ def carman_kozeny_table(fit_files: Iterable[str | Path]) -> pd.DataFrame:
 
 
 def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: Iterable[str | Path],
-                           attraction_kBT: float = 2.5) -> pd.DataFrame:
+                           attraction_kBT: float = 2.5,
+                           permeability_files: Iterable[str | Path] = ()) -> pd.DataFrame:
     """The study beside the paper's statements about its simulations (rbcsed.paper_comparison): p(phi) from the
-    runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, and the box
-    edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json)."""
+    runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, the box
+    edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json), and k per run from the
+    sedimentation runs' permeability.json (:func:`permeability_table`)."""
     from rbcsed import paper_comparison
 
     percolation_files = list(percolation_files)
@@ -428,7 +430,9 @@ def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: It
         if scene.is_file():
             box_um = float(read_json(scene)["derived"]["box_edge_um"])
             break
-    return paper_comparison.compare(perc, fits, box_um, attraction_kBT=attraction_kBT)
+    perm_files = list(permeability_files)
+    perm = permeability_table(perm_files) if perm_files else None
+    return paper_comparison.compare(perc, fits, box_um, attraction_kBT=attraction_kBT, perm=perm)
 
 
 def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable[str | Path],

@@ -242,7 +242,7 @@ def table_inputs(name):
         "esr_prediction": lambda wildcards: ck_fit_jsons() + esr_fit_jsons(),
         "error_vs_runtime": lambda wildcards: cost_observables() + cost_benchmarks(),
         "time_scales": health_gates,
-        "paper_comparison": lambda wildcards: percolation_jsons() + ck_fit_jsons(),
+        "paper_comparison": lambda wildcards: percolation_jsons() + ck_fit_jsons() + permeability_jsons(),
     }[name]
 
 

@@ -42,7 +42,9 @@ NOTES = {
                         "0.9; the onset = the lowest phi from which every higher phi always percolates; sharp = p "
                         "rises by >= 0.5 between neighbouring phi; a close Carman-Kozeny fit = chi2_red <= 2 with "
                         "phim inside its bounds; rouleaux = face-to-face fraction above the epsilon = 0 control by "
-                        "> 5 standard errors. Nothing is tuned to the paper.",
+                        "> 5 standard errors; the last row, from the joint paper (Dasanna et al., arXiv:2108.13848): "
+                        "the sedimentation k at the attraction above the epsilon = 0 control of the same phi and "
+                        "seed by > 5 standard errors. Nothing is tuned to the paper.",
     "time_scales": "Each run's simulated physical time in its own time scales (docs/scenes.md section 7): "
                    "tau_membrane = eta D0 / mu0; tau_settling = D0 / v_Stokes; tau_momentum = M / (6 pi eta a) "
                    "(Langevin damping time in implicit solvent); tau_cell_motion = time a free cell needs to move "
@@ -187,7 +189,8 @@ def _cmd_table(args) -> int:
         df = report.time_scales_table(inputs)
     elif name == "paper_comparison":
         perc = [p for p in inputs if Path(p).name == "percolation.json"]
-        df = report.paper_comparison_table(perc, _split(inputs, ck=True))
+        perm = [p for p in inputs if Path(p).name == "permeability.json"]
+        df = report.paper_comparison_table(perc, _split(inputs, ck=True), permeability_files=perm)
     else:  # error_vs_runtime
         obs = [p for p in inputs if not str(p).endswith(".tsv")]
         df = report.error_vs_runtime_table(obs, _split(inputs, bench=True))
