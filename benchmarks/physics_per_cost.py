@@ -6,8 +6,9 @@ physical time, and a bigger box holds more cells. The figure that decides what a
     core-s per cell per tau_membrane = (loop wall s / steps) x ranks x (tau_membrane / dt_physical) / cells
 
 with dt_physical = S dt and tau_membrane = eta D0 / mu0 (``derived.time_scales`` of the scene; docs/scenes.md
-section 7). Cases: the demo preset's sedimentation scene at phi 0.45 (20 um box) and a study-sized one (30 um box,
-phi 0.30, the demo's fluid and time mapping), each on 1 and 2 MPI ranks with the preset's coupling
+section 7). Cases: the demo preset's sedimentation scene at phi 0.45 (20 um box) and a study-sized one (the study
+preset's box, 34 um; phi 0.30, the demo's fluid and time mapping; ``study30_phi0.30``: the same in the 30 um box
+the study had before), each on 1 and 2 MPI ranks with the preset's coupling
 (``--coupling`` overrides it). Each case is rendered once (packing and minimisation excluded from the cost) and
 run for ``--steps`` steps; the cost is LAMMPS's loop time. Printed, one JSON line per case: the figure above, ms
 per step, dt, S, cells, particles, the LAMMPS timing breakdown in % (Pair, Bond, Neigh, Comm, Modify incl. the
@@ -17,6 +18,7 @@ machine may be shared: the figures are then upper bounds). With ``--repeats N`` 
 and the rounds are printed too.
 
     .venv/bin/python benchmarks/physics_per_cost.py [--steps 300] [--repeats 1] [--cases demo_phi0.45,study_phi0.30]
+                                                [--cases study30_phi0.30]
 """
 
 from __future__ import annotations
@@ -35,17 +37,26 @@ from rbcsed.scene.spec import from_workflow_config
 
 CASES = {
     "demo_phi0.45": {"phi": 0.45, "box": None},
-    "study_phi0.30": {"phi": 0.30, "box": 30.0},
+    "study_phi0.30": {"phi": 0.30, "box": "study"},
+    "study30_phi0.30": {"phi": 0.30, "box": 30.0},
 }
-"""Case name -> hematocrit and box edge (um; None: the demo preset's box)."""
+"""Case name -> hematocrit and box edge (um; None: the demo preset's box; "study": the study preset's box, 34 um;
+``study30_phi0.30`` is the 30 um box the study preset had before, kept for comparison)."""
 
 
-def case_spec(phi: float, box_um: float | None, steps: int, coupling: str | None):
+def study_box_um() -> float:
+    """The study preset's box edge (config/config.yaml, presets.study.scene.box.L_um)."""
+    return float(load_config(overrides={"preset": "study"})["scene"]["box"]["L_um"])
+
+
+def case_spec(phi: float, box_um: float | str | None, steps: int, coupling: str | None):
     cfg = load_config(overrides={"preset": "demo"})
     spec = from_workflow_config(cfg["scene"], kind="sedimentation", phi=phi, epsilon_kBT=2.5, seed=1)
     over: dict = {"run": {"n_steps": steps, "duration_tau": None},
                   "output": {"restart_every": 10 * steps, "trajectory_every": steps, "series_every": 10,
                              "thermo_every": 100}}
+    if box_um == "study":
+        box_um = study_box_um()
     if box_um is not None:
         over["box"] = {"L_um": box_um, "phi": phi}
     if coupling is not None:
@@ -53,7 +64,7 @@ def case_spec(phi: float, box_um: float | None, steps: int, coupling: str | None
     return spec.with_overrides(over)
 
 
-def measure(name: str, phi: float, box_um: float | None, steps: int, coupling: str | None, root: Path,
+def measure(name: str, phi: float, box_um: float | str | None, steps: int, coupling: str | None, root: Path,
             repeats: int = 1) -> list:
     spec = case_spec(phi, box_um, steps, coupling)
     scene_dir = root / name
@@ -102,7 +113,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=1, help="rounds of (1 rank, 2 ranks); the figures are medians")
-    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--cases", default="demo_phi0.45,study_phi0.30")
     ap.add_argument("--coupling", choices=["skin", "bounceback"], default=None)
     ap.add_argument("--out", default=None, help="keep the scenes here (default: a temporary folder)")
     args = ap.parse_args()

@@ -3,7 +3,7 @@
 # Resolution order (later wins): schema defaults < presets[preset] < the keys set at the top level of this file
 # or with `snakemake --config key=value`. So: pick a preset below, and put your own settings at the top level.
 #   snakemake --cores all                          # demo preset (what `make run` does)
-#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (<= 2 h)
+#   snakemake --cores 2 --config preset=study      # the paper's results on one machine (115 min measured)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
 # Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
@@ -52,8 +52,8 @@ presets:
 
   # The paper's simulation results on one 2-core machine (target <= 2 h wall time): equilibrium and
   # sedimentation at phi 0.15-0.40, epsilon 2.5 kBT, two seeds, and the no-attraction control (epsilon 0, one seed)
-  # at phi 0.25 and 0.35; a 34 um box (65-174 cells of 162 vertices; the largest the 2 h allows: 30 um took 64 min,
-  # cost ~ box volume), the demo's models and run lengths (2
+  # at phi 0.25 and 0.35; a 34 um box (66-176 cells of 162 vertices; the largest the 2 h allows: 30 um took 64 min,
+  # 34 um 115 min with a benchmark beside it; cost ~ box volume), the demo's models and run lengths (2
   # tau_cell_motion of Langevin equilibrium, then 1.25 tau_membrane of time-mapped Morris sedimentation from its last
   # frame). One MPI rank per run, two runs at a time (`snakemake --cores 2`). Cost and results: docs/scenes.md
   # section 9.
