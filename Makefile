@@ -36,7 +36,7 @@ $(PLUGIN): $(PLUGIN_SRC) $(PLUGIN_HDR) $(STAMP)
 	$(VENV)/bin/mpicxx -std=c++17 -O3 -fPIC -shared -Wall -I$$LMP_DIR/include/lammps -Isrc/rbcsed/plugin \
 	  $(PLUGIN_SRC) -o $@.tmp -L$$LMP_DIR -l:liblammps.so.0 -Wl,-rpath,$$LMP_DIR && mv $@.tmp $@
 
-# The collapse model's compiled kernel (plain C99, loaded with ctypes by rbcsed.collapse; without it the numpy
+# The collapse model's compiled kernel (plain C99, loaded with ctypes by rbcsed.models.collapse; without it the numpy
 # reference path is used). -ffp-contract=off: no fused multiply-add, so it matches the numpy path to a few ulps;
 # -O3 for the vectorised per-interval loops (2x faster than -O2 on 10^4 points, measured under load).
 kernel: $(KERNEL)

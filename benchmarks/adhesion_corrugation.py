@@ -1,7 +1,7 @@
 """How smooth is the cell-cell attraction? The energy landscape of two rigid cells in face-to-face contact (issue 17).
 
 The attraction is a Morse potential between vertex pairs of different cells, the contact a WCA core between them
-(``rbcsed.scene.compose.morse_parameters`` / ``contact_parameters``; Fedosov et al. 2011, PNAS 108:35). A sum of
+(``rbcsed.pipeline.scene.compose.morse_parameters`` / ``contact_parameters``; Fedosov et al. 2011, PNAS 108:35). A sum of
 pair potentials over two discrete meshes is corrugated on the scale of the vertex spacing (an "egg-box"): when its
 range is shorter than the edge length, the energy depends on the registry of the two meshes, not only on the
 overlap of the surfaces. A corrugation of many kBT locks cells in the registry of their first contact: they can
@@ -14,7 +14,7 @@ minimum, kBT), the registry corrugation max - min over theta (kBT) and its ratio
 the nearest vertices at the minimum, and (``gauss``) the adhesion energy per area. Cases: the Morse reference
 (162 vertices, width 0.5 um, cutoff 1.2 um, 2.5 kBT per pair) and, for comparison at the same binding energy, a
 finer mesh (642 vertices) and a wider Morse well (width = edge); then the presets' ``gauss`` potential
-(:mod:`rbcsed.scene.adhesion`: soft Gaussian repulsion + wider Gaussian attraction, calibrated per area) at 162 and
+(:mod:`rbcsed.components.adhesion`: soft Gaussian repulsion + wider Gaussian attraction, calibrated per area) at 162 and
 642 vertices, as the scenes build it (no rescaling: its binding at 162 vertices checks the calibration).
 
     .venv/bin/python benchmarks/adhesion_corrugation.py
@@ -25,11 +25,11 @@ from __future__ import annotations
 import json
 import time
 
-from rbcsed.config import load_config
-from rbcsed.scene import adhesion
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
-from rbcsed.scene.spec import AttractionSpec
+from rbcsed.pipeline.config import load_config
+from rbcsed.components import adhesion
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
+from rbcsed.pipeline.scene.spec import AttractionSpec
 
 
 def morse_params(*, eps_kBT, r0_um, width_um, cutoff_um) -> dict:
@@ -38,7 +38,7 @@ def morse_params(*, eps_kBT, r0_um, width_um, cutoff_um) -> dict:
 
 
 def landscape(n_vertices: int, params: dict) -> dict:
-    """:func:`rbcsed.scene.adhesion.face_to_face_landscape` of two template cells with the scenes' WCA core."""
+    """:func:`rbcsed.components.adhesion.face_to_face_landscape` of two template cells with the scenes' WCA core."""
     mesh = cell_template(n_vertices)
     edge_um = mean_edge_um(mesh)
     sigma_um = CONTACT_SIGMA_PER_EDGE * edge_um

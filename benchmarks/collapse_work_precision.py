@@ -3,7 +3,7 @@
 Cases (CASES below): the paper's parameters (Darras et al.: phi0 0.45, phim 0.86, gamma 0.42, h0 40 mm, drho
 80 kg/m^3, eta 1.2 mPa s, r_rbc 4 um, here t0 = 600 s) -- the headline case of the bar -- and three corners of the
 issue's extreme matrix (dilute and fast, phi0 = phim - 1e-6, phim = 1). Each on 10^4 time points t - t0
-log-spaced from 1 ms to 1e6 s. Methods: the closed form (rbcsed.collapse.solve), and solve_ivp RK45, Radau and
+log-spaced from 1 ms to 1e6 s. Methods: the closed form (rbcsed.models.collapse.solve), and solve_ivp RK45, Radau and
 LSODA (the last two with the analytic Jacobian of Eq. 5) over rtol = 1e-3 ... 1e-13 (atol = 1e-2 rtol h_inf).
 The closed form is timed in three variants on the same points: exact to rounding (``solve(t, params)``: root of
 S2 by a certified Newton step from a Hermite guess) and to tolerance (``solve(t, params, rtol=1e-10)``: quintic
@@ -38,15 +38,14 @@ import mpmath as mp
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rbcsed import collapse
-
+from rbcsed.models import collapse
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
 RTOLS = [10.0 ** -k for k in range(3, 14)]
 BAR_CLOSED_ERR, BAR_ODE_ERR, BAR_SPEEDUP = 1e-10, 1e-8, 50.0
 CLOSED_FORMS = {"closed form": ({}, True), "closed form rtol=1e-10": ({"rtol": BAR_CLOSED_ERR}, True),
                 "closed form rtol=1e-10 numpy": ({"rtol": BAR_CLOSED_ERR}, False)}
-"""The closed-form variants: keyword arguments of rbcsed.collapse.solve and whether the compiled kernel may be
-used (rbcsed.collapse.use_kernel; the last row is the numpy reference of the same interpolant)."""
+"""The closed-form variants: keyword arguments of rbcsed.models.collapse.solve and whether the compiled kernel may be
+used (rbcsed.models.collapse.use_kernel; the last row is the numpy reference of the same interpolant)."""
 
 
 def solve_closed(label, t, params):

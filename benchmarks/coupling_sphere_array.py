@@ -1,9 +1,9 @@
 """Fluid-membrane coupling validated on SC arrays of frozen membrane spheres against Zick & Homsy (1982).
 
-Each case: one triangulated membrane shell (rbcsed.coupling_check.shell_array: golden-spiral sphere of mean edge
+Each case: one triangulated membrane shell (rbcsed.validation.coupling_shells.shell_array: golden-spiral sphere of mean edge
 1.1 um (162-vertex cells) or 0.6 um (500-vertex cells), frozen vertices, cytoplasm inside, the scenes' fluid exclusion) in a periodic cube of ``resolution``
 spacings, coupled to a Morris fluid by the scenes' coupling block with the given friction cutoff and friction rule,
-at the scenes' timestep (rbcsed.coupling_check.SCENE_DT_US); drive on the plasma, net force zero. Reports per case
+at the scenes' timestep (rbcsed.validation.coupling_shells.SCENE_DT_US); drive on the plasma, net force zero. Reports per case
 k/a^2 (volume-rule radius), its error against Zick & Homsy at the realised phi, the implied hydrodynamic radius and
 its offset beyond the vertex sphere, leakage (plasma in, cytoplasm out; normalised per viscous time) and the CPU cost
 per step (LAMMPS loop time x % CPU, robust to other jobs on a shared machine).
@@ -16,7 +16,7 @@ Prints one JSON line: {"benchmark": "coupling_sphere_array", "cases": [...], "wo
     nice -n 19 .venv/bin/python benchmarks/coupling_sphere_array.py --bounceback   # bounce-back coupling, a = R_v
 
 With ``--bounceback`` the cases are BOUNCEBACK_CASES with the bounce-back coupling (plugin fix rbc/bounceback, WCA
-core 0.2 um, slip-length friction with cutoff 2 um, no SPH across the membrane; rbcsed.coupling_check
+core 0.2 um, slip-length friction with cutoff 2 um, no SPH across the membrane; rbcsed.validation.coupling_shells
 .measure_bounceback_shell), graded against Zick & Homsy with a = the vertex radius at the 5 % bar of issue 13.
 """
 
@@ -26,7 +26,7 @@ import argparse
 import json
 import os
 
-from rbcsed.coupling_check import measure_shell, shell_array
+from rbcsed.validation.coupling_shells import measure_shell, shell_array
 
 BAR_REL_ERR = 0.10
 """k/a^2 within 10 % of Zick & Homsy (brief: 5-10 %) at resolution >= 16 spacings per box."""
@@ -65,11 +65,11 @@ def scene_cost(cutoffs_um=(None, 1.5, 2.0, 3.0), steps: int = 300, repeats: int 
     import tempfile
     from pathlib import Path
 
-    from rbcsed.coupling_check import _cpu_ms_per_step
+    from rbcsed.validation.coupling_shells import _cpu_ms_per_step
     from rbcsed.lammps.render import render
     from rbcsed.lammps.run import run_lammps
-    from rbcsed.scene.compose import compose
-    from rbcsed.scene.spec import SceneSpec
+    from rbcsed.pipeline.scene.compose import compose
+    from rbcsed.pipeline.scene.spec import SceneSpec
 
     sys_path = Path(__file__).resolve().parent
     import sys
@@ -130,7 +130,7 @@ BOUNCEBACK_BAR_REL_ERR = 0.05
 
 
 def run_bounceback_case(phi, resolution, edge=1.1):
-    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+    from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
     arr = bounceback_shell_array(phi, resolution, edge)
     r = measure_bounceback_shell(arr, relax_times=10.0, skin_sigma_um=0.2, skin_gamma_factor=1.0,

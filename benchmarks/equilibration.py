@@ -10,7 +10,7 @@ weak Langevin friction) at one phi (default 0.25), each run for the preset's dur
 
 Each is analysed over the second half of its frames (``rbcsed analyze percolation --start``: the sampling window
 after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
-(``rbcsed.analysis.structure.structure_difference``, difference in combined standard errors):
+(``rbcsed.pipeline.analysis.structure.structure_difference``, difference in combined standard errors):
 
 * ``equilibration`` (item 5): dispersed vs rouleaux start at 2.5 kBT; the mean contact number and the
   largest-cluster fraction must agree within 2 standard errors (``pass``);
@@ -18,8 +18,8 @@ after the equilibration). Printed, one JSON line: the observables of each run, a
   and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
 
 The attraction is the demo preset's (Morse, r0 0.3 um, width 0.5 um, cutoff 1.2 um) or, with ``--potential gauss``,
-the smooth one (:mod:`rbcsed.scene.adhesion`; ``--potential morse`` forces Morse). Contacts are counted within
-the potential's contact distance (``rbcsed.scene.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
+the smooth one (:mod:`rbcsed.components.adhesion`; ``--potential morse`` forces Morse). Contacts are counted within
+the potential's contact distance (``rbcsed.components.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
 cutoff for morse), the same for epsilon 0 and 2.5.
 
 ``--continue-tau T`` then continues each run from its last frame (``rbcsed scene render --start-from``: positions
@@ -42,11 +42,11 @@ import sys
 import time
 from pathlib import Path
 
-from rbcsed.analysis.structure import structure_difference
-from rbcsed.config import load_config
-from rbcsed.scene.compose import compose
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import SceneSpec, from_workflow_config
+from rbcsed.pipeline.analysis.structure import structure_difference
+from rbcsed.pipeline.config import load_config
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import SceneSpec, from_workflow_config
 
 VARIANTS = {
     "dispersed_eps2.5": ({"run": {"initial_structure": "dispersed"}}, 2.5),
@@ -61,7 +61,7 @@ MORSE = {"attraction": {"potential": "morse", "r0_um": 0.3, "width_um": 0.5, "cu
 """The Morse attraction (``--potential morse``; the presets' choice)."""
 GAUSS = {"attraction": {"potential": "gauss", "repulsion_width_um": 0.5, "attraction_width_um": 0.8, "gap_um": 1.2,
                         "cutoff_um": 2.4}}
-"""The smooth attraction (``--potential gauss``, rbcsed.scene.adhesion; docs/scenes.md section 8)."""
+"""The smooth attraction (``--potential gauss``, rbcsed.components.adhesion; docs/scenes.md section 8)."""
 
 
 CONTINUATION_SEED_OFFSET = 1000
@@ -89,8 +89,8 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
             return float(json.loads(health.read_text()).get("wall_s", float("nan")))
     packing = None
     if start_from is not None:
-        from rbcsed.scene.cellshape import cell_template
-        from rbcsed.scene.packing import packing_from_scene
+        from rbcsed.components.cellshape import cell_template
+        from rbcsed.pipeline.scene.packing import packing_from_scene
 
         packing = packing_from_scene(start_from, spec, cell_template(spec.cells.vertices_per_cell))
     compose(spec, packing=packing).write(scene_dir)
@@ -103,13 +103,13 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
 
 def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
     """Excluded volume: in every ``every``-th trajectory frame, the vertices of one cell that lie inside another
-    (winding number, :func:`rbcsed.leakage.inside_closed_surface`; cells unwrapped by the minimum image about their
+    (winding number, :func:`rbcsed.components.coupling.inside_closed_surface`; cells unwrapped by the minimum image about their
     first vertex). A vertex through another cell's triangle ends up inside it, so 0 means no crossing was seen."""
     import numpy as np
 
-    from rbcsed.analysis.universe import open_scene
-    from rbcsed.leakage import inside_closed_surface
-    from rbcsed.scene.cellshape import cell_template
+    from rbcsed.pipeline.analysis.universe import open_scene
+    from rbcsed.components.coupling import inside_closed_surface
+    from rbcsed.components.cellshape import cell_template
 
     resolved = json.loads((scene_dir / "scene.json").read_text())
     u = open_scene(scene_dir / "topology.data", scene_dir / "traj.dcd")

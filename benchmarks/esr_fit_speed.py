@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed import esr_fit
-
+from rbcsed.models import esr_fit
 N_SAMPLES = 16
 BAR_S = 2.0
 

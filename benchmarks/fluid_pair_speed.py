@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 
 from rbcsed.lammps.run import run_lammps
-from rbcsed.scene.compose import compose
+from rbcsed.pipeline.scene.compose import compose
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from scene_speed import demo_sedimentation_spec  # noqa: E402

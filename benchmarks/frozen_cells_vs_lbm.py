@@ -1,12 +1,12 @@
-"""Frozen RBC configurations: k of ``rbcsed permeability frozen-cells`` (SPH + bounce-back, rbcsed.frozen_cells)
-against the exact Stokes k of the same geometry (lattice Boltzmann, rbcsed.lbm_reference) at two or three voxel
+"""Frozen RBC configurations: k of ``rbcsed permeability frozen-cells`` (SPH + bounce-back, rbcsed.validation.frozen_cells)
+against the exact Stokes k of the same geometry (lattice Boltzmann, rbcsed.validation.lbm_reference) at two or three voxel
 spacings (issue 13, item 5.2; bar: |k_sph / k_lbm - 1| <= 10 %, k_lbm at the finest spacing).
 
 Configurations: Evans-Fung cells (162 vertices, the demo's) at random positions and orientations (random sequential
-addition, rbcsed.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.24 (random sequential addition
-jams there), packed by the scenes' packer at phi 0.30-0.45 (rbcsed.frozen_cells.packed_configuration: random
+addition, rbcsed.validation.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.24 (random sequential addition
+jams there), packed by the scenes' packer at phi 0.30-0.45 (rbcsed.validation.frozen_cells.packed_configuration: random
 positions and orientations, rigid then deformable compression), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random
-dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.frozen_cells.scene_last_frame.
+dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.validation.frozen_cells.scene_last_frame.
 
     .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...] [--spacings 0.4 0.32] [--runs DIR]
 
@@ -31,8 +31,7 @@ DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the reposi
 
 
 def configurations(only, runs: Path, box_um: float, phis=None):
-    from rbcsed import frozen_cells as fc
-
+    from rbcsed.validation import frozen_cells as fc
     def wanted(phi):
         return phis is None or any(abs(phi - p) < 1e-9 for p in phis)
 
@@ -55,9 +54,8 @@ def configurations(only, runs: Path, box_um: float, phis=None):
 
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
             sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True) -> dict:
-    from rbcsed import frozen_cells as fc
-    from rbcsed import lbm_reference as lb
-
+    from rbcsed.validation import frozen_cells as fc
+    from rbcsed.validation import lbm_reference as lb
     out = dict(meta)
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
     out.update(k_sph_um2=None)  # --no-sph: the reference only
@@ -100,7 +98,7 @@ def main(argv=None) -> int:
     p.add_argument("--dt-cap-us", type=float, default=None, help="cap of the SPH timestep (default: the scenes')")
     p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
     p.add_argument("--reynolds", type=float, default=None,
-                   help="Reynolds number that sets the SPH drive (default: rbcsed.frozen_cells.DEFAULT_REYNOLDS)")
+                   help="Reynolds number that sets the SPH drive (default: rbcsed.validation.frozen_cells.DEFAULT_REYNOLDS)")
     p.add_argument("--no-sph", action="store_true", help="the lbmpy reference only (its convergence in voxel size)")
     p.add_argument("--box-um", type=float, default=16.0)
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)

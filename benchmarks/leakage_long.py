@@ -6,7 +6,7 @@ Scene: the demo preset's sedimentation scene (config/config.yaml: 162-vertex cel
 time mapping S = 5, gravity x 500, attraction 2.5 kBT) at phi 0.45 with ``fluid.coupling: bounceback``, in a box of
 ``--L-um`` (default 13 um: ~11 cells, small enough for 1e5 steps), one packing shared by all rank counts. Every
 ``--check-every`` steps all atoms are dumped and every fluid particle's cell is found by winding number
-(rbcsed.bounceback.scene_leakage, demo_leakage_spec); a particle whose cell differs from its cell at step 0 at any
+(rbcsed.validation.bounceback_systems.scene_leakage, demo_leakage_spec); a particle whose cell differs from its cell at step 0 at any
 frame has crossed.
 The scene's own end-of-run check (fluid type written at composition against the final side) is reported too.
 
@@ -22,8 +22,8 @@ import json
 import os
 from dataclasses import asdict
 
-from rbcsed.bounceback import demo_leakage_spec, scene_leakage
-from rbcsed.scene.compose import compose
+from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage
+from rbcsed.pipeline.scene.compose import compose
 
 
 def main(argv=None) -> int:

@@ -1,8 +1,8 @@
 """The membrane's stiffest mode: which term of the energy sets the time step, exactly and by the guard's bound.
 
-The membrane guard (rbcsed.membrane.membrane_timestep_guard_us) is dt = 0.25 x 2 / omega_max with omega_max an
+The membrane guard (rbcsed.components.membrane.membrane_timestep_guard_us) is dt = 0.25 x 2 / omega_max with omega_max an
 upper bound (Gershgorin row sums per term, rank-one global area and volume terms). This benchmark computes the
-exact omega_max^2 = lambda_max(H) / m of the numpy reference energy (rbcsed.membrane: F-BJ Eqs. 1-5, Fedosov et al.
+exact omega_max^2 = lambda_max(H) / m of the numpy reference energy (rbcsed.components.membrane: F-BJ Eqs. 1-5, Fedosov et al.
 2010, Biophys. J. 98:2215) at the rest shape, by Lanczos (scipy eigsh) on Hessian-vector products taken as central
 differences of a central-difference gradient. It also prints the bound with each term switched off, so the share
 of each term in omega_max^2 shows which one sets the step.
@@ -23,7 +23,7 @@ import time
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, eigsh
 
-from rbcsed.membrane import (
+from rbcsed.components.membrane import (
     SCENE_MODULI_SET,
     SCENE_VOLUME_MODULUS_PA,
     area_volume_energy,
@@ -34,7 +34,7 @@ from rbcsed.membrane import (
     published_moduli,
     wlcpow_energy,
 )
-from rbcsed.scene.compose import CELL_DENSITY_PG_PER_UM3, cell_template
+from rbcsed.pipeline.scene.compose import CELL_DENSITY_PG_PER_UM3, cell_template
 
 
 def energy_function(mesh, coeffs):

@@ -24,8 +24,8 @@ def build_scene(workdir: Path, nv: int, n_cells: int, spacing_um: float = 1.0):
     from scipy.spatial import cKDTree
 
     from rbcsed.lammps.datafile import LammpsData
-    from rbcsed.membrane import MembraneModuli, cell_topology, membrane_block, membrane_coefficients
-    from rbcsed.mesh import biconcave_mesh
+    from rbcsed.components.membrane import MembraneModuli, cell_topology, membrane_block, membrane_coefficients
+    from rbcsed.components.mesh import biconcave_mesh
 
     mesh = biconcave_mesh(nv)
     coeffs = membrane_coefficients(mesh, MembraneModuli())

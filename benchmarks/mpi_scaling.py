@@ -37,11 +37,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from rbcsed.config import load_config, sweep_points
+from rbcsed.pipeline.config import load_config, sweep_points
 from rbcsed.lammps.env import lammps_environment, lmp_binary
 from rbcsed.lammps.run import parse_timing, run_lammps
-from rbcsed.scene.compose import compose
-from rbcsed.scene.spec import from_workflow_config
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.spec import from_workflow_config
 
 REPO = Path(__file__).resolve().parents[1]
 FLUID_BOX = REPO / "tests" / "slurm" / "fluid_box.lmp"

@@ -18,7 +18,7 @@ from MDAnalysis.lib.distances import self_capped_distance
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from rbcsed.analysis.percolation import wrapping
+from rbcsed.pipeline.analysis.percolation import wrapping
 from rbcsed.cli.analyze import DEFAULT_CONTACT_CUTOFF_UM
 
 L_UM = 50.0

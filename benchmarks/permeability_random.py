@@ -1,11 +1,11 @@
 """Benchmark: random arrays of fixed spheres against the van der Hoef et al. (2005) fit (issue 4, validation 3).
 
-Random non-overlapping packings (rbcsed.permeability.random_packing) at phi = 0.2, 0.3, 0.4, 0.5, the same box and
+Random non-overlapping packings (rbcsed.validation.sphere_arrays.random_packing) at phi = 0.2, 0.3, 0.4, 0.5, the same box and
 number of spheres for every phi, several packings (seeds) each, optionally each driven along several axes (the
 mean over x, y, z is the trace of the permeability tensor). Per phi: the drag-averaged k/k_vdH over packings
 (1 / <k_vdH / k>: the fit is of the configuration-averaged drag ~ 1/k), its standard error from the
 packing-to-packing scatter, the arithmetic mean for comparison, and the bar (|error| <= 10 %). Each run is printed to stderr as one JSON line (and appended to --out); the summary is ONE JSON line on
-stdout. Run length: rbcsed.permeability.run_length_us (Darcy and pressure-diffusion times; each run reports when it
+stdout. Run length: rbcsed.validation.sphere_arrays.run_length_us (Darcy and pressure-diffusion times; each run reports when it
 settled, ``settle_time_us``, against ``relax_us``).
 
     .venv/bin/python benchmarks/permeability_random.py [--resolution 40] [--spheres 8] [--seeds 4] [--first-seed 1]
@@ -21,8 +21,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from rbcsed import permeability as pm
-from rbcsed.stokes_flow import van_der_hoef_k_over_a2
+from rbcsed.validation import sphere_arrays as pm
+from rbcsed.validation.stokes_flow import van_der_hoef_k_over_a2
 
 PHIS = (0.2, 0.3, 0.4, 0.5)
 BAR = 0.10

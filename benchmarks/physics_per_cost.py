@@ -30,10 +30,10 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from rbcsed.config import load_config
-from rbcsed.scene.compose import compose
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import from_workflow_config
+from rbcsed.pipeline.config import load_config
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import from_workflow_config
 
 CASES = {
     "demo_phi0.45": {"phi": 0.45, "box": None},

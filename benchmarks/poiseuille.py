@@ -9,8 +9,7 @@ import json
 import sys
 import time
 
-from rbcsed import poiseuille
-
+from rbcsed.validation import poiseuille
 BAR = 0.03
 
 

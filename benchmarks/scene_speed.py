@@ -45,8 +45,8 @@ import numpy as np
 
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
-from rbcsed.scene.compose import compose
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpi_scaling import concurrent_pair  # noqa: E402
@@ -109,8 +109,8 @@ SECTIONS = ("Pair", "Bond", "Neigh", "Comm", "Modify", "Output", "Other")
 
 def demo_sedimentation_spec(phi: float, coupling: str, seed: int = 1) -> SceneSpec:
     """The demo preset's sedimentation scene (config/config.yaml) at ``phi`` with the given coupling."""
-    from rbcsed.config import load_config
-    from rbcsed.scene.spec import from_workflow_config
+    from rbcsed.pipeline.config import load_config
+    from rbcsed.pipeline.scene.spec import from_workflow_config
 
     cfg = load_config(check_scenes=False)
     spec = from_workflow_config(cfg["scene"], kind="sedimentation", phi=phi, epsilon_kBT=2.5, seed=seed)

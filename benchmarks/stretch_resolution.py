@@ -4,12 +4,12 @@ Prints one JSON line: per resolution the diameters at 0-200 pN, the largest rela
 al. 2004 (axial, transverse), the wall time and the CPU time of the LAMMPS runs (``lammps_cpu_s``, less
 sensitive than the wall time to a shared machine's load). ``--nv`` picks resolutions, ``--shear-modulus`` the
 calibration; ``--local-area-modulus``, ``--patch-fraction``, ``--rigid-patches``, ``--moduli-set``
-(rbcsed.stretch.PUBLISHED_MODULI), ``--contact-diameter`` (bead contact discs, Dao et al. 2003),
+(rbcsed.validation.stretch.PUBLISHED_MODULI), ``--contact-diameter`` (bead contact discs, Dao et al. 2003),
 ``--stress-free-reduced-volume`` (oblate stress-free springs, Lim et al. 2008) and ``--uniform-bending-angle``
 (F-BJ's single theta0) reproduce the sensitivity runs of docs/membrane.md (defaults: the model's defaults,
 Fedosov's eps = 0.02, force per vertex). Each point also carries the top-view width (extent along y), the
 thickness (extent along z), the minimiser's last stopping criterion, its iterations and the residual force
-two-norm (pN); a point left above rbcsed.stretch.MIN_FORCE_TOL_PN stops the run (SimulationFailed). The bead
+two-norm (pN); a point left above rbcsed.validation.stretch.MIN_FORCE_TOL_PN stops the run (SimulationFailed). The bead
 protocol that meets the issue's bar at Nv = 500 and 2000: ``--moduli-set economides2021 --contact-diameter 2
 --rigid-patches``.
 """
@@ -23,9 +23,9 @@ import sys
 
 
 def main(argv=None) -> int:
-    from rbcsed.membrane import MembraneModuli
+    from rbcsed.components.membrane import MembraneModuli
     from rbcsed.plugin import ensure_plugin
-    from rbcsed.stretch import PUBLISHED_MODULI, published_moduli, relative_errors, stretch_curve
+    from rbcsed.validation.stretch import PUBLISHED_MODULI, published_moduli, relative_errors, stretch_curve
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nv", type=int, nargs="+", default=[500, 2000])
@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     ap.add_argument("--stress-free-reduced-volume", type=float, default=None,
                     help="reduced volume of an oblate stress-free spring reference (default: the biconcave mesh)")
     ap.add_argument("--uniform-bending-angle", action="store_true", help="F-BJ's single theta0 (sphere value)")
-    ap.add_argument("--moduli-set", default="fedosov2010", help="rbcsed.stretch.PUBLISHED_MODULI entry; the other"
+    ap.add_argument("--moduli-set", default="fedosov2010", help="rbcsed.validation.stretch.PUBLISHED_MODULI entry; the other"
                     " modulus flags then change that set")
     args = ap.parse_args(argv)
     ensure_plugin()

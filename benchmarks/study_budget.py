@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.config import load_config, sweep_points
-from rbcsed.scene.compose import compose
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import from_workflow_config
+from rbcsed.pipeline.config import load_config, sweep_points
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import from_workflow_config
 
 
 SIDE_BY_SIDE_SLOWDOWN = 1.2

@@ -2,7 +2,7 @@
 
 A small sedimentation scene (14 um box, 100-vertex cells, phi 0.25, Morris plasma, gravity x500) starts from the end
 of a short equilibrium scene, then runs at S = 1, 2, 4 (plasma viscosity / S, t_phys = S t_sim;
-rbcsed.scene.timescales) for the same physical time. Printed, one JSON line: per S the step count, wall time, the
+rbcsed.pipeline.scene.timescales) for the same physical time. Printed, one JSON line: per S the step count, wall time, the
 mapped Reynolds number and inertial time, k averaged over eight equal windows of physical time, k over the second
 half with its standard error, and the RMS difference of the cells' final centres from S = 1 (relative to how far the
 cells moved). Invariance means: the k(t) windows agree once the mapped inertial time has passed, and the centres
@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.analysis.permeability import permeability_from_series, read_ave_time, superficial_velocity_um_per_us
-from rbcsed.permeability import darcy_k_um2
-from rbcsed.scene.cellshape import cell_template
-from rbcsed.scene.compose import compose
-from rbcsed.scene.packing import _read_final_dump, packing_from_scene
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time, superficial_velocity_um_per_us
+from rbcsed.validation.sphere_arrays import darcy_k_um2
+from rbcsed.components.cellshape import cell_template
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.packing import _read_final_dump, packing_from_scene
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"box": {"L_um": 14.0, "phi": 0.25}, "cells": {"vertices_per_cell": 100},
         "attraction": {"epsilon_kBT": 2.5}, "run": {"pack_steps": 1000},

@@ -5,7 +5,7 @@ sphere points, rotated so that its symmetry axis is ``axis`` and centred at ``ce
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from rbcsed.mesh import evans_fung_map, fibonacci_sphere
+from rbcsed.components.mesh import evans_fung_map, fibonacci_sphere
 
 RIM_THICKNESS_UM = 2.6  # about; the exact maximum of the template is template_extent()[2]
 

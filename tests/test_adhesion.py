@@ -1,4 +1,4 @@
-"""The smooth cell-cell attraction (``attraction.potential: gauss``, rbcsed.scene.adhesion; issue 17): its
+"""The smooth cell-cell attraction (``attraction.potential: gauss``, rbcsed.components.adhesion; issue 17): its
 calibration against the Morse reference, its registry corrugation, and LAMMPS evaluating the same potential."""
 
 import math
@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed import units
-from rbcsed.errors import ParameterError
+from rbcsed.core import units
+from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.env import import_lammps
-from rbcsed.scene import adhesion
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
-from rbcsed.scene.spec import AttractionSpec
+from rbcsed.components import adhesion
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
+from rbcsed.pipeline.scene.spec import AttractionSpec
 
 GAUSS = AttractionSpec(potential="gauss", cutoff_um=2.4)
 """The presets' gauss shape (config/config.yaml: demo, paper)."""
@@ -128,7 +128,7 @@ def test_the_analysis_reads_the_contact_distance_of_the_spec(tmp_path):
     import json
 
     from rbcsed.cli.analyze import contact_cutoff_from_spec
-    from rbcsed.scene.spec import SceneSpec
+    from rbcsed.pipeline.scene.spec import SceneSpec
 
     spec = SceneSpec().with_overrides({"attraction": {"potential": "gauss", "cutoff_um": 2.4}})
     (tmp_path / "scene.json").write_text(json.dumps({"spec": spec.to_dict()}))

@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.analysis.convergence import (as_table, error_vs_time_from_runs, error_vs_time_from_series,
+from rbcsed.pipeline.analysis.convergence import (as_table, error_vs_time_from_runs, error_vs_time_from_series,
                                          plot_error_vs_time, scaling_exponent)
-from rbcsed.analysis.permeability import write_ave_time
+from rbcsed.pipeline.analysis.permeability import write_ave_time
 
 
 def test_mean_error_falls_as_inverse_sqrt_time():

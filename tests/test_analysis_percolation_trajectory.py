@@ -13,9 +13,9 @@ import sys
 import numpy as np
 import pytest
 
-from rbcsed.analysis.percolation import Percolation, percolation_summary
-from rbcsed.analysis.universe import open_scene, write_scene
-from rbcsed.stats import binomial_interval
+from rbcsed.pipeline.analysis.percolation import Percolation, percolation_summary
+from rbcsed.pipeline.analysis.universe import open_scene, write_scene
+from rbcsed.core.stats import binomial_interval
 
 L = 10.0
 CUTOFF = 1.1

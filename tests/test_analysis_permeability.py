@@ -10,11 +10,11 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.analysis.permeability import (combine_seeds, permeability_from_run, permeability_from_series,
+from rbcsed.pipeline.analysis.permeability import (combine_seeds, permeability_from_run, permeability_from_series,
                                           permeability_table, read_ave_time, superficial_velocity_um_per_us,
                                           write_ave_time)
-from rbcsed.permeability import darcy_k_um2
-from rbcsed.errors import ParameterError
+from rbcsed.validation.sphere_arrays import darcy_k_um2
+from rbcsed.core.errors import ParameterError
 
 PHI, ETA, G, V_INF = 0.3, 1.2, 2.0e-3, 5.0e-4  # mPa s, pg/(um^2 us^2), um/us
 K_TRUE = (1 - PHI) * V_INF * ETA / G  # 0.21 um^2
@@ -146,7 +146,7 @@ def test_cli_permeability(tmp_path, capsys):
 def test_k_from_the_plasmas_volume_flux(tmp_path):
     """Issue 13: with the column v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) k = U eta / G, whatever phi
     says. Case: the plasma fills only 0.5 of the box (a skin doubles the cells' volume at mesh phi 0.3), so the
-    scene's G (drive per plasma volume, rbcsed.scene.derived) is F / (0.5 V) = G_mesh (0.7 / 0.5) and U = 0.5 v:
+    scene's G (drive per plasma volume, rbcsed.pipeline.scene.derived) is F / (0.5 V) = G_mesh (0.7 / 0.5) and U = 0.5 v:
     k = 0.5 v eta / G, while the mesh-phi formula (1 - phi) v eta / G_mesh overstates it by (0.7/0.5)^2 = 1.96 (issue
     13's 'mixes two volume fractions')."""
     g_plasma = G * 0.7 / 0.5

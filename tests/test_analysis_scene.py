@@ -27,7 +27,7 @@ def _rbcsed(*args, timeout=900):
 
 
 def _scene(tmp_path, **over):
-    from rbcsed.scene.spec import SceneSpec, dump_spec
+    from rbcsed.pipeline.scene.spec import SceneSpec, dump_spec
 
     spec = SceneSpec.from_dict(BASE).with_overrides(over)
     dump_spec(spec, tmp_path / "spec.yaml")
@@ -37,8 +37,8 @@ def _scene(tmp_path, **over):
 
 
 def test_percolation_of_a_tiny_equilibrium_scene(tmp_path):
-    from rbcsed.analysis.percolation import Percolation, wrapping
-    from rbcsed.analysis.universe import open_scene
+    from rbcsed.pipeline.analysis.percolation import Percolation, wrapping
+    from rbcsed.pipeline.analysis.universe import open_scene
 
     d = _scene(tmp_path, kind="equilibrium")
     doc = json.loads(_rbcsed("analyze", "percolation", d / "topology.data", d / "traj.dcd", "--spec",
@@ -84,7 +84,7 @@ def _contact_graph(x, cell, box, n):
 
 
 def test_permeability_of_a_tiny_sedimentation_scene(tmp_path):
-    from rbcsed.analysis.permeability import read_ave_time
+    from rbcsed.pipeline.analysis.permeability import read_ave_time
 
     d = _scene(tmp_path, kind="sedimentation", fluid={"kind": "morris"},
                gravity={"enabled": True, "amplification": 1000.0})

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from rbcsed.cli import main
-from rbcsed.errors import available_cores
+from rbcsed.core.errors import available_cores
 
 GOOD_CK = "phi,k_um2,k_err_um2\n0.2,3.0,0.1\n0.3,1.0,0.05\n0.4,0.3,0.02\n0.5,0.08,0.01\n"
 SERIES_HEAD = "# Time-averaged data for fix perm\n# TimeStep v_vrel_z v_fbody_z\n"
@@ -439,8 +439,8 @@ CASES = [
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     """The FILES table written into a folder, plus good inputs: a tiny membrane scene (DATA + DCD) and variants."""
-    from rbcsed import esr_fit
-    from rbcsed.analysis.universe import write_scene
+    from rbcsed.models import esr_fit
+    from rbcsed.pipeline.analysis.universe import write_scene
 
     d = tmp_path_factory.mktemp("bad_inputs")
     for name, content in FILES.items():

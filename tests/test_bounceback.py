@@ -1,5 +1,5 @@
 """Plugin fix rbc/bounceback (bounce-back of fluid particles on moving membrane triangles), on the test systems of
-rbcsed.bounceback: one spring-network membrane sphere in a periodic box of SPH fluid, coupled only by the fix.
+rbcsed.validation.bounceback_systems: one spring-network membrane sphere in a periodic box of SPH fluid, coupled only by the fix.
 
 References: total momentum is conserved exactly by construction (every impulse on a fluid particle is taken from
 the three vertices of the hit triangle by barycentric weights; SPH pair forces and springs conserve it too), so
@@ -8,7 +8,7 @@ impermeable only through the fix, so any particle on the wrong side at any frame
 
 import pytest
 
-from rbcsed.bounceback import run_system
+from rbcsed.validation.bounceback_systems import run_system
 
 MOMENTUM_TOL_REL = 1e-12
 """Rounding: measured 0.7-2.4e-15 of the momentum scale over 1000 steps (1 and 2 ranks, Morris and SDPD); a lost

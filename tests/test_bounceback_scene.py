@@ -1,17 +1,17 @@
 """Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, issue 13; the default): the
 rendered input carries fix rbc/bounceback and no SPH between plasma and cytoplasm, the timestep is no smaller than
 with the skin coupling, and a short run is healthy with no fluid particle crossing a membrane (the scene's own
-winding-number leakage check, rbcsed.scene.health)."""
+winding-number leakage check, rbcsed.pipeline.scene.health)."""
 
 import re
 
 import pytest
 
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.compose import compose
-from rbcsed.scene.packing import pack
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.packing import pack
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, "seed": 3,
         "run": {"n_steps": 200, "pack_steps": 1000}, "kind": "sedimentation",
@@ -62,7 +62,7 @@ def test_bounceback_scene_runs_healthy_without_leakage(packing, tmp_path, kind, 
     assert leak["outside_to_inside"] == 0 and leak["inside_to_outside"] == 0, leak
 
 
-# --- the scene-level leakage check (rbcsed.bounceback.scene_leakage: winding number on dumped frames) ---------------
+# --- the scene-level leakage check (rbcsed.validation.bounceback_systems.scene_leakage: winding number on dumped frames) ---------------
 # Static cells (vertices frozen, not integrated), the fluid-membrane pair forces off and a fluid kicked to 0.5 um/us:
 # only the fix keeps the fluid out, and it is hit ~100 times in 200 steps (with the friction on, the fluid near a
 # membrane moves with it and a short scene run hardly hits a triangle; kicked fluid blows up free membranes).
@@ -74,7 +74,7 @@ def test_scene_leakage_check_catches_broken_reflection(packing):
     frame check and in the scene's own end-of-run check, and fail the scene's health; the intact fix, same run,
     none. Measured: 10948 collisions, 88 particles crossed (58 at the end by the scene's check); intact: 112
     collisions, 0 crossed."""
-    from rbcsed.bounceback import scene_leakage
+    from rbcsed.validation.bounceback_systems import scene_leakage
 
     spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"coupling": "bounceback"}})
     broken = scene_leakage(spec, packing=packing, correct_position=False, **KICK)
@@ -95,7 +95,7 @@ def test_no_leakage_over_1e5_steps_at_phi_045(np_ranks):
     """Issue 13, item 5.3: the demo's sedimentation scene at phi 0.45 with gravity, bounce-back on, in a 13 um box
     (11 cells): no fluid particle changes cell over 1e5 steps (winding number every 5000 steps). ~15 min per rank
     count on a loaded 2-core machine (benchmarks/leakage_long.py prints the same figures)."""
-    from rbcsed.bounceback import demo_leakage_spec, scene_leakage
+    from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage
 
     r = scene_leakage(demo_leakage_spec(13.0, 0.45, 100000, 5000), np_ranks=np_ranks, check_every=5000)
     assert r.status == "ok" and r.steps_done == 100000 and r.frames_checked == 21, r

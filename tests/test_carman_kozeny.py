@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.carman_kozeny import carman_kozeny_k_um2, fit_carman_kozeny, plot_fit, read_table
-from rbcsed.errors import ParameterError
+from rbcsed.models.carman_kozeny import carman_kozeny_k_um2, fit_carman_kozeny, plot_fit, read_table
+from rbcsed.core.errors import ParameterError
 
 PHI = np.array([0.15, 0.2, 0.25, 0.3, 0.35, 0.4])
 
@@ -87,7 +87,7 @@ def test_cli_and_plot(tmp_path, capsys):
 def test_phim_is_bounded_by_one_and_flagged():
     """k rising with phi (no pore closing, as in an under-resolved box) must not give phim >> 1: it is bounded to 1
     and flagged, so that nothing downstream reads it as a Carman-Kozeny dependence."""
-    from rbcsed.carman_kozeny import fit_carman_kozeny
+    from rbcsed.models.carman_kozeny import fit_carman_kozeny
 
     fit = fit_carman_kozeny([0.15, 0.25, 0.35, 0.45], [21.9, 18.7, 18.3, 29.8], [0.38, 0.37, 0.35, 0.30])
     assert fit.phim <= 1.0 and fit.phim_at_bound

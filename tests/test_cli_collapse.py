@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from rbcsed import collapse, esr_fit
+from rbcsed.models import collapse, esr_fit
 from rbcsed.cli import main
 
 CURVE = ["collapse", "curve", "--phi0", "0.45", "--phim", "0.86", "--gamma", "0.42", "--t0", "600"]

@@ -13,8 +13,8 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from rbcsed import collapse
-from rbcsed.errors import ParameterError
+from rbcsed.models import collapse
+from rbcsed.core.errors import ParameterError
 
 PHIM = [0.5, 0.86, 0.999999, 1.0]
 PHI0 = [1e-3, 0.05, 0.25, 0.45, 0.7, "phim-1e-6"]

@@ -1,4 +1,4 @@
-"""The fast path of rbcsed.collapse.solve (Hermite guess + one certified Newton step) on many time points.
+"""The fast path of rbcsed.models.collapse.solve (Hermite guess + one certified Newton step) on many time points.
 
 References: (1) the 50-digit mpmath root of the raw Suppl. Eq. S2/S3 from tests/test_collapse.py (independent of
 the solver's algebra); (2) the safeguarded solver of the same module (monotone Newton from proven bounds), which
@@ -12,7 +12,7 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from rbcsed import collapse
+from rbcsed.models import collapse
 from test_collapse import matrix_cases, random_draws, reference
 
 EPS = np.finfo(float).eps
@@ -106,7 +106,7 @@ def test_unsorted_and_shaped_input_gives_the_same_values():
 
 # --- the tolerance-driven path: solve(t, params, rtol=...) (quintic Hermite interpolant of exact node pairs) ---
 
-from rbcsed.errors import ParameterError  # noqa: E402
+from rbcsed.core.errors import ParameterError  # noqa: E402
 from test_collapse import OFFSETS_S  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""Fluid-membrane coupling validated on a simple cubic array of frozen membrane spheres (rbcsed.coupling_check)
+"""Fluid-membrane coupling validated on a simple cubic array of frozen membrane spheres (rbcsed.validation.coupling_shells)
 against Zick & Homsy (1982): the geometry and friction rules, and a coarse LAMMPS version of
 benchmarks/coupling_sphere_array.py (docs/fluid.md, "Fluid-membrane coupling, validated")."""
 
@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed.coupling_check import (SCENE_EXCLUSION_PER_SIGMA, hydrodynamic_radius_um, measure_shell, membrane_sphere,
+from rbcsed.validation.coupling_shells import (SCENE_EXCLUSION_PER_SIGMA, hydrodynamic_radius_um, measure_shell, membrane_sphere,
                                    shell_array, vertices_for_edge)
-from rbcsed.errors import ParameterError
-from rbcsed.fluid import (SLIP_LENGTH_PER_SPACING, WCA_SIGMA_PER_EDGE, coupling_parameters,
+from rbcsed.core.errors import ParameterError
+from rbcsed.components.fluid import (SLIP_LENGTH_PER_SPACING, WCA_SIGMA_PER_EDGE, coupling_parameters,
                           dpd_tangential_friction_integral_um3, plasma)
-from rbcsed.mesh import enclosed_volume
-from rbcsed.stokes_flow import zick_homsy_sc_k_over_a2
+from rbcsed.components.mesh import enclosed_volume
+from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
 
 def test_exclusion_matches_scene():
-    from rbcsed.scene.compose import FLUID_EXCLUSION_PER_SIGMA
+    from rbcsed.pipeline.scene.compose import FLUID_EXCLUSION_PER_SIGMA
 
     assert SCENE_EXCLUSION_PER_SIGMA == FLUID_EXCLUSION_PER_SIGMA
 
@@ -133,7 +133,7 @@ OFFSET_TOL_PER_SPACING = 0.15
 
 
 def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
-    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+    from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
     arr = bounceback_shell_array(0.125, 12, 1.1)
     r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
@@ -146,7 +146,7 @@ def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
 @pytest.mark.slow
 @pytest.mark.parametrize("phi, resolution", [(0.064, 16), (0.216, 12), (0.34, 12)])
 def test_bounceback_shell_arrays_slow(phi, resolution):
-    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+    from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
     arr = bounceback_shell_array(phi, resolution, 1.1)
     r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
@@ -159,7 +159,7 @@ def test_bounceback_without_friction_slips():
     """Bounce-back alone makes the membrane impermeable but, in a deterministic SPH fluid that barely moves at the
     wall, imposes no tangential stress (and SPH across the membrane drags the cytoplasm along): the check must see
     it (measured k/a^2 4.1x Zick & Homsy)."""
-    from rbcsed.coupling_check import bounceback_shell_array, measure_bounceback_shell
+    from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
     arr = bounceback_shell_array(0.125, 12, 1.1)
     r = measure_bounceback_shell(arr, relax_times=4.0, sample_times=0.5)
@@ -172,7 +172,7 @@ SLIP_TOL_PER_SPACING = 0.1
 
 
 def test_flat_membrane_slip_length():
-    from rbcsed.coupling_check import measure_flat_slip
+    from rbcsed.validation.coupling_shells import measure_flat_slip
 
     r = measure_flat_slip(6.0)
     assert abs(r.slip_per_spacing) <= SLIP_TOL_PER_SPACING, r
@@ -181,7 +181,7 @@ def test_flat_membrane_slip_length():
 
 def test_flat_membrane_weak_friction_slips():
     """A tenth of the rule's friction must show as slip beyond the bar (the test can fail)."""
-    from rbcsed.coupling_check import measure_flat_slip
+    from rbcsed.validation.coupling_shells import measure_flat_slip
 
     r = measure_flat_slip(6.0, gamma_factor=0.1)
     assert r.slip_per_spacing > SLIP_TOL_PER_SPACING, r

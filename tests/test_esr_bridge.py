@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rbcsed.esr_bridge import esr_mm, gamma_from_ck, predict_esr_table
+from rbcsed.models.esr_prediction import esr_mm, gamma_from_ck, predict_esr_table
 
 R_RBC_UM = 4.0
 A_PAPER_UM2 = R_RBC_UM**2 / 0.42  # 38.1 um^2
@@ -83,8 +83,8 @@ def test_cli_fit_esr(tmp_path, capsys):
 
 
 def test_reference_from_recording_fits():
-    from rbcsed.esr_bridge import reference_from_fits
-    from rbcsed.esr_fit import fit_recording, synthetic_recording
+    from rbcsed.models.esr_prediction import reference_from_fits
+    from rbcsed.models.esr_fit import fit_recording, synthetic_recording
 
     t_s, h_m = synthetic_recording(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0)  # the paper's values, noisy
     fit = fit_recording(t_s, h_m, phi0=0.45)

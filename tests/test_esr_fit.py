@@ -1,4 +1,4 @@
-"""Fitting ESR recordings with the collapse model (rbcsed.esr_fit).
+"""Fitting ESR recordings with the collapse model (rbcsed.models.esr_fit).
 
 Synthetic recordings are made from the model with the paper's parameters: gamma = 0.42, phim = 0.86 (Darras et
 al., Fig. 3a: "gamma = 0.42 +- 0.06 and phim = 0.86 +- 0.04 from the entire set of measurements"), phi0 = 0.45,
@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed import collapse, esr_fit
-from rbcsed.errors import ParameterError
+from rbcsed.models import collapse, esr_fit
+from rbcsed.core.errors import ParameterError
 
 TRUTH = {"gamma": 0.42, "phim": 0.86, "t0": 1200.0}
 PAPER = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0)

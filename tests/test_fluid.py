@@ -1,4 +1,4 @@
-"""Plasma parameters (rbcsed.fluid) and the rendered fluid / driving blocks.
+"""Plasma parameters (rbcsed.components.fluid) and the rendered fluid / driving blocks.
 
 References: plasma eta 1.2 mPa s (seed paper) and SG 1.0205 at 37 C (Trudnowski & Rico 1974, reference notes);
 Morris, Fox & Zhu (1997) sound-speed and timestep criteria; LAMMPS_NOTES: Morris fluid with a = 1 um, c0 = 10 um/us
@@ -9,8 +9,8 @@ import math
 
 import pytest
 
-from rbcsed.errors import ParameterError
-from rbcsed.fluid import (
+from rbcsed.core.errors import ParameterError
+from rbcsed.components.fluid import (
     artificial_sound_speed_um_per_us,
     kinematic_viscosity_um2_per_us,
     plasma,

@@ -1,14 +1,14 @@
-"""Fluid-membrane coupling block: rules of rbcsed.fluid.coupling_parameters and a LAMMPS smoke run of
+"""Fluid-membrane coupling block: rules of rbcsed.components.fluid.coupling_parameters and a LAMMPS smoke run of
 pair hybrid/overlay (fluid SPH + WCA + dpd/tstat), as the scene will write it (LAMMPS_NOTES: hybrid/overlay with
 these sub-styles works; dpd/tstat needs comm_modify vel yes). Impermeability with real membranes is measured with
-rbcsed.leakage in the cell scenes."""
+rbcsed.components.coupling in the cell scenes."""
 
 import math
 
 import pytest
 
-from rbcsed.errors import ParameterError
-from rbcsed.fluid import (SLIP_LENGTH_PER_SPACING, coupling_parameters, dpd_tangential_friction_integral_um3,
+from rbcsed.core.errors import ParameterError
+from rbcsed.components.fluid import (SLIP_LENGTH_PER_SPACING, coupling_parameters, dpd_tangential_friction_integral_um3,
                           lucy_kernel_gradient_over_r, plasma)
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
@@ -25,11 +25,11 @@ def test_lucy_gradient_matches_lammps_constant():
 def test_coupling_rules():
     f = plasma("morris", max_velocity_um_per_us=0.01)
     c = coupling_parameters(f, fluid_types="1", membrane_types="2*3", membrane_edge_um=0.8)
-    # sigma = 0.75 mean edge (rbcsed.fluid.WCA_SIGMA_PER_EDGE): the WCA range covers the longest triangles' centres
+    # sigma = 0.75 mean edge (rbcsed.components.fluid.WCA_SIGMA_PER_EDGE): the WCA range covers the longest triangles' centres
     assert c.wca_sigma_um == pytest.approx(0.6) and c.wca_cutoff_um == pytest.approx(0.6 * 2 ** (1 / 6))
     assert c.wca_cutoff_um > 1.32 * 0.8 / math.sqrt(3.0)
     assert c.wca_epsilon == pytest.approx(f.density_pg_per_um3 * f.sound_speed_um_per_us**2)
-    # default friction: the slip-length rule (rbcsed.coupling_check validation; tests/test_coupling_validation.py)
+    # default friction: the slip-length rule (rbcsed.validation.coupling_shells validation; tests/test_coupling_validation.py)
     n_v = 2.0 / (math.sqrt(3.0) * 0.8**2)
     lam = n_v * c.dpd_gamma * dpd_tangential_friction_integral_um3(0.6, 3.0)
     assert 1.2 / lam == pytest.approx(SLIP_LENGTH_PER_SPACING * 1.0)
@@ -165,9 +165,9 @@ def test_plugin_noslip_equals_lj_cut_plus_dpd_tstat(tmp_path, nprocs, part):
 
 
 def test_coupling_friction_timestep_limit():
-    """rbcsed.fluid.coupling_friction_rates_per_us against the closed forms of its two integrals, and the scene's
+    """rbcsed.components.fluid.coupling_friction_rates_per_us against the closed forms of its two integrals, and the scene's
     timestep taking that limit (the demo scene blew up at step 116 at the membrane guard 0.050 us without it)."""
-    from rbcsed.fluid import (COUPLING_STABILITY_FRACTION, coupling_friction_rates_per_us,
+    from rbcsed.components.fluid import (COUPLING_STABILITY_FRACTION, coupling_friction_rates_per_us,
                               coupling_timestep_limit_us)
 
     f = plasma("morris", max_velocity_um_per_us=0.01)
@@ -193,11 +193,11 @@ def test_coupling_friction_timestep_limit():
 
 
 def test_scene_timestep_respects_the_coupling_limit():
-    from rbcsed.scene.compose import choose_timestep
-    from rbcsed.scene.spec import SceneSpec
-    from rbcsed.membrane import membrane_coefficients
-    from rbcsed.scene.cellshape import cell_template
-    from rbcsed.scene.compose import CELL_DENSITY_PG_PER_UM3, membrane_moduli, plasma_parameters
+    from rbcsed.pipeline.scene.compose import choose_timestep
+    from rbcsed.pipeline.scene.spec import SceneSpec
+    from rbcsed.components.membrane import membrane_coefficients
+    from rbcsed.components.cellshape import cell_template
+    from rbcsed.pipeline.scene.compose import CELL_DENSITY_PG_PER_UM3, membrane_moduli, plasma_parameters
 
     spec = SceneSpec.from_dict({"kind": "sedimentation", "box": {"L_um": 20.0, "phi": 0.3},
                                 "cells": {"vertices_per_cell": 162}, "fluid": {"kind": "morris"},

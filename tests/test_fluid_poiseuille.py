@@ -12,9 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from rbcsed import poiseuille
-
-
+from rbcsed.validation import poiseuille
 def test_profile_shape_and_acceleration():
     L = 20.0
     z = np.array([0.0, 5.0, 10.0, 15.0, 20.0])

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from rbcsed.errors import ParameterError, SimulationFailed, check_range
+from rbcsed.core.errors import ParameterError, SimulationFailed, check_range
 from rbcsed.lammps.env import import_lammps
 from rbcsed.lammps.run import diagnose, run_lammps
 

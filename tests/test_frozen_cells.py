@@ -1,4 +1,4 @@
-"""rbcsed.frozen_cells (issue 13 item 4) and the lbmpy reference rbcsed.lbm_reference (item 5.2), fast parts.
+"""rbcsed.validation.frozen_cells (issue 13 item 4) and the lbmpy reference rbcsed.validation.lbm_reference (item 5.2), fast parts.
 
 - Bad meshes are refused before any run, with a reason naming the cell: open, inconsistently oriented,
   self-intersecting, overlapping or nested cells, a cell larger than the box; bad box / axis / spacing values.
@@ -7,7 +7,7 @@
 - The voxeliser (winding number) gives the mesh volume fraction to 1e-3 at 0.25 um voxels.
 - The lattice-Boltzmann reference: one sphere in a periodic cube (SC array) against Zick & Homsy (1982, J. Fluid
   Mech. 115:13, Table 2), within 6 % at a = 7.4 voxels (the staircase surface; measured -4.2 %), and plane
-  Poiseuille flow between voxel walls exact to 1e-6 at two omegas (the velocity readout, rbcsed.lbm_reference).
+  Poiseuille flow between voxel walls exact to 1e-6 at two omegas (the velocity readout, rbcsed.validation.lbm_reference).
 The SPH-against-LBM bar itself is the slow test tests/test_frozen_cells_slow.py.
 """
 
@@ -19,10 +19,10 @@ import shlex
 import numpy as np
 import pytest
 
-from rbcsed import frozen_cells as fc
+from rbcsed.validation import frozen_cells as fc
 from rbcsed.cli import main
-from rbcsed.errors import ParameterError
-from rbcsed.scene.cellshape import cell_template
+from rbcsed.core.errors import ParameterError
+from rbcsed.components.cellshape import cell_template
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def test_cli_refuses_missing_and_unknown_files(tmp_path, capsys):
 
 
 def test_voxel_fraction_equals_mesh_fraction():
-    from rbcsed.lbm_reference import voxelise
+    from rbcsed.validation.lbm_reference import voxelise
 
     cells = fc.random_configuration(0.2, 12.0, seed=7)
     solid = voxelise(cells, (48, 48, 48))
@@ -143,8 +143,8 @@ def test_voxel_fraction_equals_mesh_fraction():
 
 
 def test_lbm_sphere_array_against_zick_homsy():
-    from rbcsed.lbm_reference import solve, sphere_mask
-    from rbcsed.stokes_flow import zick_homsy_sc_k_over_a2
+    from rbcsed.validation.lbm_reference import solve, sphere_mask
+    from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
     n, a = 24, 7.4
     res = solve(sphere_mask(n, a), rel_tol=1e-6)
@@ -159,9 +159,9 @@ def test_lbm_plane_poiseuille_is_exact(width, omega):
     """Force-driven flow between voxel walls (a fluid slab of ``width`` voxels in a period of width + 3): TRT with
     Lambda = 3/16 and halfway bounce-back gives the parabola u = f x (W - x) / (2 nu) at the nodes x = j + 1/2 exactly,
     for every omega (Ginzburg, Verhaeghe & d'Humieres 2008), so k_lattice = (W^3 / 12 + W / 24) / N (the node sum).
-    Reading lbmpy's velocity getter without subtracting the force (rbcsed.lbm_reference docstring) gave 1 + 2.5 / W^2
+    Reading lbmpy's velocity getter without subtracting the force (rbcsed.validation.lbm_reference docstring) gave 1 + 2.5 / W^2
     of that at omega 1 and 1 + 5.2 / W^2 at omega 0.6."""
-    from rbcsed.lbm_reference import solve
+    from rbcsed.validation.lbm_reference import solve
 
     period = width + 3
     solid = np.zeros((period, 4, 4), dtype=bool)

@@ -1,9 +1,9 @@
 """The issue-13 item 5.2 bar (slow): k of ``rbcsed permeability frozen-cells`` (SPH with the scenes' bounce-back
 coupling, dx = 1 um, the default drive ``frozen_cells.DEFAULT_REYNOLDS``) within 10 % of the lattice-Boltzmann k of
-the same frozen geometry (rbcsed.lbm_reference at its two finest voxel sizes), on Evans-Fung cells (162 vertices) at
+the same frozen geometry (rbcsed.validation.lbm_reference at its two finest voxel sizes), on Evans-Fung cells (162 vertices) at
 random positions and orientations in a 16 um box: random sequential addition at phi 0.15-0.24
-(rbcsed.frozen_cells.random_configuration) and the scenes' packer at phi 0.30-0.45
-(rbcsed.frozen_cells.packed_configuration), and the last frame of the demo's phi 0.45 sedimentation scene.
+(rbcsed.validation.frozen_cells.random_configuration) and the scenes' packer at phi 0.30-0.45
+(rbcsed.validation.frozen_cells.packed_configuration), and the last frame of the demo's phi 0.45 sedimentation scene.
 
 "Converged in grid spacing" is a number here: the reference changes by at most ``REFERENCE_CONVERGED_REL`` between
 its two voxel sizes (measured 0.0-1.9 %), and the bar is taken against the finer one. The SPH run must also be
@@ -20,9 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from rbcsed import frozen_cells as fc
-from rbcsed import lbm_reference as lb
-
+from rbcsed.validation import frozen_cells as fc
+from rbcsed.validation import lbm_reference as lb
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ winding number of a closed outward-oriented mesh is 1 inside and 0 outside (Jaco
 import numpy as np
 import pytest
 
-from rbcsed.leakage import (
+from rbcsed.components.coupling import (
     count_near_membranes,
     inside_any_cell,
     inside_closed_surface,

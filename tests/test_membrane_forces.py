@@ -1,5 +1,5 @@
 """Verification of the membrane plugin: energies equal the analytic formulas of Fedosov 2010 (Biophys. J.
-98:2215, Eqs. 2-7, implemented in numpy in rbcsed.membrane), forces equal -grad E by central finite differences
+98:2215, Eqs. 2-7, implemented in numpy in rbcsed.components.membrane), forces equal -grad E by central finite differences
 (relative <= 1e-6 of the largest force), and the virial equals sum_i x_i f_i, term by term.
 """
 
@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from rbcsed.lammps.env import import_lammps
-from rbcsed.membrane import (
+from rbcsed.components.membrane import (
     MembraneModuli,
     area_volume_energy,
     bending_energy,
     membrane_coefficients,
     wlcpow_energy,
 )
-from rbcsed.mesh import biconcave_mesh
-from rbcsed.stretch import write_cell_input
+from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.validation.stretch import write_cell_input
 
 TERMS = ("bond", "bending", "area_global", "area_local", "volume")
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from rbcsed.lammps.run import run_lammps
-from rbcsed.membrane import MembraneModuli, membrane_coefficients
-from rbcsed.mesh import biconcave_mesh
-from rbcsed.stretch import write_cell_input
+from rbcsed.components.membrane import MembraneModuli, membrane_coefficients
+from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.validation.stretch import write_cell_input
 
 BODY = """atom_modify sort 0 0.0
 thermo_style custom step pe ebond edihed f_rbc_av f_rbc_av[4] f_rbc_av[5] press

@@ -1,6 +1,6 @@
 """Stability of the membrane model at the timestep guard, clear failures beyond it, and a thermal cell at rest.
 
-The guard (rbcsed.membrane.membrane_timestep_guard_us) bounds the stiffest mode by Gershgorin sums of the
+The guard (rbcsed.components.membrane.membrane_timestep_guard_us) bounds the stiffest mode by Gershgorin sums of the
 Hessian; velocity Verlet is stable for omega dt < 2 and the guard uses dt = 0.5 / omega_max.
 """
 
@@ -9,17 +9,17 @@ import re
 import numpy as np
 import pytest
 
-from rbcsed.errors import ParameterError, SimulationFailed
+from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.lammps.run import run_lammps
-from rbcsed.membrane import (
+from rbcsed.components.membrane import (
     MembraneModuli,
     check_timestep,
     membrane_coefficients,
     membrane_stiffest_frequency_per_us,
     membrane_timestep_guard_us,
 )
-from rbcsed.mesh import biconcave_mesh
-from rbcsed.stretch import diameters_um, read_dump_positions, shape_rmsd_um, write_cell_input
+from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.validation.stretch import diameters_um, read_dump_positions, shape_rmsd_um, write_cell_input
 
 MASS_PG = 0.2
 BLOWUP_CAUSES = {"bond_max_extension", "lost_atoms", "area_volume_drift", "nan", "bond_atoms_missing",

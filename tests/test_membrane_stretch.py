@@ -1,4 +1,4 @@
-"""Optical-tweezers stretching (rbcsed.stretch) against Mills et al. 2004 (Mech. Chem. Biosyst. 1:169, Fig. 8;
+"""Optical-tweezers stretching (rbcsed.validation.stretch) against Mills et al. 2004 (Mech. Chem. Biosyst. 1:169, Fig. 8;
 tests/data/mills_2004_stretching.csv), coarse version for the default suite: Nv = 100, three forces.
 
 The full curve at ~500 and ~2000 vertices is benchmarks/stretch_resolution.py. Measured with the default
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from rbcsed.cli import main
-from rbcsed.errors import ParameterError, SimulationFailed
-from rbcsed.membrane import MembraneModuli
-from rbcsed.mesh import biconcave_mesh, enclosed_volume, surface_area
-from rbcsed.stretch import (
+from rbcsed.core.errors import ParameterError, SimulationFailed
+from rbcsed.components.membrane import MembraneModuli
+from rbcsed.components.mesh import biconcave_mesh, enclosed_volume, surface_area
+from rbcsed.validation.stretch import (
     MIN_FORCE_TOL_PN,
     contact_patches,
     minimization_stats,

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed.errors import ParameterError
+from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.run import run_lammps
-from rbcsed.membrane import MembraneModuli, membrane_coefficients, membrane_timestep_guard_us, viscous_gammas
-from rbcsed.mesh import biconcave_mesh
-from rbcsed.stretch import write_cell_input
+from rbcsed.components.membrane import MembraneModuli, membrane_coefficients, membrane_timestep_guard_us, viscous_gammas
+from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.validation.stretch import write_cell_input
 from test_membrane_stability import thermo_rows  # the thermo-table parser of the sibling test module
 
 

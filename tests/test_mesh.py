@@ -1,4 +1,4 @@
-"""The Evans-Fung triangulation (rbcsed.mesh): closed, oriented, near-uniform, with the reference A and V.
+"""The Evans-Fung triangulation (rbcsed.components.mesh): closed, oriented, near-uniform, with the reference A and V.
 
 Reference: Evans & Fung 1972 shape, integrated A = 134.1 um^2, V = 94.1 um^3 (project reference README).
 A polyhedron inscribed in the smooth surface has slightly less area/volume, converging as O(l^2).
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rbcsed.cli import main
-from rbcsed.errors import ParameterError
-from rbcsed.mesh import biconcave_mesh, dihedrals, edges_of, enclosed_volume, fibonacci_sphere, surface_area
+from rbcsed.core.errors import ParameterError
+from rbcsed.components.mesh import biconcave_mesh, dihedrals, edges_of, enclosed_volume, fibonacci_sphere, surface_area
 
 AREA_UM2 = 134.1
 VOLUME_UM3 = 94.1
@@ -65,7 +65,7 @@ def test_sphere_geometry_helpers():
     from scipy.spatial import ConvexHull
 
     p = fibonacci_sphere(2000)
-    from rbcsed.mesh import orient_outward
+    from rbcsed.components.mesh import orient_outward
 
     t = orient_outward(p, ConvexHull(p).simplices)
     assert surface_area(p, t) == pytest.approx(4 * np.pi, rel=2e-3)

@@ -1,4 +1,4 @@
-"""The report's comparison with the paper's statements (rbcsed.paper_comparison): each verdict on constructed
+"""The report's comparison with the paper's statements (rbcsed.pipeline.paper_comparison): each verdict on constructed
 tables whose answer is known, including the ones that must come out "does not agree" or "not tested"."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import json
 import pandas as pd
 import pytest
 
-from rbcsed import paper_comparison as pc
-from rbcsed.config import sweep_points
+from rbcsed.pipeline import paper_comparison as pc
+from rbcsed.pipeline.config import sweep_points
 
 
 def table(p_sed, p_eq, f2f=None):
@@ -88,7 +88,7 @@ def test_permeability_pairs_match_phi_and_seed_only():
 
 
 def test_report_table_reads_runs_and_box(tmp_path):
-    from rbcsed.report import paper_comparison_table
+    from rbcsed.pipeline.report import paper_comparison_table
 
     files = []
     for kind in ("sedimentation", "equilibrium"):

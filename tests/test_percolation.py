@@ -9,8 +9,8 @@ one cell merge when the box is doubled along that axis; Stauffer & Aharony, "Int
 import numpy as np
 import pytest
 
-from rbcsed.analysis.percolation import wrapping
-from rbcsed.errors import ParameterError
+from rbcsed.pipeline.analysis.percolation import wrapping
+from rbcsed.core.errors import ParameterError
 
 
 def chain(n, spacing, direction, start=(0.5, 0.5, 0.5)):
@@ -176,7 +176,7 @@ def test_random_clusters_match_brute_force(seed):
 
 
 def test_grid_and_kdtree_paths_agree():
-    from rbcsed.analysis import percolation as P
+    from rbcsed.pipeline.analysis import percolation as P
 
     rng = np.random.default_rng(5)
     L = np.array([20.0, 20.0, 20.0])

@@ -1,4 +1,4 @@
-"""Permeability measurement (rbcsed.permeability): Darcy conventions, geometry, and fast coarse LAMMPS runs.
+"""Permeability measurement (rbcsed.validation.sphere_arrays): Darcy conventions, geometry, and fast coarse LAMMPS runs.
 
 References: Zick & Homsy (1982) Table 2 (src/rbcsed/data/zick_homsy_1982_sc.csv); van der Hoef et al. (2005) fit;
 planar Poiseuille flow (exact); the seed paper's k = (1 - phi) v eta / (dP/dz) (Darras et al., Fig. 3b).
@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed import permeability as pm
-from rbcsed.errors import ParameterError
+from rbcsed.validation import sphere_arrays as pm
+from rbcsed.core.errors import ParameterError
 
 
 def test_darcy_convention_uniform_drive():
@@ -137,7 +137,7 @@ def test_free_sound_speed_costs_no_timestep():
 
 def test_random_packing_is_an_equilibrium_hard_sphere_configuration():
     """The push-apart start leaves every pushed pair at contact (clusters, open channels: k 13-16 % above van der
-    Hoef at every phi, docs/fluid.md); the Metropolis sweeps of rbcsed.permeability.hard_sphere_sweeps remove that:
+    Hoef at every phi, docs/fluid.md); the Metropolis sweeps of rbcsed.validation.sphere_arrays.hard_sphere_sweeps remove that:
     no overlaps, and at phi 0.2 the pair-distance histogram near contact matches the equilibrium contact value
     g(sigma) of Carnahan-Starling, (1 - phi/2) / (1 - phi)^3 = 1.76, within the sampling noise."""
     phi, n = 0.2, 16

@@ -1,7 +1,7 @@
 """Validations 2 and 3 (coarse, default suite), the linear-regime check and the run-length rule, with LAMMPS runs.
 
 References: Zick & Homsy (1982) Table 2 (SC arrays) and the van der Hoef et al. (2005) fit (random arrays), via
-rbcsed.stokes_flow. The full-resolution figures are benchmarks (benchmarks/permeability_resolution.py: bar 5 % at the
+rbcsed.validation.stokes_flow. The full-resolution figures are benchmarks (benchmarks/permeability_resolution.py: bar 5 % at the
 finest resolution; benchmarks/permeability_random.py: bar 10 %). At the coarse resolution used here (16 spacings
 per box, sphere radius 4.9 spacings) benchmarks/permeability_resolution.py measured +1.1 % at phi = 0.125; the
 stated tolerance is 5 %.
@@ -14,9 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from rbcsed import permeability as pm
-
-
+from rbcsed.validation import sphere_arrays as pm
 def test_sc_array_coarse_within_5_percent_of_zick_homsy_via_cli():
     out = subprocess.run([sys.executable, "-m", "rbcsed.cli", "permeability", "sphere-array", "--lattice", "sc",
                           "--phi", "0.125", "--resolution", "16", "--json"], capture_output=True, text=True, check=True)
@@ -26,7 +24,7 @@ def test_sc_array_coarse_within_5_percent_of_zick_homsy_via_cli():
     assert d["k_over_a2_err"] < 0.01 * d["k_over_a2"]  # deterministic fluid: tiny statistical error
     assert d["reynolds"] < 0.1 and d["mach"] <= 0.1
     assert abs(d["drift_rel"]) < 0.01  # steady state reached
-    # the run-length rule (rbcsed.permeability.run_length_us) relaxed it before the sampling window began
+    # the run-length rule (rbcsed.validation.sphere_arrays.run_length_us) relaxed it before the sampling window began
     assert d["settle_time_us"] < d["run_us"] - d["relaxation_time_us"], d
 
 
@@ -40,7 +38,7 @@ def test_linear_regime_half_force_coarse():
 
 
 def test_sc_array_same_k_along_every_axis():
-    # cubic symmetry: the permuted geometry (rbcsed.permeability.along_axis) must give the same k along x, y, z;
+    # cubic symmetry: the permuted geometry (rbcsed.validation.sphere_arrays.along_axis) must give the same k along x, y, z;
     # a wrong permutation (e.g. of sites without the solid mask) would break the sphere and change k by far more
     arr = pm.sc_array(0.216, 12)
     ks = [pm.measure(arr, flow_axis=ax).k_over_a2 for ax in pm.FLOW_AXES]

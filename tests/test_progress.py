@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from rbcsed.scene.progress import LOG_EVERY_S, Progress, last_step
+from rbcsed.pipeline.scene.progress import LOG_EVERY_S, Progress, last_step
 
 
 class Clock:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from rbcsed.report import (drift_cell, percolation_markdown_frame, percolation_table, permeability_markdown_frame,
+from rbcsed.pipeline.report import (drift_cell, percolation_markdown_frame, percolation_table, permeability_markdown_frame,
                            permeability_table, write_index)
 
 

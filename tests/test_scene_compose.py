@@ -8,11 +8,11 @@ import warnings
 import numpy as np
 import pytest
 
-from rbcsed.errors import ParameterError
-from rbcsed.scene.compose import TOPOLOGY_ATOM_STYLE, compose
-from rbcsed.scene.packing import pack
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.scene.compose import TOPOLOGY_ATOM_STYLE, compose
+from rbcsed.pipeline.scene.packing import pack
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, "seed": 3,
         "run": {"n_steps": 200, "pack_steps": 1000},

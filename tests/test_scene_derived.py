@@ -4,7 +4,7 @@ volume flux.
 
 References: the drive F = N_cells A drho g V_cell (Darras et al. 2022, Eq. 2) from the spec's numbers, the plasma
 volume from the data file's own atom count and mass, phi from the unwrapped vertices of the data file (divergence
-theorem), all computed here independently of rbcsed.scene.derived; the flux of a plasma moving rigidly at v0
+theorem), all computed here independently of rbcsed.pipeline.scene.derived; the flux of a plasma moving rigidly at v0
 relative to cells at w is exactly V_plasma (v0 - w) / V_box at step 0 (every density is rho0)."""
 
 import dataclasses
@@ -14,12 +14,12 @@ import re
 import numpy as np
 import pytest
 
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.compose import compose
-from rbcsed.scene.derived import SceneDerived
-from rbcsed.scene.packing import pack
-from rbcsed.scene.run import load_resolved, permeability_metadata
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.derived import SceneDerived
+from rbcsed.pipeline.scene.packing import pack
+from rbcsed.pipeline.scene.run import load_resolved, permeability_metadata
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, "seed": 3,
         "run": {"n_steps": 200, "pack_steps": 1000}, "kind": "sedimentation",
@@ -106,7 +106,7 @@ def test_k_of_a_known_plasma_flux(packing, tmp_path):
     """The scene's own output: the plasma moved rigidly at v0 = 0.02 um/us, the cells at w = -0.005 um/us; at step 0
     (every density rho0, nothing integrated yet) v_usup_z must be V_plasma (v0 - w) / V_box, and the analysis then
     gives k = U eta / G with the scene's G."""
-    from rbcsed.analysis.permeability import permeability_from_series, read_ave_time
+    from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time
     from rbcsed.lammps.run import run_lammps
 
     scene = compose(SceneSpec.from_dict(BASE), packing=packing)

@@ -5,10 +5,10 @@ a short run of each (200 steps) is the test."""
 import pytest
 
 from rbcsed.lammps.run import _CAUSES
-from rbcsed.scene.compose import compose
-from rbcsed.scene.health import HALT_CAUSES
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.health import HALT_CAUSES
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"kind": "equilibrium", "seed": 21, "box": {"L_um": 13.0, "phi": 0.25}, "cells": {"vertices_per_cell": 162},
         "run": {"n_steps": 200, "pack_steps": 1500},
@@ -18,7 +18,7 @@ SEDIMENTATION = {"kind": "sedimentation", "fluid": {"kind": "morris"}, "box": {"
                  "gravity": {"enabled": True, "amplification": 1e4}}
 
 EXTREMES = {
-    # hematocrit at the top of the range: rigid compression, then deformable compression (rbcsed.scene.packing)
+    # hematocrit at the top of the range: rigid compression, then deformable compression (rbcsed.pipeline.scene.packing)
     # (the softer economides2021 membrane needs the slower compression: 1500 steps left 4-5 vertices inside others)
     "phi_0.55": {"box": {"L_um": 12.0, "phi": 0.55}, "run": {"pack_steps": 3000}},
     "epsilon_10kBT": {"attraction": {"epsilon_kBT": 10.0}},

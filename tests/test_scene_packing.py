@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rbcsed.scene.cellshape import cell_template, mean_edge_um
-from rbcsed.scene.packing import Packing, count_overlaps, min_membrane_distance_um, pack
+from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.scene.packing import Packing, count_overlaps, min_membrane_distance_um, pack
 
 
 @pytest.fixture(scope="module")

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from rbcsed.lammps.run import _CAUSES
-from rbcsed.scene.compose import TOPOLOGY_ATOM_STYLE, compose
-from rbcsed.scene.health import HALT_CAUSES
-from rbcsed.scene.run import run_scene
-from rbcsed.scene.spec import SceneSpec, dump_spec
+from rbcsed.pipeline.scene.compose import TOPOLOGY_ATOM_STYLE, compose
+from rbcsed.pipeline.scene.health import HALT_CAUSES
+from rbcsed.pipeline.scene.run import run_scene
+from rbcsed.pipeline.scene.spec import SceneSpec, dump_spec
 
 TINY = {"kind": "equilibrium", "seed": 11, "box": {"L_um": 13.0, "phi": 0.15}, "cells": {"vertices_per_cell": 162},
         "run": {"n_steps": 300, "pack_steps": 1000},
@@ -58,7 +58,7 @@ def test_tiny_scene_runs_healthy_and_check_passes(rendered):
     rec = json.loads(res.stdout)
     assert rec["healthy"] and rec["status"] == "ok"
     assert rec["dt_limited_by"] == "membrane_guard" and rec["dt_us"] > 0
-    # bars of the health record (rbcsed.scene.health): area/volume within 5 % of rest, no NaN; bonds below lmax
+    # bars of the health record (rbcsed.pipeline.scene.health): area/volume within 5 % of rest, no NaN; bonds below lmax
     assert rec["area_drift_max"] < 0.05 and rec["volume_drift_max"] < 0.05
     assert max(map(abs, rec["volume_drift_per_cell"])) < 0.05
     assert not rec["nan_or_lost_atoms"] and rec["max_bond_over_lmax"] < 0.97

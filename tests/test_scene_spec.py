@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
-from rbcsed.errors import ParameterError
-from rbcsed.scene.spec import (SceneSpec, box_edge_for, cell_count, dump_spec, from_workflow_config, load_spec)
+from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.scene.spec import (SceneSpec, box_edge_for, cell_count, dump_spec, from_workflow_config, load_spec)
 
 
 def test_defaults_validate_and_round_trip(tmp_path):

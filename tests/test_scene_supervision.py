@@ -13,8 +13,8 @@ import pytest
 
 from rbcsed.cli import main
 from rbcsed.lammps.run import descendants
-from rbcsed.scene.compose import compose
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 from test_scene_run import TINY, _assert_complete
 

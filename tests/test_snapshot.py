@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from cells import scene, template
-from rbcsed.analysis.snapshot import LARGEST_COLOUR, box_edges, triangles_from_bonds
-from rbcsed.analysis.universe import write_scene
+from rbcsed.pipeline.analysis.snapshot import LARGEST_COLOUR, box_edges, triangles_from_bonds
+from rbcsed.pipeline.analysis.universe import write_scene
 
 L = 20.0
 RENDER_BOUND_S = 10.0
@@ -89,7 +89,7 @@ def test_snapshot_errors_name_the_parameter(tmp_path):
 
 @pytest.mark.parametrize("frame", [0, -1])
 def test_render_frame_function(tmp_path, frame):
-    from rbcsed.analysis.snapshot import render_snapshot
+    from rbcsed.pipeline.analysis.snapshot import render_snapshot
 
     data, dcd = demo_frame(tmp_path)
     doc = render_snapshot(data, dcd, tmp_path / "s.png", frame=frame, cutoff_um=1.2, size_in=3, dpi=60)

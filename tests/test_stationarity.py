@@ -1,4 +1,4 @@
-"""Half-window drift and its standard error (rbcsed.stats.half_drift), the systematic error k takes from it, and the
+"""Half-window drift and its standard error (rbcsed.core.stats.half_drift), the systematic error k takes from it, and the
 stationarity block of the percolation analysis.
 
 References: an AR(1) series x_t = a x_{t-1} + e_t is stationary with tau_int = (1 + a) / (2 (1 - a)) (Sokal
@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed.analysis.percolation import Percolation
-from rbcsed.analysis.universe import open_scene, write_scene
-from rbcsed.stats import drift_systematic_error, half_drift, mean_stderr
+from rbcsed.pipeline.analysis.percolation import Percolation
+from rbcsed.pipeline.analysis.universe import open_scene, write_scene
+from rbcsed.core.stats import drift_systematic_error, half_drift, mean_stderr
 
 
 def ar1(n, a, sigma, seed):

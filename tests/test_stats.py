@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rbcsed.stats import binomial_interval, block_average, effective_sample_size, integrated_autocorrelation_time
+from rbcsed.core.stats import binomial_interval, block_average, effective_sample_size, integrated_autocorrelation_time
 
 
 def ar1(n, a, seed):

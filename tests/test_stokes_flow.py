@@ -1,4 +1,4 @@
-"""Reference laws of Stokes flow through sphere arrays (rbcsed.stokes_flow).
+"""Reference laws of Stokes flow through sphere arrays (rbcsed.validation.stokes_flow).
 
 References: Zick & Homsy (1982) J. Fluid Mech. 115:13, Table 2 (tests/data copy: src/rbcsed/data/
 zick_homsy_1982_sc.csv); Hasimoto (1959) / Sangani & Acrivos (1982) dilute SC series; van der Hoef, Beetstra &
@@ -10,8 +10,8 @@ import math
 
 import pytest
 
-from rbcsed.errors import ParameterError
-from rbcsed.stokes_flow import (
+from rbcsed.core.errors import ParameterError
+from rbcsed.validation.stokes_flow import (
     carman_kozeny_k_over_a2,
     drag_from_k_over_a2,
     hasimoto_sc_drag,

@@ -1,5 +1,5 @@
-"""Structural observables on constructed configurations with known answers (rbcsed.analysis.structure, through
-rbcsed.analysis.percolation.wrapping and the Percolation analysis class).
+"""Structural observables on constructed configurations with known answers (rbcsed.pipeline.analysis.structure, through
+rbcsed.pipeline.analysis.percolation.wrapping and the Percolation analysis class).
 
 References: the geometry of the constructions. Evans-Fung cells (tests/cells.py: diameter 7.79 um, rim thickness
 2.57 um) stacked along their common axis 2.9 um apart leave a 0.33 um gap at the rim (< cutoff 1.2 um): one contact,
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from cells import scene, template_extent
-from rbcsed.analysis.percolation import Percolation, wrapping
-from rbcsed.analysis.structure import (centres_and_axes, cluster_size_fractions, rms_displacement_series_um,
+from rbcsed.pipeline.analysis.percolation import Percolation, wrapping
+from rbcsed.pipeline.analysis.structure import (centres_and_axes, cluster_size_fractions, rms_displacement_series_um,
                                        unwrapped_centres, weight_average_cluster_size)
-from rbcsed.analysis.universe import open_scene, write_scene
+from rbcsed.pipeline.analysis.universe import open_scene, write_scene
 
 L = 20.0
 CUTOFF = 1.2
@@ -121,7 +121,7 @@ def test_percolation_class_reports_structure_and_displacement(tmp_path):
 
 
 def test_structure_difference_in_standard_errors():
-    from rbcsed.analysis.structure import structure_difference
+    from rbcsed.pipeline.analysis.structure import structure_difference
 
     a = {"mean_contacts": 1.0, "mean_contacts_err": 0.03, "face_to_face_fraction": 0.1,
          "face_to_face_fraction_err": 0.02}

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed import units
-from rbcsed.errors import ParameterError
-from rbcsed.scene import timescales as T
-from rbcsed.scene.spec import SceneSpec
+from rbcsed.core import units
+from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.scene import timescales as T
+from rbcsed.pipeline.scene.spec import SceneSpec
 
 
 def test_membrane_relaxation_time_of_the_scene_membrane():
@@ -59,7 +59,7 @@ def test_steps_for_duration_rounds_up_to_the_output_interval():
 
 
 def test_face_to_face_attraction_is_linear_in_epsilon_and_vanishes_beyond_the_cutoff():
-    from rbcsed.scene.cellshape import cell_template
+    from rbcsed.components.cellshape import cell_template
 
     x = cell_template(162).vertices_um
     kw = dict(r0_um=0.3, width_um=0.5, cutoff_um=1.2, contact_cutoff_um=0.83)
@@ -88,7 +88,7 @@ def test_run_spec_takes_a_duration_or_a_step_count_not_both():
 
 @pytest.fixture(scope="module")
 def tiny_scenes():
-    from rbcsed.scene.compose import compose
+    from rbcsed.pipeline.scene.compose import compose
 
     return {S: compose(_spec(fluid={"time_mapping_S": S}, run={"duration_tau": 0.05})) for S in (1.0, 4.0)}
 
@@ -117,7 +117,7 @@ def test_time_scales_in_the_scene_and_the_step_count_from_the_duration(tiny_scen
 
 
 def test_equilibrium_time_scales_count_in_cell_motion_times():
-    from rbcsed.scene.compose import compose
+    from rbcsed.pipeline.scene.compose import compose
 
     spec = SceneSpec.from_dict({"kind": "equilibrium", "box": {"L_um": 12.0, "phi": 0.15},
                                 "cells": {"vertices_per_cell": 100}, "run": {"pack_steps": 200, "duration_tau": 0.01},
@@ -135,7 +135,7 @@ def test_equilibrium_time_scales_count_in_cell_motion_times():
 
 
 def test_the_scene_refuses_a_time_mapping_beyond_its_guard():
-    from rbcsed.scene.compose import compose
+    from rbcsed.pipeline.scene.compose import compose
 
     with pytest.raises(ParameterError, match="fluid.time_mapping_S"):
         compose(_spec(fluid={"time_mapping_S": 8.0}))
@@ -145,10 +145,10 @@ def test_the_scene_refuses_a_time_mapping_beyond_its_guard():
 def test_time_mapping_leaves_k_and_the_trajectory_unchanged(tmp_path):
     """The same tiny sedimentation scene at S = 2 and S = 4 over the same physical time (~4 mapped inertial times of
     S = 4): k over the second half and the cells' final centres agree (the Stokes invariance)."""
-    from rbcsed.analysis.permeability import permeability_from_run
-    from rbcsed.scene.compose import compose
-    from rbcsed.scene.packing import _read_final_dump
-    from rbcsed.scene.run import run_scene
+    from rbcsed.pipeline.analysis.permeability import permeability_from_run
+    from rbcsed.pipeline.scene.compose import compose
+    from rbcsed.pipeline.scene.packing import _read_final_dump
+    from rbcsed.pipeline.scene.run import run_scene
 
     results = {}
     for S in (2.0, 4.0):
@@ -175,22 +175,22 @@ def test_time_mapping_leaves_k_and_the_trajectory_unchanged(tmp_path):
 
 
 def test_start_from_an_equilibrium_scene_checks_the_spec(tmp_path):
-    from rbcsed.scene.cellshape import cell_template
-    from rbcsed.scene.packing import packing_from_scene
+    from rbcsed.components.cellshape import cell_template
+    from rbcsed.pipeline.scene.packing import packing_from_scene
 
     with pytest.raises(ParameterError, match="--start-from"):
         packing_from_scene(tmp_path, _spec(), cell_template(100))
 
 
 def test_the_scene_volume_penalty_lengthens_the_step_and_leaves_k_and_the_trajectory_unchanged(tmp_path):
-    """cells.volume_modulus_Pa (rbcsed.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa) against F-BJ's 50 kPa: the same
+    """cells.volume_modulus_Pa (rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa) against F-BJ's 50 kPa: the same
     tiny sedimentation scene from the same packing over the same physical time. The softer penalty's breathing mode
     no longer sets the membrane guard (the step is >= 2x longer), and k over the second half, the cells' final centres
     and their volumes agree: kv holds the volume, and nothing else changes."""
-    from rbcsed.analysis.permeability import permeability_from_run
-    from rbcsed.scene.compose import compose
-    from rbcsed.scene.packing import _read_final_dump
-    from rbcsed.scene.run import run_scene
+    from rbcsed.pipeline.analysis.permeability import permeability_from_run
+    from rbcsed.pipeline.scene.compose import compose
+    from rbcsed.pipeline.scene.packing import _read_final_dump
+    from rbcsed.pipeline.scene.run import run_scene
 
     packing = compose(_spec(box={"phi": 0.25})).packing
     results = {}

@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rbcsed.config import load_config, load_yaml, resolve_config
-from rbcsed.errors import ParameterError
+from rbcsed.pipeline.config import load_config, load_yaml, resolve_config
+from rbcsed.core.errors import ParameterError
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = Path(sys.executable).with_name("snakemake")
@@ -179,8 +179,8 @@ def _write(path: Path, data) -> Path:
 
 
 def test_percolation_table_pools_seeds_with_wilson_interval(tmp_path):
-    from rbcsed.report import percolation_table
-    from rbcsed.stats import binomial_interval
+    from rbcsed.pipeline.report import percolation_table
+    from rbcsed.core.stats import binomial_interval
 
     base = tmp_path / "results" / "runs" / "kind~equilibrium" / "phi~0.35" / "epsilon_kBT~2.5"
     a = _write(base / "seed~1" / "percolation.json", {"frames": 40, "n_independent": 10, "p_percolating": 0.5,
@@ -203,7 +203,7 @@ def test_percolation_table_pools_seeds_with_wilson_interval(tmp_path):
 
 
 def test_error_vs_runtime_matches_benchmarks_to_observables(tmp_path):
-    from rbcsed.report import error_vs_runtime_table
+    from rbcsed.pipeline.report import error_vs_runtime_table
 
     r = tmp_path / "results"
     key = "kind~sedimentation/phi~0.35/epsilon_kBT~2.5/seed~1"
@@ -227,8 +227,8 @@ def test_error_vs_runtime_matches_benchmarks_to_observables(tmp_path):
 def test_esr_prediction_maps_carman_kozeny_onto_gamma(tmp_path):
     """a^2/kappa0 = r_rbc^2 / gamma (Darras Suppl.): a fit with a^2/kappa0 = (4 um)^2 / 0.42 and phim = 0.86 must
     predict exactly the ESR of the collapse model at the paper's gamma = 0.42, phim = 0.86."""
-    from rbcsed.collapse import plasma_layer_m
-    from rbcsed.report import esr_prediction_table
+    from rbcsed.models.collapse import plasma_layer_m
+    from rbcsed.pipeline.report import esr_prediction_table
 
     collapse = load_config(REPO / "config" / "config.yaml")["collapse"]
     ck = _write(tmp_path / "carman_kozeny" / "epsilon_kBT~2.5.json",
@@ -242,7 +242,7 @@ def test_esr_prediction_maps_carman_kozeny_onto_gamma(tmp_path):
 
 
 def test_carman_kozeny_curve_and_collapse_table(tmp_path):
-    from rbcsed.report import carman_kozeny_k_um2, collapse_curves_table
+    from rbcsed.pipeline.report import carman_kozeny_k_um2, collapse_curves_table
 
     # k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4): 2 x 0.5^3 / 0.25^2 = 4
     assert carman_kozeny_k_um2([0.25, 0.9], 2.0, 0.75).tolist() == [4.0, 0.0]
@@ -258,7 +258,7 @@ def test_permeability_figure_and_carman_kozeny_table_from_a_fit(tmp_path):
     """The demo/paper path the tiny run cannot reach (a Carman-Kozeny fit needs >= 3 hematocrits): k(phi) data made
     from the law itself (Darras Eq. 4, a^2/kappa0 = 2 um^2, phim = 0.8) and the fit JSON of `rbcsed fit
     carman-kozeny`."""
-    from rbcsed.report import carman_kozeny_table, figure_permeability
+    from rbcsed.pipeline.report import carman_kozeny_table, figure_permeability
 
     phi = np.array([0.15, 0.25, 0.35, 0.45])
     k = 2.0 * (0.8 - phi) ** 3 / phi**2
@@ -278,7 +278,7 @@ def test_permeability_figure_and_carman_kozeny_table_from_a_fit(tmp_path):
 def test_tiny_end_to_end(tmp_path):
     """preset tiny (2 hematocrits, a few cells, a few hundred steps when the scene stage exists) + one synthetic
     ESR recording; checks the report's tables against the model, a no-op rerun and identical tables on a rerun."""
-    from rbcsed.esr_fit import synthetic_recording
+    from rbcsed.models.esr_fit import synthetic_recording
 
     t, h = synthetic_recording(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0, noise_m=2e-4, seed=3)
     pd.DataFrame({"t_s": t, "h_m": h}).to_csv(tmp_path / "synthetic.csv", index=False)

@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from rbcsed.errors import ParameterError
+from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.run import launcher_command
 from slurm_helpers import FLUID_JOB, HERE, read_json, run, sacct_state, sbatch_wait
 
@@ -60,7 +60,7 @@ def _in_allocation(tmp_path, launcher, env=""):
     script = f"""{env}
 {sys.executable} - <<'PY'
 import json
-from rbcsed.errors import SimulationFailed
+from rbcsed.core.errors import SimulationFailed
 from rbcsed.lammps.run import run_lammps
 try:
     r = run_lammps("{FLUID_INPUT}", "run", np=2, launcher="{launcher}", variables={{"steps": 200}}, timeout_s=240)

@@ -21,14 +21,14 @@ import numpy as np
 import pandas as pd
 from snakemake.utils import Paramspace
 
-from rbcsed.config import resolve_config, sweep_points
-from rbcsed.errors import ParameterError
+from rbcsed.pipeline.config import resolve_config, sweep_points
+from rbcsed.core.errors import ParameterError
 
 # `rbcsed` in shell commands is the one of the Python environment running Snakemake, also when that environment is
 # not activated (e.g. `.venv/bin/snakemake ...`); cluster jobs re-read this file and do the same.
 os.environ.update(PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
 
-# The configuration: preset applied, defaults filled in, validated (rbcsed.config). An invalid value stops here,
+# The configuration: preset applied, defaults filled in, validated (rbcsed.pipeline.config). An invalid value stops here,
 # before any job, with one line naming the key, the value and the allowed range, and exit code 2 (a raised
 # exception would come with Snakemake's traceback header and exit code 1).
 try:
@@ -52,7 +52,7 @@ BENCH_RUN = RUNS.wildcard_pattern
 SED_KEY = "kind~sedimentation/phi~{phi}/epsilon_kBT~{epsilon_kBT}/seed~{seed}"
 SED_RUN = f"{R}/runs/{SED_KEY}"
 
-# What `rbcsed scene run` leaves in a scene folder (rbcsed.scene, issue 5) that the analyses read.
+# What `rbcsed scene run` leaves in a scene folder (rbcsed.pipeline.scene, issue 5) that the analyses read.
 SCENE_TOPOLOGY = "topology.data"
 SCENE_TRAJECTORY = "traj.dcd"
 SCENE_SPEC = "scene.json"

@@ -1,6 +1,6 @@
 # Fits and the collapse model: h(t) curves (Fig. 2), the velocity master curve (Fig. 3a), fits of ESR recordings
 # (rbcsed collapse, issue 2), the k(phi) table and its Carman-Kozeny fit (rbcsed fit, issue 6), and the ESR that
-# the fit predicts (rbcsed.esr_bridge).
+# the fit predicts (rbcsed.models.esr_prediction).
 
 
 rule collapse_curve:

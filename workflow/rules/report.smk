@@ -3,7 +3,7 @@
 
 
 rule table:
-    """One report table from the per-run / per-fit JSONs (see rbcsed.report for each table)."""
+    """One report table from the per-run / per-fit JSONs (see rbcsed.pipeline.report for each table)."""
     input:
         lambda wildcards: table_inputs(wildcards.table)(wildcards),
     output:

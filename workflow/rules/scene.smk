@@ -1,5 +1,5 @@
 # Scene stage: the config's scene section -> one scene spec per sweep point -> the rendered LAMMPS scene.
-# Commands: rbcsed scene spec / rbcsed scene render (rbcsed.scene, issue 5).
+# Commands: rbcsed scene spec / rbcsed scene render (rbcsed.pipeline.scene, issue 5).
 
 
 rule scene_config:

@@ -1,5 +1,5 @@
 # Simulation stage: run LAMMPS on a rendered scene (MPI ranks from the config), then gate its outputs on the
-# health check. Commands: rbcsed scene run / rbcsed scene check (rbcsed.scene, issue 5).
+# health check. Commands: rbcsed scene run / rbcsed scene check (rbcsed.pipeline.scene, issue 5).
 #
 # Faults: a killed run leaves its restart files, trajectory and series in the scene folder (only health.json is a
 # declared output, so Snakemake deletes nothing else before the rerun); the next invocation reruns the job with

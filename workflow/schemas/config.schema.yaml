@@ -1,7 +1,7 @@
 $schema: "http://json-schema.org/draft-07/schema#"
 title: rbcsed workflow configuration
 description: >
-  The configuration after the preset is applied (rbcsed.config.resolve_config): schema defaults, then the preset
+  The configuration after the preset is applied (rbcsed.pipeline.config.resolve_config): schema defaults, then the preset
   chosen by `preset`, then the keys the user sets at the top level of config/config.yaml or with `--config`.
   Every number carries its unit in its key. Out-of-range values stop the workflow before any job, with a message
   naming the key, the value and the allowed range.
@@ -47,7 +47,7 @@ properties:
         uniqueItems: true
         items: {type: number, minimum: 0, maximum: 20}
         default: [2.5]
-        description: aggregation strength in kBT (paper 2.5; 0 = no attraction); the Morse depth per vertex pair, or for attraction.potential gauss 1.291 kBT/um^2 of adhesion energy per kBT (rbcsed.scene.adhesion)
+        description: aggregation strength in kBT (paper 2.5; 0 = no attraction); the Morse depth per vertex pair, or for attraction.potential gauss 1.291 kBT/um^2 of adhesion energy per kBT (rbcsed.components.adhesion)
       seeds:
         type: array
         minItems: 1
@@ -122,8 +122,8 @@ properties:
     type: object
     default: {}
     description: >
-      shared settings of every scene in the layout of rbcsed.scene.spec (box, cells, fluid, attraction, gravity,
-      run, output, by_kind); checked by rbcsed.scene.spec.from_workflow_config for every sweep point at load time
+      shared settings of every scene in the layout of rbcsed.pipeline.scene.spec (box, cells, fluid, attraction, gravity,
+      run, output, by_kind); checked by rbcsed.pipeline.scene.spec.from_workflow_config for every sweep point at load time
   analysis:
     type: object
     default: {}

@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from rbcsed import __version__
-from rbcsed.errors import Interrupted, ParameterError, SimulationFailed
+from rbcsed.core.errors import Interrupted, ParameterError, SimulationFailed
 
 COMMAND_MODULES = [
     # one line per area; each module has register(subparsers)

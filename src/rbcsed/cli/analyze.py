@@ -15,7 +15,7 @@ import json
 import math
 from pathlib import Path
 
-from rbcsed.errors import ParameterError, check_range
+from rbcsed.core.errors import ParameterError, check_range
 
 DEFAULT_CONTACT_CUTOFF_UM = 1.2
 """Contact distance when neither --cutoff nor a scene spec gives one: the default Morse cutoff of the scene spec
@@ -41,12 +41,12 @@ def dump_json(doc) -> str:
 
 def contact_cutoff_from_spec(path) -> float:
     """The contact distance of a scene spec (YAML, or the ``scene.json`` of ``rbcsed scene render``): the range of its
-    attraction (:func:`rbcsed.scene.adhesion.contact_distance_um`: ``attraction.cutoff_um`` for the Morse
+    attraction (:func:`rbcsed.components.adhesion.contact_distance_um`: ``attraction.cutoff_um`` for the Morse
     potential, the half-depth gap for ``gauss``)."""
-    from rbcsed.errors import as_float
-    from rbcsed.inputs import InputError, read_yaml
-    from rbcsed.scene.adhesion import contact_distance_um
-    from rbcsed.scene.spec import AttractionSpec
+    from rbcsed.core.errors import as_float
+    from rbcsed.core.inputs import InputError, read_yaml
+    from rbcsed.components.adhesion import contact_distance_um
+    from rbcsed.pipeline.scene.spec import AttractionSpec
 
     spec = read_yaml(path, "--spec")  # JSON is YAML
     if "spec" in spec:  # scene.json of 'rbcsed scene render' nests the spec
@@ -175,7 +175,7 @@ def _cutoff(args) -> float:
 
 
 def run_snapshot(args) -> int:
-    from rbcsed.analysis.snapshot import render_snapshot
+    from rbcsed.pipeline.analysis.snapshot import render_snapshot
 
     doc = render_snapshot(args.topology, args.trajectory, args.out, frame=args.frame, cutoff_um=_cutoff(args),
                           atom_style=args.atom_style, title=args.title)
@@ -188,7 +188,7 @@ def run_snapshot(args) -> int:
 
 
 def run_compare_structure(args) -> int:
-    from rbcsed.analysis.structure import structure_difference
+    from rbcsed.pipeline.analysis.structure import structure_difference
 
     docs = []
     for path in (args.a, args.b):
@@ -207,8 +207,8 @@ def run_compare_structure(args) -> int:
 
 
 def run_percolation(args) -> int:
-    from rbcsed.analysis.percolation import Percolation
-    from rbcsed.inputs import open_trajectory
+    from rbcsed.pipeline.analysis.percolation import Percolation
+    from rbcsed.core.inputs import open_trajectory
 
     cutoff = _cutoff(args)
     axes = check_axes(args.axes)
@@ -280,7 +280,7 @@ def _sizes_text(fractions) -> str:
 
 
 def run_permeability(args) -> int:
-    from rbcsed.analysis.permeability import permeability_from_run
+    from rbcsed.pipeline.analysis.permeability import permeability_from_run
 
     if args.n_blocks is not None and args.n_blocks < 2:
         raise ParameterError("--n-blocks", args.n_blocks, "must be >= 2 (an error needs two blocks)")
@@ -296,9 +296,9 @@ def run_permeability(args) -> int:
 
 
 def run_permeability_table(args) -> int:
-    from rbcsed.analysis.permeability import combine_seeds, permeability_table
+    from rbcsed.pipeline.analysis.permeability import combine_seeds, permeability_table
 
-    from rbcsed.inputs import read_json
+    from rbcsed.core.inputs import read_json
 
     rows = [read_json(path, "result JSON of 'rbcsed analyze permeability'", schema=PERMEABILITY_RESULT_SCHEMA)
             for path in args.results]
@@ -315,8 +315,8 @@ def run_convergence(args) -> int:
     import numpy as np
     import pandas as pd
 
-    from rbcsed.analysis import convergence
-    from rbcsed.analysis.permeability import production_series
+    from rbcsed.pipeline.analysis import convergence
+    from rbcsed.pipeline.analysis.permeability import production_series
 
     rows = []
     if args.k is None and args.p is None:
@@ -331,7 +331,7 @@ def run_convergence(args) -> int:
         rows += convergence.error_vs_time_from_series("k_um2", k_t, sample_dt_us=dt, wall_s=wall,
                                                       equilibration_wall_s=eq_wall, kind="mean")
     if args.p is not None:
-        from rbcsed.inputs import read_csv
+        from rbcsed.core.inputs import read_csv
 
         if args.frame_dt_us is None or args.wall_s is None:
             raise ParameterError("--frame-dt-us/--wall-s", None, "are needed with --p")

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed import units
-from rbcsed.errors import ParameterError, as_float, check_range
+from rbcsed.core import units
+from rbcsed.core.errors import ParameterError, as_float, check_range
 
 DEFAULT_OUT_DIR = Path("results") / "collapse_fit"
 MAX_BOOTSTRAP = 100_000
@@ -86,8 +86,7 @@ def register(subparsers) -> None:
 
 
 def run_curve(args) -> int:
-    from rbcsed import collapse
-
+    from rbcsed.models import collapse
     params = collapse.validate_parameters(
         phi0=args.phi0, phim=args.phim, gamma=args.gamma, t0_s=args.t0, h0_m=args.h0, **_physics(args))
     t = np.array([check_range("t", x, 0.0, None, unit="s (time since the tube was filled)") for x in args.t])
@@ -117,8 +116,7 @@ def _pm(value, err, fmt) -> str:
 
 
 def run_fit(args) -> int:
-    from rbcsed import esr_fit
-
+    from rbcsed.models import esr_fit
     phi0 = None if args.phi0 is None else as_float("phi0", args.phi0)
     h0 = None if args.h0 is None else as_float("h0", args.h0)
     physics = _physics(args)
@@ -168,8 +166,7 @@ def run_fit(args) -> int:
 def run_synth(args) -> int:
     import pandas as pd
 
-    from rbcsed import collapse, esr_fit
-
+    from rbcsed.models import collapse, esr_fit
     physics = _physics(args)
     params = collapse.validate_parameters(phi0=args.phi0, phim=args.phim, gamma=args.gamma, t0_s=args.t0,
                                           h0_m=args.h0, **physics)

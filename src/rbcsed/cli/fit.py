@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 from rbcsed.cli.analyze import dump_json
-from rbcsed.errors import ParameterError
+from rbcsed.core.errors import ParameterError
 
 
 _NUMBER_OR_NULL = {"type": ["number", "null"]}
@@ -62,9 +62,9 @@ def register(subparsers) -> None:
 
 
 def run_carman_kozeny(args) -> int:
-    from rbcsed.carman_kozeny import fit_carman_kozeny, plot_fit, read_table
+    from rbcsed.models.carman_kozeny import fit_carman_kozeny, plot_fit, read_table
 
-    from rbcsed.inputs import read_csv
+    from rbcsed.core.inputs import read_csv
 
     phi, k, e = read_table(args.table)
     fit = fit_carman_kozeny(phi, k, e)
@@ -86,10 +86,10 @@ def run_carman_kozeny(args) -> int:
 
 
 def run_esr(args) -> int:
-    from rbcsed.esr_bridge import predict_esr_table
+    from rbcsed.models.esr_prediction import predict_esr_table
 
-    from rbcsed.errors import check_range
-    from rbcsed.inputs import read_json
+    from rbcsed.core.errors import check_range
+    from rbcsed.core.inputs import read_json
 
     for x in args.phi0:
         check_range("--phi0", x, 0.0, 1.0, low_inclusive=False, high_inclusive=False)

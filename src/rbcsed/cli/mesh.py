@@ -19,8 +19,8 @@ OUTPUT_FILES = ("mesh.off", "topology.npz", "quality.json")
 def run(args) -> int:
     from pathlib import Path
 
-    from rbcsed.errors import ParameterError
-    from rbcsed.mesh import biconcave_mesh
+    from rbcsed.core.errors import ParameterError
+    from rbcsed.components.mesh import biconcave_mesh
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 
-from rbcsed.errors import ParameterError, check_mpi_ranks, check_range
+from rbcsed.core.errors import ParameterError, check_mpi_ranks, check_range
 
 
 def register(subparsers) -> None:
@@ -56,8 +56,7 @@ def register(subparsers) -> None:
 
 
 def run_sphere_array(args) -> int:
-    from rbcsed import permeability as pm
-
+    from rbcsed.validation import sphere_arrays as pm
     lattice = pm.check_lattice(args.lattice)
     low, high = pm.PHI_RANGE[lattice]
     phi = check_range("phi", args.phi, low, high)
@@ -95,8 +94,7 @@ def run_sphere_array(args) -> int:
 
 
 def run_frozen_cells(args) -> int:
-    from rbcsed import frozen_cells as fc
-
+    from rbcsed.validation import frozen_cells as fc
     box = fc.check_box(args.box)
     axis = fc.check_axis(args.axis)
     spacing = check_range("spacing-um", args.spacing_um, *fc.SPACING_RANGE_UM, unit="um")
@@ -120,8 +118,7 @@ def run_frozen_cells(args) -> int:
 
 
 def run_export_frame(args) -> int:
-    from rbcsed import frozen_cells as fc
-
+    from rbcsed.validation import frozen_cells as fc
     cells = fc.scene_last_frame(args.scene_dir)
     path = fc.write_cells(args.out, cells)
     out = {"out": str(path), "n_cells": cells.n_cells, "phi_mesh": cells.phi_mesh, "box_um": cells.box_um.tolist()}

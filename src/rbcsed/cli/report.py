@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from rbcsed.errors import ParameterError
+from rbcsed.core.errors import ParameterError
 
 TABLES = ("collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
           "error_vs_runtime", "time_scales", "paper_comparison")
@@ -38,7 +38,7 @@ TITLES = {
 
 NOTES = {
     "paper_comparison": "Each statement of Darras et al. 2022 about their simulations (L = 50 um), evaluated on this "
-                        "study with criteria fixed in advance (rbcsed.paper_comparison): always percolating = p >= "
+                        "study with criteria fixed in advance (rbcsed.pipeline.paper_comparison): always percolating = p >= "
                         "0.9; the onset = the lowest phi from which every higher phi always percolates; sharp = p "
                         "rises by >= 0.5 between neighbouring phi; a close Carman-Kozeny fit = chi2_red <= 2 with "
                         "phim inside its bounds; rouleaux = face-to-face fraction above the epsilon = 0 control by "
@@ -88,7 +88,7 @@ def _json_arg(name: str, text: str):
 
 
 def _cmd_config(args) -> int:
-    from rbcsed.config import DEFAULT_CONFIG_PATH, load_config
+    from rbcsed.pipeline.config import DEFAULT_CONFIG_PATH, load_config
 
     overrides = {"preset": args.preset} if args.preset else {}
     cfg = load_config(args.config or DEFAULT_CONFIG_PATH, overrides=overrides, base_dir=Path.cwd())
@@ -105,14 +105,14 @@ def _cmd_config(args) -> int:
 def _cmd_write_yaml(args) -> int:
     import yaml
 
-    from rbcsed.provenance import write_text_atomic
+    from rbcsed.pipeline.provenance import write_text_atomic
 
     write_text_atomic(args.out, yaml.safe_dump(_json_arg("document", args.document), sort_keys=False))
     return 0
 
 
 def _cmd_provenance(args) -> int:
-    from rbcsed.provenance import collect, write_json_atomic
+    from rbcsed.pipeline.provenance import collect, write_json_atomic
 
     config = _json_arg("--config-json", args.config_json) if args.config_json else None
     write_json_atomic(args.out, collect(config=config, attach=args.attach or []))
@@ -120,10 +120,10 @@ def _cmd_provenance(args) -> int:
 
 
 def _cmd_master_curve(args) -> int:
-    from rbcsed.provenance import write_text_atomic
-    from rbcsed.report import master_curve_frame
+    from rbcsed.pipeline.provenance import write_text_atomic
+    from rbcsed.pipeline.report import master_curve_frame
 
-    from rbcsed.errors import check_range
+    from rbcsed.core.errors import check_range
 
     check_range("--phi-min", args.phi_min, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     check_range("--phi-max", args.phi_max, args.phi_min, 1.0, low_inclusive=False, high_inclusive=False)
@@ -136,10 +136,10 @@ def _cmd_master_curve(args) -> int:
 def _cmd_ck_input(args) -> int:
     import pandas as pd
 
-    from rbcsed.provenance import write_text_atomic
-    from rbcsed.report import ck_input
+    from rbcsed.pipeline.provenance import write_text_atomic
+    from rbcsed.pipeline.report import ck_input
 
-    from rbcsed.inputs import read_csv
+    from rbcsed.core.inputs import read_csv
 
     table = read_csv(args.table, "k(phi) table", numeric=("phi", "k_um2", "k_err_um2", "epsilon_kBT"), min_rows=0)
     write_text_atomic(args.out, ck_input(table, args.epsilon_kBT).to_csv(index=False))
@@ -166,8 +166,7 @@ def _split(inputs, *, esr=False, ck=False, bench=False):
 
 
 def _cmd_table(args) -> int:
-    from rbcsed import report
-
+    from rbcsed.pipeline import report
     opt = _options(args)
     name = args.name
     inputs = args.inputs
@@ -211,8 +210,7 @@ def _cmd_table(args) -> int:
 
 
 def _cmd_figure(args) -> int:
-    from rbcsed import report
-
+    from rbcsed.pipeline import report
     opt = _options(args)
     name, inputs = args.name, args.inputs
     if name == "percolation":
@@ -234,7 +232,7 @@ def _cmd_figure(args) -> int:
 
 
 def _cmd_index(args) -> int:
-    from rbcsed.report import write_index
+    from rbcsed.pipeline.report import write_index
 
     write_index(args.out, tables_md=args.tables, figures=args.figures, provenance=args.provenance,
                 snapshots=args.snapshots or [])

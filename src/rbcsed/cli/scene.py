@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from rbcsed.errors import ParameterError
+from rbcsed.core.errors import ParameterError
 
 EXIT_FAILED = 3
 EXIT_INCOMPLETE = 4
@@ -69,11 +69,11 @@ def register(subparsers) -> None:
 
 
 def _scene_section(config_path: str) -> dict:
-    from rbcsed.inputs import InputError, read_yaml
+    from rbcsed.core.inputs import InputError, read_yaml
 
     data = read_yaml(config_path, "config file")
     if "presets" in data or "preset" in data:
-        from rbcsed.config import apply_preset
+        from rbcsed.pipeline.config import apply_preset
 
         data = apply_preset(data)
     section = data.get("scene", data)
@@ -84,7 +84,7 @@ def _scene_section(config_path: str) -> dict:
 
 
 def cmd_spec(args) -> int:
-    from rbcsed.scene.spec import dump_spec, from_workflow_config
+    from rbcsed.pipeline.scene.spec import dump_spec, from_workflow_config
 
     spec = from_workflow_config(_scene_section(args.config), kind=args.kind, phi=args.phi,
                                 epsilon_kBT=args.epsilon_kBT, seed=args.seed)
@@ -97,11 +97,11 @@ def cmd_spec(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from rbcsed.inputs import read_yaml
-    from rbcsed.scene.cellshape import cell_template
-    from rbcsed.scene.compose import compose
-    from rbcsed.scene.packing import packing_from_scene
-    from rbcsed.scene.spec import SceneSpec
+    from rbcsed.core.inputs import read_yaml
+    from rbcsed.components.cellshape import cell_template
+    from rbcsed.pipeline.scene.compose import compose
+    from rbcsed.pipeline.scene.packing import packing_from_scene
+    from rbcsed.pipeline.scene.spec import SceneSpec
 
     spec = SceneSpec.from_dict(read_yaml(args.spec, "scene spec"))
     packing = (packing_from_scene(args.start_from, spec, cell_template(spec.cells.vertices_per_cell))
@@ -137,8 +137,8 @@ def _exit_code(record: dict) -> int:
 
 
 def cmd_run(args) -> int:
-    from rbcsed.errors import check_mpi_ranks, check_range
-    from rbcsed.scene.run import run_scene
+    from rbcsed.core.errors import check_mpi_ranks, check_range
+    from rbcsed.pipeline.scene.run import run_scene
 
     check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     if args.timeout_s is not None:
@@ -155,7 +155,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from rbcsed.scene.health import load_health
+    from rbcsed.pipeline.scene.health import load_health
 
     if not Path(args.dir).is_dir():
         raise ParameterError("scene directory", args.dir, "must be an existing folder")

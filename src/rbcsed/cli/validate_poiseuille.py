@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 
-from rbcsed.errors import check_mpi_ranks, check_range
+from rbcsed.core.errors import check_mpi_ranks, check_range
 
 
 def register(subparsers) -> None:
@@ -24,8 +24,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rbcsed import poiseuille
-    from rbcsed.fluid import check_fluid_kind
+    from rbcsed.validation import poiseuille
+    from rbcsed.components.fluid import check_fluid_kind
 
     kind = check_fluid_kind(args.fluid)
     result = poiseuille.run(

@@ -2,7 +2,7 @@
 [--protocol mills2004|fedosov2010] [--json]``: optical-tweezers stretching (docs/membrane.md: which protocol meets Mills
 where).
 
-Defaults: the scenes' membrane (``economides2021`` moduli, rbcsed.membrane.SCENE_MODULI_SET) pulled as in the
+Defaults: the scenes' membrane (``economides2021`` moduli, rbcsed.components.membrane.SCENE_MODULI_SET) pulled as in the
 experiment (``mills2004``: the force on the 2 um contact disc of each silica bead, each disc moving as one rigid body,
 Dao et al. 2003 / Mills et al. 2004). ``--protocol fedosov2010``: the force spread over the 2 % of vertices at each
 end, not rigid (Fedosov et al. 2010). ``--contact-diameter`` / ``--rigid-patches`` override the protocol's contact.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rbcsed.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET
+from rbcsed.components.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET
 
 PROTOCOLS = {"mills2004": {"contact_diameter_um": 2.0, "rigid_patches": True},
              "fedosov2010": {"contact_diameter_um": None, "rigid_patches": False}}
@@ -26,9 +26,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("stretch", help="RBC optical-tweezers stretching vs Mills et al. 2004")
     p.add_argument("--nv", type=int, default=500, help="mesh vertices (default 500)")
     p.add_argument("--forces", type=float, nargs="+", default=[0, 50, 100, 150, 200], help="total forces, pN")
-    p.add_argument("--shear-modulus", type=float, default=None, help="mu0 in N/m (default: rbcsed.membrane)")
+    p.add_argument("--shear-modulus", type=float, default=None, help="mu0 in N/m (default: rbcsed.components.membrane)")
     p.add_argument("--moduli-set", default=SCENE_MODULI_SET, choices=sorted(PUBLISHED_MODULI),
-                   help=f"published membrane parameters (rbcsed.membrane.PUBLISHED_MODULI; default {SCENE_MODULI_SET}, "
+                   help=f"published membrane parameters (rbcsed.components.membrane.PUBLISHED_MODULI; default {SCENE_MODULI_SET}, "
                         f"the scenes' set)")
     p.add_argument("--protocol", default="mills2004", choices=sorted(PROTOCOLS),
                    help="where the force acts: mills2004 (default) = rigid 2 um bead contact discs; fedosov2010 = "
@@ -45,14 +45,14 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rbcsed.errors import check_range
-    from rbcsed.mesh import biconcave_mesh
+    from rbcsed.core.errors import check_range
+    from rbcsed.components.mesh import biconcave_mesh
     from rbcsed.plugin import ensure_plugin
     from dataclasses import replace
 
-    from rbcsed.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
+    from rbcsed.validation.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
 
-    from rbcsed.errors import check_mpi_ranks
+    from rbcsed.core.errors import check_mpi_ranks
 
     check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     for f in args.forces:
@@ -93,7 +93,7 @@ def plot_curve(points, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rbcsed.stretch import mills_2004
+    from rbcsed.validation.stretch import mills_2004
 
     m = mills_2004()
     fig, ax = plt.subplots(figsize=(5, 4))

@@ -4,7 +4,7 @@ The same call runs a scene on a laptop (``np=1``) or across ranks (``np=2`` -> `
 SLURM allocation the launcher can be ``srun``. The caller does not care which (pattern of atomman's runner).
 
 LAMMPS errors are mapped to causes that a user can act on (:func:`diagnose`), and a failed run raises
-:class:`rbcsed.errors.SimulationFailed` instead of leaving NaNs in result files.
+:class:`rbcsed.core.errors.SimulationFailed` instead of leaving NaNs in result files.
 
 Supervision (issue 15): LAMMPS (or its launcher) starts in its own session and process group, with a parent-death
 signal (Linux ``prctl(PR_SET_PDEATHSIG, SIGTERM)``): if the Python process dies, even by SIGKILL, the kernel sends
@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rbcsed.errors import Interrupted, ParameterError, SimulationFailed
+from rbcsed.core.errors import Interrupted, ParameterError, SimulationFailed
 from rbcsed.lammps.env import lammps_environment, lmp_binary, mpirun_binary
 
 # LAMMPS error text -> (cause tag, what it usually means for a membrane/fluid scene)
@@ -196,7 +196,7 @@ def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
 
     Raises :class:`Interrupted` after SIGINT/SIGTERM/SIGHUP and ``subprocess.TimeoutExpired`` after ``timeout_s``,
     in both cases with the whole process tree ended. ``on_tick()``, if given, is called about every
-    :data:`TICK_S` seconds while the command runs (progress reports, :mod:`rbcsed.scene.progress`).
+    :data:`TICK_S` seconds while the command runs (progress reports, :mod:`rbcsed.pipeline.scene.progress`).
     """
     state: dict = {"signum": None, "proc": None}
 

@@ -1,0 +1,1 @@
+"""The small core every other package uses: units, errors, statistics, file readers."""

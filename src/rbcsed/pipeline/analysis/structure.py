@@ -1,0 +1,167 @@
+"""Structural observables of a cell suspension, frame by frame: contacts per cell, face-to-face (rouleau) order,
+cluster sizes, and how far the cells moved (issue 17, items 4 and 6).
+
+Definitions (docs/analysis.md, "Structure")
+-------------------------------------------
+* **Cell axis** n_i: the symmetry axis of a biconcave disc is the principal axis of its gyration tensor
+  S = < (r - c)(r - c)^T > (over the cell's vertices, whole/unwrapped, c the centroid) with the **smallest**
+  eigenvalue: a disc of radius R and thickness h << R has eigenvalues ~R^2/4, R^2/4 along the disc and ~h^2/12
+  across it (Theodorou & Suter 1985, Macromolecules 18:1206, for the gyration tensor and its shape descriptors).
+  The sign of n is arbitrary, so only |n_i . n_j| is used.
+* **Contacts per cell**: z = 2 P / C with P the number of distinct cell pairs in contact (a pair touching through
+  two periodic images counts once) and C the number of cells; contact as in
+  :mod:`rbcsed.pipeline.analysis.percolation` (two vertices closer than the contact cutoff).
+* **Face-to-face fraction** (rouleau order parameter): among the contacting pairs, the fraction that are
+  (1) aligned, |n_i . n_j| > 0.9 (axes within 25.8 degrees), and (2) stacked: the line between the two centres
+  makes an angle of at most 60 degrees with their mean axis, |d_hat . n_bar| > 0.5 (a lateral offset below about
+  sqrt(3) times the centre spacing along the axis, i.e. the faces overlap). Criterion (2) excludes two discs that
+  lie side by side in one plane and touch rim to rim: their axes are parallel too, but they form no rouleau (cells
+  that settle flat would otherwise look like rouleaux). The axis-only fraction (1) is reported as
+  ``aligned_fraction``. A frame without contacts has NaN for both.
+* **Cluster-size distribution**: P(s) = s N_s / C, the fraction of cells that belong to a cluster of s cells
+  (N_s clusters of size s; sum_s P(s) = 1), and the weight-average cluster size S_w = sum_s s P(s)
+  (Stauffer & Aharony, "Introduction to percolation theory", Sec. 2.3: the mean size of the cluster a randomly
+  picked cell belongs to).
+* **RMS displacement**: each cell's centroid is followed from frame to frame by the minimum image of its step
+  (valid while a centroid moves less than half a box edge between analysed frames); its displacement from the first
+  to the last frame, minus the displacement of the box's centre of mass (vertex-weighted mean of the cells), RMS
+  over the cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rbcsed.core.errors import ParameterError
+
+ALIGN_COS = 0.9
+"""|n_i . n_j| above which two cell axes count as aligned."""
+STACK_COS = 0.5
+"""|d_hat . n_bar| above which the line between two cell centres runs along their mean axis (60 degrees)."""
+
+
+def centres_and_axes(u, cell, n_cells):
+    """Centroid (C, 3), symmetry axis (C, 3, unit, smallest-eigenvalue eigenvector of the gyration tensor) and the
+    three gyration eigenvalues (C, 3, ascending, length^2) of each cell from whole coordinates ``u`` (N, 3) and
+    the cell index 0..C-1 of every vertex."""
+    u = np.asarray(u, dtype=float)
+    cell = np.asarray(cell, dtype=np.int64)
+    count = np.bincount(cell, minlength=n_cells).astype(float)
+    if np.any(count == 0):
+        raise ParameterError("cells", int(np.sum(count == 0)), "must each have at least one vertex")
+    c = np.stack([np.bincount(cell, weights=u[:, k], minlength=n_cells) for k in range(3)], axis=1) / count[:, None]
+    d = u - c[cell]
+    s = np.empty((n_cells, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            s[:, i, j] = s[:, j, i] = np.bincount(cell, weights=d[:, i] * d[:, j], minlength=n_cells) / count
+    w, v = np.linalg.eigh(s)
+    return c, v[:, :, 0], w
+
+
+def distinct_pairs(a, b, s):
+    """The distinct cell pairs (A < B) of a contact list with image shifts, and the first listed shift of each."""
+    a, b, s = np.asarray(a, np.int64), np.asarray(b, np.int64), np.asarray(s, np.int64).reshape(-1, 3)
+    if a.size == 0:
+        return a, b, s
+    key = a * (max(int(b.max()), int(a.max())) + 1) + b
+    _, first = np.unique(key, return_index=True)
+    return a[first], b[first], s[first]
+
+
+def pair_alignment(axes, centres, a, b, s, box_um):
+    """|n_A . n_B| and |d_hat . n_bar| of each contact pair: d = c_B + s L - c_A (the separation under which the
+    two cells touch), n_bar = unit(n_A + sign(n_A . n_B) n_B)."""
+    L = np.asarray(box_um, dtype=float)
+    na, nb = axes[a], axes[b]
+    dot = np.einsum("ij,ij->i", na, nb)
+    nbar = na + np.sign(dot + (dot == 0))[:, None] * nb
+    nbar /= np.linalg.norm(nbar, axis=1, keepdims=True)
+    d = centres[b] + s * L - centres[a]
+    dn = np.linalg.norm(d, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = np.abs(np.einsum("ij,ij->i", d, nbar)) / dn
+    return np.abs(dot), np.where(dn > 0, along, 0.0)
+
+
+def contact_structure(axes, centres, a, b, s, box_um, n_cells, align_cos=ALIGN_COS, stack_cos=STACK_COS) -> dict:
+    """``mean_contacts`` (2 P / C), ``n_contact_pairs`` P, ``face_to_face_fraction`` (aligned and stacked pairs
+    over P), ``aligned_fraction`` (aligned pairs over P; NaN without contacts) of one frame (module docstring)."""
+    a, b, s = distinct_pairs(a, b, s)
+    p = int(a.size)
+    out = {"n_contact_pairs": p, "mean_contacts": 2.0 * p / n_cells if n_cells else float("nan")}
+    if p == 0:
+        out.update(face_to_face_fraction=float("nan"), aligned_fraction=float("nan"))
+        return out
+    cos_nn, cos_dn = pair_alignment(axes, centres, a, b, s, box_um)
+    aligned = cos_nn > align_cos
+    out.update(face_to_face_fraction=float(np.mean(aligned & (cos_dn > stack_cos))),
+               aligned_fraction=float(np.mean(aligned)))
+    return out
+
+
+def cluster_size_fractions(cluster_sizes, n_cells) -> np.ndarray:
+    """P(s), s = 0..C: the fraction of cells in clusters of s cells (P(0) = 0), from one frame's cluster sizes."""
+    sizes = np.asarray(cluster_sizes, dtype=np.int64)
+    n_s = np.bincount(sizes, minlength=n_cells + 1)[: n_cells + 1]
+    return np.arange(n_cells + 1) * n_s / float(n_cells)
+
+
+def weight_average_cluster_size(fractions) -> float:
+    """S_w = sum_s s P(s): the mean size of the cluster a randomly picked cell belongs to."""
+    f = np.asarray(fractions, dtype=float)
+    return float(np.sum(np.arange(f.size) * f))
+
+
+def unwrapped_centres(centres, boxes_um):
+    """Centroids (T, C, 3) followed through the periodic box: each step is taken as its minimum image. ``boxes_um``
+    (T, 3) or (3,)."""
+    x = np.asarray(centres, dtype=float)
+    if x.ndim != 3 or x.shape[2] != 3:
+        raise ParameterError("centres", f"shape {x.shape}", "must be (frames, cells, 3)")
+    L = np.broadcast_to(np.asarray(boxes_um, dtype=float).reshape(-1, 3), (x.shape[0], 3))
+    if x.shape[0] == 0:
+        return x.copy()
+    step = np.diff(x, axis=0)
+    step -= L[1:, None, :] * np.rint(step / L[1:, None, :])
+    return np.concatenate([x[:1], x[:1] + np.cumsum(step, axis=0)], axis=0)
+
+
+def rms_displacement_series_um(centres, boxes_um, weights=None) -> np.ndarray:
+    """RMS over cells of each cell's displacement from the first frame, relative to the box centre of mass
+    (``weights`` per cell, e.g. vertex counts; equal by default): an array (T,) whose last entry is the first-to-
+    last-frame RMS displacement, in the length unit of the input (um)."""
+    u = unwrapped_centres(centres, boxes_um)
+    if u.shape[0] == 0:
+        return np.zeros(0)
+    w = np.ones(u.shape[1]) if weights is None else np.asarray(weights, dtype=float)
+    disp = u - u[:1]
+    disp -= (np.tensordot(disp, w, axes=([1], [0])) / w.sum())[:, None, :]
+    return np.sqrt(np.mean(np.sum(disp * disp, axis=2), axis=1))
+
+
+COMPARED = (("mean_contacts", "mean_contacts_err"), ("face_to_face_fraction", "face_to_face_fraction_err"),
+            ("weight_average_cluster_size", "weight_average_cluster_size_err"),
+            ("largest_cluster_fraction_mean", "largest_cluster_fraction_err"))
+"""(value, error) keys of a percolation JSON compared by :func:`structure_difference` (issue 17, item 6: contacts,
+face-to-face fraction and the cluster-size distribution, the latter by its weight average S_w and its largest
+cluster)."""
+
+
+def structure_difference(a: dict, b: dict) -> dict:
+    """{observable: {a, a_err, b, b_err, difference, difference_err, sigma}} between two runs' percolation JSONs
+    (``rbcsed analyze percolation --json``): difference = b - a, its error sqrt(err_a^2 + err_b^2) (independent
+    runs), sigma = |difference| / error (inf when both errors are zero and the values differ)."""
+    import math
+
+    out = {}
+    for key, err_key in COMPARED:
+        va, vb = a.get(key), b.get(key)
+        if va is None or vb is None:
+            continue
+        ea, eb = float(a.get(err_key) or 0.0), float(b.get(err_key) or 0.0)
+        diff, err = float(vb) - float(va), math.hypot(ea, eb)
+        sigma = abs(diff) / err if err > 0 else (0.0 if diff == 0 else math.inf)
+        out[key] = {"a": float(va), "a_err": ea, "b": float(vb), "b_err": eb, "difference": diff,
+                    "difference_err": err, "sigma": sigma}
+    return out

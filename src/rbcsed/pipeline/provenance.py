@@ -1,0 +1,143 @@
+"""Provenance: which configuration, package versions and LAMMPS build a results folder came from.
+
+Every results folder of the workflow gets a ``provenance.json`` (the report folder one with the resolved
+configuration, each run folder one with its scene spec), so that a table can always be traced back to the inputs
+and the software that made it. Files are written atomically (temporary file + rename), so a killed job never
+leaves a half-written record.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import importlib.metadata
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+PACKAGES = (
+    "rbcsed", "lammps", "snakemake", "snakemake-executor-plugin-slurm", "MDAnalysis", "numpy", "scipy", "pandas",
+    "matplotlib", "jinja2", "mpmath", "PyYAML", "jsonschema",
+)
+"""The distributions whose versions are recorded (the direct dependencies pinned in pyproject.toml)."""
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def write_json_atomic(path: str | Path, data: Any) -> Path:
+    return write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def package_versions(names=PACKAGES) -> dict[str, str | None]:
+    """Installed version of each distribution (None when it is not installed)."""
+    out = {}
+    for name in names:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def lammps_version() -> dict[str, Any]:
+    """The LAMMPS library's version (e.g. 20250722) and its installed packages, from an in-process instance.
+
+    Returns ``{"error": ...}`` instead of raising when the library cannot be loaded (provenance must not fail a run).
+    """
+    try:
+        from rbcsed.lammps.env import import_lammps
+
+        lammps = import_lammps()
+        lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        try:
+            info = {"version": int(lmp.version()), "packages": sorted(lmp.installed_packages)}
+            has_mpi = getattr(lmp, "has_mpi_support", None)
+            if has_mpi is not None:
+                info["mpi_support"] = bool(has_mpi)
+        finally:
+            lmp.close()
+        return info
+    except Exception as exc:  # noqa: BLE001 - recorded, not raised
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+def plugin_digest() -> dict[str, Any]:
+    """SHA-256 of the compiled rbcsed LAMMPS plugin (build/rbcsedplugin.so), if built."""
+    try:
+        from rbcsed.lammps.env import plugin_path
+
+        path = Path(plugin_path())
+    except Exception as exc:  # noqa: BLE001
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    if not path.is_file():
+        return {"path": str(path), "sha256": None}
+    return {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def git_state(repo: str | Path | None = None) -> dict[str, Any]:
+    """Commit and whether the work tree differs from it (read-only git commands; None outside a repository)."""
+    from rbcsed.pipeline.config import REPO_ROOT
+
+    cwd = Path(repo) if repo else REPO_ROOT
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=20)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return out.stdout.strip() if out.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": commit, "dirty": None if status is None else bool(status)}
+
+
+def file_digest(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    return {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def collect(config: dict | None = None, attach: list[str | Path] = (), with_lammps: bool = True) -> dict[str, Any]:
+    """The provenance record: time, host, Python, packages, LAMMPS, plugin, git, config and attached files.
+
+    ``attach`` files (e.g. a scene spec, a health record) are embedded as parsed JSON/YAML with their SHA-256.
+    """
+    record: dict[str, Any] = {
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "host": platform.node(),
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "packages": package_versions(),
+        "lammps": lammps_version() if with_lammps else None,
+        "plugin": plugin_digest(),
+        "git": git_state(),
+    }
+    if config is not None:
+        record["config"] = config
+    files = []
+    from rbcsed.core.inputs import read_yaml
+
+    for path in attach:
+        content = read_yaml(path, "--attach file", mapping=False)  # JSON is YAML; refuses missing/empty/corrupt
+        entry = file_digest(path)
+        entry["content"] = content
+        files.append(entry)
+    if files:
+        record["attached"] = files
+    return record
+
+
+__all__ = ["collect", "package_versions", "lammps_version", "plugin_digest", "git_state", "write_json_atomic",
+           "write_text_atomic", "PACKAGES"]

@@ -1,0 +1,818 @@
+"""The generated report: per-run and per-fit JSONs aggregated into tables (CSV + Markdown) and figures.
+
+Everything here reads files that earlier workflow stages wrote and writes files atomically (temporary file +
+rename), so a killed job never leaves a half-written table. No physics is computed here beyond evaluating the
+models of other modules at fitted parameters (the collapse model of :mod:`rbcsed.models.collapse`, Darras et al. Eq. 5 and
+Suppl. S2, and the Carman-Kozeny law of Darras Eq. 4).
+
+Tables (``results/report/tables/<name>.csv`` and ``.md``):
+
+* ``collapse_curves``   the h(t) curves of the collapse model per phi0: plasma layer after 1 h, 2 h, at the end.
+* ``esr_fits``          gamma, phim, t0 of each ESR recording with standard errors, and its 1-h ESR.
+* ``percolation``       p(phi) with its 95 % Wilson interval, per kind (equilibrium, sedimentation) and epsilon;
+                        contacts per cell, face-to-face fraction, RMS displacement, cluster-size distribution, and
+                        the half-window drift of p, contacts, largest cluster and face-to-face fraction (flagged
+                        beyond 2 standard errors).
+* ``permeability``      k(phi) of each sedimentation run with its error (statistical and drift) and its drift.
+* ``carman_kozeny``     a^2/kappa0 and phim of the Carman-Kozeny fit per epsilon.
+* ``esr_prediction``    the 1-h ESR that the Carman-Kozeny fit predicts through the collapse model, beside the
+                        values of the fitted recordings.
+* ``error_vs_runtime``  each observable's standard error beside the wall time spent on it (Snakemake benchmark
+                        files): how much a number costs.
+
+Run folders are named by the sweep's Paramspace keys (``kind~K/phi~P/epsilon_kBT~E/seed~S``); the benchmark file
+of a job is ``benchmarks/<rule>/<key>.tsv``, which is how costs are matched with observables.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+from rbcsed.pipeline.provenance import write_text_atomic
+
+NO_SIMULATIONS = "No simulations in this configuration (config key `simulate: false`)."
+
+
+# --- small helpers ---------------------------------------------------------------------------------------------
+def read_json(path: str | Path) -> dict:
+    """A JSON artifact of the workflow (:func:`rbcsed.core.inputs.read_json`: missing, empty or truncated refused)."""
+    from rbcsed.core.inputs import read_json as read
+
+    return read(path, "JSON input", mapping=False, allow_non_finite=True)
+
+
+def parse_key(path: str | Path) -> dict[str, str]:
+    """The ``name~value`` parts of a path (Paramspace keys): ``.../kind~equilibrium/phi~0.15/...`` ->
+    ``{"kind": "equilibrium", "phi": "0.15", ...}`` (a file extension .json/.csv/.tsv is dropped first)."""
+    path = Path(path)
+    if path.suffix in (".json", ".csv", ".tsv", ".yaml", ".log", ".png"):
+        path = path.with_suffix("")
+    return dict(part.split("~", 1) for part in path.parts if "~" in part)
+
+
+def first(d: dict, *names, default=None):
+    """The value of the first of ``names`` present in ``d`` (tolerates the few spellings of one quantity)."""
+    for name in names:
+        if name in d and d[name] is not None:
+            return d[name]
+    return default
+
+
+def _fmt(x, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return ""
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        return f"{float(x):.{digits}g}"
+    return str(x)
+
+
+def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
+    """A GitHub-flavoured Markdown table of ``df`` (numbers to ``digits`` significant digits)."""
+    if df.empty:
+        return "| " + " | ".join(map(str, df.columns)) + " |\n|" + "---|" * len(df.columns) + "\n"
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
+    for row in df.itertuples(index=False):
+        lines.append("| " + " | ".join(_fmt(v, digits) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(df: pd.DataFrame, csv_path: str | Path, md_path: str | Path, *, title: str, note: str = "",
+                md_df: pd.DataFrame | None = None) -> None:
+    """The table as CSV (full precision) and as Markdown (title, note, rounded numbers; ``md_df`` if given, a
+    display version of the same rows); both atomic."""
+    write_text_atomic(csv_path, df.to_csv(index=False))
+    text = f"## {title}\n\n"
+    if note:
+        text += note.strip() + "\n\n"
+    shown = df if md_df is None else md_df
+    text += markdown_table(shown) if not df.empty else "(no rows)\n"
+    write_text_atomic(md_path, text)
+
+
+def read_benchmark(path: str | Path) -> dict:
+    """Wall time ``s``, ``cpu_time`` (s) and ``max_rss`` (MB) of a Snakemake benchmark file (last repeat)."""
+    df = pd.read_csv(path, sep="\t")
+    row = df.iloc[-1]
+
+    def num(name):
+        try:
+            return float(row[name])
+        except (KeyError, TypeError, ValueError):
+            return float("nan")
+
+    return {"wall_s": num("s"), "cpu_s": num("cpu_time"), "max_rss_mb": num("max_rss")}
+
+
+# --- tables: collapse model ------------------------------------------------------------------------------------
+def collapse_curves_table(curve_files: Iterable[str | Path], t0_by_phi0: dict[str, float],
+                          collapse: dict) -> pd.DataFrame:
+    """One row per phi0: t0, the plasma layer dh after 1 h and 2 h (interpolated on the curve) and at the end."""
+    rows = []
+    for path in curve_files:
+        phi0 = parse_key(path)["phi0"]
+        curve = read_json(path)
+        t = np.asarray(curve["t"], float)
+        dh = np.asarray(curve["dh"], float)
+        rows.append({
+            "phi0": float(phi0),
+            "t0_s": t0_by_phi0.get(phi0, float("nan")),
+            "phim": collapse["phim"],
+            "gamma": collapse["gamma"],
+            "dh_1h_mm": _interp_or_nan(3600.0, t, dh) * 1e3,
+            "dh_2h_mm": _interp_or_nan(7200.0, t, dh) * 1e3,
+            "t_end_s": float(t[-1]),
+            "dh_end_mm": float(dh[-1]) * 1e3,
+            "dh_final_mm": collapse["h0_m"] * (1.0 - float(phi0) / collapse["phim"]) * 1e3,
+        })
+    return pd.DataFrame(rows, columns=["phi0", "t0_s", "phim", "gamma", "dh_1h_mm", "dh_2h_mm", "t_end_s",
+                                       "dh_end_mm", "dh_final_mm"]).sort_values("phi0")
+
+
+def _interp_or_nan(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
+    return float(np.interp(x, xs, ys)) if xs[0] <= x <= xs[-1] else float("nan")
+
+
+def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict, t_s: float = 3600.0) -> float:
+    """The ESR reading: the plasma layer dh(t) after ``t_s`` (1 h) in mm, from the collapse model (Darras Eq. 5)."""
+    from rbcsed.models.collapse import plasma_layer_m
+
+    dh = plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=collapse["h0_m"],
+                        drho_kg_per_m3=collapse["drho_kg_per_m3"], eta_Pa_s=collapse["eta_Pa_s"],
+                        g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
+    return float(dh[0]) * 1e3
+
+
+def esr_fits_table(fit_files: Iterable[str | Path], recordings: dict[str, dict], collapse: dict) -> pd.DataFrame:
+    """One row per recording: the fitted gamma, phim, t0 with standard errors, residual, and the 1-h ESR."""
+    rows = []
+    for path in fit_files:
+        name = Path(path).stem
+        fit = read_json(path)
+        rec = recordings.get(name, {})
+        phi0 = rec.get("phi0", float("nan"))
+        row = {"recording": name, "phi0": phi0, "h0_m": rec.get("h0_m", collapse["h0_m"]),
+               "gamma": fit.get("gamma"), "gamma_err": fit.get("gamma_err"),
+               "phim": fit.get("phim"), "phim_err": fit.get("phim_err"),
+               "t0_s": fit.get("t0"), "t0_err_s": fit.get("t0_err"),
+               "rms_residual_mm": _scale(fit.get("rms_residual_m"), 1e3)}
+        try:
+            row["esr_1h_mm"] = esr_1h_mm(phi0=phi0, phim=row["phim"], gamma=row["gamma"], t0_s=row["t0_s"] or 0.0,
+                                         collapse={**collapse, "h0_m": row["h0_m"]})
+        except Exception:  # noqa: BLE001 - an unidentifiable fit has no ESR; the fit table says why
+            row["esr_1h_mm"] = float("nan")
+        rows.append(row)
+    cols = ["recording", "phi0", "h0_m", "gamma", "gamma_err", "phim", "phim_err", "t0_s", "t0_err_s",
+            "rms_residual_mm", "esr_1h_mm"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _scale(x, factor):
+    return None if x is None else float(x) * factor
+
+
+# --- tables: simulations ---------------------------------------------------------------------------------------
+STATIONARITY = (("p_percolating", "p"), ("mean_contacts", "mean_contacts"),
+                ("largest_cluster_fraction", "largest_cluster_fraction"),
+                ("face_to_face_fraction", "face_to_face_fraction"))
+"""(name in the analysis' ``stationarity`` block, column prefix in the percolation table) of each observable whose
+half-window drift the report shows (issue 17, item 4)."""
+DRIFT_FLAG_SIGMA = 2.0
+
+
+def _drift_fields(res: dict) -> dict:
+    st = res.get("stationarity") or {}
+    out = {}
+    for name, col in STATIONARITY:
+        d = st.get(name) or {}
+        out[f"{col}_drift"] = _num(d.get("drift"))
+        out[f"{col}_drift_err"] = _num(d.get("drift_err"))
+    return out
+
+
+def _num(x) -> float:
+    try:
+        return float(x) if x is not None else float("nan")
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _flagged(drift: float, err: float, threshold: float = DRIFT_FLAG_SIGMA) -> bool:
+    """|drift| > threshold x err (an exact zero error flags any non-zero drift; NaN flags nothing)."""
+    if not (math.isfinite(drift) and math.isfinite(err)):
+        return False
+    return abs(drift) > threshold * err if err > 0 else drift != 0.0
+
+
+PERCOLATION_COLUMNS = ["kind", "epsilon_kBT", "phi", "seeds", "frames", "n_independent", "p_percolating", "ci_low",
+                       "ci_high", "largest_cluster_fraction_mean", "mean_contacts", "mean_contacts_err",
+                       "face_to_face_fraction", "face_to_face_fraction_err", "rms_displacement_um",
+                       "weight_average_cluster_size", "cluster_size_distribution"] + [
+    f"{col}_{part}" for _, col in STATIONARITY for part in ("drift", "drift_err")] + ["not_stationary"]
+
+
+def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
+    """p(phi) per kind, epsilon and phi, with the structure and the stationarity of each point.
+
+    Several seeds are pooled: p frame-weighted with a Wilson interval on the pooled number of independent frames (a
+    single run keeps the analysis' own interval); ``mean_contacts`` (cells in contact per cell) and
+    ``face_to_face_fraction`` (the rouleau order parameter, rbcsed.pipeline.analysis.structure) averaged over seeds with
+    errors sqrt(sum err^2) / n; ``rms_displacement_um`` (each cell's centroid, first against last frame, relative
+    to the box centre of mass) as the RMS over seeds; ``cluster_size_distribution`` P(s) (fraction of cells in
+    clusters of s cells, ``s:P`` pairs) averaged over seeds. For p, the mean contact number, the largest-cluster
+    fraction and the face-to-face fraction: ``<col>_drift`` = second-half mean - first-half mean of the sampling
+    window with ``<col>_drift_err`` (rbcsed.core.stats.half_drift), averaged over seeds like the values; ``not_stationary``
+    names every observable whose |drift| exceeds 2 standard errors."""
+    from rbcsed.core.stats import binomial_interval
+
+    runs = []
+    for path in files:
+        key = parse_key(Path(path).parent)
+        res = read_json(path)
+        frames = float(first(res, "frames", default=0))
+        n_ind = float(first(res, "n_independent", "independent_frames", "n_effective", default=frames))
+        runs.append({"kind": key["kind"], "epsilon_kBT": float(key["epsilon_kBT"]), "phi": float(key["phi"]),
+                     "seed": int(key["seed"]), "frames": frames, "n_independent": n_ind,
+                     "p": float(res["p_percolating"]), "ci_low": float(res["ci_low"]),
+                     "ci_high": float(res["ci_high"]),
+                     "largest_cluster_fraction": float(first(res, "largest_cluster_fraction_mean",
+                                                             default=float("nan"))),
+                     "mean_contacts": _num(res.get("mean_contacts")),
+                     "mean_contacts_err": _num(res.get("mean_contacts_err")),
+                     "face_to_face_fraction": _num(res.get("face_to_face_fraction")),
+                     "face_to_face_fraction_err": _num(res.get("face_to_face_fraction_err")),
+                     "rms_displacement_um": _num(res.get("rms_displacement_um")),
+                     "weight_average_cluster_size": _num(res.get("weight_average_cluster_size")),
+                     "csd": res.get("cluster_size_distribution") or {},
+                     **_drift_fields(res)})
+    if not runs:
+        return pd.DataFrame(columns=PERCOLATION_COLUMNS)
+    df = pd.DataFrame(runs)
+    rows = []
+    for (kind, eps, phi), g in df.groupby(["kind", "epsilon_kBT", "phi"], sort=True):
+        frames, n_ind = g["frames"].sum(), g["n_independent"].sum()
+        p = float((g["p"] * g["frames"]).sum() / frames) if frames > 0 else float("nan")
+        if len(g) == 1:
+            lo, hi = float(g["ci_low"].iloc[0]), float(g["ci_high"].iloc[0])
+        else:
+            lo, hi = binomial_interval(p * n_ind, n_ind)
+        n = len(g)
+        row = {"kind": kind, "epsilon_kBT": eps, "phi": phi, "seeds": n, "frames": int(frames),
+               "n_independent": float(n_ind), "p_percolating": p, "ci_low": lo, "ci_high": hi,
+               "largest_cluster_fraction_mean": float(g["largest_cluster_fraction"].mean())}
+        for col in ("mean_contacts", "face_to_face_fraction"):
+            row[col] = float(g[col].mean())
+            row[f"{col}_err"] = float(np.sqrt(np.sum(g[f"{col}_err"] ** 2)) / n)
+        row["rms_displacement_um"] = float(np.sqrt(np.mean(g["rms_displacement_um"] ** 2)))
+        row["weight_average_cluster_size"] = float(g["weight_average_cluster_size"].mean())
+        sizes = sorted({int(k) for d in g["csd"] for k in d})
+        row["cluster_size_distribution"] = " ".join(
+            f"{s}:{np.mean([float(d.get(str(s), 0.0)) for d in g['csd']]):.3g}" for s in sizes)
+        flags = []
+        for _, col in STATIONARITY:
+            drift = float(g[f"{col}_drift"].mean())
+            err = float(np.sqrt(np.sum(g[f"{col}_drift_err"] ** 2)) / n)
+            row[f"{col}_drift"], row[f"{col}_drift_err"] = drift, err
+            if _flagged(drift, err):
+                flags.append(col)
+        row["not_stationary"] = " ".join(flags)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=PERCOLATION_COLUMNS)
+
+
+def _clean_zero(x: float) -> float:
+    """Rounding noise of a constant series' error (1e-17) shown as 0."""
+    return 0.0 if abs(x) < 1e-12 else x
+
+
+def _value_err(v, e, digits=3) -> str:
+    if v is None or not math.isfinite(float(v)):
+        return ""
+    err = f" ± {_clean_zero(float(e)):.2g}" if e is not None and math.isfinite(float(e)) else ""
+    return f"{float(v):.{digits}g}{err}"
+
+
+def drift_cell(drift, err, threshold: float = DRIFT_FLAG_SIGMA) -> str:
+    """Markdown of a drift: ``+0.012 ± 0.004`` and, when |drift| > threshold x err, a bold **DRIFT** flag."""
+    drift, err = _clean_zero(_num(drift)), _clean_zero(_num(err))
+    if not math.isfinite(drift):
+        return ""
+    text = f"{drift:+.2g} ± {err:.2g}" if math.isfinite(err) else f"{drift:+.2g}"
+    return f"**{text} DRIFT**" if _flagged(drift, err, threshold) else text
+
+
+def percolation_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The percolation table as the report shows it: each value with its error and, beside it, the drift between
+    the two halves of the sampling window (flagged in bold when larger than 2 standard errors)."""
+    rows = []
+    for r in df.to_dict(orient="records"):
+        rows.append({
+            "kind": r["kind"], "epsilon_kBT": r["epsilon_kBT"], "phi": r["phi"], "seeds": r["seeds"],
+            "frames": r["frames"],
+            "p [95 % CI]": f"{r['p_percolating']:.3g} [{r['ci_low']:.2g}, {r['ci_high']:.2g}]",
+            "p drift": drift_cell(r["p_drift"], r["p_drift_err"]),
+            "contacts per cell": _value_err(r["mean_contacts"], r["mean_contacts_err"]),
+            "contacts drift": drift_cell(r["mean_contacts_drift"], r["mean_contacts_drift_err"]),
+            "largest cluster": _value_err(r["largest_cluster_fraction_mean"], None),
+            "largest drift": drift_cell(r["largest_cluster_fraction_drift"], r["largest_cluster_fraction_drift_err"]),
+            "face to face": _value_err(r["face_to_face_fraction"], r["face_to_face_fraction_err"]),
+            "face-to-face drift": drift_cell(r["face_to_face_fraction_drift"], r["face_to_face_fraction_drift_err"]),
+            "rms displacement (um)": _value_err(r["rms_displacement_um"], None),
+            "cluster sizes s:P(s)": r["cluster_size_distribution"],
+        })
+    return pd.DataFrame(rows)
+
+
+TIME_SCALE_COLUMNS = ["kind", "phi", "epsilon_kBT", "seed", "dynamics", "time_mapping_S", "start", "n_steps",
+                      "simulated_time_us", "simulated_time_over_tau_membrane", "run_time_unit",
+                      "simulated_time_over_run_unit", "tau_membrane_us", "tau_settling_us", "tau_momentum_us",
+                      "tau_cell_motion_us", "mapped_inertial_time_us", "reynolds", "capillary_number",
+                      "gravity_over_adhesion"]
+
+
+def time_scales_table(health_files: Iterable[str | Path]) -> pd.DataFrame:
+    """One row per run: its physical time scales and dimensionless numbers (``derived.time_scales`` of the scene's
+    ``scene.json``, rbcsed.pipeline.scene.timescales; docs/scenes.md section 7), read beside each run's health gate
+    ``R/runs/<key>/health_ok.json``. Every time is physical (after the time mapping S)."""
+    rows = []
+    for path in health_files:
+        path = Path(path)
+        derived = read_json(path.parent / "scene" / "scene.json")["derived"]
+        key = parse_key(path)
+        row = {"kind": key["kind"], "phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]),
+               "seed": int(key["seed"]), "start": derived["start"]}
+        row.update({k: v for k, v in derived["time_scales"].items() if k in TIME_SCALE_COLUMNS})
+        rows.append(row)
+    df = pd.DataFrame(rows, columns=TIME_SCALE_COLUMNS)
+    return df.sort_values(["kind", "epsilon_kBT", "phi", "seed"]).reset_index(drop=True)
+
+
+def permeability_row(path: str | Path) -> dict:
+    """k (um^2) with its error (statistical and drift, rbcsed.pipeline.analysis.permeability) of one sedimentation run's
+    permeability JSON, its drift between the two halves of the production window and whether it is flagged."""
+    key = parse_key(Path(path).parent)
+    res = read_json(path)
+    return {"phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]), "seed": int(key["seed"]),
+            "k_um2": float(first(res, "k_um2", "k")), "k_err_um2": float(first(res, "k_err_um2", "k_err")),
+            "k_stat_err_um2": _num(first(res, "k_stat_err_um2", "k_err_um2", "k_err")),
+            "k_drift_um2": _num(res.get("k_drift_um2")), "k_drift_err_um2": _num(res.get("k_drift_err_um2")),
+            "drift_flagged": bool(res.get("drift_flagged", False)),
+            "reynolds": float(first(res, "reynolds", "Re", default=float("nan"))),
+            "phi_hydrodynamic": float(first(res, "phi_hydrodynamic", default=float("nan"))),
+            "wall_s": float(first(res, "wall_s", default=float("nan")))}
+
+
+PERMEABILITY_COLUMNS = ["phi", "epsilon_kBT", "seed", "k_um2", "k_err_um2", "k_stat_err_um2", "k_drift_um2",
+                        "k_drift_err_um2", "drift_flagged", "reynolds", "phi_hydrodynamic", "wall_s"]
+
+
+def permeability_table(files: Iterable[str | Path]) -> pd.DataFrame:
+    rows = [permeability_row(p) for p in files]
+    return pd.DataFrame(rows, columns=PERMEABILITY_COLUMNS).sort_values(["epsilon_kBT", "phi", "seed"]).reset_index(
+        drop=True)
+
+
+def permeability_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The k table as the report shows it: k ± its error (which includes the drift), the statistical part, and the
+    drift beside it (flagged in bold when larger than 2 standard errors)."""
+    rows = []
+    for r in df.to_dict(orient="records"):
+        rows.append({"phi": r["phi"], "epsilon_kBT": r["epsilon_kBT"], "seed": r["seed"],
+                     "k (um^2)": _value_err(r["k_um2"], r["k_err_um2"], 4),
+                     "statistical error (um^2)": _value_err(r["k_stat_err_um2"], None, 2),
+                     "k drift (um^2)": drift_cell(r["k_drift_um2"], r["k_drift_err_um2"]),
+                     "reynolds": r["reynolds"], "phi_hydrodynamic": r["phi_hydrodynamic"], "wall_s": r["wall_s"]})
+    return pd.DataFrame(rows)
+
+
+def ck_input(table: pd.DataFrame, epsilon_kBT: float) -> pd.DataFrame:
+    """The rows of one attraction depth in the columns of `rbcsed fit carman-kozeny` (phi, k_um2, k_err_um2)."""
+    sel = table[np.isclose(table["epsilon_kBT"].astype(float), float(epsilon_kBT))]
+    return sel[["phi", "k_um2", "k_err_um2"]].reset_index(drop=True)
+
+
+def carman_kozeny_table(fit_files: Iterable[str | Path]) -> pd.DataFrame:
+    cols = ["epsilon_kBT", "a2_over_kappa0_um2", "a2_over_kappa0_err_um2", "phim", "phim_err", "chi2_red",
+            "phim_at_bound"]
+    rows = []
+    for path in fit_files:
+        fit = read_json(path)
+        rows.append({"epsilon_kBT": float(parse_key(path)["epsilon_kBT"]),
+                     **{c: fit.get(c) for c in cols[1:]}})
+    return pd.DataFrame(rows, columns=cols)
+
+
+def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: Iterable[str | Path],
+                           attraction_kBT: float = 2.5,
+                           permeability_files: Iterable[str | Path] = ()) -> pd.DataFrame:
+    """The study beside the paper's statements about its simulations (rbcsed.pipeline.paper_comparison): p(phi) from the
+    runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, the box
+    edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json), and k per run from the
+    sedimentation runs' permeability.json (:func:`permeability_table`)."""
+    from rbcsed.pipeline import paper_comparison
+    percolation_files = list(percolation_files)
+    perc = percolation_table(percolation_files)
+    fits = {float(parse_key(p)["epsilon_kBT"]): read_json(p) for p in ck_files}
+    box_um = None
+    for path in percolation_files:
+        scene = Path(path).parent / "scene" / "scene.json"
+        if scene.is_file():
+            box_um = float(read_json(scene)["derived"]["box_edge_um"])
+            break
+    perm_files = list(permeability_files)
+    perm = permeability_table(perm_files) if perm_files else None
+    return paper_comparison.compare(perc, fits, box_um, attraction_kBT=attraction_kBT, perm=perm)
+
+
+def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable[str | Path],
+                         recordings: dict[str, dict], collapse: dict, phi0_values: Iterable[float],
+                         t_s: float = 3600.0) -> pd.DataFrame:
+    """The ESR after ``t_s`` that each Carman-Kozeny fit predicts for each phi0 (gamma = r_rbc^2 / (a^2/kappa0),
+    Darras Suppl.; no delay t0), beside the collapse model at the configured gamma and phim (the paper's fit of
+    16 samples by default) and the ESR of each fitted recording (with its own t0)."""
+    from rbcsed.models.collapse import gamma_from_a2_over_kappa0
+
+    rows = []
+    for phi0 in phi0_values:  # the reference: the collapse model at the configured (paper) parameters
+        rows.append({"source": "collapse model, config gamma and phim", "phi0": phi0, "gamma": collapse["gamma"],
+                     "phim": collapse["phim"], "t0_s": 0.0,
+                     "esr_mm": esr_1h_mm(phi0=phi0, phim=collapse["phim"], gamma=collapse["gamma"], t0_s=0.0,
+                                         collapse=collapse, t_s=t_s)})
+    for path in ck_files:
+        fit = read_json(path)
+        eps = float(parse_key(path)["epsilon_kBT"])
+        gamma = float(gamma_from_a2_over_kappa0(fit["a2_over_kappa0_um2"] * 1e-12, r_rbc_m=collapse["r_rbc_m"]))
+        phim = min(float(fit["phim"]), 1.0)
+        # A fit whose phim sits on its bound 1 shows no pore closing: it is no Carman-Kozeny law, predict nothing.
+        at_bound = bool(fit.get("phim_at_bound", False))
+        source = f"Carman-Kozeny fit, epsilon = {eps:g} kBT"
+        if at_bound:
+            source += " (phim at its bound 1: not a Carman-Kozeny dependence, no prediction)"
+        for phi0 in phi0_values:
+            esr = esr_1h_mm(phi0=phi0, phim=phim, gamma=gamma, t0_s=0.0, collapse=collapse, t_s=t_s) \
+                if phi0 < phim and not at_bound else float("nan")
+            rows.append({"source": source, "phi0": phi0, "gamma": gamma,
+                         "phim": phim, "t0_s": 0.0, "esr_mm": esr})
+    for path in esr_fit_files:
+        fit = read_json(path)
+        name = Path(path).stem
+        rec = recordings.get(name, {})
+        try:
+            esr = esr_1h_mm(phi0=rec["phi0"], phim=fit["phim"], gamma=fit["gamma"], t0_s=fit.get("t0") or 0.0,
+                            collapse={**collapse, "h0_m": rec.get("h0_m", collapse["h0_m"])}, t_s=t_s)
+        except Exception:  # noqa: BLE001
+            esr = float("nan")
+        rows.append({"source": f"recording {name}", "phi0": rec.get("phi0"), "gamma": fit.get("gamma"),
+                     "phim": fit.get("phim"), "t0_s": fit.get("t0"), "esr_mm": esr})
+    return pd.DataFrame(rows, columns=["source", "phi0", "gamma", "phim", "t0_s", "esr_mm"])
+
+
+# --- table: error against run time ----------------------------------------------------------------------------
+def _bench_index(benchmarks: Iterable[str | Path]) -> dict[tuple[str, str], dict]:
+    """{(rule, key): benchmark} for files named ``.../benchmarks/<rule>/<key>.tsv``."""
+    out = {}
+    for path in benchmarks:
+        parts = Path(path).with_suffix("").parts
+        i = len(parts) - 1 - list(reversed(parts)).index("benchmarks")
+        rule, key = parts[i + 1], "/".join(parts[i + 2:])
+        out[(rule, key)] = read_benchmark(path)
+    return out
+
+
+def _wall(bench: dict, *jobs: tuple[str, str]) -> tuple[float, float]:
+    found = [bench[j] for j in jobs if j in bench]
+    if not found:
+        return float("nan"), float("nan")
+    return sum(b["wall_s"] for b in found), sum(b["cpu_s"] for b in found)
+
+
+def _run_key(path: Path) -> str:
+    """The Paramspace key of a run folder path ``.../runs/<key>/<file>``."""
+    parts = path.parent.parts
+    i = len(parts) - 1 - list(reversed(parts)).index("runs")
+    return "/".join(parts[i + 1:])
+
+
+def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterable[str | Path]) -> pd.DataFrame:
+    """Each observable with its standard error beside the wall (and CPU) time of the jobs that produced it.
+
+    percolation: p with the standard error sigma = (ci_high - ci_low) / (2 x 1.96) of its 95 % interval; time =
+    LAMMPS run + analysis. permeability: k and its block-averaged error; time = run + analysis. ESR fits: gamma,
+    phim, t0 with their covariance errors; time = the fit. Carman-Kozeny: a^2/kappa0 and phim; time = every
+    sedimentation run and analysis of that epsilon + the fit. Collapse curves: the closed form (error <= 1e-10
+    relative, tests/test_collapse.py) with the time of the curve. Convergence tables (``convergence.csv`` of
+    ``rbcsed analyze convergence``): the error of k from the first 1/8, 1/4, 1/2 and all of one run's production,
+    against that share of the run's wall time (rbcsed.pipeline.analysis.convergence).
+    """
+    bench = _bench_index(benchmarks)
+    rows = []
+
+    def add(observable, where, value, err, wall, cpu):
+        rel = abs(err / value) if (err is not None and value not in (None, 0) and math.isfinite(err)) else None
+        rows.append({"observable": observable, "where": where, "value": value, "stderr": err,
+                     "rel_stderr": rel, "wall_s": wall, "cpu_s": cpu})
+
+    sed_runs: dict[str, list[str]] = {}
+    ck_fits: list[Path] = []
+    for path in map(Path, observables):
+        if path.name == "percolation.json":
+            key = _run_key(path)
+            res = read_json(path)
+            sigma = (float(res["ci_high"]) - float(res["ci_low"])) / (2 * 1.96)
+            add("p_percolating", key, float(res["p_percolating"]), sigma,
+                *_wall(bench, ("scene_run", key), ("analyze_percolation", key)))
+        elif path.name == "permeability.json":
+            key = _run_key(path)
+            row = permeability_row(path)
+            sed_runs.setdefault(f"{row['epsilon_kBT']:g}", []).append(key)
+            add("k_um2", key, row["k_um2"], row["k_err_um2"],
+                *_wall(bench, ("scene_run", key), ("analyze_permeability", key)))
+        elif path.parent.name == "esr":
+            fit = read_json(path)
+            wall = _wall(bench, ("fit_esr", path.stem))
+            for name, err in (("gamma", "gamma_err"), ("phim", "phim_err"), ("t0", "t0_err")):
+                add(f"{name} (ESR fit)", path.stem, fit.get(name), fit.get(err), *wall)
+        elif path.parent.name == "curves":
+            curve = read_json(path)
+            add("dh_end_m (collapse curve)", path.stem, float(curve["dh"][-1]), None,
+                *_wall(bench, ("collapse_curve", path.stem)))
+        elif path.name == "convergence.csv":
+            key = _run_key(path)
+            for r in pd.read_csv(path).itertuples(index=False):
+                add(f"{r.observable} (first {r.fraction:g} of one run)", key, float(r.estimate), float(r.stderr),
+                    float(r.wall_s), float("nan"))
+        elif path.parent.name == "carman_kozeny":
+            ck_fits.append(path)  # its cost needs every permeability run of its epsilon: after this loop
+    for ck in ck_fits:
+        fit = read_json(ck)
+        eps = f"{float(parse_key(ck)['epsilon_kBT']):g}"
+        jobs = [("fit_carman_kozeny", ck.stem)]
+        for key in sed_runs.get(eps, []):
+            jobs += [("scene_run", key), ("analyze_permeability", key)]
+        wall = _wall(bench, *jobs)
+        add("a2_over_kappa0_um2 (Carman-Kozeny)", ck.stem, fit.get("a2_over_kappa0_um2"),
+            fit.get("a2_over_kappa0_err_um2"), *wall)
+        add("phim (Carman-Kozeny)", ck.stem, fit.get("phim"), fit.get("phim_err"), *wall)
+    return pd.DataFrame(rows, columns=["observable", "where", "value", "stderr", "rel_stderr", "wall_s", "cpu_s"])
+
+
+# --- figures ---------------------------------------------------------------------------------------------------
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str | Path) -> None:
+    """Save atomically (temporary file in the same folder, then rename) and close."""
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=120, bbox_inches="tight", metadata={"Software": None, "CreationDate": None})
+    os.replace(tmp, path)
+    _pyplot().close(fig)
+
+
+def _placeholder(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, ha="center", va="center", wrap=True, transform=ax.transAxes)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def figure_percolation(table_csv: str | Path, out: str | Path) -> None:
+    """p(phi) with its 95 % interval, equilibrium and sedimentation (Darras Fig. 1e)."""
+    plt = _pyplot()
+    df = pd.read_csv(table_csv)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    if df.empty:
+        _placeholder(ax, NO_SIMULATIONS)
+    for (kind, eps), g in df.groupby(["kind", "epsilon_kBT"]):
+        g = g.sort_values("phi")
+        yerr = np.clip([g["p_percolating"] - g["ci_low"], g["ci_high"] - g["p_percolating"]], 0.0, None)
+        ax.errorbar(g["phi"], g["p_percolating"], yerr=yerr, marker="o", capsize=3,
+                    label=f"{kind}, epsilon = {eps:g} kBT")
+    if not df.empty:
+        ax.set(xlabel="hematocrit phi", ylabel="percolation probability p", ylim=(-0.05, 1.05))
+        ax.legend(fontsize=8)
+    ax.set_title("Percolation of the largest cluster in x and y")
+    save_figure(fig, out)
+
+
+def figure_structure(table_csv: str | Path, out: str | Path) -> None:
+    """The structure against phi: contacts per cell and the face-to-face (rouleau) fraction, per kind and epsilon,
+    with their standard errors (the percolation table; rbcsed.pipeline.analysis.structure)."""
+    plt = _pyplot()
+    df = pd.read_csv(table_csv)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    if df.empty:
+        _placeholder(axes[0], NO_SIMULATIONS)
+    for (kind, eps), g in df.groupby(["kind", "epsilon_kBT"]):
+        g = g.sort_values("phi")
+        label = f"{kind}, epsilon = {eps:g} kBT"
+        axes[0].errorbar(g["phi"], g["mean_contacts"], yerr=g["mean_contacts_err"], marker="o", capsize=3,
+                         label=label)
+        axes[1].errorbar(g["phi"], g["face_to_face_fraction"], yerr=g["face_to_face_fraction_err"], marker="o",
+                         capsize=3, label=label)
+    if not df.empty:
+        axes[0].set(xlabel="hematocrit phi", ylabel="contacts per cell")
+        axes[1].set(xlabel="hematocrit phi", ylabel="face-to-face fraction of contacts")
+        axes[1].legend(fontsize=7)
+    fig.suptitle("Structure of the cell network")
+    fig.tight_layout()
+    save_figure(fig, out)
+
+
+def carman_kozeny_k_um2(phi, a2_over_kappa0_um2: float, phim: float) -> np.ndarray:
+    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4), zero beyond phim."""
+    phi = np.asarray(phi, float)
+    return a2_over_kappa0_um2 * np.clip(phim - phi, 0.0, None) ** 3 / phi**2
+
+
+def figure_permeability(table_csv: str | Path, ck_files: Iterable[str | Path], out: str | Path) -> None:
+    """k(phi) of the sedimentation runs with errors and the Carman-Kozeny fit (Darras Fig. 3b)."""
+    plt = _pyplot()
+    df = pd.read_csv(table_csv)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    if df.empty:
+        _placeholder(ax, NO_SIMULATIONS)
+    fits = {f"{float(parse_key(p)['epsilon_kBT']):g}": read_json(p) for p in ck_files}
+    for eps, g in df.groupby("epsilon_kBT"):
+        line = ax.errorbar(g["phi"], g["k_um2"], yerr=g["k_err_um2"], fmt="o", capsize=3,
+                           label=f"simulation, epsilon = {eps:g} kBT")
+        fit = fits.get(f"{float(eps):g}")
+        if fit:
+            phi = np.linspace(0.8 * g["phi"].min(), min(1.1 * g["phi"].max(), fit["phim"] * 0.999), 200)
+            ax.plot(phi, carman_kozeny_k_um2(phi, fit["a2_over_kappa0_um2"], fit["phim"]),
+                    color=line[0].get_color(),
+                    label=f"Carman-Kozeny: a2/kappa0 = {fit['a2_over_kappa0_um2']:.3g} um^2, phim = {fit['phim']:.3g}")
+    if not df.empty:
+        ax.set(xlabel="hematocrit phi", ylabel="permeability k (um^2)", yscale="log")
+        ax.legend(fontsize=7)
+    ax.set_title("Permeability of the RBC network")
+    save_figure(fig, out)
+
+
+def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *, h0_m: float,
+                           recordings: dict[str, dict] | None = None,
+                           fit_files: Iterable[str | Path] = ()) -> None:
+    """Relative height reduction dh/h0 against time for each phi0 (Darras Fig. 2), with recordings if any."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for path in sorted(curve_files, key=lambda p: float(parse_key(p)["phi0"])):
+        curve = read_json(path)
+        t_h = np.asarray(curve["t"], float) / 3600.0
+        ax.plot(t_h, np.asarray(curve["dh"], float) / h0_m, label=f"model, phi0 = {parse_key(path)['phi0']}")
+    for path in fit_files:
+        name = Path(path).stem
+        rec = (recordings or {}).get(name, {})
+        data = _read_recording(rec)
+        if data is None:
+            continue
+        rec_h0 = rec.get("h0_m", h0_m)
+        points = ax.plot(data[0] / 3600.0, (rec_h0 - data[1]) / rec_h0, "o", ms=2.5, alpha=0.6,
+                         label=f"recording {name}")
+        fit = read_json(path)
+        if fit.get("gamma") and fit.get("phim"):
+            from rbcsed.models.collapse import plasma_layer_m
+
+            t = np.linspace(0.0, float(np.max(data[0])), 300)
+            dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit["phim"], gamma=fit["gamma"], t0_s=fit.get("t0") or 0.0,
+                                h0_m=rec_h0)
+            ax.plot(t / 3600.0, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
+    ax.set(xlabel="time t (h)", ylabel="plasma layer dh / h0")
+    ax.legend(fontsize=7)
+    ax.set_title("Gel collapse: interface height")
+    save_figure(fig, out)
+
+
+def _read_recording(rec: dict):
+    """(t_s, h_m) of a recording, read with rbcsed.models.esr_fit.read_recordings (first sample of the file)."""
+    if not rec:
+        return None
+    from rbcsed.models.esr_fit import read_recordings
+
+    first_sample = read_recordings(rec["path"], phi0=rec["phi0"], h0_m=rec.get("h0_m", 0.04))[0]
+    return np.asarray(first_sample.t_s, float), np.asarray(first_sample.h_m, float)
+
+
+def master_curve_frame(collapse: dict, phi_min: float, phi_max: float, n: int) -> pd.DataFrame:
+    """|dh/dt| against phi from rbcsed.models.collapse.interface_velocity_m_per_s (Darras Eq. 5, Fig. 3a)."""
+    from rbcsed.models.collapse import interface_velocity_m_per_s
+
+    phi = np.linspace(phi_min, phi_max, n)
+    v = interface_velocity_m_per_s(phi, phim=collapse["phim"], gamma=collapse["gamma"],
+                                   drho_kg_per_m3=collapse["drho_kg_per_m3"], eta_Pa_s=collapse["eta_Pa_s"],
+                                   g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
+    return pd.DataFrame({"phi": phi, "dh_dt_m_per_s": v, "speed_mm_per_h": np.abs(v) * 3.6e6})
+
+
+def figure_master_curve(master_csv: str | Path, out: str | Path, *, recordings: dict[str, dict] | None = None,
+                        fit_files: Iterable[str | Path] = ()) -> None:
+    """Interface speed against the local hematocrit phi = phi0 h0 / h (Darras Fig. 3a), with recordings if any."""
+    plt = _pyplot()
+    df = pd.read_csv(master_csv)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    ax.plot(df["phi"], df["speed_mm_per_h"], "k-", label="collapse model (Eq. 5)")
+    for path in fit_files:
+        name = Path(path).stem
+        rec = (recordings or {}).get(name, {})
+        data = _read_recording(rec)
+        if data is None or len(data[0]) < 2:
+            continue
+        from rbcsed.models.esr_fit import measured_velocities
+
+        phi, v = measured_velocities(data[0], data[1], rec["phi0"], rec.get("h0_m", 0.04))
+        ok = v < 0
+        ax.plot(phi[ok], -v[ok] * 3.6e6, "o", ms=3, label=f"recording {name}")
+    ax.set(xlabel="local hematocrit phi", ylabel="interface speed |dh/dt| (mm/h)", yscale="log")
+    ax.legend(fontsize=7)
+    ax.set_title("Velocity master curve")
+    save_figure(fig, out)
+
+
+def figure_error_vs_runtime(table_csv: str | Path, out: str | Path) -> None:
+    """Relative standard error of each observable against the wall time spent on it (log-log)."""
+    plt = _pyplot()
+    df = pd.read_csv(table_csv)
+    df = df[np.isfinite(pd.to_numeric(df["rel_stderr"], errors="coerce"))
+            & np.isfinite(pd.to_numeric(df["wall_s"], errors="coerce"))]
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    if df.empty:
+        _placeholder(ax, "No observable with a standard error in this configuration\n"
+                         "(simulations off and no ESR recordings).")
+    prefix = df["observable"].str.contains(r"\(first ", regex=True)
+    for obs, g in df[~prefix].groupby("observable"):
+        ax.loglog(g["wall_s"].astype(float), g["rel_stderr"].astype(float), "o", label=obs)
+    for i, (where, g) in enumerate(df[prefix].groupby("where")):  # one line per run: its prefixes
+        g = g.sort_values("wall_s")
+        ax.loglog(g["wall_s"].astype(float), g["rel_stderr"].astype(float), "k.-", lw=0.8, alpha=0.6,
+                  label="k from prefixes of one run" if i == 0 else None)
+    if not df.empty:
+        ax.set(xlabel="wall time spent (s)", ylabel="relative standard error")
+        ax.legend(fontsize=7)
+    ax.set_title("Error against run time")
+    save_figure(fig, out)
+
+
+# --- the index -------------------------------------------------------------------------------------------------
+def write_index(out: str | Path, *, tables_md: Iterable[str | Path], figures: Iterable[str | Path],
+                provenance: str | Path, snapshots: Iterable[str | Path] = ()) -> None:
+    """results/report/README.md: what ran (preset, software), every table inline, every figure linked, and the
+    picture of each scene's last frame (``snapshots``, files named ``.../snapshots/<run key>.png``)."""
+    out = Path(out)
+    prov = read_json(provenance)
+    cfg = prov.get("config", {})
+    lam = prov.get("lammps") or {}
+    pk = prov.get("packages", {})
+    lines = [
+        "# rbcsed report",
+        "",
+        f"Preset `{cfg.get('preset')}`; simulations {'on' if cfg.get('simulate') else 'off (config key simulate)'};"
+        f" created {prov.get('created_utc')} on {prov.get('host')}.",
+        f"Software: rbcsed {pk.get('rbcsed')}, LAMMPS {lam.get('version', lam.get('error'))}"
+        f" (wheel {pk.get('lammps')}), Snakemake {pk.get('snakemake')}, git {(prov.get('git') or {}).get('commit')}"
+        f"{' (modified work tree)' if (prov.get('git') or {}).get('dirty') else ''}.",
+        "The full configuration and all package versions are in [provenance.json](provenance.json).",
+        "",
+    ]
+    if cfg.get("simulate"):
+        amp = ((cfg.get("scene") or {}).get("gravity") or {}).get("amplification")
+        if amp and float(amp) != 1.0:
+            lines += [f"**Note:** the sedimentation simulations amplify gravity by a factor {float(amp):g}"
+                      " (explicit config key scene.gravity.amplification) to lift the flow above thermal noise,"
+                      " kept in the linear (Stokes) regime; k(phi) is a linear-response coefficient.", ""]
+    lines += ["## Figures", ""]
+    for fig in figures:
+        rel = Path(fig).resolve().relative_to(out.parent.resolve())
+        lines.append(f"![{Path(fig).stem}]({rel.as_posix()})")
+    lines.append("")
+    snapshots = list(snapshots)
+    if snapshots:
+        lines += ["## Snapshots: the last frame of each scene", "",
+                  "Cells as triangulated membranes, the largest cluster red, other clusters one colour each, single "
+                  "cells grey, the periodic box in black (rbcsed analyze snapshot; the analogue of Darras Fig. "
+                  "1b/1c/1f).", ""]
+        for snap in snapshots:
+            rel = Path(os.path.relpath(Path(snap).resolve(), out.parent.resolve()))
+            label = ", ".join(f"{k} {v}" for k, v in parse_key(snap).items())
+            lines += [f"**{label}**", "", f"![{label}]({rel.as_posix()})", ""]
+    for md in tables_md:
+        rel = Path(md).resolve().relative_to(out.parent.resolve())
+        lines += ["#" + Path(md).read_text().rstrip(), "",
+                  f"(CSV: [{rel.with_suffix('.csv').as_posix()}]({rel.with_suffix('.csv').as_posix()}))", ""]
+    write_text_atomic(out, "\n".join(lines) + "\n")

@@ -1,0 +1,218 @@
+"""The health record of a scene run: is what it produced a result, or a failure to be thrown away?
+
+Every run writes ``health.json`` (atomically, last), with
+
+- ``status``: ``ok`` | ``failed`` | ``incomplete`` (stopped before the last step without an error: resume it);
+- ``cause`` and ``message`` when not ok: a LAMMPS error diagnosed by :func:`rbcsed.lammps.run.diagnose` (lost
+  atoms, NaN, bond atoms missing, WLC bond at maximum extension...), an early stop by one of the scene's ``fix halt``
+  guards (``halt_bond``, ``halt_speed``, ``halt_area``, ``halt_volume``), or a health bar missed at the end;
+- ``nan_or_lost_atoms``; ``max_bond_length_um`` and ``max_bond_extension`` (over the rest length of the mean
+  edge) and ``max_bond_over_lmax``; ``area_drift_max`` / ``volume_drift_max`` (worst cell over the run, from
+  ``fix rbc/areavolume``) and ``area_drift_per_cell`` / ``volume_drift_per_cell`` (each cell, last frame);
+  ``leakage`` (fluid scenes, via :mod:`rbcsed.components.coupling`); ``energy_drift_rel``; ``dt_us`` and ``dt_limited_by``;
+- ``healthy``: True only when status is ok and every bar below is met.
+
+Bars: area and volume within ``DRIFT_BAR`` (5 %) of the rest values for every cell; normalised leakage
+<= ``LEAKAGE_BAR`` (0.5 % of the near-membrane fluid per viscous time, issue 4); no NaN.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+DRIFT_BAR = 0.05
+LEAKAGE_BAR = 0.005
+
+HALT_CAUSES = {
+    "halt_bond": ("bond_max_extension", "a membrane spring came within 3 % of its WLC maximum extension"),
+    "halt_speed": ("velocity_blowup", "an atom moved more than 0.2 interaction lengths in one step (unstable "
+                                      "integration: timestep too large for the forces)"),
+    "halt_area": ("area_drift", "a cell's area deviated from its rest value by more than the halt limit"),
+    "halt_volume": ("volume_drift", "a cell's volume deviated from its rest value by more than the halt limit"),
+}
+
+DIAGNOSTIC_COLUMNS = ("step", "time_us", "pe", "temp", "membrane_temp", "etotal", "bond_max_um", "speed_max",
+                      "area_dev_max", "volume_dev_max")
+
+
+def find_halt(log_text: str) -> tuple[str, str] | None:
+    """(cause, message) if one of the scene's fix halt guards stopped the run, else None."""
+    m = re.search(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)", log_text)
+    if not m:
+        return None
+    fix_id, step, value = m.groups()
+    cause, meaning = HALT_CAUSES.get(fix_id, ("halt", f"fix {fix_id} stopped the run"))
+    return cause, f"{meaning}: stopped at step {step} (value {value})"
+
+
+def read_series(path: str | Path) -> np.ndarray:
+    """Rows of a ``fix ave/time`` file (comment lines skipped), shape (n, n_columns); empty (0, 0) if none."""
+    rows = []
+    for line in Path(path).read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            rows.append([float(v) for v in line.split()])
+    return np.array(rows) if rows else np.zeros((0, 0))
+
+
+def cell_area_volume(positions_um: np.ndarray, triangles: np.ndarray, n_cells: int, nv: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Area and enclosed volume of each cell (unwrapped vertices, cell-major), divergence theorem for V."""
+    x = positions_um.reshape(n_cells, nv, 3)
+    x = x - x.mean(axis=1, keepdims=True)
+    t = x[:, triangles]  # (n_cells, nt, 3, 3)
+    cross = np.cross(t[:, :, 1] - t[:, :, 0], t[:, :, 2] - t[:, :, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=-1).sum(axis=1)
+    vol = np.einsum("cti,cti->ct", t[:, :, 0], np.cross(t[:, :, 1], t[:, :, 2])).sum(axis=1) / 6.0
+    return area, vol
+
+
+def read_final_dump(path: str | Path, box_um: float) -> dict:
+    """Atoms of ``write_dump ... id type mol x y z ix iy iz`` sorted by id: types, unwrapped positions."""
+    lines = Path(path).read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
+    arr = np.array([ln.split() for ln in lines[start:] if ln.strip()], dtype=float)
+    arr = arr[np.argsort(arr[:, 0])]
+    x = arr[:, 3:6] + box_um * arr[:, 6:9]
+    return {"id": arr[:, 0].astype(int), "type": arr[:, 1].astype(int), "mol": arr[:, 2].astype(int), "x": x}
+
+
+def energy_drift(etotal: np.ndarray) -> float:
+    """Relative change of the total energy between the first and the last tenth of the run (thermostatted scenes
+    exchange energy with the bath, so this is a diagnostic, not a bar)."""
+    if len(etotal) < 2:
+        return 0.0
+    k = max(1, len(etotal) // 10)
+    first, last = float(np.mean(etotal[:k])), float(np.mean(etotal[-k:]))
+    scale = max(abs(first), 1e-300)
+    return (last - first) / scale
+
+
+def assess(record: dict) -> dict:
+    """Set ``healthy`` (and cause/message when a bar is missed) on a record of a finished run."""
+    if record.get("status") != "ok":
+        record["healthy"] = False
+        return record
+    problems = []
+    if record.get("nan_or_lost_atoms"):
+        problems.append(("nan", "NaN in the diagnostics"))
+    if record.get("area_drift_max", 0.0) > DRIFT_BAR:
+        problems.append(("area_drift", f"a cell's area drifted by {record['area_drift_max']:.3g} > {DRIFT_BAR}"))
+    if record.get("volume_drift_max", 0.0) > DRIFT_BAR:
+        problems.append(("volume_drift",
+                         f"a cell's volume drifted by {record['volume_drift_max']:.3g} > {DRIFT_BAR}"))
+    leak = (record.get("leakage") or {}).get("normalised")
+    if leak is not None and leak > LEAKAGE_BAR:
+        problems.append(("leakage", f"normalised leakage {leak:.3g} > {LEAKAGE_BAR} (fluid crossed membranes)"))
+    if problems:
+        record["status"] = "failed"
+        record["cause"], record["message"] = problems[0][0], "; ".join(p[1] for p in problems)
+    record["healthy"] = not problems
+    return record
+
+
+def health_from_outputs(scene_dir: Path, resolved: dict, diagnostics: np.ndarray, final_dump: Path | None,
+                        mesh_triangles: np.ndarray, base: dict) -> dict:
+    """Fill the health record of a run that reached its last step (``base`` holds status/timestep fields)."""
+    rec = dict(base)
+    derived = resolved["derived"]
+    if diagnostics.size:
+        col = {name: diagnostics[:, i] for i, name in enumerate(DIAGNOSTIC_COLUMNS[:diagnostics.shape[1]])}
+        rec["nan_or_lost_atoms"] = bool(not np.all(np.isfinite(diagnostics)))
+        rec["max_bond_length_um"] = float(np.nanmax(col["bond_max_um"]))
+        rec["max_bond_extension"] = rec["max_bond_length_um"] / derived["mean_edge_um"]
+        rec["max_bond_over_lmax"] = rec["max_bond_length_um"] / derived["max_bond_length_um"]
+        rec["area_drift_max"] = float(np.nanmax(col["area_dev_max"]))
+        rec["volume_drift_max"] = float(np.nanmax(col["volume_dev_max"]))
+        rec["energy_drift_rel"] = energy_drift(col["etotal"])
+        rec["membrane_temperature_K_last"] = float(col["membrane_temp"][-1])
+        rec["steps_recorded"] = int(len(diagnostics))
+    if final_dump is not None and final_dump.exists():
+        atoms = read_final_dump(final_dump, derived["box_edge_um"])
+        n_cells, nv = derived["n_cells"], derived["n_membrane_atoms"] // derived["n_cells"]
+        mem = atoms["type"] == derived["types"]["membrane"]
+        area, vol = cell_area_volume(atoms["x"][mem], mesh_triangles, n_cells, nv)
+        rec["area_drift_per_cell"] = (area / derived["cell_area_um2"] - 1.0).tolist()
+        rec["volume_drift_per_cell"] = (vol / derived["cell_volume_um3"] - 1.0).tolist()
+        if derived["n_fluid_atoms"]:
+            rec["leakage"] = leakage_record(atoms, mesh_triangles, derived, resolved)
+    return assess(rec)
+
+
+def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved: dict) -> dict:
+    """Fluid that crossed a membrane during the run: fluid types mark the side at the start (rbcsed.pipeline.scene.compose.atom_types);
+    the final side comes from the winding-number test of :mod:`rbcsed.components.coupling`."""
+    from rbcsed.components.coupling import count_near_membranes, inside_any_cell, normalised_leakage, viscous_time_us
+
+    L = derived["box_edge_um"]
+    n_cells = derived["n_cells"]
+    nv = derived["n_membrane_atoms"] // n_cells
+    types = derived["types"]
+    mem = atoms["type"] == types["membrane"]
+    xm = atoms["x"][mem].reshape(n_cells, nv, 3)
+    fl = ~mem
+    xf = atoms["x"][fl]
+    inside_now = inside_any_cell(xf, [(xm[i], triangles) for i in range(n_cells)], box_um=L) >= 0
+    inside_before = atoms["type"][fl] == types["fluid_in"]
+    out_in = int(np.sum(~inside_before & inside_now))
+    in_out = int(np.sum(inside_before & ~inside_now))
+    near = count_near_membranes(xf, xm.reshape(-1, 3), 7.82, box_um=L)
+    fluid = derived["fluid"]
+    elapsed = derived["n_steps"] * derived["dt_us"]  # simulated time, with the simulated viscosity below
+    t_visc = viscous_time_us(L, fluid["density_pg_per_um3"], fluid["viscosity_pg_per_um_us"])
+    crossed = out_in + in_out
+    return {
+        "outside_to_inside": out_in,
+        "inside_to_outside": in_out,
+        "n_fluid": int(fl.sum()),
+        "n_near_membranes": near,
+        "elapsed_us": elapsed,
+        "viscous_time_us": t_visc,
+        "normalised": normalised_leakage(crossed, near, elapsed, t_visc) if near and elapsed > 0 else 0.0,
+        "bar": LEAKAGE_BAR,
+    }
+
+
+def write_health(path: Path, record: dict) -> None:
+    """Write the record atomically (temporary name, then rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2, default=_default) + "\n")
+    tmp.replace(path)
+
+
+def _default(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)
+    raise TypeError(type(obj))
+
+
+HEALTH_SCHEMA = {
+    "type": "object",
+    "required": ["status", "healthy"],
+    "properties": {"status": {"enum": ["ok", "failed", "incomplete"]}, "healthy": {"type": "boolean"},
+                   "cause": {"type": ["string", "null"]}, "message": {"type": ["string", "null"]}},
+}
+"""The keys of a health record that ``rbcsed scene check`` relies on."""
+
+
+def load_health(scene_dir: str | Path, *, strict: bool = False) -> dict | None:
+    """``health.json`` of a scene, or None if there is none. With ``strict`` an empty, truncated or malformed
+    record is an :class:`rbcsed.core.inputs.InputError`; without, it counts as no record (a run rewrites it)."""
+    from rbcsed.core.errors import ParameterError
+    from rbcsed.core.inputs import read_json
+
+    p = Path(scene_dir) / "health.json"
+    if not p.exists():
+        return None
+    try:
+        return read_json(p, "health record", schema=HEALTH_SCHEMA, allow_non_finite=True)
+    except ParameterError:
+        if strict:
+            raise
+        return None

@@ -1,8 +1,0 @@
-"""RBC suspension scenes per hematocrit (issue 5): spec -> packing -> composed LAMMPS scene -> run -> health.
-
-- :mod:`rbcsed.scene.spec`: the typed, validated scene spec (YAML in/out, ``from_workflow_config``);
-- :mod:`rbcsed.scene.packing`: cells placed without overlaps at hematocrit 0.05-0.55, deterministic per seed;
-- :mod:`rbcsed.scene.compose`: which components a scene holds; data file, input script, MDAnalysis topology;
-- :mod:`rbcsed.scene.run`: restartable LAMMPS runs, results written only when healthy;
-- :mod:`rbcsed.scene.health`: the health record of a run.
-"""

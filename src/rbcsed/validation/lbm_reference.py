@@ -1,0 +1,190 @@
+"""Exact-Stokes reference for frozen geometries: lattice Boltzmann with lbmpy (issue 13, item 5.2).
+
+This is a *reference*, not a pipeline stage: lbmpy (Bauer et al. 2021, Comput. Phys. Commun. 259:107613; waLBerla
+group, FAU Erlangen-Nuernberg) is in the test extra only (``pip install -e '.[test]'``) and imported lazily.
+
+Method (the recipe of shared/reference/EXACT_STOKES.md, re-checked here):
+
+- D3Q19, two-relaxation-time collision (TRT; Ginzburg, Verhaeghe & d'Humieres 2008, Commun. Comput. Phys. 3:427)
+  with the symmetric rate omega = 1 and the antisymmetric rate from the "magic" parameter Lambda = 3/16
+  (``lbmpy.relaxationrates.relaxation_rate_from_magic_number``), for which halfway bounce-back puts a flat wall
+  exactly halfway between the nodes, independent of the viscosity; incompressible equilibrium (He & Luo 1997), Guo
+  forcing (Guo, Zheng & Shi 2002, Phys. Rev. E 65:046308), fully periodic box, solid voxels as ``NoSlip`` (halfway
+  bounce-back) set by a mask.
+- Geometry by voxels: a voxel is solid when its centre lies inside a cell (:func:`voxelise`: the generalised winding
+  number of :mod:`rbcsed.components.coupling`, > 1/2 inside, evaluated per cell on the voxels of its bounding box only, the cell
+  whole by the minimum image).
+- Permeability: with a body force f per node on the fluid nodes, at steady state k = nu <u>_box / f, <u>_box =
+  (sum of fluid-node velocities) / (all nodes) (the superficial velocity), nu = (1/omega - 1/2) / 3 in lattice
+  units; k_um2 = k_lattice dx^2. Inside the fluid a body force is a pressure gradient G = f (no (1 - phi) factor).
+- The fluid velocity is Guo's u = (sum_i f_i c_i + f / 2) / rho of the *pre*-collision populations. lbmpy's
+  stream-pull-collide kernel leaves the *post*-collision populations in its source array, whose momentum carries
+  the full Guo source f (the momentum moment is conserved: its correction factor 1 - 0/2 is 1), and the periodic
+  scenario's ``velocity`` getter adds f / 2 to them: it reads u + f at every fluid node. :func:`solve` subtracts f.
+  Measured (``tests/test_frozen_cells.py``, plane Poiseuille flow between voxel walls): the getter's profile is the
+  exact parabola plus f, in channels of 2-6 voxels and at omega 0.6 and 1; with f subtracted the profile is exact to
+  rounding and k no longer depends on omega, as halfway bounce-back with TRT at Lambda = 3/16 must give
+  (Ginzburg, Verhaeghe & d'Humieres 2008). The bias is nu f per fluid node, a k error of nu (1 - phi) voxel^2: 1 %
+  for the SC sphere at a = 7.4 voxels, 24 / 10 % on a packed phi 0.45 frame at 0.40 / 0.25 um voxels
+  (k_lattice 0.4-1).
+- Steady state: run in blocks of ``check_every`` steps until <u> changes by less than ``rel_tol`` per block.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from rbcsed.core.errors import ParameterError, check_range
+
+MAGIC_NUMBER = 3.0 / 16.0
+DEFAULT_OMEGA = 1.0
+DEFAULT_FORCE_LATTICE = 1e-6
+AXES = ("x", "y", "z")
+
+
+def _lbmpy():
+    try:
+        import lbmpy  # noqa: F401
+        import pystencils  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("rbcsed.validation.lbm_reference needs lbmpy and pystencils, which are in the test extra: "
+                          "pip install -e '.[test]' (make setup does this)") from exc
+    import lbmpy
+
+    return lbmpy
+
+
+def voxelise(cells, n_voxels) -> np.ndarray:
+    """Boolean solid mask (n_x, n_y, n_z) of ``cells`` (:class:`rbcsed.validation.frozen_cells.FrozenCells`): voxel (i, j, k)
+    with centre ((i + 1/2) L_x / n_x, ...) is solid when it lies inside a cell (winding number > 1/2). Each cell is
+    tested only on the voxels of its (periodically wrapped) bounding box."""
+    from rbcsed.components.coupling import winding_number
+
+    n = np.broadcast_to(np.asarray(n_voxels, dtype=int), (3,))
+    box = np.asarray(cells.box_um, dtype=float)
+    h = box / n
+    solid = np.zeros(tuple(n), dtype=bool)
+    for v, t in cells.cells:
+        # voxel centres (i + 1/2) h within the cell's extent (< L: at most n per axis, so no index repeats)
+        lo = np.ceil(v.min(axis=0) / h - 0.5).astype(int)
+        hi = np.floor(v.max(axis=0) / h - 0.5).astype(int)
+        idx = [np.arange(lo[d], hi[d] + 1) for d in range(3)]
+        g = np.stack(np.meshgrid(*[(i + 0.5) * h[d] for d, i in enumerate(idx)], indexing="ij"), axis=-1)
+        pts = g.reshape(-1, 3)
+        # cheap rejection by the cell's bounding sphere, then the winding number
+        c = v.mean(axis=0)
+        r = np.linalg.norm(v - c, axis=1).max()
+        near = np.linalg.norm(pts - c, axis=1) <= r
+        inside = np.zeros(len(pts), dtype=bool)
+        if near.any():
+            inside[near] = winding_number(pts[near], v, t) > 0.5
+        ii = [np.mod(i, n[d]) for d, i in enumerate(idx)]
+        block = inside.reshape(g.shape[:3])
+        sub = solid[np.ix_(*ii)]
+        solid[np.ix_(*ii)] = sub | block
+    return solid
+
+
+def sphere_mask(n: int, radius_lattice: float) -> np.ndarray:
+    """Solid mask of one sphere of radius ``radius_lattice`` (voxels) centred in an n^3 periodic box (SC array)."""
+    g = np.arange(n) + 0.5 - n / 2.0
+    x, y, z = np.meshgrid(g, g, g, indexing="ij")
+    return x * x + y * y + z * z < radius_lattice**2
+
+
+@dataclass(frozen=True)
+class LBMResult:
+    k_lattice: float
+    """k in lattice units (voxel^2)"""
+    k_um2: float
+    spacing_um: float
+    shape: tuple
+    phi_voxels: float
+    steps: int
+    converged: bool
+    last_rel_change: float
+    mach: float
+    wall_s: float
+    mlups: float
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["shape"] = list(self.shape)
+        return d
+
+
+def _superficial_velocity(sc, solid: np.ndarray, comp: int, force_lattice: float) -> float:
+    """<u>_box along ``comp``: the fluid nodes' Guo velocity (the getter's value minus the force, module
+    docstring), summed, over all nodes."""
+    u = np.asarray(sc.velocity[:, :, :, comp].filled(0.0))
+    return float((u.sum() - force_lattice * np.count_nonzero(~solid)) / u.size)
+
+
+def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega: float = DEFAULT_OMEGA,
+          force_lattice: float = DEFAULT_FORCE_LATTICE, rel_tol: float = 1e-7, check_every: int = 200,
+          max_steps: int = 200_000) -> LBMResult:
+    """Steady Stokes flow through the periodic voxel geometry ``solid`` (True = solid) driven by a body force
+    ``force_lattice`` per node along ``axis``; returns k (module docstring)."""
+    lbmpy = _lbmpy()
+    from lbmpy.boundaries import NoSlip
+    from lbmpy.relaxationrates import relaxation_rate_from_magic_number
+
+    if axis not in AXES:
+        raise ParameterError("axis", axis, f"must be one of {', '.join(AXES)}")
+    solid = np.asarray(solid, dtype=bool)
+    if solid.ndim != 3 or min(solid.shape) < 4:
+        raise ParameterError("solid", solid.shape, "must be a 3-d mask of >= 4 voxels per side")
+    if solid.all():
+        raise ParameterError("solid", "all voxels solid", "must leave fluid voxels")
+    omega = check_range("omega", omega, 0.0, 2.0, low_inclusive=False, high_inclusive=False)
+    spacing_um = check_range("spacing_um", spacing_um, 0.0, None, low_inclusive=False, unit="um")
+    comp = AXES.index(axis)
+    force = [0.0, 0.0, 0.0]
+    force[comp] = float(force_lattice)
+    config = lbmpy.LBMConfig(stencil=lbmpy.LBStencil(lbmpy.Stencil.D3Q19), method=lbmpy.Method.TRT,
+                             relaxation_rates=[omega, relaxation_rate_from_magic_number(omega, MAGIC_NUMBER)],
+                             compressible=False, force_model=lbmpy.ForceModel.GUO, force=tuple(force))
+    n = np.array(solid.shape)
+    t0 = time.perf_counter()
+    sc = lbmpy.create_fully_periodic_flow(np.zeros(tuple(n) + (3,)), lbm_config=config)
+
+    def mask(x, y, z):  # cell centres from -0.5 to n + 0.5 (ghost layers included): floor mod n
+        i, j, k = (np.mod(np.floor(c).astype(int), m) for c, m in zip((x, y, z), n))
+        return solid[i, j, k]
+
+    sc.boundary_handling.set_boundary(NoSlip(), mask_callback=mask)
+    nu = (1.0 / omega - 0.5) / 3.0
+    prev, steps, rel, converged = None, 0, math.inf, False
+    while steps < max_steps:
+        sc.run(check_every)
+        steps += check_every
+        mean = _superficial_velocity(sc, solid, comp, force_lattice)
+        if prev is not None and mean != 0.0:
+            rel = abs(mean - prev) / abs(mean)
+            if rel < rel_tol:
+                converged = True
+                break
+        prev = mean
+    wall = time.perf_counter() - t0
+    u_all = np.asarray(sc.velocity[:, :, :, :].filled(0.0)) - np.where(solid, 0.0, 1.0)[..., None] * np.asarray(force)
+    k_lat = nu * mean / force_lattice
+    return LBMResult(k_lattice=k_lat, k_um2=k_lat * spacing_um**2, spacing_um=spacing_um, shape=tuple(int(m) for m in n),
+                     phi_voxels=float(solid.mean()), steps=steps, converged=converged, last_rel_change=rel,
+                     mach=float(np.sqrt((u_all**2).sum(axis=-1)).max() * math.sqrt(3.0)), wall_s=wall,
+                     mlups=float(steps * solid.size / max(wall, 1e-9) / 1e6))
+
+
+def permeability(cells, spacing_um: float, *, axis: str = "z", **kw) -> tuple[LBMResult, float]:
+    """(LBM result, voxelisation wall s) for ``cells`` at voxels of ~``spacing_um`` (n_i = round(L_i / dx); the
+    voxel is a cube of side (prod L_i / n_i)^(1/3) when the box is not a multiple of dx in every direction)."""
+    spacing_um = check_range("spacing_um", spacing_um, 0.02, 2.0, unit="um")
+    n = np.maximum(4, np.round(np.asarray(cells.box_um) / spacing_um)).astype(int)
+    t0 = time.perf_counter()
+    solid = voxelise(cells, n)
+    t_vox = time.perf_counter() - t0
+    dx = float(np.prod(np.asarray(cells.box_um) / n) ** (1.0 / 3.0))
+    return solve(solid, spacing_um=dx, axis=axis, **kw), t_vox
