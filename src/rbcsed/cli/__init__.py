@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from rbcsed import __version__
-from rbcsed.core.errors import Interrupted, ParameterError, SimulationFailed
+from rbcsed.core.errors import Interrupted, NotSetUp, ParameterError, SimulationFailed
 
 COMMAND_MODULES = [
     # one line per area; each module has register(subparsers)
@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rbcsed: {exc}; LAMMPS was stopped", file=sys.stderr)
         return 128 + exc.signum
     except ParameterError as exc:
+        print(f"rbcsed: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except NotSetUp as exc:  # e.g. the LAMMPS plugin not built: say how to build it
         print(f"rbcsed: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -32,6 +32,11 @@ class SimulationFailed(RuntimeError):
         super().__init__(f"[{cause}] {message}")
 
 
+class NotSetUp(RuntimeError):
+    """A build product that ``make setup`` makes (the LAMMPS plugin) is missing or stale; the message says how to
+    make it. Library code never runs the build itself."""
+
+
 class Interrupted(Exception):
     """rbcsed got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped (rbcsed.lammps.run)."""
 

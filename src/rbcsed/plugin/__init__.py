@@ -1,21 +1,31 @@
-"""The rbcsed LAMMPS plugin (C++ sources in this folder, compiled by ``make plugin`` into build/rbcsedplugin.so).
+"""The rbcsed LAMMPS plugin (C++ sources in this folder, compiled by ``make setup`` into build/rbcsedplugin.so).
 
-:func:`ensure_plugin` builds it when it is missing or older than its sources, so tests and CLI commands never run
-against a stale plugin.
+Library code never builds it: :func:`ensure_plugin` returns the compiled plugin's path, or raises
+:class:`PluginNotBuilt` saying how to build it, when it is missing or older than its sources.
 """
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
-from rbcsed.lammps.env import REPO_ROOT, plugin_path
+from rbcsed.core.errors import NotSetUp
+from rbcsed.lammps.env import plugin_path
 
 SOURCE_DIR = Path(__file__).resolve().parent
 
 
+class PluginNotBuilt(NotSetUp):
+    """The compiled plugin is missing or older than its C++ sources."""
+
+
 def is_stale() -> bool:
-    """True if the compiled plugin is missing or older than one of its sources."""
+    """Whether the compiled plugin is missing or older than one of its sources.
+
+    Returns
+    -------
+    bool
+        True if :func:`rbcsed.lammps.env.plugin_path` does not exist or is older than a ``.cpp``/``.h`` here.
+    """
     so = plugin_path()
     if not so.exists():
         return True
@@ -23,10 +33,25 @@ def is_stale() -> bool:
     return so.stat().st_mtime < newest
 
 
-def ensure_plugin(timeout_s: float = 600.0) -> Path:
-    """Return the plugin's path, running ``make plugin`` in the checkout first if it is missing or stale."""
+def ensure_plugin() -> Path:
+    """The compiled plugin's path, checked to be present and current.
+
+    Returns
+    -------
+    Path
+        The shared library LAMMPS loads with ``plugin load``.
+
+    Raises
+    ------
+    PluginNotBuilt
+        The plugin is missing or older than its sources; the message says how to build it (``make setup`` in the
+        checkout, or ``RBCSED_PLUGIN`` pointing at a build).
+    """
+    so = plugin_path()
     if is_stale():
-        proc = subprocess.run(["make", "plugin"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout_s)
-        if proc.returncode != 0 or not plugin_path().exists():
-            raise RuntimeError(f"`make plugin` failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
-    return plugin_path()
+        state = "missing" if not so.exists() else "older than its sources in " + str(SOURCE_DIR)
+        raise PluginNotBuilt(
+            f"the rbcsed LAMMPS plugin {so} is {state}: run `make setup` in the rbcsed checkout "
+            "(or set RBCSED_PLUGIN to a current build)"
+        )
+    return so
