@@ -1,0 +1,51 @@
+"""The numbers the whole package shares: physiological conditions, the seed paper's values, the scenes' defaults.
+
+Every default of a dataclass, a CLI option or the config schema that is one of these refers to this module, so a
+value is written once. Units are in the names (LAMMPS ``units micro`` inside: um, us, pg; SI where a name says so).
+The conversion factors between SI and micro units live in :mod:`rbcsed.core.units`, not here.
+
+Sources
+-------
+- Darras et al., "Erythrocyte sedimentation: fracture and collapse of a high-volume-fraction soft-colloid gel"
+  (the seed paper; PRL 128:088101, 2022), main text, Fig. 3a caption and the Supplement's "Details on the fitting
+  process".
+- Evans & Fung (1972), Microvasc. Res. 4:335: the RBC's volume 94 um^3, hence the radius of its volume sphere.
+"""
+
+from __future__ import annotations
+
+# --- physiological conditions -----------------------------------------------------------------------------------
+BODY_TEMPERATURE_K = 310.0
+"""Body temperature, 37 C: the temperature of every scene, membrane and fluid unless a config says otherwise."""
+
+# --- the seed paper's collapse-model fit (Fig. 3a caption: average over 16 samples) --------------------------------
+PAPER_GAMMA = 0.42
+"""gamma = kappa0 / R^2 of the collapse model, the paper's average."""
+PAPER_GAMMA_ERR = 0.06
+"""Its spread over the 16 samples."""
+PAPER_PHIM = 0.86
+"""phi_m, the maximal packing fraction of the collapse, the paper's average."""
+PAPER_PHIM_ERR = 0.04
+"""Its spread over the 16 samples."""
+
+# --- the seed paper's physical parameters of the collapse model (Supplement, "Details on the fitting process") ------
+PAPER_DRHO_KG_PER_M3 = 80.0
+"""Density difference RBC - plasma."""
+PAPER_G_M_PER_S2 = 9.81
+"""Gravity."""
+PAPER_ETA_PA_S = 1.2e-3
+"""Plasma viscosity 1.2 mPa s (reference notes: 1.1-1.3 mPa s at 37 C)."""
+PAPER_H0_M = 0.040
+"""Initial height of the blood column in the ESR tube."""
+PAPER_R_RBC_M = 4e-6
+"""The RBC disk radius r_rbc of the collapse model (a = R r_rbc)."""
+
+# --- the RBC and the scenes ----------------------------------------------------------------------------------------
+RBC_EQUIVALENT_RADIUS_UM = 2.82
+"""Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung 1972): the length of Re, Stokes drag and
+settling estimates, and the a of k / a^2."""
+CONTACT_CUTOFF_UM = 1.2
+"""Two cells are in contact when two of their vertices are closer than this (the Morse attraction's range; the
+percolation and structure analyses' default)."""
+FLUID_SPACING_UM = 1.0
+"""The scenes' fluid particle spacing dx (the resolution every fluid validation is run at by default)."""
