@@ -13,12 +13,10 @@ CORES ?= all
 PLUGIN_SRC := $(wildcard src/rbcsed/plugin/*.cpp)
 PLUGIN_HDR := $(wildcard src/rbcsed/plugin/*.h)
 PLUGIN := build/rbcsedplugin.so
-KERNEL_SRC := src/rbcsed/collapse_kernel.c
-KERNEL := build/rbcsed_collapse_kernel.so
 
-.PHONY: setup plugin kernel run test test-slow bench clean
+.PHONY: setup plugin run test test-slow bench clean
 
-setup: $(STAMP) plugin kernel
+setup: $(STAMP) plugin
 
 # venv + pinned packages (requirements.lock pins every transitive package; pyproject.toml pins the direct ones)
 $(STAMP): pyproject.toml requirements.lock
@@ -35,15 +33,6 @@ $(PLUGIN): $(PLUGIN_SRC) $(PLUGIN_HDR) $(STAMP)
 	LMP_DIR=$$($(PY) -c 'from rbcsed.lammps.env import lammps_package_dir as d; print(d())'); \
 	$(VENV)/bin/mpicxx -std=c++17 -O3 -fPIC -shared -Wall -I$$LMP_DIR/include/lammps -Isrc/rbcsed/plugin \
 	  $(PLUGIN_SRC) -o $@.tmp -L$$LMP_DIR -l:liblammps.so.0 -Wl,-rpath,$$LMP_DIR && mv $@.tmp $@
-
-# The collapse model's compiled kernel (plain C99, loaded with ctypes by rbcsed.collapse; without it the numpy
-# reference path is used). -ffp-contract=off: no fused multiply-add, so it matches the numpy path to a few ulps;
-# -O3 for the vectorised per-interval loops (2x faster than -O2 on 10^4 points, measured under load).
-kernel: $(KERNEL)
-
-$(KERNEL): $(KERNEL_SRC)
-	@mkdir -p build
-	$(CC) -std=c99 -O3 -fPIC -shared -Wall -ffp-contract=off -fno-math-errno $(KERNEL_SRC) -o $@.tmp -lm && mv $@.tmp $@
 
 # The demo preset (config/config.yaml) with the local profile, then the HTML report (docs/workflow.md)
 run: setup

@@ -5,11 +5,12 @@ Cases (CASES below): the paper's parameters (Darras et al.: phi0 0.45, phim 0.86
 issue's extreme matrix (dilute and fast, phi0 = phim - 1e-6, phim = 1). Each on 10^4 time points t - t0
 log-spaced from 1 ms to 1e6 s. Methods: the closed form (rbcsed.collapse.solve), and solve_ivp RK45, Radau and
 LSODA (the last two with the analytic Jacobian of Eq. 5) over rtol = 1e-3 ... 1e-13 (atol = 1e-2 rtol h_inf).
-The closed form is timed in three variants on the same points: exact to rounding (``solve(t, params)``: root of
+The closed form is timed in two variants on the same points: exact to rounding (``solve(t, params)``: root of
 S2 by a certified Newton step from a Hermite guess) and to tolerance (``solve(t, params, rtol=1e-10)``: quintic
-Hermite interpolant of exact node pairs, no per-point iteration), the latter both with the compiled kernel
-(src/rbcsed/collapse_kernel.c, built by `make setup`; "compiled_kernel" in the JSON says whether it was loaded)
-and with its numpy reference; the bar uses the fastest one that reaches 1e-10.
+Hermite interpolant of exact node pairs, no per-point iteration, numba-compiled); the bar uses the faster one
+that reaches 1e-10. The numba functions are compiled (or loaded from numba's on-disk cache) by the first call in
+the process; that call is timed once up front and reported as "first_call_s" (with the cache hits and misses
+that say which of the two it was), and is never part of the timings of the bar.
 
 Error = max over the 10^4 points of |h - h_ref| / h_ref (and the same for the plasma layer dh = h0 - h).
 h_ref: for the closed form itself, a 50-digit mpmath root of the raw Suppl. Eq. S2 on every 20th point (500),
@@ -43,19 +44,29 @@ from rbcsed import collapse
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
 RTOLS = [10.0 ** -k for k in range(3, 14)]
 BAR_CLOSED_ERR, BAR_ODE_ERR, BAR_SPEEDUP = 1e-10, 1e-8, 50.0
-CLOSED_FORMS = {"closed form": ({}, True), "closed form rtol=1e-10": ({"rtol": BAR_CLOSED_ERR}, True),
-                "closed form rtol=1e-10 numpy": ({"rtol": BAR_CLOSED_ERR}, False)}
-"""The closed-form variants: keyword arguments of rbcsed.collapse.solve and whether the compiled kernel may be
-used (rbcsed.collapse.use_kernel; the last row is the numpy reference of the same interpolant)."""
+CLOSED_FORMS = {"closed form": {}, "closed form rtol=1e-10": {"rtol": BAR_CLOSED_ERR}}
+"""The closed-form variants: keyword arguments of rbcsed.collapse.solve."""
+COMPILED = ("_reduced_times", "_count_below", "_interpolate", "_horner", "_heights")
+"""The numba functions of rbcsed.collapse (their cache statistics go into the JSON)."""
 
 
 def solve_closed(label, t, params):
-    kw, compiled = CLOSED_FORMS[label]
-    collapse.use_kernel = compiled
-    try:
-        return collapse.solve(t, params, **kw)
-    finally:
-        collapse.use_kernel = True
+    return collapse.solve(t, params, **CLOSED_FORMS[label])
+
+
+def first_calls():
+    """Wall time of the first call of each closed-form variant in this process (numba compiles or loads its cache
+    then), on the paper case's 10^4 times, and numba's cache hits and misses of those calls."""
+    params = collapse.validate_parameters(**CASES["paper"])
+    t = params.t0_s + np.geomspace(1e-3, 1e6, 10_000)
+    seconds = {}
+    for label in CLOSED_FORMS:
+        start = time.perf_counter()
+        solve_closed(label, t, params)
+        seconds[label] = time.perf_counter() - start
+    stats = {name: getattr(collapse, name).stats for name in COMPILED}
+    return seconds, {"cache_hits": sum(sum(s.cache_hits.values()) for s in stats.values()),
+                     "cache_misses": sum(sum(s.cache_misses.values()) for s in stats.values())}
 
 
 def best_time(fn, repeats):
@@ -225,6 +236,7 @@ def run_case(name, params):
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
     warnings.simplefilter("error")
+    first_s, numba_cache = first_calls()                 # compile / cache load: before (and outside) any timing
     rows, summaries = [], {}
     for name, kw in CASES.items():
         case_rows, summaries[name] = run_case(name, collapse.validate_parameters(**kw))
@@ -248,7 +260,7 @@ def main():
 
     print(json.dumps({
         "benchmark": "collapse_work_precision", "n_times": 10_000, "bar_speedup": BAR_SPEEDUP,
-        "compiled_kernel": collapse.kernel_active(),
+        "first_call_s": first_s, "numba_cache": numba_cache,
         "pass_paper_case": summaries["paper"]["pass"], "pass_all_cases": all(s["pass"] for s in summaries.values()),
         "cases": clean(summaries), "table": str(OUT / "collapse_work_precision.md"),
         "plot": str(OUT / "collapse_work_precision.png")}))
@@ -272,7 +284,7 @@ def plot(rows):
                 pts = [(r[3], r[k]) for r in mine if r[1] == method and np.isfinite(r[3])]
                 if pts:
                     ax.loglog(*zip(*pts), marker, ms=4, label=f"solve_ivp {method}")
-            for r, marker in zip((r for r in mine if r[1].startswith("closed form")), ("k*", "kP", "kX")):
+            for r, marker in zip((r for r in mine if r[1].startswith("closed form")), ("k*", "kP")):
                 ax.loglog([r[3]], [max(r[k], 1e-17)], marker, ms=12, label=f"{r[1]} (Suppl. S2)")
             ax.axhline(BAR_ODE_ERR, color="0.6", ls=":", lw=0.8)
             ax.axhline(BAR_CLOSED_ERR, color="0.6", ls="--", lw=0.8)

@@ -5,9 +5,6 @@ the solver's algebra); (2) the safeguarded solver of the same module (monotone N
 the fast path must reproduce to rounding. Bars as in issue 2 (h <= 1e-10, dh <= 1e-8), measured ~1e-15.
 """
 
-import os
-import shutil
-
 import mpmath as mp
 import numpy as np
 import pytest
@@ -254,86 +251,74 @@ def test_tolerance_path_on_random_parameters_far_beyond_the_matrix():
     assert worst <= 1e-10, worst
 
 
-# --- the compiled kernel of the tolerance path (src/rbcsed/collapse_kernel.c, built by `make setup`) -----------
+# --- the compiled array code of the tolerance path (numba; the only implementation) ------------------------------
 
 
-def test_compiled_kernel_is_active():
-    # `make setup` builds build/rbcsed_collapse_kernel.so; if it is missing, unloadable or of another ABI version,
-    # solve() silently uses the numpy reference path, so this test fails instead of letting the suite pass on it.
-    assert collapse.kernel_active(), (
-        f"compiled collapse kernel not loaded from {collapse.kernel_path()} (missing or stale): run `make setup`")
-
-
-def count_kernel_calls(monkeypatch):
+def count_interpolate_calls(monkeypatch):
+    """Record the ``sorted_input`` flag of every call of the compiled interpolant."""
     calls = []
-    real = collapse._KERNEL
-    monkeypatch.setattr(collapse, "_KERNEL", lambda *a: calls.append(a[2]) or real(*a))
+    real = collapse._interpolate
+    monkeypatch.setattr(collapse, "_interpolate", lambda *a: calls.append(a[1]) or real(*a))
     return calls
 
 
 @pytest.mark.filterwarnings("error")
-def test_kernel_matches_numpy_reference_over_the_matrix(monkeypatch):
-    # The C loop repeats the numpy code operation for operation (no fused multiply-add), so the two differ only
-    # through libm's exp/log1p against numpy's (1 ulp in a node) and the matmul's summation order. Measured on
-    # 4000-point grids over issue 2's matrix: <= 1.6e-15 relative in h, dh, w, d for rtol <= 1e-6, 2.9e-15 at
-    # rtol = 1e-3 (coarse nodes amplify a node's last bit most); with numpy's exp/log1p replaced by libm's, 2 ulps
-    # at rtol = 1e-10. Any real difference (a coefficient, an interval, the early/late split) is >= rtol^(1/2).
-    assert collapse.kernel_active()
-    calls = count_kernel_calls(monkeypatch)
-    t_rel = np.geomspace(1e-3, 1e8, 4000)
-    for rtol, bound in ((1e-12, 2e-15), (1e-10, 2e-15), (1e-6, 2e-15), (1e-3, 4e-15)):
-        worst = 0.0
+def test_tolerance_path_against_50_digit_reference_for_every_rtol(monkeypatch):
+    # h, dh, w, d of the interpolant (sorted mode; the test above covers the bisection mode) against the raw
+    # Suppl. S2/S3 at 50 digits, at the matrix times t0 + 1 ms ... 1e8 s within a sorted 512-point grid, for the
+    # tightest, the loosest and two middle tolerances: each within rtol (w and d carry the error of q/h_inf, see
+    # solve; w = h/h_inf - 1 and d = dh/h_inf exactly).
+    calls = count_interpolate_calls(monkeypatch)
+    for rtol in (1e-12, 1e-10, 1e-6, 1e-3):
+        worst = dict.fromkeys(("h", "dh", "w", "d"), 0.0)
         for phi0, phim, gamma, t0 in matrix_cases():
             params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
-            monkeypatch.setattr(collapse, "use_kernel", True)
+            t = np.sort(np.concatenate([t0 + OFFSETS_S, t0 + np.geomspace(1e-3, 1e8, 500)]))
             n_calls = len(calls)
-            fast = collapse.solve(t0 + t_rel, params, rtol=rtol)
-            assert len(calls) == n_calls + 1 and calls[-1] == 1, "the kernel (sorted mode) was not used"
-            monkeypatch.setattr(collapse, "use_kernel", False)
-            ref = collapse.solve(t0 + t_rel, params, rtol=rtol)
-            assert len(calls) == n_calls + 1
-            for name in ("height_m", "plasma_layer_m", "w", "d"):
-                got, want = getattr(fast, name), getattr(ref, name)
-                assert np.all(np.isfinite(got))
-                worst = max(worst, float(np.max(np.abs(got / want - 1))))
-        assert worst <= bound, (rtol, worst)
+            state = collapse.solve(t, params, rtol=rtol)
+            assert calls[n_calls:] == [True], "the interpolant (sorted mode) was not used"
+            ref = reference(tuple(float(x) for x in t0 + OFFSETS_S), phi0, phim, gamma, t0)
+            at = np.searchsorted(t, t0 + OFFSETS_S)
+            with mp.workdps(50):
+                h_inf = mp.mpf(phi0) * mp.mpf(0.04) / mp.mpf(phim)      # as in reference()
+                for i, (hr, dr) in zip(at, ref):
+                    for name, got, want in (("h", state.height_m, hr), ("dh", state.plasma_layer_m, dr),
+                                            ("w", state.w, hr / h_inf - 1), ("d", state.d, dr / h_inf)):
+                        err = abs(float((mp.mpf(float(got[i])) - want) / want))
+                        worst[name] = max(worst[name], err)
+        assert max(worst.values()) <= rtol, (rtol, worst)
 
 
-def test_kernel_binary_search_on_unsorted_input(monkeypatch):
-    # Unsorted times go to the kernel's bisection mode without a sort; every value equals the sorted route's bit
-    # for bit (same reduced times, same node range, same interval per point), also before t0 and fully packed.
-    calls = count_kernel_calls(monkeypatch)
+def test_binary_search_on_unsorted_input_equals_the_sorted_walk(monkeypatch):
+    # Unsorted times go to the interpolant's bisection mode without a sort; every value equals the sorted route's
+    # (forward walk) bit for bit (same reduced times, same node range, same interval per point), also before t0
+    # and fully packed.
+    calls = count_interpolate_calls(monkeypatch)
     params = collapse.validate_parameters(phi0=0.05, phim=1.0, gamma=1e-4, t0_s=3600.0)
     t = np.concatenate([[0.0, 3600.0, -1.0, 1e300], 3600.0 + np.geomspace(1e-3, 1e8, 2996)])
     ref = collapse.solve(t, params, rtol=1e-10)                 # sorted except the first four: one bisection call
     sorted_ref = collapse.solve(np.sort(t), params, rtol=1e-10)
-    assert calls == [0, 1]
+    assert calls == [False, True]
     order = np.argsort(t, kind="stable")
     for name in ("height_m", "plasma_layer_m", "w", "d", "tau"):
         np.testing.assert_array_equal(getattr(ref, name)[order], getattr(sorted_ref, name))
     assert ref.height_m[2] == 0.04 and ref.tau[2] == 0.0 and ref.height_m[3] == params.final_height_m
 
 
-def test_numpy_fallback_when_the_library_is_absent(monkeypatch, tmp_path):
-    # A package imported without `make setup`: the loader returns None (no exception), kernel_active() says so,
-    # and solve(..., rtol=...) gives the numpy reference values. A build older than its source is not loaded.
-    built = collapse.kernel_path()
-    monkeypatch.setenv("RBCSED_COLLAPSE_KERNEL", str(tmp_path / "missing.so"))
-    assert collapse._load_kernel() is None
-    (tmp_path / "junk.so").write_text("not a library")
-    monkeypatch.setenv("RBCSED_COLLAPSE_KERNEL", str(tmp_path / "junk.so"))
-    assert collapse._load_kernel() is None
-    copy = tmp_path / "copy.so"                                 # a good build, then the same one made stale
-    shutil.copyfile(built, copy)
-    monkeypatch.setenv("RBCSED_COLLAPSE_KERNEL", str(copy))
-    assert collapse._load_kernel() is not None
-    os.utime(copy, (0, 0))                                      # older than src/rbcsed/collapse_kernel.c
-    assert collapse._load_kernel() is None
-    monkeypatch.setattr(collapse, "_KERNEL", None)
-    assert not collapse.kernel_active()
-    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
-    t = 600.0 + np.geomspace(1e-3, 1e6, 1000)
-    state = collapse.solve(t, params, rtol=1e-10)
-    exact = collapse.solve(t, params)
-    assert np.max(np.abs(state.height_m / exact.height_m - 1)) <= 1e-10
-    assert not np.array_equal(state.height_m, exact.height_m)   # the interpolant, not the exact path
+def test_compiled_without_a_writable_cache_directory(monkeypatch):
+    # A read-only package directory and no writable user cache directory (nor NUMBA_CACHE_DIR): numba finds no
+    # cache locator and raises RuntimeError at decoration; _jit then compiles in memory instead of failing.
+    import numba.core.caching
+
+    monkeypatch.setattr(numba.core.caching.CacheImpl, "_locator_classes", [])
+    monkeypatch.setattr(numba.core.config, "CACHE_LOCATOR_CLASSES", "")
+
+    def ident(x):
+        return x
+
+    with pytest.raises(RuntimeError, match="no locator"):         # numba alone fails at decoration (import)
+        numba.njit(cache=True)(ident)
+    compiled = collapse._jit(collapse._count_below.py_func)
+    assert isinstance(compiled._cache, numba.core.caching.NullCache)
+    x = np.array([0.0, 1.0, 1.0, 2.0])
+    assert compiled(x, 1.0, False) == 3 and compiled(x, 1.0, True) == 1

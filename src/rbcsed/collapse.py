@@ -41,16 +41,18 @@ Many time points (the fast path, :func:`_moving`): in E = w0/w - 1 the equation 
 tau = D(E), so exact node pairs (E_j, D(E_j)) with exact slopes give a cubic Hermite starting guess for every
 point, and one vectorised Newton step whose size certifies, point by point, that the result is the root to
 rounding; anything not certified goes to the safeguarded iterations above.
+
+To a tolerance (``solve(t, params, rtol=...)``, :func:`_interpolate`): the same node pairs with exact second
+derivatives carry a piecewise quintic Hermite interpolant of the plasma layer (early) or of h - h_inf (late), so
+every point is a polynomial evaluation; that path is array code compiled by numba, its only implementation.
 """
 
 from __future__ import annotations
 
-import ctypes
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
+import numba
 import numpy as np
 
 from rbcsed import units
@@ -523,66 +525,311 @@ _RTOL_HIGHEST = 1e-3
 _TAU_INTERPOLATED = (1e-30, 1e30)
 """Reduced times for which the interpolant's coefficients (c_k ~ q / tau^k, k <= 5) stay normal doubles; the
 issue's matrix spans tau ~ 1e-11 ... 1e11. Beyond, the exact path."""
-_HERMITE_WEIGHTS = np.array([[10.0, -6.0, -1.5, -4.0, 0.5], [-15.0, 8.0, 1.5, 7.0, -1.0],
-                             [6.0, -3.0, -0.5, -3.0, 0.5]])
-"""(c3, c4 D, c5 D^2) = _HERMITE_WEIGHTS @ ((y1 - y0)/D^3, y0'/D^2, y0''/D, y1'/D^2, y1''/D): the top coefficients
-of the quintic Hermite interpolant y0 + y0' u + y0'' u^2/2 + c3 u^3 + c4 u^4 + c5 u^5 on [0, D] that matches y, y',
-y'' at both ends (the standard quintic Hermite basis, e.g. c3 = 10 (y1 - y0) - 6 y0' - 4 y1' - 1.5 y0'' + 0.5 y1''
-for D = 1)."""
-_HALF_K = np.array([[1.0], [0.5]])
 
 
-# The compiled kernel (src/rbcsed/collapse_kernel.c, built by `make kernel`, part of `make setup`) does the work
-# of the numpy code of _interpolated below, operation for operation: the node table (array by array, so that the
-# compiler vectorises it), then one fused loop per point: the interval (walking forward on sorted input, binary
-# search otherwise), the quintic and h, dh, w, d. A second function computes tau with the sortedness check and
-# i0, i1 of solve() in one pass. The numpy code stays the reference and the fallback when the library is absent
-# or stale (a package imported without `make setup`); kernel_active() says which one solve() uses. The two agree
-# to <= 1.6e-15 relative for rtol <= 1e-6, 2.9e-15 at rtol = 1e-3 (tests/test_collapse_fast.py). Measured under
-# load on the benchmark's 10^4 points (paper case, rtol = 1e-10): solve ~45 us compiled against ~160 us numpy.
+# --- the compiled array code: one implementation of the tolerance path and of the reduced-time scan -----------
+#
+# The functions below are compiled by numba (nopython mode) and are the only implementation of what they do:
+# there is no numpy mirror. Options: fastmath=False keeps IEEE semantics (no reassociation, no fused multiply-add
+# contraction, no finite-math assumptions), so the operations round as written; error_model="numpy" makes a
+# division by zero give inf/nan (then caught by the finiteness checks, which send the call to the exact path)
+# instead of raising ZeroDivisionError. cache=True stores the machine code in __pycache__ next to this module,
+# or, where that is read-only, in the user's cache directory (NUMBA_CACHE_DIR overrides both); where no cache
+# directory is writable at all, the functions are compiled in memory on first use in every process (~2.5 s
+# here) instead of being loaded from the cache (first call of a process ~0.3 s, most of it numba's one-time
+# LLVM set-up). Any change of this file invalidates the cache (numba keys it on the source's content).
 
-KERNEL_VERSION = 2
-"""ABI version the loader expects from rbcsed_collapse_kernel_version() (bumped with every change of the C
-interface); a library older than its source file is not used either."""
-
-
-def kernel_path() -> Path:
-    """build/rbcsed_collapse_kernel.so of the source checkout (editable install); ``RBCSED_COLLAPSE_KERNEL``
-    overrides."""
-    env = os.environ.get("RBCSED_COLLAPSE_KERNEL")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "build" / "rbcsed_collapse_kernel.so"
+_JIT_OPTIONS = {"nopython": True, "fastmath": False, "error_model": "numpy", "nogil": True}
 
 
-def _load_kernel():
-    """The kernel's two functions (interpolation, reduced times) through ctypes, or None if the library is
-    missing, older than its source, unloadable or of another ABI version."""
-    path, source = kernel_path(), Path(__file__).resolve().with_name("collapse_kernel.c")
+def _jit(fn):
+    """numba.jit(fn) with the options above, cached on disk where a writable cache directory exists (used for
+    the compiled parts of the solution of Darras et al., Suppl. Eqs. S1-S2, below)."""
     try:
-        if source.exists() and path.stat().st_mtime < source.stat().st_mtime:
-            return None                                  # stale: `make setup` rebuilds it
-        lib = ctypes.CDLL(str(path))
-        if lib.rbcsed_collapse_kernel_version() != KERNEL_VERSION:
-            return None
-        fn, scan = lib.rbcsed_collapse_interpolate, lib.rbcsed_collapse_reduced_times
-    except (OSError, AttributeError):
-        return None
-    dbl, ptr, long_ = ctypes.c_double, ctypes.c_void_p, ctypes.c_long
-    fn.argtypes = [long_, ptr, ctypes.c_int, long_, dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, ptr, ptr, ptr, ptr]
-    fn.restype = ctypes.c_int
-    scan.argtypes = [long_, ptr, dbl, dbl, dbl, ptr, ptr]
-    scan.restype = ctypes.c_int
-    return fn, scan
+        return numba.jit(cache=True, **_JIT_OPTIONS)(fn)
+    except RuntimeError:  # "cannot cache function ...: no locator available for file ..." (nothing writable)
+        return numba.jit(cache=False, **_JIT_OPTIONS)(fn)
 
 
-_KERNEL, _SCAN = _load_kernel() or (None, None)
-use_kernel = _KERNEL is not None
-"""Module-level switch: True (the default when the library loaded) makes solve(..., rtol=...) use the compiled
-kernel; set it False to force the numpy reference (the tests compare the two)."""
+@_jit
+def _count_below(x, v, strict):
+    """Number of leading elements of the non-decreasing ``x`` with x <= v (``strict``: x < v), by bisection.
+
+    Parameters
+    ----------
+    x : ndarray of float64
+        Non-decreasing values (reduced times of Darras et al., Suppl. Eq. S1).
+    v : float
+        Threshold.
+    strict : bool
+        Count x < v instead of x <= v.
+
+    Returns
+    -------
+    int
+        The count, i.e. ``np.searchsorted(x, v, "left" if strict else "right")``.
+    """
+    lo, hi = 0, x.size                                   # answer in [lo, hi]
+    while lo < hi:
+        mid = lo + (hi - lo) // 2
+        if (x[mid] < v) if strict else (x[mid] <= v):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
-def kernel_active() -> bool:
-    """True if solve(..., rtol=...) runs the compiled kernel, False if it runs the numpy reference path."""
-    return use_kernel and _KERNEL is not None
+@_jit
+def _reduced_times(t, t0, rate, tau_packed, tau):
+    """Reduced times tau = (t - t0) rate of Darras et al., Suppl. Eq. S1 (rate = phim^3 K / c), with the
+    sortedness check and the moving range that :func:`solve` needs, in one compiled pass.
+
+    Parameters
+    ----------
+    t : ndarray of float64, 1-d, contiguous
+        Times (s), in any order; NaN and inf allowed (they make the result "not in order").
+    t0 : float
+        Delay t0 (s) before the collapse.
+    rate : float
+        d tau / dt = phim^3 K / (phi0 h0) (1/s), :attr:`CollapseParameters.reduced_rate_per_s`.
+    tau_packed : float
+        Reduced time from which the gel counts as fully packed (_TAU_FULLY_PACKED).
+    tau : ndarray of float64, like ``t``
+        Output: tau_i = (t_i - t0) rate at every point (also when the result is not in order).
+
+    Returns
+    -------
+    in_order : bool
+        True if ``t`` is non-decreasing (no NaN) with finite first and last elements.
+    i0 : int
+        Number of points with tau <= 0 (before t0), 0 unless ``in_order``.
+    i1 : int
+        Number of points with tau < ``tau_packed`` (the moving ones are i0 .. i1 - 1), 0 unless ``in_order``.
+    """
+    n = t.size
+    for i in range(n):
+        tau[i] = (t[i] - t0) * rate
+    if n == 0:
+        return True, 0, 0
+    if not (math.isfinite(t[0]) and math.isfinite(t[n - 1])):
+        return False, 0, 0
+    later, earlier = t[1:], t[:-1]                       # (slices: the loop vectorises, no early exit)
+    in_order = True
+    for i in range(later.size):
+        in_order &= later[i] >= earlier[i]               # False also with a NaN
+    if not in_order:
+        return False, 0, 0
+    return True, _count_below(tau, 0.0, False), _count_below(tau, tau_packed, True)
+
+
+@_jit
+def _horner(c0, c1, c2, c3, c4, c5, u):
+    """q = c0 + c1 u + ... + c5 u^5 by Horner's rule: one interval's quintic of :func:`_interpolate` (the
+    interpolant of Darras et al., Suppl. Eqs. S1-S2) at u = tau - tau_j.
+
+    Parameters
+    ----------
+    c0, c1, c2, c3, c4, c5 : float
+        The interval's coefficients.
+    u : float
+        Reduced time since the interval's left node.
+
+    Returns
+    -------
+    float
+        q (the plasma layer dh early, -(h - h_inf) late, in m).
+    """
+    return (((((c5 * u + c4) * u + c3) * u + c2) * u + c1) * u) + c0
+
+
+@_jit
+def _heights(tau, tau_late, h0, h_inf, w0, h, dh, w, d):
+    """h, dh, w, d from the interpolated q (held in ``dh`` on entry) at every point: the two forms of q of
+    :func:`_interpolate` (Darras et al., Suppl. Eqs. S1-S2; w = h/h_inf - 1, d = w0 - w).
+
+    Early (tau < ``tau_late``): q = dh, so h = h0 - q, d = q/h_inf, w = w0 - d. Late: q = -(h - h_inf), so
+    h = h_inf - q, dh = K + q, w = -q/h_inf, d = w0 - w, K = h_inf w0. Neither form cancels.
+
+    Parameters
+    ----------
+    tau : ndarray of float64
+        Reduced times.
+    tau_late : float
+        The left node time of the first late interval (-inf if all are late, inf if none is): a point is late
+        if and only if its interval is, both for the forward walk and for the bisection of :func:`_interpolate`.
+    h0, h_inf, w0 : float
+        Initial height, fully packed height and w0 of the parameters.
+    h, dh, w, d : ndarray of float64, like ``tau``
+        Outputs; ``dh`` holds q on entry.
+    """
+    k_col = h_inf * w0
+    inv_h_inf = 1.0 / h_inf
+    for i in range(tau.size):                            # (selects only: the loop vectorises)
+        q = dh[i]
+        dd = q * inv_h_inf
+        late = tau[i] >= tau_late
+        h[i] = (h_inf if late else h0) - q
+        dh[i] = q + k_col if late else q
+        w[i] = -dd if late else w0 - dd
+        d[i] = dd + w0 if late else dd
+
+
+@_jit
+def _interpolate(tau, sorted_input, m, log_lo, log_range, e_lo, e_hi, a, b, h0, h_inf, w0, h, dh, w, d):
+    """h, dh, w, d at reduced times 0 < tau < 1e100 from the piecewise quintic Hermite interpolant of exact node
+    pairs of Darras et al., Suppl. Eqs. S1-S2 (S3 for phim = 1), written in the variable E = w0/w - 1 as
+
+        D(E) = log(1 + E) + (a + 2b) E + b E^2 = tau,   a = (2 - phim)/w0,  b = (1 - phim)/(2 w0^2).
+
+    The nodes are E_j = P^-1(exp(log_lo + j log_range/(m - 1))), P(E) = E (1 + beta E), beta = b/(a + 2b), with
+    E_0 = ``e_lo`` and E_{m-1} = ``e_hi`` exactly; tau_j = D(E_j) and the exact derivatives E' = 1/D'(E) (Eq. 5
+    through the chain rule) and E'' = -D''(E) E'^3 need no root finding. On each interval the quintic in
+    u = tau - tau_j matches q, q', q'' at both ends, where q = dh = K E/(1 + E) on intervals whose left node has
+    E < 1 (early) and q = -(h - h_inf) = -K/(1 + E) on the others (late), K = h_inf w0 (derivation and error
+    bound: the comment above _RTOL_LOWEST). The top coefficients are the standard quintic Hermite weights,
+
+        (c3, c4 D, c5 D^2) = W ((y1 - y0)/D^3, y0'/D^2, y0''/D, y1'/D^2, y1''/D),
+        W = [[10, -6, -1.5, -4, 0.5], [-15, 8, 1.5, 7, -1], [6, -3, -0.5, -3, 0.5]],
+
+    D the interval width, y1 - y0 = K (E1 - E0) r0 r1 (r = 1/(1 + E); no cancellation), c1 = q', c2 = q''/2.
+    Then, per point, the interval (walking forward on sorted input, bisection otherwise), the quintic by Horner
+    (:func:`_horner`) and h, dh, w, d (:func:`_heights`).
+
+    Parameters
+    ----------
+    tau : ndarray of float64, 1-d
+        Reduced times, all in (0, 1e100); non-decreasing if ``sorted_input``.
+    sorted_input : bool
+        Whether ``tau`` is non-decreasing (then the points are located by one forward walk).
+    m : int
+        Number of nodes (>= 2).
+    log_lo, log_range : float
+        log P(E_0) and log P(E_{m-1}) - log P(E_0).
+    e_lo, e_hi : float
+        The end nodes E_0 < E_{m-1}; every root E*(tau) lies between them.
+    a, b : float
+        The coefficients of D above.
+    h0, h_inf, w0 : float
+        Initial height, fully packed height c/phim and w0 = phim/phi0 - 1.
+    h, dh, w, d : ndarray of float64, like ``tau``
+        Outputs: height (m), plasma layer (m), w = h/h_inf - 1 and d = w0 - w. Written in any case.
+
+    Returns
+    -------
+    bool
+        True on success; False if q is not finite somewhere (checked at every interval's first and last point
+        on sorted input, at every point otherwise; the caller then uses the exact path).
+
+    Raises
+    ------
+    MemoryError
+        If the node table cannot be allocated.
+    """
+    n = tau.size
+    alpha = a + 2.0 * b
+    beta = b / alpha
+    k_col = h_inf * w0
+    step = log_range / (m - 1)
+    two_b = 2.0 * b
+    four_beta = 4.0 * beta
+    e = np.empty(m)                                      # node arrays: E, r = 1/(1 + E), tau_j, q', q''
+    r = np.empty(m)
+    tn = np.empty(m)
+    dq = np.empty(m)
+    ddq = np.empty(m)
+    coef = np.empty((6, m - 1))                          # c0 .. c5 per interval
+    last = m - 2                                         # intervals 0 .. m - 2
+    for j in range(1, m - 1):
+        e[j] = math.exp(j * step + log_lo)
+    if beta > 0.0:                                       # E = 2P / (1 + sqrt(1 + 4 beta P))
+        for j in range(1, m - 1):
+            e[j] = (e[j] + e[j]) / (math.sqrt(e[j] * four_beta + 1.0) + 1.0)
+    e[0] = e_lo
+    e[m - 1] = e_hi
+    for j in range(m):
+        ej = e[j]
+        rj = 1.0 / (ej + 1.0)
+        g = 1.0 / ((ej * two_b + alpha) + rj)            # E' = 1/D',  D' = r + a + 2b (1 + E)
+        q1 = rj * rj
+        q2 = q1 - two_b                                  # q'' = K r^2 (E'' - 2 r E'^2), E'' = (r^2 - 2b) E'^3
+        q1 = q1 * g
+        q1 = q1 * k_col                                  # q' = K r^2 E'
+        q2 = q2 * g
+        q2 = q2 - rj
+        q2 = q2 - rj
+        q2 = q2 * g
+        q2 = q2 * q1
+        r[j] = rj
+        dq[j] = q1
+        ddq[j] = q2
+        tn[j] = (ej * b + alpha) * ej
+    for j in range(m):
+        tn[j] = tn[j] + math.log1p(e[j])                 # tau_j = D(E_j) = log(1 + E) + (a + 2b) E + b E^2
+    js = m - 1                                           # first interval whose left node has E >= 1 (late)
+    for j in range(m):
+        if e[j] >= 1.0:
+            js = j
+            break
+    for j in range(last + 1):
+        s1 = 1.0 / (tn[j + 1] - tn[j])
+        s0 = s1 * s1
+        y = e[j + 1] - e[j]
+        y = y * r[j]
+        y = y * r[j + 1]
+        y = y * s0
+        y = y * s1
+        y = y * k_col
+        f1 = dq[j] * s0
+        f2 = ddq[j] * s1
+        f3 = dq[j + 1] * s0
+        f4 = ddq[j + 1] * s1
+        coef[3, j] = (((10.0 * y + -6.0 * f1) + -1.5 * f2) + -4.0 * f3) + 0.5 * f4
+        coef[4, j] = ((((-15.0 * y + 8.0 * f1) + 1.5 * f2) + 7.0 * f3) + -1.0 * f4) * s1
+        coef[5, j] = ((((6.0 * y + -3.0 * f1) + -0.5 * f2) + -3.0 * f3) + 0.5 * f4) * s0
+        coef[1, j] = dq[j]
+        coef[2, j] = ddq[j] * 0.5
+        if j < js:                                       # c0 = q at the left node: K E r early, -K r late
+            coef[0, j] = (e[j] * r[j]) * k_col
+        else:
+            coef[0, j] = r[j] * -k_col
+    tau_late = -math.inf if js == 0 else (tn[js] if js <= last else math.inf)
+    finite = True
+    if sorted_input:                                     # interval by interval: walk forward to its end
+        i = 0
+        for j in range(last + 1):
+            if i >= n:
+                break
+            end = n
+            if j < last:                                 # points with tau < tau_{j+1} (all the rest in the last)
+                end = i
+                t_next = tn[j + 1]
+                while end + 8 <= n and tau[end + 7] < t_next:    # eight at a time (tau is sorted), then one
+                    end += 8
+                while end < n and tau[end] < t_next:
+                    end += 1
+            if end > i:
+                c0, c1, c2, c3, c4, c5 = coef[0, j], coef[1, j], coef[2, j], coef[3, j], coef[4, j], coef[5, j]
+                tj = tn[j]
+                t_int, q_int = tau[i:end], dh[i:end]     # (slices: the loop vectorises)
+                for k in range(t_int.size):
+                    q_int[k] = _horner(c0, c1, c2, c3, c4, c5, t_int[k] - tj)
+                # a non-finite coefficient makes q non-finite at every point of its interval
+                finite = finite and math.isfinite(q_int[0]) and math.isfinite(q_int[-1])
+            i = end
+    else:
+        for i in range(n):                               # largest j <= last with tau_j <= tau (0 if none)
+            x = tau[i]
+            lo, length = 0, last + 1                     # invariant: tau_lo <= x (or lo = 0), answer in
+            while length > 1:                            # [lo, lo + length)
+                half = length // 2
+                if x >= tn[lo + half]:
+                    lo += half
+                length -= half
+            q = _horner(coef[0, lo], coef[1, lo], coef[2, lo], coef[3, lo], coef[4, lo], coef[5, lo], x - tn[lo])
+            dh[i] = q
+            finite = finite and math.isfinite(q)
+    _heights(tau, tau_late, h0, h_inf, w0, h, dh, w, d)
+    return finite
 
 
 def _node_spacing(rtol):
@@ -590,15 +837,32 @@ def _node_spacing(rtol):
     return 2.0 * (0.5 * rtol) ** (1.0 / 6.0)
 
 
-def _interpolated(tau, params, rtol, h, dh, w, d, sorted_input=True, tau_range=None, pointers=None):
-    """h, dh, w, d (in place) at sorted 0 < tau < _TAU_FULLY_PACKED from the quintic Hermite interpolant above.
+def _interpolated(tau, params, rtol, h, dh, w, d, sorted_input=True, tau_range=None):
+    """h, dh, w, d (in place) at reduced times 0 < tau < _TAU_FULLY_PACKED from the quintic Hermite interpolant
+    of exact node pairs of Darras et al., Suppl. Eqs. S1-S2 (the comment above _RTOL_LOWEST; :func:`_interpolate`).
 
-    With the compiled kernel active, ``tau`` may also be unsorted (``sorted_input=False``; then ``tau_range`` =
-    (min, max) of tau); all arrays must be contiguous doubles, and ``pointers`` (optional) are their addresses
-    (tau, h, dh, w, d), which the caller may know more cheaply than ``x.ctypes.data`` (~1 us each).
+    Here only the node range and count are chosen; the work is the compiled :func:`_interpolate`.
 
-    Returns False (and the caller uses the exact path) when the path does not apply: more nodes than
-    _MAX_NODES_PER_POINT per point, reduced times outside _TAU_INTERPOLATED, or non-finite numbers.
+    Parameters
+    ----------
+    tau : ndarray of float64, 1-d, contiguous
+        Reduced times, non-decreasing unless ``sorted_input`` is False.
+    params : CollapseParameters
+        Checked parameters.
+    rtol : float
+        Tolerance in [_RTOL_LOWEST, _RTOL_HIGHEST]; sets the node spacing (:func:`_node_spacing`).
+    h, dh, w, d : ndarray of float64, like ``tau``
+        Outputs (height, plasma layer, w, d).
+    sorted_input : bool, optional
+        Whether ``tau`` is non-decreasing (walk) or not (bisection per point).
+    tau_range : tuple of float, optional
+        (min, max) of ``tau``; required when ``sorted_input`` is False.
+
+    Returns
+    -------
+    bool
+        False (and the caller uses the exact path) when the path does not apply: more nodes than
+        _MAX_NODES_PER_POINT per point, reduced times outside _TAU_INTERPOLATED, or non-finite numbers.
     """
     w0, phim = params.w0, params.phim
     h0, h_inf = params.h0_m, params.final_height_m
@@ -607,7 +871,6 @@ def _interpolated(tau, params, rtol, h, dh, w, d, sorted_input=True, tau_range=N
     if not (math.isfinite(alpha) and a > 0.0):
         return False
     beta = b / alpha
-    k_col = h_inf * w0                                   # h0 - h_inf, without the cancellation of the difference
     t_lo, t_hi = (float(tau[0]), float(tau[-1])) if tau_range is None else tau_range
     if not _TAU_INTERPOLATED[0] <= t_lo <= t_hi <= _TAU_INTERPOLATED[1]:
         return False
@@ -627,151 +890,78 @@ def _interpolated(tau, params, rtol, h, dh, w, d, sorted_input=True, tau_range=N
     except (OverflowError, ValueError, ZeroDivisionError):
         return False
     m = int(math.ceil(log_range / _node_spacing(rtol))) + 2
-    n = tau.size
-    if m > _MAX_NODES_PER_POINT * n + 64:
+    if m > _MAX_NODES_PER_POINT * tau.size + 64:
         return False
-    if use_kernel and _KERNEL is not None:
-        if pointers is None:
-            pointers = tuple(x.ctypes.data for x in (tau, h, dh, w, d))
-        p_tau, p_h, p_dh, p_w, p_d = pointers
-        status = _KERNEL(n, p_tau, int(sorted_input), m, log_lo, log_range, e_lo, e_hi, a, b, h0, h_inf, w0,
-                         p_h, p_dh, p_w, p_d)
-        if status == 2:
-            raise MemoryError("collapse kernel: no memory for the node table")
-        return status == 0
-    if not sorted_input:
-        raise ValueError("the numpy interpolated path needs sorted reduced times")
-    with np.errstate(all="ignore"):
-        e = np.arange(m, dtype=float)                    # E_j = P^-1(P_j), P_j geometric, P = E (1 + beta E)
-        e *= log_range / (m - 1)
-        e += log_lo
-        np.exp(e, out=e)
-        if beta > 0.0:                                   # E = 2P / (1 + sqrt(1 + 4 beta P))
-            s = np.multiply(e, 4.0 * beta)
-            s += 1.0
-            np.sqrt(s, out=s)
-            s += 1.0
-            e += e
-            e /= s
-        e[0], e[-1] = e_lo, e_hi
-        r = np.add(e, 1.0)
-        np.divide(1.0, r, out=r)                         # r = 1/(1 + E)
-        t_nodes = np.multiply(e, b)                      # tau_j = D(E_j) = log(1 + E) + (a + 2b) E + b E^2
-        t_nodes += alpha
-        t_nodes *= e
-        t_nodes += np.log1p(e)
-        g = np.multiply(e, 2.0 * b)                      # E' = 1/D',  D' = r + a + 2b (1 + E)
-        g += alpha
-        g += r
-        np.divide(1.0, g, out=g)
-        slopes = np.empty((2, m))                        # q' and q'' at the nodes (early form q = K E r)
-        dq, ddq = slopes
-        np.multiply(r, r, out=dq)
-        np.subtract(dq, 2.0 * b, out=ddq)               # q'' = K r^2 (E'' - 2 r E'^2), E'' = (r^2 - 2b) E'^3
-        dq *= g
-        dq *= k_col                                      # q' = K r^2 E'
-        ddq *= g
-        ddq -= r
-        ddq -= r
-        ddq *= g
-        ddq *= dq
-        scale = np.empty((2, m - 1))                     # 1/D^2, 1/D for the interval widths D
-        np.subtract(t_nodes[1:], t_nodes[:-1], out=scale[1])
-        np.divide(1.0, scale[1], out=scale[1])
-        np.multiply(scale[1], scale[1], out=scale[0])
-        feat = np.empty((5, m - 1))                      # (y1 - y0)/D^3, q0'/D^2, q0''/D, q1'/D^2, q1''/D
-        y = feat[0]
-        np.subtract(e[1:], e[:-1], out=y)                # y1 - y0 = K (E1 - E0) r0 r1, no cancellation
-        y *= r[:-1]
-        y *= r[1:]
-        y *= scale[0]
-        y *= scale[1]
-        y *= k_col
-        np.multiply(slopes[:, :-1], scale, out=feat[1:3])
-        np.multiply(slopes[:, 1:], scale, out=feat[3:5])
-        table = np.empty((7, m - 1))                     # rows c0 .. c5 in powers of u = tau - tau_j, and tau_j
-        np.matmul(_HERMITE_WEIGHTS, feat, out=table[3:6])
-        table[4] *= scale[1]
-        table[5] *= scale[0]
-        np.multiply(slopes[:, :-1], _HALF_K, out=table[1:3])
-        table[6] = t_nodes[:-1]
-        js = min(int(np.searchsorted(e, 1.0, "left")), m - 1)   # intervals >= js late: q = -(h - h_inf) = -K r
-        np.multiply(e[:js], r[:js], out=table[0, :js])
-        table[0, :js] *= k_col
-        np.multiply(r[js:-1], -k_col, out=table[0, js:])
-        cut = np.searchsorted(tau, t_nodes, "left")
-        cut[0], cut[-1] = 0, n
-        counts = np.subtract(cut[1:], cut[:-1])
-        coef = np.repeat(table, counts, axis=1)
-        u = np.subtract(tau, coef[6], out=coef[6])
-        q = dh
-        np.multiply(coef[5], u, out=q)
-        for i in (4, 3, 2, 1):
-            q += coef[i]
-            q *= u
-        q += coef[0]
-    if not (math.isfinite(q[0]) and math.isfinite(q[-1])):
-        return False
-    k = int(cut[js])                                     # points of the late intervals start here
-    np.subtract(h0, q[:k], out=h[:k])                    # early: h = h0 - q, dh = q, d = q/h_inf, w = w0 - d
-    np.subtract(h_inf, q[k:], out=h[k:])                 # late: h = h_inf - q, w = -q/h_inf, d = w0 - w
-    np.multiply(q, 1.0 / h_inf, out=d)
-    np.subtract(w0, d, out=w)
-    np.negative(d[k:], out=w[k:])
-    d[k:] += w0
-    q[k:] += k_col
-    return True
+    return bool(_interpolate(tau, sorted_input, m, log_lo, log_range, e_lo, e_hi, a, b, h0, h_inf, w0,
+                             h, dh, w, d))
 
 
-def _interpolated_unsorted(t, params, rtol):
-    """(h, dh, w, d, tau) at unsorted finite times ``t`` by the compiled kernel's binary-search mode, without
-    sorting; None when the interpolated path does not apply (the caller then sorts and takes the usual route).
+def _interpolated_unsorted(tau, params, rtol, h, dh, w, d):
+    """h, dh, w, d (in place) at unsorted reduced times ``tau`` (of finite times) by the bisection mode of
+    :func:`_interpolate`, without sorting; False when the interpolated path does not apply (the caller then sorts
+    and takes the usual route; ``tau`` and the outputs are then left as they were).
 
     Same values as the sorted route, bit for bit: the same reduced times, the same node range (the extreme
-    moving reduced times) and, per point, the same interval (largest tau_j <= tau).
+    moving reduced times) and, per point, the same interval (largest tau_j <= tau). Before t0 tau is set to 0
+    and h = h0; beyond _TAU_FULLY_PACKED h = h_inf (Darras et al., Suppl. Eq. S1 with tau -> infinity).
     """
-    out = np.empty((5, t.size))
-    h, dh, w, d, tau = out
-    np.subtract(t, params.t0_s, out=tau)
-    tau *= params.reduced_rate_per_s
     still = tau <= 0.0
     packed = tau >= _TAU_FULLY_PACKED
     moving = np.flatnonzero(~(still | packed))
     if moving.size < _MIN_FAST:
-        return None
+        return False
     tau_m = tau[moving]
     parts = np.empty((4, moving.size))
     if not _interpolated(tau_m, params, rtol, *parts, sorted_input=False,
                          tau_range=(float(tau_m.min()), float(tau_m.max()))):
-        return None
+        return False
     tau[still] = 0.0
     h[still], dh[still], w[still], d[still] = params.h0_m, 0.0, params.w0, 0.0
     h_inf = params.final_height_m
     h[packed], dh[packed], w[packed], d[packed] = h_inf, h_inf * params.w0, 0.0, params.w0
-    for row, part in zip(out[:4], parts):
+    for row, part in zip((h, dh, w, d), parts):
         row[moving] = part
-    return h, dh, w, d, tau
+    return True
 
 
 def solve(t_s, params: CollapseParameters, rtol=None) -> CollapseState:
-    """Evaluate the closed-form inverse (Suppl. Eqs. S1-S4) at the times ``t_s`` (s) for checked ``params``.
+    """Evaluate the closed-form inverse of Darras et al. (Suppl. Eqs. S1-S4, the solution of Eq. 5) at times
+    ``t_s`` for checked ``params``.
 
-    Times in any order and shape; sorted 1-d input avoids one sort. h = h0 and dh = 0 up to t0; then
-    h = h_inf (1 + w), dh = h_inf d from the root of D = tau (see :func:`_moving`), and beyond tau = 1e100 the
-    fully packed h_inf.
+    h = h0 and dh = 0 up to t0; then h = h_inf (1 + w), dh = h_inf d from the root of D = tau (see
+    :func:`_moving`), and beyond tau = 1e100 the fully packed h_inf. Times may come in any order and shape;
+    sorted 1-d input avoids one sort.
 
-    ``rtol=None`` (default): h and dh are the root to rounding. ``rtol`` in [1e-12, 1e-3]: h and dh to relative
-    error <= rtol from the interpolant of exact node pairs (:func:`_interpolated`, no iteration per point),
-    faster on many points; w and d then carry the error of q/h_inf (up to rtol relative, in d early and in w
-    late; the other of the two is its complement to w0). Where that path does not apply, the exact one is used.
-    The interpolant runs in the compiled kernel when it is loaded (:func:`kernel_active`; then unsorted times are
-    located by bisection instead of being sorted), otherwise in numpy; the two agree to a few ulps.
+    Parameters
+    ----------
+    t_s : array_like of float
+        Times (s) since the tube was filled; any shape, any order, finite.
+    params : CollapseParameters
+        Checked parameters (:func:`validate_parameters`).
+    rtol : float or None, optional
+        None (default): h and dh are the root to rounding (certified Newton step from a Hermite guess, the
+        safeguarded monotone Newton iterations where uncertified). A float in [1e-12, 1e-3]: h and dh to
+        relative error <= rtol from the quintic interpolant of exact node pairs (:func:`_interpolate`, compiled,
+        no iteration per point; unsorted times are located by bisection instead of being sorted), faster on
+        many points; w and d then carry the error of q/h_inf (up to rtol relative, in d early and in w late; the
+        other of the two is its complement to w0). Where that path does not apply (fewer than 8 moving points,
+        more nodes than points, reduced times beyond 1e30), the exact one is used.
+
+    Returns
+    -------
+    CollapseState
+        Height h (m), plasma layer dh = h0 - h (m), w, d and the reduced time tau, each shaped like ``t_s``.
+
+    Raises
+    ------
+    ParameterError
+        If a time is not finite, or ``rtol`` is not a number in [1e-12, 1e-3].
     """
     if rtol is not None:
         rtol = check_range("rtol", rtol, _RTOL_LOWEST, _RTOL_HIGHEST)
     t = np.asarray(t_s, dtype=float)
     shape = t.shape
-    t = t.ravel()
+    t = np.ascontiguousarray(t.ravel())
     order = None
     w0, h0, h_inf = params.w0, params.h0_m, params.final_height_m
     # One block for the five results and four rows of scratch for the Newton step. With separate arrays and
@@ -781,31 +971,14 @@ def solve(t_s, params: CollapseParameters, rtol=None) -> CollapseState:
     # Now the largest block is 0.72 MB and the peak 1.26 MB: < 2 faults per call (measured with getrusage).
     out = np.empty((9, t.size))
     h, dh, w, d, tau = out[:5]
-    span = None
-    compiled = rtol is not None and t.size >= _MIN_FAST and use_kernel and _KERNEL is not None
-    if compiled and t.flags.c_contiguous:                # tau, sortedness and i0, i1 in one compiled pass
-        span = (ctypes.c_long * 2)()
-        in_order = bool(_SCAN(t.size, t.ctypes.data, params.t0_s, params.reduced_rate_per_s, _TAU_FULLY_PACKED,
-                              out.ctypes.data + 4 * out.strides[0], span))
-    else:
-        in_order = ((t.size <= 1 or bool(np.all(t[1:] >= t[:-1])))
-                    and (t.size == 0 or (math.isfinite(t[0]) and math.isfinite(t[-1]))))
+    in_order, i0, i1 = _reduced_times(t, params.t0_s, params.reduced_rate_per_s, _TAU_FULLY_PACKED, tau)
     if not in_order:                                     # (also with any NaN)
-        span = None
         t = _as_times(t)
-        if compiled:
-            state = _interpolated_unsorted(t, params, rtol)
-            if state is not None:
-                return CollapseState(*(x.reshape(shape) for x in state))
+        if rtol is not None and t.size >= _MIN_FAST and _interpolated_unsorted(tau, params, rtol, h, dh, w, d):
+            return CollapseState(*(x.reshape(shape) for x in (h, dh, w, d, tau)))
         order = np.argsort(t, kind="stable")
         t = t[order]
-    if span is not None:
-        i0, i1 = span
-    else:
-        np.subtract(t, params.t0_s, out=tau)
-        tau *= params.reduced_rate_per_s
-        i0 = int(np.searchsorted(tau, 0.0, "right"))
-        i1 = int(np.searchsorted(tau, _TAU_FULLY_PACKED, "left"))
+        in_order, i0, i1 = _reduced_times(t, params.t0_s, params.reduced_rate_per_s, _TAU_FULLY_PACKED, tau)
     if i0:
         tau[:i0] = 0.0
         h[:i0], dh[:i0], w[:i0], d[:i0] = h0, 0.0, w0, 0.0
@@ -813,12 +986,8 @@ def solve(t_s, params: CollapseParameters, rtol=None) -> CollapseState:
         h[i1:], dh[i1:], w[i1:], d[i1:] = h_inf, h_inf * w0, 0.0, w0
     if i1 > i0:
         moving = (tau[i0:i1], params, h[i0:i1], dh[i0:i1], w[i0:i1], d[i0:i1])
-        pointers = None
-        if compiled:                                     # addresses of the rows tau, h, dh, w, d of out at i0
-            base, row = out.ctypes.data + 8 * i0, out.strides[0]
-            pointers = (base + 4 * row, base, base + row, base + 2 * row, base + 3 * row)
         if (rtol is None or i1 - i0 < _MIN_FAST
-                or not _interpolated(moving[0], params, rtol, *moving[2:], pointers=pointers)):
+                or not _interpolated(moving[0], params, rtol, *moving[2:])):
             _moving(*moving, scratch=out[5:, i0:i1])
     if order is not None:
         inverse = np.empty_like(order)
