@@ -16,8 +16,9 @@ import math
 from pathlib import Path
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.constants import CONTACT_CUTOFF_UM
 
-DEFAULT_CONTACT_CUTOFF_UM = 1.2
+DEFAULT_CONTACT_CUTOFF_UM = CONTACT_CUTOFF_UM
 """Contact distance when neither --cutoff nor a scene spec gives one: the default Morse cutoff of the scene spec
 (``attraction.cutoff_um``), i.e. the range over which the cells attract each other."""
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core import units
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, as_float, check_range
 
 DEFAULT_OUT_DIR = Path("results") / "collapse_fit"
@@ -25,11 +25,11 @@ MAX_BOOTSTRAP = 100_000
 
 
 def _add_physics(p) -> None:
-    p.add_argument("--drho", default=str(units.PAPER_DRHO_KG_PER_M3), help="RBC - plasma density difference "
+    p.add_argument("--drho", default=str(constants.PAPER_DRHO_KG_PER_M3), help="RBC - plasma density difference "
                    "(kg/m^3, default 80)")
-    p.add_argument("--eta", default=str(units.PAPER_ETA_PA_S), help="plasma viscosity (Pa s, default 1.2e-3)")
-    p.add_argument("--g", default=str(units.PAPER_G_M_PER_S2), help="gravity (m/s^2, default 9.81)")
-    p.add_argument("--r-rbc", default=str(units.PAPER_R_RBC_M), help="RBC disk radius (m, default 4e-6)")
+    p.add_argument("--eta", default=str(constants.PAPER_ETA_PA_S), help="plasma viscosity (Pa s, default 1.2e-3)")
+    p.add_argument("--g", default=str(constants.PAPER_G_M_PER_S2), help="gravity (m/s^2, default 9.81)")
+    p.add_argument("--r-rbc", default=str(constants.PAPER_R_RBC_M), help="RBC disk radius (m, default 4e-6)")
 
 
 def _physics(args) -> dict:
@@ -46,7 +46,7 @@ def register(subparsers) -> None:
     c.add_argument("--phim", required=True, help="maximal packing fraction, phi0 < phim <= 1")
     c.add_argument("--gamma", required=True, help="gamma = kappa0/R^2 > 0")
     c.add_argument("--t0", required=True, help="delay before the collapse (s, >= 0)")
-    c.add_argument("--h0", default=str(units.PAPER_H0_M), help="initial height (m, default 0.04)")
+    c.add_argument("--h0", default=str(constants.PAPER_H0_M), help="initial height (m, default 0.04)")
     _add_physics(c)
     c.add_argument("--t", required=True, nargs="+", help="times (s)")
     c.add_argument("--json", action="store_true", help='print {"t": [...], "h": [...], "dh": [...]}')
@@ -70,10 +70,10 @@ def register(subparsers) -> None:
     s = sub.add_parser("synth", help="write a synthetic recording made from the model with noise")
     s.add_argument("out", help="output CSV (columns t_s, h_m)")
     s.add_argument("--phi0", default="0.45")
-    s.add_argument("--phim", default="0.86")
-    s.add_argument("--gamma", default="0.42")
+    s.add_argument("--phim", default=str(constants.PAPER_PHIM))
+    s.add_argument("--gamma", default=str(constants.PAPER_GAMMA))
     s.add_argument("--t0", default="1200", help="delay (s)")
-    s.add_argument("--h0", default=str(units.PAPER_H0_M), help="initial height (m)")
+    s.add_argument("--h0", default=str(constants.PAPER_H0_M), help="initial height (m)")
     _add_physics(s)
     s.add_argument("--noise-mm", default="0.2", help="Gaussian noise of the heights (mm)")
     s.add_argument("--t-start", default="0", help="first time (s)")

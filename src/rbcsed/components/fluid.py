@@ -23,7 +23,8 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from rbcsed.core.errors import ParameterError, check_range
-from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY, PA_S_TO_MICRO_VISCOSITY, PAPER_ETA_PA_S, kbt_micro
+from rbcsed.core.constants import BODY_TEMPERATURE_K, PAPER_ETA_PA_S
+from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY, PA_S_TO_MICRO_VISCOSITY, kbt_micro
 
 FLUID_KINDS = ("sdpd", "morris")
 """``sdpd`` = pair sdpd/taitwater/isothermal (thermal); ``morris`` = pair sph/taitwater/morris (deterministic)."""
@@ -42,7 +43,6 @@ PLASMA_VISCOSITY_PA_S = PAPER_ETA_PA_S
 PLASMA_DENSITY_KG_PER_M3 = 1020.5
 """Plasma specific gravity 1.0205 at 37 C (Trudnowski & Rico 1974, reference notes)."""
 
-BODY_TEMPERATURE_K = 310.0
 
 DEFAULT_SMOOTHING_RATIO = 3.0
 """Lucy-kernel support h in particle spacings. Measured with reverse Poiseuille flow (rbcsed.validation.poiseuille, Morris,

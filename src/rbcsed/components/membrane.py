@@ -49,6 +49,7 @@ from rbcsed.core import units
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.lammps.datafile import Topology
 from rbcsed.components.mesh import CellMesh, edges_of, triangle_areas
+from rbcsed.core.constants import BODY_TEMPERATURE_K
 
 # --- physiological defaults ----------------------------------------------------------------------------------------
 DEFAULT_SHEAR_MODULUS_N_PER_M = 6.3e-6
@@ -62,7 +63,7 @@ DEFAULT_POW_EXPONENT = 2.0
 DEFAULT_GLOBAL_AREA_MODULUS_N_PER_M = 5e-3
 DEFAULT_LOCAL_AREA_MODULUS_N_PER_M = 1e-4
 DEFAULT_VOLUME_MODULUS_PA = 5e4
-DEFAULT_TEMPERATURE_K = 310.0
+DEFAULT_TEMPERATURE_K = BODY_TEMPERATURE_K
 
 LAMMPS_PHASE_SIGN = 1.0
 """``dihedral_style fourier`` E = K [1 + cos(phi - d)]; for quadruples ordered (c, a, b, d) by

@@ -1,4 +1,6 @@
-"""Physical constants and the LAMMPS ``units micro`` system.
+"""The LAMMPS ``units micro`` system and the conversions from SI (the only place they are written).
+
+The shared physical and paper values are in :mod:`rbcsed.core.constants`.
 
 LAMMPS ``units micro`` (LAMMPS manual, ``units`` command):
   mass pg = 1e-15 kg, length um = 1e-6 m, time us = 1e-6 s,
@@ -29,14 +31,6 @@ N_PER_M_TO_MICRO = 1e3
 
 BOLTZMANN_MICRO = BOLTZMANN_J_PER_K * J_TO_MICRO_ENERGY
 """Boltzmann constant in micro energy per K (1.380649e-8)."""
-
-# --- defaults of the seed paper (Darras et al., Suppl. "Details on the fitting process") --------------
-PAPER_DRHO_KG_PER_M3 = 80.0
-PAPER_G_M_PER_S2 = 9.81
-PAPER_ETA_PA_S = 1.2e-3
-PAPER_H0_M = 0.040
-PAPER_R_RBC_M = 4e-6
-
 
 def kbt_micro(temperature_K: float) -> float:
     """Thermal energy kB T in LAMMPS micro energy units (1e-15 J)."""

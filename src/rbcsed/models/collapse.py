@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from rbcsed.core import units
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, as_float, check_range
 
 _EPS = np.finfo(float).eps
@@ -81,11 +81,11 @@ class CollapseParameters:
     phim: float
     gamma: float
     t0_s: float = 0.0
-    h0_m: float = units.PAPER_H0_M
-    drho_kg_per_m3: float = units.PAPER_DRHO_KG_PER_M3
-    eta_Pa_s: float = units.PAPER_ETA_PA_S
-    g_m_per_s2: float = units.PAPER_G_M_PER_S2
-    r_rbc_m: float = units.PAPER_R_RBC_M
+    h0_m: float = constants.PAPER_H0_M
+    drho_kg_per_m3: float = constants.PAPER_DRHO_KG_PER_M3
+    eta_Pa_s: float = constants.PAPER_ETA_PA_S
+    g_m_per_s2: float = constants.PAPER_G_M_PER_S2
+    r_rbc_m: float = constants.PAPER_R_RBC_M
 
     @property
     def cell_column_m(self) -> float:
@@ -114,9 +114,9 @@ class CollapseParameters:
         return self.phim ** 3 * self.velocity_scale_m_per_s / self.cell_column_m
 
 
-def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=units.PAPER_H0_M,
-                        drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3, eta_Pa_s=units.PAPER_ETA_PA_S,
-                        g_m_per_s2=units.PAPER_G_M_PER_S2, r_rbc_m=units.PAPER_R_RBC_M) -> CollapseParameters:
+def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_M,
+                        drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
+                        g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M) -> CollapseParameters:
     """Check every parameter of the model and return them as :class:`CollapseParameters`.
 
     Raises :class:`ParameterError` naming the parameter, its value and the allowed range: 0 < phim <= 1,
@@ -150,13 +150,13 @@ def _as_times(t_s) -> np.ndarray:
 # --- prefactors and the Carman-Kozeny mapping ---------------------------------------------------------------
 
 
-def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3, eta_Pa_s=units.PAPER_ETA_PA_S,
-                           g_m_per_s2=units.PAPER_G_M_PER_S2, r_rbc_m=units.PAPER_R_RBC_M):
+def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
+                           g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M):
     """K = drho g r_rbc^2 / (gamma eta), the velocity prefactor of Darras Eq. 5 with a^2/kappa0 = r_rbc^2/gamma."""
     return drho_kg_per_m3 * g_m_per_s2 * r_rbc_m ** 2 / (gamma * eta_Pa_s)
 
 
-def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=units.PAPER_R_RBC_M):
+def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M):
     """gamma = r_rbc^2 / (a^2/kappa0) from a Carman-Kozeny prefactor.
 
     Darras Eq. 4 writes the permeability k = (a^2/kappa0) (phim - phi)^3 / phi^2; the Supplement sets a = R r_rbc
@@ -167,7 +167,7 @@ def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=units.PAPER_R_RBC_M):
     return r * r / a2
 
 
-def a2_over_kappa0_from_gamma(gamma, r_rbc_m=units.PAPER_R_RBC_M):
+def a2_over_kappa0_from_gamma(gamma, r_rbc_m=constants.PAPER_R_RBC_M):
     """a^2/kappa0 = r_rbc^2 / gamma (m^2), the inverse of :func:`gamma_from_a2_over_kappa0` (Darras Eq. 4, Suppl.)."""
     gm = check_range("gamma", gamma, 0.0, None, low_inclusive=False)
     r = check_range("r_rbc", r_rbc_m, 0.0, None, low_inclusive=False, unit="m")
@@ -177,9 +177,9 @@ def a2_over_kappa0_from_gamma(gamma, r_rbc_m=units.PAPER_R_RBC_M):
 # --- the master curve (Eq. 5 as a function of phi) ----------------------------------------------------------
 
 
-def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3,
-                               eta_Pa_s=units.PAPER_ETA_PA_S, g_m_per_s2=units.PAPER_G_M_PER_S2,
-                               r_rbc_m=units.PAPER_R_RBC_M) -> np.ndarray:
+def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                               eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                               r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
     """dh/dt (<= 0, m/s) of the gel interface at volume fraction phi: Darras Eq. 5, the master curve of Fig. 3a.
 
         dh/dt = -K (phim - phi)^3 / (phi (1 - phi)),   K = drho g r_rbc^2 / (gamma eta).
@@ -997,9 +997,9 @@ def solve(t_s, params: CollapseParameters, rtol=None) -> CollapseState:
                          tau.reshape(shape))
 
 
-def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=units.PAPER_H0_M, drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3,
-             eta_Pa_s=units.PAPER_ETA_PA_S, g_m_per_s2=units.PAPER_G_M_PER_S2,
-             r_rbc_m=units.PAPER_R_RBC_M) -> np.ndarray:
+def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+             eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+             r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
     """Height h(t) (m) of the gel interface: h0 for t < t0, then the inverse of Suppl. Eq. S1-S2 (S3 if phim = 1).
 
     Relative error <= 1e-10 against a 60-digit reference over phi0 in [1e-3, phim - 1e-6], phim in [0.5, 1],
@@ -1012,9 +1012,9 @@ def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=units.PAPER_H0_M, drho_kg_per
     return solve(t_s, params).height_m
 
 
-def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=units.PAPER_H0_M,
-                   drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3, eta_Pa_s=units.PAPER_ETA_PA_S,
-                   g_m_per_s2=units.PAPER_G_M_PER_S2, r_rbc_m=units.PAPER_R_RBC_M) -> np.ndarray:
+def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
+                   drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
+                   g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
     """Plasma layer dh(t) = h0 - h(t) (m), computed directly (not as a difference), so that it keeps its relative
     precision (<= 1e-8 against the reference) when tiny: just after t0 or for phi0 next to phim."""
     params = validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
@@ -1023,6 +1023,6 @@ def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=units.PAPER_H0_M,
     return solve(t_s, params).plasma_layer_m
 
 
-def final_height_m(*, phi0, phim, h0_m=units.PAPER_H0_M) -> float:
+def final_height_m(*, phi0, phim, h0_m=constants.PAPER_H0_M) -> float:
     """h_inf = phi0 h0 / phim: where the interface ends (volume conservation h phi = phi0 h0 at phi = phim)."""
     return validate_parameters(phi0=phi0, phim=phim, gamma=1.0, h0_m=h0_m).final_height_m

@@ -32,7 +32,7 @@ from scipy.optimize import least_squares
 
 from rbcsed.models import collapse
 
-from rbcsed.core import units
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, as_float
 
 PARAMETER_NAMES = ("gamma", "phim", "t0")
@@ -59,7 +59,7 @@ class Recording:
     t_s: np.ndarray
     h_m: np.ndarray
     phi0: float
-    h0_m: float = units.PAPER_H0_M
+    h0_m: float = constants.PAPER_H0_M
 
 
 def _column(frame, names, what):
@@ -126,7 +126,7 @@ def read_recordings(path, *, phi0=None, h0_m=None) -> list[Recording]:
         if sample_phi0 is None:
             raise ParameterError("phi0", None, f"sample {name}: give --phi0 or a phi0 column (0 < phi0 < 1)")
         sample_h0 = h0_m if h0_m is not None else _per_sample_value(group, ["h0_m", "h0_mm"], [1.0, 1e-3], "h0")
-        sample_h0 = units.PAPER_H0_M if sample_h0 is None else as_float("h0", sample_h0)
+        sample_h0 = constants.PAPER_H0_M if sample_h0 is None else as_float("h0", sample_h0)
         h = sample_h0 - y[keep] if h_col.startswith("dh") else y[keep]
         recordings.append(Recording(str(name), t[keep], h, as_float("phi0", sample_phi0), sample_h0))
     return recordings
@@ -170,7 +170,7 @@ def check_recording(t_s, h_m, *, phi0, h0_m):
     return t[order], h[order], phi0_f, h0_f
 
 
-def synthetic_recording(*, phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0, h0_m=units.PAPER_H0_M,
+def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=1200.0, h0_m=constants.PAPER_H0_M,
                         noise_m=2e-4, t_start_s=0.0, t_end_s=6 * 3600.0, dt_s=120.0, n_outliers=0,
                         outlier_m=3e-3, seed=0, **physics):
     """A recording made from the model (Suppl. Eq. S1-S4) plus Gaussian noise of ``noise_m`` (and optional
@@ -376,8 +376,8 @@ def _covariance(jac, residuals, scales):
     return cov, weak
 
 
-def fit_recording(t_s, h_m, *, phi0, h0_m=units.PAPER_H0_M, drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3,
-                  eta_Pa_s=units.PAPER_ETA_PA_S, g_m_per_s2=units.PAPER_G_M_PER_S2, r_rbc_m=units.PAPER_R_RBC_M,
+def fit_recording(t_s, h_m, *, phi0, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                  eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M,
                   loss="soft_l1", bootstrap=0, seed=0, sample="") -> CollapseFit:
     """Fit gamma, phim and t0 of the collapse model (Darras Eq. 5 through Suppl. Eqs. S1-S4) to h(t).
 

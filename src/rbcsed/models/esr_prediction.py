@@ -29,19 +29,17 @@ import numpy as np
 
 from rbcsed.models import collapse
 
-from rbcsed.core import units
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, check_range
 
 UM2_TO_M2 = 1e-12
 ONE_HOUR_S = 3600.0
-PAPER_GAMMA = 0.42
-PAPER_GAMMA_ERR = 0.06
-PAPER_PHIM = 0.86
-PAPER_PHIM_ERR = 0.04
+PAPER_GAMMA, PAPER_GAMMA_ERR = constants.PAPER_GAMMA, constants.PAPER_GAMMA_ERR
+PAPER_PHIM, PAPER_PHIM_ERR = constants.PAPER_PHIM, constants.PAPER_PHIM_ERR
 DEFAULT_PHI0 = (0.35, 0.40, 0.45, 0.50)
 
 
-def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = units.PAPER_R_RBC_M) -> float:
+def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = constants.PAPER_R_RBC_M) -> float:
     """gamma = r_rbc^2 / (a^2/kappa0) (Supplement: gamma = kappa0/R^2, a = R r_rbc), a2_over_kappa0 in um^2."""
     a = check_range("a2_over_kappa0_um2", a2_over_kappa0_um2, 0.0, None, low_inclusive=False, unit="um^2")
     return float(collapse.gamma_from_a2_over_kappa0(a * UM2_TO_M2, r_rbc_m=r_rbc_m))
@@ -73,9 +71,9 @@ def _esr_with_error(phi0, a2, phim, cov, t0_s, t_s, r_rbc_m, physics):
 
 def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=DEFAULT_PHI0, t0_s=0.0,
                       t_s=ONE_HOUR_S, reference=None, gravity_amplification=1.0,
-                      r_rbc_m=units.PAPER_R_RBC_M, h0_m=units.PAPER_H0_M,
-                      drho_kg_per_m3=units.PAPER_DRHO_KG_PER_M3, eta_Pa_s=units.PAPER_ETA_PA_S,
-                      g_m_per_s2=units.PAPER_G_M_PER_S2):
+                      r_rbc_m=constants.PAPER_R_RBC_M, h0_m=constants.PAPER_H0_M,
+                      drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
+                      g_m_per_s2=constants.PAPER_G_M_PER_S2):
     """Predicted ESR (mm after ``t_s``, default 1 h) for each phi0 from the Carman-Kozeny parameters.
 
     ``covariance``: 2x2 covariance of (A in um^2, phim) for the error column. ``reference``: the parameters

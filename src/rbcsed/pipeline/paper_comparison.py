@@ -42,13 +42,12 @@ import math
 
 import numpy as np
 import pandas as pd
+from rbcsed.core.constants import PAPER_PHIM, PAPER_PHIM_ERR
 
 PAPER = "Darras et al. 2022, PRL 128:088101"
 JOINT_PAPER = "Dasanna et al., arXiv:2108.13848"
 PAPER_BOX_UM = 50.0
 PAPER_SED_ONSET_PHI = 0.30
-PAPER_PHIM = 0.86
-PAPER_PHIM_ERR = 0.04
 ALWAYS_P = 0.9
 SHARP_JUMP = 0.5
 CLOSE_CHI2_RED = 2.0

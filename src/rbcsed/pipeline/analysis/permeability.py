@@ -47,6 +47,7 @@ import numpy as np
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.stats import block_average, drift_systematic_error
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY
+from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 
 VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
@@ -57,8 +58,6 @@ STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
 DRIFT_FLAG_SIGMA = 2.0
 """A value whose half-window drift exceeds this many standard errors is flagged in the report (issue 17)."""
-RBC_EQUIVALENT_RADIUS_UM = 2.82
-"""Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung): the length of the particle Reynolds number."""
 
 
 def read_ave_time(path) -> dict[str, np.ndarray]:

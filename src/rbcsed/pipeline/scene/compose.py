@@ -54,6 +54,7 @@ from rbcsed.components import adhesion
 from rbcsed.pipeline.scene import timescales as T
 from rbcsed.pipeline.scene.spec import SceneSpec
 from rbcsed.pipeline.scene.timescales import TimeScales
+from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 
 CELL_DENSITY_PG_PER_UM3 = 1.1
 """RBC density ~1.10 g/cm^3 (plasma 1.0205 + drho 80 kg/m^3, reference notes): vertex mass = rho V_cell / Nv."""
@@ -209,7 +210,7 @@ def gravity_force_per_cell_micro(spec: SceneSpec, cell_volume_um3: float) -> flo
     return g.amplification * g.drho_kg_per_m3 * units.KG_PER_M3_TO_MICRO_DENSITY * g.g_m_per_s2 * 1e-6 * cell_volume_um3
 
 
-def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float, radius_um: float = 2.82) -> float:
+def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float, radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
     """Stokes settling velocity F / (6 pi eta a) of one cell (:func:`rbcsed.pipeline.scene.timescales.stokes_velocity_um_per_us`)."""
     return T.stokes_velocity_um_per_us(force_micro, viscosity_mPa_s, radius_um)
 

@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation
 from rbcsed.core.errors import SimulationFailed
 from rbcsed.components.mesh import CellMesh
 from rbcsed.pipeline.scene.spec import box_edge_for, cell_count
+from rbcsed.core.constants import BODY_TEMPERATURE_K
 
 CONTACT_EPSILON_KBT = 50.0
 """WCA strength between cells in the deformable compression (the scenes' value, rbcsed.pipeline.scene.compose)."""
@@ -167,7 +168,7 @@ def rigid_phi_max(mesh: CellMesh, sigma_um: float) -> float:
 
 
 def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma_um: float,
-         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, temperature_K: float = 310.0,
+         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, temperature_K: float = BODY_TEMPERATURE_K,
          initial_structure: str = "dispersed", rouleau_length: int = 3) -> Packing:
     """Pack cells of ``template`` at hematocrit ``phi`` in a periodic cube of edge ~``box_edge_um`` (see module),
     starting from single cells or from rouleaux (``initial_structure``, :data:`INITIAL_STRUCTURES`).

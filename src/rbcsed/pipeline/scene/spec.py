@@ -35,7 +35,13 @@ import yaml
 
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.components.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET, SCENE_VOLUME_MODULUS_PA
-from rbcsed.core.units import PAPER_DRHO_KG_PER_M3, PAPER_ETA_PA_S, PAPER_G_M_PER_S2
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    CONTACT_CUTOFF_UM,
+    PAPER_DRHO_KG_PER_M3,
+    PAPER_ETA_PA_S,
+    PAPER_G_M_PER_S2,
+)
 
 KINDS = ("equilibrium", "sedimentation")
 FLUID_KINDS = ("sdpd", "morris", "none")
@@ -179,7 +185,7 @@ class AttractionSpec:
     potential: str = "morse"
     r0_um: float = 0.3
     width_um: float = 0.5
-    cutoff_um: float = 1.2
+    cutoff_um: float = CONTACT_CUTOFF_UM
     repulsion_width_um: float = 0.5
     attraction_width_um: float = 0.8
     gap_um: float = 1.2
@@ -311,7 +317,7 @@ class SceneSpec:
 
     kind: str = "equilibrium"
     seed: int = 1
-    temperature_K: float = 310.0
+    temperature_K: float = BODY_TEMPERATURE_K
     box: BoxSpec = field(default_factory=BoxSpec)
     cells: CellSpec = field(default_factory=CellSpec)
     fluid: FluidSpec = field(default_factory=FluidSpec)

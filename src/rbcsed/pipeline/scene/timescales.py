@@ -49,9 +49,7 @@ from scipy.optimize import brentq
 
 from rbcsed.core import units
 from rbcsed.core.errors import ParameterError
-
-RBC_EQUIVALENT_RADIUS_UM = 2.82
-"""Radius of the sphere of the RBC volume (94 um^3, Evans & Fung 1972): the Stokes radius of the settling cell."""
+from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 
 CELL_MOTION_DISTANCE_UM = 1.0
 """The distance of ``tau_cell_motion_us``: 1 um, the range of the inter-cell attraction (cutoff 1.2 um)."""
