@@ -34,7 +34,7 @@ PAIR_STYLES = {"sdpd": "sdpd/taitwater/isothermal", "morris": "sph/taitwater/mor
 PLUGIN_PAIR_STYLES = {"morris": "rbc/morris"}
 """Plugin pair styles with the same forces as the mainline one of a kind (``FluidParameters.plugin_pair``): the
 plugin's ``rbc/morris`` computes the forces, density and energy rates of ``sph/taitwater/morris`` to rounding
-(tests/test_plugin_morris.py) in a cheaper loop (issue 13, item 5.5). Usable only where the input loads the plugin
+(tests/test_plugin_morris.py) in a cheaper loop. Usable only where the input loads the plugin
 before its ``pair_style`` line (the scenes do, in their membrane block)."""
 
 PLASMA_VISCOSITY_PA_S = PAPER_ETA_PA_S
@@ -45,9 +45,9 @@ PLASMA_DENSITY_KG_PER_M3 = 1020.5
 
 
 DEFAULT_SMOOTHING_RATIO = 3.0
-"""Lucy-kernel support h in particle spacings. Measured with reverse Poiseuille flow (rbcsed.validation.poiseuille, Morris,
-nz = 24 / 48): viscosity error -3.4 % / -2.5 % at h = 2.5 dx (LAMMPS_NOTES' value), -0.7 % / +0.5 % at 3.0 dx,
--2.3 % / -0.8 % at 3.5 dx. Cost grows with the ~4/3 pi (h/dx)^3 neighbours (113 at 3.0 dx, 65 at 2.5 dx)."""
+"""Lucy-kernel support h in particle spacings. Measured with reverse Poiseuille flow (rbcsed.validation.poiseuille,
+Morris, nz = 24 / 48): viscosity error -3.4 % / -2.5 % at h = 2.5 dx (LAMMPS_NOTES' value), -0.7 % / +0.5 % at
+3.0 dx, -2.3 % / -0.8 % at 3.5 dx. Cost grows with the ~4/3 pi (h/dx)^3 neighbours (113 at 3.0 dx, 65 at 2.5 dx)."""
 
 DEFAULT_DENSITY_VARIATION = 0.01
 """Allowed relative density variation delta = Ma^2 (Morris et al. 1997): Mach <= 0.1."""
@@ -59,12 +59,38 @@ um/us and h = 2.5 um it gives dt = 0.021 us, inside the measured stable range 0.
 
 
 def kinematic_viscosity_um2_per_us(viscosity_pg_per_um_us: float, density_pg_per_um3: float) -> float:
-    """nu = eta / rho (um^2/us); plasma: 1.2 / 1.0205 = 1.176 um^2/us."""
+    """Kinematic viscosity nu = eta / rho (um^2/us); plasma: 1.2 / 1.0205 = 1.176 um^2/us.
+
+    Parameters
+    ----------
+    viscosity_pg_per_um_us : float
+        Dynamic viscosity eta (pg/(um us) = mPa s).
+    density_pg_per_um3 : float
+        Mass density rho (pg/um^3 = 1000 kg/m^3).
+
+    Returns
+    -------
+    float
+        nu (um^2/us).
+    """
     return viscosity_pg_per_um_us / density_pg_per_um3
 
 
 def thermal_velocity_um_per_us(particle_mass_pg: float, temperature_K: float) -> float:
-    """One-component thermal velocity sqrt(kB T / m) of a fluid particle (equipartition)."""
+    """One-component thermal velocity sqrt(kB T / m) of a fluid particle (equipartition).
+
+    Parameters
+    ----------
+    particle_mass_pg : float
+        Particle mass m (pg).
+    temperature_K : float
+        Temperature T (K).
+
+    Returns
+    -------
+    float
+        sqrt(kB T / m) (um/us).
+    """
     return math.sqrt(kbt_micro(temperature_K) / particle_mass_pg)
 
 
@@ -83,6 +109,24 @@ def artificial_sound_speed_um_per_us(
     V the largest flow velocity, L the length scale of the flow, F the body acceleration, delta the allowed relative
     density variation (delta = 0.01 <-> Mach number V/c <= 0.1). The first term bounds the Mach number, the second
     the density variation driven by viscous stresses (creeping flow), the third hydrostatic compression.
+
+    Parameters
+    ----------
+    max_velocity_um_per_us : float
+        V, the largest flow velocity (um/us).
+    kinematic_viscosity_um2_per_us : float
+        nu (um^2/us).
+    length_scale_um : float
+        L, the length scale of the flow (um).
+    body_acceleration_um_per_us2 : float, default 0.0
+        F, the body acceleration (um/us^2); its magnitude is used.
+    density_variation : float, default DEFAULT_DENSITY_VARIATION
+        delta, the allowed relative density variation (0.01).
+
+    Returns
+    -------
+    float
+        The sound speed c (um/us).
     """
     d = density_variation
     c2 = max(
@@ -107,6 +151,22 @@ def timestep_limits_us(
 
     with h_M = h / 3 the smoothing length of their criteria (see MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS), ``h`` the
     LAMMPS kernel cutoff. Returns ``{criterion: dt_us}``.
+
+    Parameters
+    ----------
+    smoothing_length_um : float
+        h, the LAMMPS kernel support (um).
+    sound_speed_um_per_us : float
+        c (um/us).
+    kinematic_viscosity_um2_per_us : float
+        nu (um^2/us).
+    body_acceleration_um_per_us2 : float, default 0.0
+        F (um/us^2); 0 leaves out the body-force limit.
+
+    Returns
+    -------
+    dict
+        ``{"cfl": dt, "viscous": dt}`` plus ``"body_force": dt`` for a non-zero F; every dt in us.
     """
     h_m = smoothing_length_um / MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS
     limits = {
@@ -155,10 +215,12 @@ class FluidParameters:
 
     @property
     def kinematic_viscosity_um2_per_us(self) -> float:
+        """nu = eta / rho (um^2/us)."""
         return kinematic_viscosity_um2_per_us(self.viscosity_pg_per_um_us, self.density_pg_per_um3)
 
     @property
     def mach_number(self) -> float:
+        """Mach number of the largest expected velocity, V / c."""
         return self.max_velocity_um_per_us / self.sound_speed_um_per_us
 
     def template_params(self) -> dict:
@@ -170,6 +232,23 @@ class FluidParameters:
 
 
 def check_fluid_kind(kind: str) -> str:
+    """Check a fluid kind.
+
+    Parameters
+    ----------
+    kind : str
+        ``"sdpd"`` or ``"morris"`` (:data:`FLUID_KINDS`).
+
+    Returns
+    -------
+    str
+        ``kind``, unchanged.
+
+    Raises
+    ------
+    ParameterError
+        If ``kind`` is not one of :data:`FLUID_KINDS` (reported as ``fluid``).
+    """
     if kind not in FLUID_KINDS:
         raise ParameterError("fluid", kind, f"must be one of {', '.join(FLUID_KINDS)}")
     return kind
@@ -199,6 +278,49 @@ def plasma(
     The timestep is the smallest Morris limit (:func:`timestep_limits_us`) and the membrane guard; a user-set
     ``dt_us`` above any of them raises :class:`ParameterError` naming both numbers. All checks happen here, before
     any LAMMPS run.
+
+    Parameters
+    ----------
+    kind : str, default "morris"
+        ``"morris"`` (deterministic SPH) or ``"sdpd"`` (thermal).
+    spacing_um : float, default 1.0
+        Particle spacing dx (um), > 0; the particle mass is rho dx^3.
+    smoothing_ratio : float, default DEFAULT_SMOOTHING_RATIO
+        Kernel support h in spacings (3.0), in [1.5, 5].
+    max_velocity_um_per_us : float, default 0.1
+        Largest expected flow velocity (um/us), > 0.
+    length_scale_um : float, optional
+        Length scale of the flow (um), > 0; default 10 spacings.
+    body_acceleration_um_per_us2 : float, default 0.0
+        Body force per mass (um/us^2), either sign.
+    viscosity_pa_s : float, default PLASMA_VISCOSITY_PA_S
+        Dynamic viscosity (Pa s), > 0; plasma 1.2e-3 Pa s.
+    density_kg_per_m3 : float, default PLASMA_DENSITY_KG_PER_M3
+        Density (kg/m^3), > 0; plasma 1020.5 kg/m^3.
+    temperature_K : float, default BODY_TEMPERATURE_K
+        Temperature (K), > 0: the SDPD noise and thermal velocity (310 K).
+    density_variation : float, default DEFAULT_DENSITY_VARIATION
+        Allowed relative density variation delta, in (0, 0.05].
+    sound_speed_um_per_us : float, optional
+        Sound speed c0 (um/us); at least the automatic value, which is the default.
+    dt_us : float, optional
+        Timestep (us), > 0 and at most the smallest limit; default that limit.
+    membrane_dt_guard_us : float, optional
+        The membrane timestep guard (us), > 0, added to the limits as ``"membrane_guard"``.
+    seed : int, default 4928459
+        Random seed of ``pair sdpd/taitwater/isothermal`` (used by the ``sdpd`` kind only).
+
+    Returns
+    -------
+    FluidParameters
+        The LAMMPS numbers (units micro), with every timestep limit in ``dt_limits_us`` and the one that set the
+        timestep in ``dt_limited_by`` (``"user"`` when ``dt_us`` is given).
+
+    Raises
+    ------
+    ParameterError
+        If ``kind`` is unknown, an input is outside its range, ``sound_speed_um_per_us`` is below the automatic
+        value, or ``dt_us`` exceeds the smallest limit.
     """
     check_fluid_kind(kind)
     spacing_um = check_range("spacing_um", spacing_um, 0.0, None, low_inclusive=False, unit="um")
@@ -267,8 +389,23 @@ def plasma(
 # --- fluid-membrane coupling ---------------------------------------------------------------------------------------
 
 def lucy_kernel_gradient_over_r(r_um: float, h_um: float) -> float:
-    """(1/r) dW/dr of the 3-d Lucy kernel W = 105/(16 pi h^3) (1 + 3r/h)(1 - r/h)^3 (r < h), i.e.
-    -315/(4 pi h^5) (1 - r/h)^2, the ``wfd`` of LAMMPS's pair sph/taitwater/morris and sdpd/taitwater/isothermal."""
+    """(1/r) dW/dr of the 3-d Lucy kernel W = 105/(16 pi h^3) (1 + 3r/h)(1 - r/h)^3 (r < h).
+
+    That is -315/(4 pi h^5) (1 - r/h)^2, the ``wfd`` of LAMMPS's pair sph/taitwater/morris and
+    sdpd/taitwater/isothermal.
+
+    Parameters
+    ----------
+    r_um : float
+        Distance r (um).
+    h_um : float
+        Kernel support h (um).
+
+    Returns
+    -------
+    float
+        (1/r) dW/dr (1/um^5), <= 0; 0 for r >= h.
+    """
     if r_um >= h_um:
         return 0.0
     return -315.0 / (4.0 * math.pi * h_um**5) * (1.0 - r_um / h_um) ** 2
@@ -320,10 +457,11 @@ class CouplingParameters:
 WCA_SIGMA_PER_EDGE = 0.75
 """Fluid-membrane WCA sigma in mean membrane edges. A fluid particle crossing a triangle of edge l passes within
 l / sqrt(3) of its corners, so every triangle is a barrier if the WCA range 2^(1/6) sigma exceeds l_max / sqrt(3);
-the meshes of issue 3 have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (the cell-cell contact's rule,
-rbcsed.pipeline.scene.compose.CONTACT_SIGMA_PER_EDGE = 0.75). Validated (docs/fluid.md): with sigma = 0.75 edge the no-slip
-surface of a membrane sphere sits at the fluid's volume-rule surface and k/a^2 is within 4.3 % of Zick & Homsy; with
-sigma = 1 edge the fluid stays farther out and the same friction rule leaves +16 %."""
+the project's cell meshes (:func:`rbcsed.components.mesh.biconcave_mesh`) have l_max <= 1.32 mean edge, i.e.
+sigma >= 0.68 mean edge (the cell-cell contact's rule, rbcsed.pipeline.scene.compose.CONTACT_SIGMA_PER_EDGE = 0.75).
+Validated (docs/fluid.md): with sigma = 0.75 edge the no-slip surface of a membrane sphere sits at the fluid's
+volume-rule surface and k/a^2 is within 4.3 % of Zick & Homsy; with sigma = 1 edge the fluid stays farther out and
+the same friction rule leaves +16 %."""
 
 GAMMA_RULES = ("slip_length", "pair_at_dx", "volume_integral")
 """Friction rules of :func:`coupling_parameters` (see its docstring)."""
@@ -339,6 +477,18 @@ def dpd_tangential_friction_integral_um3(gap_um: float, cutoff_um: float) -> flo
     averaged over azimuth it is sin^2(theta)/2, and in spherical coordinates (mu = cos theta)
 
         I = pi int_{z0}^{rc} (1 - r/rc)^2 r^2 (2/3 - z0/r + z0^3/(3 r^3)) dr.
+
+    Parameters
+    ----------
+    gap_um : float
+        z0, the distance of the fluid half space from the vertex (um).
+    cutoff_um : float
+        rc, the friction cutoff (um).
+
+    Returns
+    -------
+    float
+        I (um^3), by numerical quadrature; 0 when z0 >= rc.
     """
     from scipy.integrate import quad
 
@@ -368,7 +518,29 @@ def coupling_friction_rates_per_us(coupling: CouplingParameters, fluid: FluidPar
       2 n_f J, J = int_{z0}^{rc} (1 - r/rc)^2 2 pi r (r - z0) dr (the sphere of radius r beyond the plane z = z0),
       n_f = 1 / dx^3, rate = gamma 2 n_f J / m_vertex.
     Both are worst cases (a fluid particle rarely touches two membranes at once), so the measured stability edge
-    lies above dt x rate = 2 (see ``COUPLING_STABILITY_FRACTION``)."""
+    lies above dt x rate = 2 (see ``COUPLING_STABILITY_FRACTION``).
+
+    Parameters
+    ----------
+    coupling : CouplingParameters
+        The coupling (friction gamma in pg/us, cutoff rc and WCA sigma z0 in um).
+    fluid : FluidParameters
+        The fluid (spacing dx, particle mass).
+    membrane_edge_um : float
+        Mean membrane edge l (um), > 0.
+    vertex_mass_pg : float
+        Membrane vertex mass (pg), > 0.
+
+    Returns
+    -------
+    dict
+        ``{"fluid": rate, "vertex": rate}`` (1/us); both 0 when z0 >= rc.
+
+    Raises
+    ------
+    ParameterError
+        If ``membrane_edge_um`` or ``vertex_mass_pg`` is not > 0.
+    """
     from scipy.integrate import quad
 
     edge = check_range("membrane_edge_um", membrane_edge_um, 0.0, None, low_inclusive=False, unit="um")
@@ -386,7 +558,29 @@ def coupling_friction_rates_per_us(coupling: CouplingParameters, fluid: FluidPar
 
 def coupling_timestep_limit_us(coupling: CouplingParameters, fluid: FluidParameters, *, membrane_edge_um: float,
                                vertex_mass_pg: float) -> float:
-    """dt <= COUPLING_STABILITY_FRACTION x 2 / (largest friction rate) (:func:`coupling_friction_rates_per_us`)."""
+    """dt <= COUPLING_STABILITY_FRACTION x 2 / (largest friction rate) (:func:`coupling_friction_rates_per_us`).
+
+    Parameters
+    ----------
+    coupling : CouplingParameters
+        The coupling.
+    fluid : FluidParameters
+        The fluid.
+    membrane_edge_um : float
+        Mean membrane edge (um), > 0.
+    vertex_mass_pg : float
+        Membrane vertex mass (pg), > 0.
+
+    Returns
+    -------
+    float
+        The timestep limit (us); ``math.inf`` when there is no friction.
+
+    Raises
+    ------
+    ParameterError
+        If ``membrane_edge_um`` or ``vertex_mass_pg`` is not > 0.
+    """
     rates = coupling_friction_rates_per_us(coupling, fluid, membrane_edge_um=membrane_edge_um,
                                            vertex_mass_pg=vertex_mass_pg)
     rate = max(rates.values())
@@ -395,16 +589,16 @@ def coupling_timestep_limit_us(coupling: CouplingParameters, fluid: FluidParamet
 
 COUPLING_METHODS = ("skin", "bounceback")
 """``skin``: WCA skin + friction (the fluid stays ~1 sigma outside the vertices); ``bounceback``: the plugin's fix
-rbc/bounceback on the triangles + a thin WCA core + short-range friction (docs/fluid.md, issue 13)."""
+rbc/bounceback on the triangles + a thin WCA core + short-range friction (docs/fluid.md)."""
 
 BOUNCEBACK_WCA_SIGMA_PER_SPACING = 0.2
 """Bounce-back coupling: WCA sigma in fluid spacings, a numerical core only (impermeability is the fix's)."""
 
 BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING = 2.0
 """Bounce-back coupling: friction cutoff in fluid spacings. Measured on the SC shell array at phi 0.125, 12 spacings
-(rbcsed.validation.coupling_shells.measure_bounceback_shell, slip-length rule, sigma 0.2 dx): k/a^2(R_v) +21 % at rc = 1.5 dx,
-+1.3 % at 2 dx; with SPH across the membrane -33 % at rc = h = 3 dx. Chosen at that one case; the other phi and the
-flat-membrane slip length are the validation (docs/fluid.md)."""
+(rbcsed.validation.coupling_shells.measure_bounceback_shell, slip-length rule, sigma 0.2 dx): k/a^2(R_v) +21 % at
+rc = 1.5 dx, +1.3 % at 2 dx; with SPH across the membrane -33 % at rc = h = 3 dx. Chosen at that one case; the other
+phi and the flat-membrane slip length are the validation (docs/fluid.md)."""
 
 BOUNCEBACK_LATTICE_GAP_PER_SPACING = 0.35
 """Bounce-back coupling: lattice sites within this many spacings of a vertex, a triangle centroid or an edge
@@ -426,8 +620,8 @@ def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_ty
     - WCA sigma = ``WCA_SIGMA_PER_EDGE`` = 0.75 mean edge lengths (default): a fluid particle crossing the middle of
       a mean triangle comes within edge/sqrt(3) = 0.77 sigma of its three vertices (WCA energy ~70 epsilon), and the
       WCA range 2^(1/6) sigma = 0.84 edge covers the centre of the longest triangles (l_max <= 1.32 edge).
-      The scene leaves no fluid site within 1.05 sigma of a vertex (rbcsed.pipeline.scene.compose), so sigma also sets how
-      far out the fluid -- and the cell's no-slip surface -- lies.
+      The scene leaves no fluid site within 1.05 sigma of a vertex (rbcsed.pipeline.scene.compose), so sigma also
+      sets how far out the fluid -- and the cell's no-slip surface -- lies.
     - WCA epsilon = rho0 c0^2 dx^3, the fluid's own pressure-energy scale per particle (7 B dx^3), so that the
       wall resists the pressure variations that the fluid can build.
     - DPD friction (pair dpd/tstat, F = -gamma w(r)^2 (e.v) e, w = 1 - r/rc), cutoff rc = ``dpd_cutoff_um``
@@ -455,13 +649,54 @@ def coupling_parameters(fluid: FluidParameters, *, fluid_types: str, membrane_ty
     - LAMMPS form: for the Morris fluid the plugin's ``pair_style rbc/noslip`` (the same WCA + friction forces in one
       pass without random numbers); for SDPD ``lj/cut`` + ``dpd/tstat`` (see :class:`CouplingParameters`).
 
-    ``method="bounceback"`` (issue 13; the scenes' default, fluid.coupling): impermeability from the plugin's fix
+    ``method="bounceback"`` (the scenes' default, fluid.coupling): impermeability from the plugin's fix
     rbc/bounceback on the membrane triangles (group ``bounceback_group``), so the WCA is only a numerical core,
     sigma = ``BOUNCEBACK_WCA_SIGMA_PER_SPACING`` dx, the friction cutoff ``BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING``
     dx with the same slip-length rule (z0 = sigma), plasma and cytoplasm (``separate_fluids`` "I J") do not interact
     by SPH across the membrane, and the lattice leaves sites within ``BOUNCEBACK_LATTICE_GAP_PER_SPACING`` dx of a
     vertex empty. Validated: SC shell arrays within 5 % of Zick & Homsy with a = the vertex radius, flat-membrane
     slip length -0.09 to -0.04 dx (docs/fluid.md "Bounce-back coupling").
+
+    Parameters
+    ----------
+    fluid : FluidParameters
+        The fluid (:func:`plasma`).
+    fluid_types : str
+        LAMMPS type range of the fluid particles, e.g. ``"1"`` or ``"1*2"``.
+    membrane_types : str
+        LAMMPS type range of the membrane vertices, e.g. ``"2*3"``.
+    membrane_edge_um : float
+        Mean membrane edge l (um), > 0.
+    wca_sigma_um : float, optional
+        WCA sigma (um), > 0; default ``WCA_SIGMA_PER_EDGE`` x l (``skin``) or
+        ``BOUNCEBACK_WCA_SIGMA_PER_SPACING`` x dx (``bounceback``).
+    dpd_cutoff_um : float, optional
+        Friction cutoff rc (um), in (0, h]; default h (``skin``) or ``BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING`` x dx
+        (``bounceback``).
+    gamma_rule : str, default "slip_length"
+        One of :data:`GAMMA_RULES`.
+    slip_length_um : float, optional
+        Target slip length b (um), > 0, of the ``slip_length`` rule; default ``SLIP_LENGTH_PER_SPACING`` x dx.
+    seed : int, default 8812
+        Random seed of ``pair dpd/tstat`` (the SDPD form; rbc/noslip draws no random numbers).
+    method : str, default "skin"
+        ``"skin"`` or ``"bounceback"`` (:data:`COUPLING_METHODS`).
+    bounceback_group : str, default "fluid"
+        LAMMPS group reflected by ``fix rbc/bounceback`` (``bounceback`` only).
+    separate_fluids : str, default ""
+        The "I J" plasma and cytoplasm types kept from interacting by SPH (``bounceback`` only).
+
+    Returns
+    -------
+    CouplingParameters
+        The coupling (units micro): WCA epsilon (pg um^2/us^2), sigma and cutoff (um), friction gamma (pg/us) and
+        cutoff (um), temperature (K).
+
+    Raises
+    ------
+    ParameterError
+        If ``method`` or ``gamma_rule`` is unknown, a length is not > 0, ``dpd_cutoff_um`` exceeds h, or the
+        cutoff leaves no friction: ``pair_at_dx`` with rc <= dx, ``slip_length`` with rc <= sigma.
     """
     if method not in COUPLING_METHODS:
         raise ParameterError("method", method, f"must be one of {', '.join(COUPLING_METHODS)}")

@@ -67,10 +67,10 @@ DEFAULT_TEMPERATURE_K = BODY_TEMPERATURE_K
 
 LAMMPS_PHASE_SIGN = 1.0
 """``dihedral_style fourier`` E = K [1 + cos(phi - d)]; for quadruples ordered (c, a, b, d) by
-:func:`rbcsed.components.mesh.dihedrals`, LAMMPS's signed angle is phi = theta + pi (mod 2 pi) with theta the (convex-positive)
-bending angle of :func:`bending_angles`, so kb [1 - cos(theta - theta0)] = kb [1 + cos(phi - d)] with d = +theta0.
-Measured: with d = -theta0 LAMMPS gives kb [1 - cos(theta + theta0)] instead; the sign is checked against the analytic
-energy by tests/test_membrane_forces.py."""
+:func:`rbcsed.components.mesh.dihedrals`, LAMMPS's signed angle is phi = theta + pi (mod 2 pi) with theta the
+(convex-positive) bending angle of :func:`bending_angles`, so kb [1 - cos(theta - theta0)] = kb [1 + cos(phi - d)]
+with d = +theta0. Measured: with d = -theta0 LAMMPS gives kb [1 - cos(theta + theta0)] instead; the sign is checked
+against the analytic energy by tests/test_membrane_forces.py."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,26 @@ class MembraneModuli:
             check_range("spontaneous_angle_rad", self.spontaneous_angle_rad, -0.5 * math.pi, 0.5 * math.pi)
 
     def scaled(self, **factors) -> "MembraneModuli":
-        """A copy with some moduli multiplied, e.g. ``scaled(shear_modulus_N_per_m=10)``."""
+        """A copy with some moduli multiplied, e.g. ``scaled(shear_modulus_N_per_m=10)``.
+
+        Parameters
+        ----------
+        **factors : float
+            Field name -> factor: each named field of :class:`MembraneModuli` is multiplied by its factor (it
+            keeps its unit: N/m, J, Pa, K, ...); the other fields are copied unchanged.
+
+        Returns
+        -------
+        MembraneModuli
+            The new set, validated like any other.
+
+        Raises
+        ------
+        KeyError
+            If a name is not a field of :class:`MembraneModuli`.
+        ParameterError
+            If a scaled value leaves its allowed range (checked on construction).
+        """
         d = asdict(self)
         for k, f in factors.items():
             d[k] = d[k] * f
@@ -130,7 +149,7 @@ shape exact): with F-BJ's single theta0 and this kc the Nv = 2000 cell relaxes a
 and D_T misses Mills by 14 % at 50 pN (docs/membrane.md)."""
 
 SCENE_MODULI_SET = "economides2021"
-"""The set the scenes use by default (``cells.moduli_set``): the one that meets the issue-3 stretching bar (both
+"""The set the scenes use by default (``cells.moduli_set``): the one that meets the project's stretching bar (both
 diameters within 10 % of Mills et al. 2004 at every force, at 500 and 2000 vertices, docs/membrane.md "Verdict");
 the F-BJ defaults of :class:`MembraneModuli` miss the transverse diameter by 17-23 %."""
 
@@ -148,8 +167,29 @@ the health limit (docs/scenes.md section 6)."""
 
 
 def published_moduli(name: str, **changes) -> "MembraneModuli":
-    """The :data:`PUBLISHED_MODULI` set ``name`` as :class:`MembraneModuli` (``changes``: other fields, e.g.
-    ``temperature_K``)."""
+    """The :data:`PUBLISHED_MODULI` set ``name`` as :class:`MembraneModuli`.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PUBLISHED_MODULI` (``"fedosov2010"`` or ``"economides2021"``).
+    **changes
+        Other fields of :class:`MembraneModuli`, e.g. ``temperature_K`` (K); they take precedence over the
+        published values.
+
+    Returns
+    -------
+    MembraneModuli
+        The published values, the defaults of :class:`MembraneModuli` for the fields the set leaves out, and
+        ``changes``.
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is not a published set (reported as ``moduli_set``), or a value is out of its range.
+    TypeError
+        If ``changes`` names a field that :class:`MembraneModuli` does not have.
+    """
     if name not in PUBLISHED_MODULI:
         raise ParameterError("moduli_set", name, f"must be one of {sorted(PUBLISHED_MODULI)}")
     return MembraneModuli(**{**PUBLISHED_MODULI[name], **changes})
@@ -165,38 +205,140 @@ def _b2(x0: float) -> float:
 
 
 def wlc_force_scale_N(shear_modulus_N_per_m: float, rest_length_m: float, x0: float, m: float = 2.0) -> float:
-    """kBT/p (N) of the WLC-POW spring that gives the linear shear modulus mu0 (F-BJ Eq. 6 with kp from the
-    zero-force condition at l0):  kBT/p = 4 l0 mu0 / (sqrt(3) [B1(x0) + (m+1) B2(x0)])."""
+    """kBT/p (N) of the WLC-POW spring that gives the linear shear modulus mu0.
+
+    F-BJ Eq. 6 with kp from the zero-force condition at l0:
+
+        kBT/p = 4 l0 mu0 / (sqrt(3) [B1(x0) + (m+1) B2(x0)])
+
+    with B1(x0) = x0 / (2 (1-x0)^3) - 1 / (4 (1-x0)^2) + 1/4 (the WLC bracket of mu0) and
+    B2(x0) = 1 / (4 (1-x0)^2) - 1/4 + x0 (the bracket of kp, :func:`pow_coefficient`).
+
+    Parameters
+    ----------
+    shear_modulus_N_per_m : float
+        Target linear shear modulus mu0 (N/m).
+    rest_length_m : float
+        Spring rest length l0 (m).
+    x0 : float
+        l0 / lmax (dimensionless, between 0 and 1).
+    m : float, default 2.0
+        Exponent of the POW repulsion.
+
+    Returns
+    -------
+    float
+        kBT/p, the force scale of the WLC spring (N).
+    """
     return 4.0 * rest_length_m * shear_modulus_N_per_m / (math.sqrt(3.0) * (_b1(x0) + (m + 1.0) * _b2(x0)))
 
 
 def pow_coefficient(force_scale: float, rest_length: float, x0: float, m: float = 2.0) -> float:
-    """kp = l0^m (kBT/p) [1/(4(1-x0)^2) - 1/4 + x0]: zero spring force at l0 (F-CMAME, stress-free model).
-    Units: force x length^m in whatever units ``force_scale`` and ``rest_length`` carry."""
+    """POW coefficient kp that makes the spring force zero at l0 (F-CMAME, stress-free model).
+
+        kp = l0^m (kBT/p) [1/(4(1-x0)^2) - 1/4 + x0]
+
+    Parameters
+    ----------
+    force_scale : float or numpy.ndarray
+        kBT/p, in any force unit.
+    rest_length : float or numpy.ndarray
+        Rest length l0, in any length unit; an array gives one kp per spring.
+    x0 : float
+        l0 / lmax.
+    m : float, default 2.0
+        POW exponent.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        kp. Units: force x length^m in whatever units ``force_scale`` and ``rest_length`` carry.
+    """
     return rest_length**m * force_scale * _b2(x0)
 
 
 def linear_shear_modulus(force_scale: float, lmax: float, kp: float, x0: float, m: float = 2.0) -> float:
-    """mu0 of F-BJ Eq. 6 from the spring constants (kBT/p = ``force_scale``, lmax, kp), l0 = x0 lmax."""
+    """mu0 of F-BJ Eq. 6 from the spring constants (kBT/p = ``force_scale``, lmax, kp), l0 = x0 lmax.
+
+    Parameters
+    ----------
+    force_scale : float
+        kBT/p (force unit F).
+    lmax : float
+        Maximum spring length (length unit L).
+    kp : float
+        POW coefficient (F L^m).
+    x0 : float
+        l0 / lmax.
+    m : float, default 2.0
+        POW exponent.
+
+    Returns
+    -------
+    float
+        Linear shear modulus mu0 in F/L (N/m for N and m; pg/us^2 for LAMMPS micro units).
+    """
     l0 = x0 * lmax
     return math.sqrt(3.0) * force_scale / (4.0 * l0) * _b1(x0) + math.sqrt(3.0) * kp * (m + 1.0) / (4.0 * l0 ** (m + 1))
 
 
 def bending_constant_J(bending_rigidity_J: float) -> float:
-    """kb = 2 kc / sqrt(3) (F-BJ Eq. 7)."""
+    """Dihedral bending constant kb = 2 kc / sqrt(3) (F-BJ Eq. 7).
+
+    Parameters
+    ----------
+    bending_rigidity_J : float
+        Helfrich bending rigidity kc (J).
+
+    Returns
+    -------
+    float
+        kb (J).
+    """
     return 2.0 * bending_rigidity_J / math.sqrt(3.0)
 
 
 def fedosov_spontaneous_angle_rad(nv: int) -> float:
-    """theta0 of a triangulated sphere with Nv vertices: cos theta0 = (sqrt3 (Nv-2) - 5 pi)/(sqrt3 (Nv-2) - 3 pi)
-    (F-BJ, below Eq. 7)."""
+    """Spontaneous angle theta0 of a triangulated sphere with Nv vertices (F-BJ, below Eq. 7).
+
+        cos theta0 = (sqrt3 (Nv-2) - 5 pi) / (sqrt3 (Nv-2) - 3 pi)
+
+    Parameters
+    ----------
+    nv : int
+        Number of vertices Nv.
+
+    Returns
+    -------
+    float
+        theta0 (rad).
+
+    Raises
+    ------
+    ValueError
+        From ``math.acos`` for Nv <= 9, where the ratio lies outside [-1, 1].
+    """
     s = math.sqrt(3.0) * (nv - 2)
     return math.acos((s - 5.0 * math.pi) / (s - 3.0 * math.pi))
 
 
 def viscous_gammas(membrane_viscosity_Pa_s_m: float) -> tuple[float, float]:
-    """(gammaT, gammaC) in N s/m from eta_m = sqrt(3) gammaT + sqrt(3) gammaC / 4 with gammaC = gammaT / 3
-    (F-BJ Eq. 15 and the choice below it)."""
+    """Dissipative bond coefficients (gammaT, gammaC) of a 2-D membrane viscosity eta_m.
+
+    F-BJ Eq. 15 and the choice below it:
+
+        eta_m = sqrt(3) gammaT + sqrt(3) gammaC / 4,   gammaC = gammaT / 3
+
+    Parameters
+    ----------
+    membrane_viscosity_Pa_s_m : float
+        eta_m (Pa s m); 0 gives (0, 0), no viscous bonds.
+
+    Returns
+    -------
+    tuple of float
+        (gammaT, gammaC) in N s/m.
+    """
     gamma_t = membrane_viscosity_Pa_s_m / (math.sqrt(3.0) * (1.0 + 1.0 / 12.0))
     return gamma_t, gamma_t / 3.0
 
@@ -229,10 +371,26 @@ class MembraneCoefficients:
         return np.degrees(LAMMPS_PHASE_SIGN * self.theta0_rad)
 
     def local_area0_of_triangle(self) -> np.ndarray:
+        """Rest area Aj0 (um^2) of every triangle of the mesh, shape (n_triangles,)."""
         return self.local_area0_um2[self.angle_type_of_triangle - 1]
 
     def write_local_area_file(self, path, type_offset: int = 0):
-        """The ``local_area_file`` of ``fix rbc/areavolume``: one line "type Aj0" per triangle type."""
+        """Write the ``local_area_file`` of ``fix rbc/areavolume``: one line "type Aj0" per triangle type.
+
+        The file starts with a comment line naming the columns (angle type, rest area Aj0 in um^2).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            File to write (overwritten).
+        type_offset : int, default 0
+            Added to the 1-based triangle (angle) types.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+        """
         from pathlib import Path
 
         lines = [f"{k + 1 + type_offset} {float(a)!r}" for k, a in enumerate(self.local_area0_um2)]
@@ -240,17 +398,45 @@ class MembraneCoefficients:
         return Path(path)
 
     def theta0_of_quad(self) -> np.ndarray:
+        """Spontaneous angle theta0 (rad) of every dihedral quadruple of the mesh, shape (n_dihedrals,)."""
         return self.theta0_rad[self.dihedral_type_of_quad - 1]
 
     def dihedral_coeff_lines(self, type_offset: int = 0) -> list[str]:
+        """The ``dihedral_coeff`` lines of ``dihedral_style fourier``, one per dihedral type.
+
+        Each line is ``dihedral_coeff TYPE 1 K 1 d``: one Fourier term of strength K = kb (pg um^2/us^2),
+        multiplicity 1 and phase d (deg, :attr:`dihedral_phase_deg`).
+
+        Parameters
+        ----------
+        type_offset : int, default 0
+            Added to the 1-based dihedral types.
+
+        Returns
+        -------
+        list of str
+        """
         return [f"dihedral_coeff {k + 1 + type_offset} 1 {float(self.dihedral_K)!r} 1 {float(d)!r}"
                 for k, d in enumerate(self.dihedral_phase_deg)]
 
     @property
     def n_bond_types(self) -> int:
+        """Number of bond types (one per edge in stress-free mode, else 1)."""
         return len(self.bond_coeffs)
 
     def bond_coeff_lines(self, type_offset: int = 0) -> list[str]:
+        """The ``bond_coeff`` lines of ``bond_style rbc/wlcpow``, one per bond type: ``bond_coeff TYPE ks lmax kp m``.
+
+        Parameters
+        ----------
+        type_offset : int, default 0
+            Added to the 1-based bond types.
+
+        Returns
+        -------
+        list of str
+            Values in LAMMPS micro units (see the fields of :class:`MembraneCoefficients`).
+        """
         return [f"bond_coeff {k + 1 + type_offset} " + " ".join(repr(float(v)) for v in c)
                 for k, c in enumerate(self.bond_coeffs)]
 
@@ -265,15 +451,32 @@ class MembraneCoefficients:
 
         With ``newton on`` LAMMPS stores a bond with one of its atoms and an angle (our triangles) or a dihedral
         with its atom 2 (LAMMPS manual, read_data / newton). Our quadruples are (c, a, b, d) around the shared edge
-        a-b (:func:`rbcsed.components.mesh.dihedrals`), so atom 2 = a is bonded to c, b and d; every triangle's atom 2 is
-        bonded to the other two. All partners therefore lie within one spring of the storing atom, and no spring
-        can exceed lmax (the WLC force diverges there). Too short a cutoff ends in "Bond/Dihedral atoms missing"
-        (LAMMPS_NOTES); the 1-vs-2-rank tests (tests/test_membrane_mpi.py, tests/test_scene_run.py) run at it."""
+        a-b (:func:`rbcsed.components.mesh.dihedrals`), so atom 2 = a is bonded to c, b and d; every triangle's
+        atom 2 is bonded to the other two. All partners therefore lie within one spring of the storing atom, and no
+        spring can exceed lmax (the WLC force diverges there). Too short a cutoff ends in "Bond/Dihedral atoms
+        missing" (LAMMPS_NOTES); the 1-vs-2-rank tests (tests/test_membrane_mpi.py, tests/test_scene_run.py) run
+        at it."""
         return self.max_bond_length_um
 
 
 def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) -> MembraneCoefficients:
-    """Model coefficients of one cell of ``mesh`` with ``moduli`` (see the module docstring for the equations)."""
+    """Model coefficients of one cell of ``mesh`` with ``moduli`` (see the module docstring for the equations).
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The rest mesh (um). Its mean edge length sets kBT/p; in the stress-free modes its edge lengths,
+        bending angles and triangle areas are the rest values.
+    moduli : MembraneModuli, optional
+        Physical parameters (SI); default ``MembraneModuli()`` (the F-BJ values).
+
+    Returns
+    -------
+    MembraneCoefficients
+        LAMMPS ``units micro`` coefficients: one bond type per edge (``stress_free``) or one for all edges at the
+        mean length, one dihedral type per edge (``bending_stress_free``) or one theta0, one angle type per
+        triangle (``stress_free``) or one mean triangle area.
+    """
     mod = moduli or MembraneModuli()
     m = float(mod.pow_exponent)
     lengths_um = mesh.edge_lengths_um()
@@ -322,15 +525,51 @@ def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) 
 
 # --- reference energies in numpy (the tests compare LAMMPS with these) ----------------------------------------------
 def wlcpow_energy(lengths: np.ndarray, ks: np.ndarray, lmax: np.ndarray, kp: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """U_WLC + U_POW per bond (F-BJ Eqs. 2-3); nan where l >= lmax."""
+    """U_WLC + U_POW per bond (F-BJ Eqs. 2-3); nan where l >= lmax.
+
+    Parameters
+    ----------
+    lengths : numpy.ndarray
+        Bond lengths l (um for micro coefficients).
+    ks : numpy.ndarray
+        kBT/p of each bond (or a scalar).
+    lmax : numpy.ndarray
+        Maximum length of each bond (units of ``lengths``).
+    kp : numpy.ndarray
+        POW coefficient of each bond.
+    m : numpy.ndarray
+        POW exponent of each bond.
+
+    Returns
+    -------
+    numpy.ndarray
+        Energy of each bond in the units of ``ks`` x length (pg um^2/us^2 with the coefficients of
+        :class:`MembraneCoefficients`); nan where l >= lmax.
+    """
     x = lengths / lmax
     u = ks * lmax / 4.0 * (3 * x**2 - 2 * x**3) / (1 - x) + kp / ((m - 1) * lengths ** (m - 1))
     return np.where(x < 1, u, np.nan)
 
 
 def bending_angles(x: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Signed angle theta between the outward normals of the two triangles of each quadruple (c, a, b, d)
-    (triangles (a, b, c) and (b, a, d)); positive where the surface is convex (wing d below the plane of abc)."""
+    """Signed angle theta between the outward normals of the two triangles of each quadruple (c, a, b, d).
+
+    The triangles are (a, b, c) and (b, a, d); theta is positive where the surface is convex (wing d below the
+    plane of abc).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    quads : numpy.ndarray
+        Quadruples (c, a, b, d) of vertex indices, shape (n, 4), as made by
+        :func:`rbcsed.components.mesh.dihedrals`.
+
+    Returns
+    -------
+    numpy.ndarray
+        theta (rad, in [-pi, pi]), shape (n,).
+    """
     c, a, b, d = (x[quads[:, k]] for k in range(4))
     n1 = np.cross(b - a, c - a)
     n2 = np.cross(a - b, d - b)
@@ -342,12 +581,45 @@ def bending_angles(x: np.ndarray, quads: np.ndarray) -> np.ndarray:
 
 
 def bending_energy(x: np.ndarray, quads: np.ndarray, kb: float, theta0_rad) -> float:
-    """sum_j kb [1 - cos(theta_j - theta0_j)] (F-BJ Eq. 7); ``theta0_rad`` scalar or one per quadruple."""
+    """Bending energy sum_j kb [1 - cos(theta_j - theta0_j)] (F-BJ Eq. 7).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    quads : numpy.ndarray
+        Quadruples (c, a, b, d), shape (n, 4).
+    kb : float
+        Bending constant (an energy, e.g. ``MembraneCoefficients.dihedral_K`` in pg um^2/us^2).
+    theta0_rad : float or numpy.ndarray
+        Spontaneous angle (rad), scalar or one per quadruple.
+
+    Returns
+    -------
+    float
+        The energy, in the units of ``kb``.
+    """
     return float(np.sum(kb * (1.0 - np.cos(bending_angles(x, quads) - theta0_rad))))
 
 
 def area_volume_energy(x: np.ndarray, tri: np.ndarray, c: MembraneCoefficients) -> dict:
-    """The three constraint energies of one cell (F-BJ Eq. 5): global area, local area, volume."""
+    """The three constraint energies of one cell (F-BJ Eq. 5): global area, local area, volume.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions of the cell (um), shape (nv, 3).
+    tri : numpy.ndarray
+        Its outward-oriented triangles, shape (nt, 3), in the order of the triangle types of ``c``.
+    c : MembraneCoefficients
+        Coefficients of the cell (units micro).
+
+    Returns
+    -------
+    dict
+        ``"area_global"``: ka (A - A0)^2 / (2 A0); ``"area_local"``: sum_j kd (A_j - A_j0)^2 / (2 A_j0);
+        ``"volume"``: kv (V - V0)^2 / (2 V0), with V about the vertex centroid; in pg um^2/us^2.
+    """
     from rbcsed.components.mesh import enclosed_volume
 
     at = triangle_areas(x, tri)
@@ -363,9 +635,33 @@ def area_volume_energy(x: np.ndarray, tri: np.ndarray, c: MembraneCoefficients) 
 # --- topology of many cells -----------------------------------------------------------------------------------------
 def cell_topology(mesh: CellMesh, coeffs: MembraneCoefficients, n_cells: int = 1, atom_offset: int = 0,
                   bond_type_offset: int = 0, angle_type_offset: int = 0, dihedral_type_offset: int = 0):
-    """Bonds, triangles-as-angles and dihedrals of ``n_cells`` copies of ``mesh`` whose atoms are numbered
-    consecutively from ``atom_offset`` (0-based), cell after cell. Returns three :class:`Topology` objects.
-    Every copy uses the same per-edge bond types (stress-free rest lengths are per edge of the mesh)."""
+    """Bonds, triangles-as-angles and dihedrals of ``n_cells`` copies of ``mesh``.
+
+    The atoms are numbered consecutively from ``atom_offset`` (0-based), cell after cell. Every copy uses the same
+    per-edge bond types (stress-free rest lengths are per edge of the mesh).
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The cell mesh; each copy has ``mesh.nv`` atoms.
+    coeffs : MembraneCoefficients
+        Coefficients of ``mesh``: the types of its edges, triangles and quadruples.
+    n_cells : int, default 1
+        Number of copies.
+    atom_offset : int, default 0
+        0-based index of the first atom of the first cell.
+    bond_type_offset : int, default 0
+        Added to the 1-based bond types.
+    angle_type_offset : int, default 0
+        Added to the 1-based triangle (angle) types.
+    dihedral_type_offset : int, default 0
+        Added to the 1-based dihedral types.
+
+    Returns
+    -------
+    tuple of Topology
+        ``(bonds, angles, dihedrals)``, three :class:`Topology` objects (0-based atom indices, 1-based types).
+    """
     edges, tri, quads = mesh.edges, mesh.triangles, mesh.dihedrals
     offs = atom_offset + mesh.nv * np.arange(n_cells)
     bonds = Topology((edges[None] + offs[:, None, None]).reshape(-1, 2),
@@ -389,6 +685,20 @@ def membrane_stiffest_frequency_per_us(mesh: CellMesh, coeffs: MembraneCoefficie
       local area:  (kd/Aj0) g g^T per triangle, |dA_j/dx_k| = |opposite edge| / 2:
                    sum_(triangles at i) (kd/Aj0) (l_opp,i / 2) (perimeter / 2);
       global area: (ka/A0) |dA/dx|^2 and volume (kv/V0) |dV/dx|^2 (rank-one terms, exact for the mesh).
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The rest mesh (um).
+    coeffs : MembraneCoefficients
+        Its coefficients (units micro).
+    vertex_mass_pg : float
+        Mass m of one membrane vertex (pg).
+
+    Returns
+    -------
+    float
+        The upper bound of omega_max (rad/us).
     """
     x, tri = mesh.vertices_um, mesh.triangles
     nv = mesh.nv
@@ -441,6 +751,27 @@ def membrane_timestep_guard_us(mesh: CellMesh, coeffs: MembraneCoefficients, ver
     ~12 steps per period of the stiffest mode, so that the integration is also accurate. omega_max comes from
     :func:`membrane_stiffest_frequency_per_us` (an upper bound, so the guard is conservative). Large deformations
     stiffen WLC springs (x -> 1), which the safety factor covers up to moderate strain.
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The rest mesh (um).
+    coeffs : MembraneCoefficients
+        Its coefficients (units micro).
+    vertex_mass_pg : float
+        Mass of one membrane vertex (pg), > 0.
+    safety : float, default 0.25
+        Fraction of the stability limit 2 / omega_max, in (0, 1].
+
+    Returns
+    -------
+    float
+        The timestep guard (us).
+
+    Raises
+    ------
+    ParameterError
+        If ``vertex_mass_pg`` <= 0 or ``safety`` is not in (0, 1].
     """
     check_range("vertex_mass_pg", vertex_mass_pg, 0, None, low_inclusive=False, unit="pg")
     check_range("safety", safety, 0, 1, low_inclusive=False)
@@ -448,7 +779,29 @@ def membrane_timestep_guard_us(mesh: CellMesh, coeffs: MembraneCoefficients, ver
 
 
 def check_timestep(dt_us: float, guard_us: float, factor: float = 1.0) -> float:
-    """Raise :class:`ParameterError` if ``dt_us`` exceeds ``factor`` times the membrane guard."""
+    """Check a timestep against the membrane guard.
+
+    Raise :class:`ParameterError` if ``dt_us`` exceeds ``factor`` times the membrane guard.
+
+    Parameters
+    ----------
+    dt_us : float
+        The timestep (us).
+    guard_us : float
+        The membrane timestep guard (us), e.g. from :func:`membrane_timestep_guard_us`.
+    factor : float, default 1.0
+        Allowed multiple of the guard.
+
+    Returns
+    -------
+    float
+        ``dt_us``, unchanged.
+
+    Raises
+    ------
+    ParameterError
+        If ``dt_us`` is not > 0 (NaN included) or exceeds ``factor * guard_us``.
+    """
     if not dt_us > 0 or dt_us > factor * guard_us:
         raise ParameterError("dt_us", dt_us, f"must be > 0 and <= {factor * guard_us:.4g} us (membrane timestep "
                              "guard from its stiffest mode and the vertex mass)")
@@ -465,7 +818,39 @@ def membrane_block(coeffs: MembraneCoefficients, *, group: str = "membrane", fix
     styles and integrators. Viscous bonds are switched on when the moduli carry a membrane viscosity
     (``coeffs.gamma_t > 0``; needs ``comm_modify vel yes``). With per-triangle rest areas (stress-free mode) the
     fix reads them from ``local_area_file`` (write it with ``coeffs.write_local_area_file``); angle types are the
-    triangle types 1..n of ``cell_topology`` (no offset), and every angle of the scene must be a triangle."""
+    triangle types 1..n of ``cell_topology`` (no offset), and every angle of the scene must be a triangle.
+
+    Parameters
+    ----------
+    coeffs : MembraneCoefficients
+        Coefficients of the cells' mesh (units micro).
+    group : str, default "membrane"
+        LAMMPS group of the membrane vertices (the atoms of ``fix rbc/areavolume``).
+    fix_id : str, default "rbc_av"
+        ID of the ``fix rbc/areavolume``.
+    plugin : str, optional
+        Path of the compiled plugin to ``plugin load``; default :func:`rbcsed.lammps.env.plugin_path`.
+    maxdrift : float, default 0.2
+        The fix's ``maxdrift``: the run stops with an error when a cell's |A/A0 - 1| or |V/V0 - 1| exceeds it.
+    bond_type_offset : int, default 0
+        Added to the 1-based bond types of the ``bond_coeff`` lines.
+    local_area_file : str, optional
+        The per-triangle rest-area file; required when ``coeffs`` has more than one triangle type.
+    dihedral_type_offset : int, default 0
+        Added to the 1-based dihedral types of the ``dihedral_coeff`` lines.
+    seed : int, default 12345
+        Random seed of the viscous bonds' noise (used only with ``coeffs.gamma_t > 0``).
+
+    Returns
+    -------
+    str
+        The rendered LAMMPS lines.
+
+    Raises
+    ------
+    ValueError
+        If ``coeffs`` has per-triangle rest areas and no ``local_area_file`` is given.
+    """
     per_triangle = len(coeffs.local_area0_um2) > 1
     if per_triangle and not local_area_file:
         raise ValueError("stress-free local areas need local_area_file (coeffs.write_local_area_file(path))")

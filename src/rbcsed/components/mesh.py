@@ -51,7 +51,22 @@ def _df(s):
 
 
 def evans_fung_map(p: np.ndarray, radius_um: float = EVANS_FUNG_R0_UM) -> np.ndarray:
-    """Map unit-sphere points ``p`` (n, 3) to the Evans-Fung biconcave surface (um), Evans & Fung 1972."""
+    """Map unit-sphere points ``p`` (n, 3) to the Evans-Fung biconcave surface (um), Evans & Fung 1972.
+
+    M(p) = (R0 px, R0 py, (R0/2) pz f(px^2 + py^2)) with f(s) = C0 + C2 s + C4 s^2 (module docstring).
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        Unit vectors, shape (n, 3).
+    radius_um : float, default EVANS_FUNG_R0_UM
+        R0 (um); 3.91 um is the Evans-Fung cell.
+
+    Returns
+    -------
+    numpy.ndarray
+        Points of the surface (um), shape (n, 3).
+    """
     s = p[:, 0] ** 2 + p[:, 1] ** 2
     out = np.empty_like(p)
     out[:, 0] = radius_um * p[:, 0]
@@ -75,7 +90,18 @@ def _map_jacobian(p: np.ndarray, radius_um: float) -> np.ndarray:
 
 
 def fibonacci_sphere(nv: int) -> np.ndarray:
-    """``nv`` nearly uniform unit vectors on the golden-angle spiral (Gonzalez 2010, Math. Geosci. 42:49)."""
+    """``nv`` nearly uniform unit vectors on the golden-angle spiral (Gonzalez 2010, Math. Geosci. 42:49).
+
+    Parameters
+    ----------
+    nv : int
+        Number of points.
+
+    Returns
+    -------
+    numpy.ndarray
+        Unit vectors, shape (nv, 3), with z = 1 - (2 i + 1) / nv for i = 0 .. nv-1.
+    """
     i = np.arange(nv) + 0.5
     z = 1.0 - 2.0 * i / nv
     phi = np.pi * (1.0 + 5.0**0.5) * i
@@ -85,24 +111,77 @@ def fibonacci_sphere(nv: int) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------------------- geometry
 def triangle_areas(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Area of each triangle, A_t = |(x_b - x_a) x (x_c - x_a)| / 2."""
+    """Area of each triangle, A_t = |(x_b - x_a) x (x_c - x_a)| / 2.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    tri : numpy.ndarray
+        Triangles (a, b, c) as vertex indices, shape (nt, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Areas, shape (nt,), in the square of the unit of ``x`` (um^2 for um).
+    """
     n = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
     return 0.5 * np.linalg.norm(n, axis=1)
 
 
 def surface_area(x: np.ndarray, tri: np.ndarray) -> float:
-    """Total area of the triangulated surface (um^2 if x in um)."""
+    """Total area of the triangulated surface (um^2 if x in um).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    tri : numpy.ndarray
+        Triangles as vertex indices, shape (nt, 3).
+
+    Returns
+    -------
+    float
+        Sum of the triangle areas (:func:`triangle_areas`).
+    """
     return float(triangle_areas(x, tri).sum())
 
 
 def enclosed_volume(x: np.ndarray, tri: np.ndarray) -> float:
-    """Volume enclosed by an outward-oriented closed triangulation, V = sum_t x_a . (x_b x x_c) / 6 (divergence
-    theorem); positive for outward orientation."""
+    """Volume enclosed by an outward-oriented closed triangulation.
+
+    V = sum_t x_a . (x_b x x_c) / 6 (divergence theorem); positive for outward orientation.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    tri : numpy.ndarray
+        Triangles (a, b, c) as vertex indices, shape (nt, 3), closed surface.
+
+    Returns
+    -------
+    float
+        V, in the cube of the unit of ``x`` (um^3 for um); negative for an inward-oriented mesh.
+    """
     return float(np.einsum("ij,ij->i", x[tri[:, 0]], np.cross(x[tri[:, 1]], x[tri[:, 2]])).sum() / 6.0)
 
 
 def triangle_angles(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Interior angles (rad), shape (nt, 3): the angle at vertex k of each triangle."""
+    """Interior angles (rad), shape (nt, 3): the angle at vertex k of each triangle.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3).
+    tri : numpy.ndarray
+        Triangles as vertex indices, shape (nt, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Column k holds the angle at vertex ``tri[:, k]``, in [0, pi].
+    """
     out = np.empty((len(tri), 3))
     for k in range(3):
         a, b, c = tri[:, k], tri[:, (k + 1) % 3], tri[:, (k + 2) % 3]
@@ -114,7 +193,18 @@ def triangle_angles(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------------------- topology
 def edges_of(tri: np.ndarray) -> np.ndarray:
-    """Unique undirected edges (i < j), sorted, of a triangulation."""
+    """Unique undirected edges (i < j), sorted, of a triangulation.
+
+    Parameters
+    ----------
+    tri : numpy.ndarray
+        Triangles as vertex indices, shape (nt, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Edges (i, j) with i < j, shape (ne, 2), in lexicographic order.
+    """
     e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
     e.sort(axis=1)
     return np.unique(e, axis=0)
@@ -127,6 +217,21 @@ def dihedrals(tri: np.ndarray) -> np.ndarray:
     neighbour. The order (c, a, b, d) puts the shared edge in the middle, as LAMMPS dihedrals expect; its
     LAMMPS dihedral angle phi is 180 deg for a flat pair, and the bending angle between the two outward
     normals is theta = 180 deg - phi, signed positive where the surface is convex (see rbcsed.components.membrane).
+
+    Parameters
+    ----------
+    tri : numpy.ndarray
+        Consistently (outward) oriented triangles of a closed mesh, shape (nt, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Quadruples (c, a, b, d), shape (ne, 4), int64, one per edge a-b with a < b.
+
+    Raises
+    ------
+    ValueError
+        If an edge belongs to one triangle only (the mesh is not closed and consistently oriented).
     """
     directed = {}
     for t, (i, j, k) in enumerate(tri):
@@ -143,7 +248,23 @@ def dihedrals(tri: np.ndarray) -> np.ndarray:
 
 
 def orient_outward(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Reorder each triangle of a star-shaped closed surface around the origin so its normal points outward."""
+    """Reorder each triangle of a star-shaped closed surface around the origin so its normal points outward.
+
+    A triangle is flipped (its last two vertices swapped) when its normal points towards the origin, as seen from
+    its centroid.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (nv, 3), star-shaped around the origin.
+    tri : numpy.ndarray
+        Triangles as vertex indices, shape (nt, 3); not modified.
+
+    Returns
+    -------
+    numpy.ndarray
+        The reoriented copy of ``tri``.
+    """
     n = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
     centroid = x[tri].mean(axis=1)
     flip = np.einsum("ij,ij->i", n, centroid) < 0
@@ -164,11 +285,26 @@ class MeshQuality:
     edge_max_over_mean: float
 
     def as_dict(self) -> dict:
+        """The fields as a dict (JSON-ready)."""
         return dict(self.__dict__)
 
 
 def mesh_quality(x: np.ndarray, tri: np.ndarray) -> MeshQuality:
-    """Minimum interior angle and edge-length spread of a triangulation."""
+    """Minimum interior angle and edge-length spread of a triangulation.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions (um), shape (nv, 3).
+    tri : numpy.ndarray
+        Triangles as vertex indices, shape (nt, 3).
+
+    Returns
+    -------
+    MeshQuality
+        Minimum angle (deg), mean edge (um), and the coefficient of variation, minimum and maximum of the edge
+        lengths relative to their mean.
+    """
     e = edges_of(tri)
     lengths = np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
     mean = float(lengths.mean())
@@ -192,32 +328,41 @@ class CellMesh:
 
     @property
     def nv(self) -> int:
+        """Number of vertices."""
         return len(self.vertices_um)
 
     @property
     def edges(self) -> np.ndarray:
+        """Unique edges (i < j), shape (ne, 2) (:func:`edges_of`)."""
         return edges_of(self.triangles)
 
     @property
     def dihedrals(self) -> np.ndarray:
+        """One quadruple (c, a, b, d) per edge, shape (ne, 4) (:func:`dihedrals`)."""
         return dihedrals(self.triangles)
 
     @property
     def area_um2(self) -> float:
+        """Surface area (um^2)."""
         return surface_area(self.vertices_um, self.triangles)
 
     @property
     def volume_um3(self) -> float:
+        """Enclosed volume (um^3)."""
         return enclosed_volume(self.vertices_um, self.triangles)
 
     def quality(self) -> MeshQuality:
+        """Triangle quality of the mesh (:func:`mesh_quality`)."""
         return mesh_quality(self.vertices_um, self.triangles)
 
     def edge_lengths_um(self) -> np.ndarray:
+        """Length (um) of every edge, in the order of :attr:`edges`."""
         e = self.edges
         return np.linalg.norm(self.vertices_um[e[:, 0]] - self.vertices_um[e[:, 1]], axis=1)
 
     def summary(self) -> dict:
+        """Counts (vertices, triangles, edges), Euler characteristic (2 for a closed genus-0 mesh), area (um^2),
+        volume (um^3) and the fields of :meth:`quality`, as a JSON-ready dict."""
         e = self.edges
         return {
             "nv": self.nv,
@@ -231,7 +376,18 @@ class CellMesh:
 
     def write(self, out_dir) -> dict:
         """Write ``mesh.off`` (vertices + triangles), ``topology.npz`` (edges, triangles, dihedrals) and
-        ``quality.json`` into ``out_dir``; return the summary."""
+        ``quality.json`` into ``out_dir``; return the summary.
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Output folder, created if missing; existing files of these names are overwritten.
+
+        Returns
+        -------
+        dict
+            :meth:`summary`, the content of ``quality.json``.
+        """
         import json
         from pathlib import Path
 
@@ -316,6 +472,26 @@ def biconcave_mesh(nv: int = 500, radius_um: float = EVANS_FUNG_R0_UM, n_relax: 
     """Triangulate the Evans-Fung biconcave RBC with ``nv`` vertices (see the module docstring for the method).
 
     ``radius_um`` scales the shape (R0 of Evans & Fung: 3.91 um gives A ~ 134.1 um^2, V ~ 94.1 um^3).
+
+    Parameters
+    ----------
+    nv : int, default 500
+        Number of vertices, an integer from ``NV_MIN`` = 50 to ``NV_MAX`` = 20000.
+    radius_um : float, default EVANS_FUNG_R0_UM
+        R0 (um), > 0.
+    n_relax : int, default 300
+        Relaxation budget: five relaxation stages of ``n_relax // 4`` iterations each, alternating with four
+        passes of edge flips.
+
+    Returns
+    -------
+    CellMesh
+        The outward-oriented mesh (um), with its unit-sphere parameters in ``sphere_points``.
+
+    Raises
+    ------
+    ParameterError
+        If ``nv`` is not an integer in [NV_MIN, NV_MAX] or ``radius_um`` is not > 0.
     """
     if not isinstance(nv, (int, np.integer)) or not NV_MIN <= nv <= NV_MAX:
         raise ParameterError("nv", nv, f"must be an integer vertex count between {NV_MIN} and {NV_MAX}")

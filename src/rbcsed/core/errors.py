@@ -12,7 +12,17 @@ from typing import Any
 
 
 class ParameterError(ValueError):
-    """A user-supplied parameter is outside its allowed range (or not a number)."""
+    """A user-supplied parameter is outside its allowed range (or not a number).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, as the user knows it.
+    value : Any
+        The value given.
+    allowed : str
+        What is allowed, e.g. ``"must be >= 0 um"``.
+    """
 
     def __init__(self, name: str, value: Any, allowed: str):
         self.name = name
@@ -25,6 +35,13 @@ class SimulationFailed(RuntimeError):
     """A simulation stopped for a physical or numerical reason (blow-up, lost atoms, leakage...).
 
     ``cause`` is a short machine-readable tag (e.g. ``"lost_atoms"``), the message the human diagnosis.
+
+    Parameters
+    ----------
+    cause : str
+        The tag; the exception's text is ``"[cause] message"``.
+    message : str
+        The diagnosis.
     """
 
     def __init__(self, cause: str, message: str):
@@ -38,7 +55,13 @@ class NotSetUp(RuntimeError):
 
 
 class Interrupted(Exception):
-    """rbcsed got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped (rbcsed.lammps.run)."""
+    """rbcsed got SIGINT, SIGTERM or SIGHUP while LAMMPS ran; LAMMPS has been stopped (rbcsed.lammps.run).
+
+    Parameters
+    ----------
+    signum : int
+        The signal number; the message names the signal.
+    """
 
     def __init__(self, signum: int):
         import signal
@@ -48,7 +71,25 @@ class Interrupted(Exception):
 
 
 def as_float(name: str, value: Any) -> float:
-    """Parse ``value`` as a finite float or raise :class:`ParameterError` naming ``name``."""
+    """Parse ``value`` as a finite float or raise :class:`ParameterError` naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the error message.
+    value : Any
+        Anything ``float()`` accepts (number, numeric string, ...).
+
+    Returns
+    -------
+    float
+        The finite value.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a number, or is NaN or infinite.
+    """
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -68,7 +109,35 @@ def check_range(
     high_inclusive: bool = True,
     unit: str = "",
 ) -> float:
-    """Return ``value`` as a finite float, checked against [low, high] (bounds optional, inclusive or not)."""
+    """Return ``value`` as a finite float, checked against [low, high] (bounds optional, inclusive or not).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the error message.
+    value : Any
+        The value to check (parsed by :func:`as_float`).
+    low : float, optional
+        Lower bound; None: no lower bound.
+    high : float, optional
+        Upper bound; None: no upper bound.
+    low_inclusive : bool, default True
+        Whether ``value == low`` is allowed.
+    high_inclusive : bool, default True
+        Whether ``value == high`` is allowed.
+    unit : str, default ""
+        Unit written after the bounds in the error message.
+
+    Returns
+    -------
+    float
+        The checked value.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a finite number or lies outside the bounds (the message states them).
+    """
     x = as_float(name, value)
     lo_ok = low is None or (x >= low if low_inclusive else x > low)
     hi_ok = high is None or (x <= high if high_inclusive else x < high)
@@ -100,7 +169,27 @@ def available_cores() -> int:
 
 
 def check_mpi_ranks(name: str, value: Any, *, oversubscribe: bool = False) -> int:
-    """An MPI rank count: an integer >= 1, at most :func:`available_cores` unless ``oversubscribe``."""
+    """An MPI rank count: an integer >= 1, at most :func:`available_cores` unless ``oversubscribe``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the error message.
+    value : Any
+        The rank count; an integral float or numeric string is accepted, a bool is not.
+    oversubscribe : bool, default False
+        Allow more ranks than available cores.
+
+    Returns
+    -------
+    int
+        The rank count.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not an integer, is < 1, or exceeds the available cores without ``oversubscribe``.
+    """
     if isinstance(value, bool) or as_float(name, value) != int(as_float(name, value)):
         raise ParameterError(name, value, "must be an integer number of MPI ranks")
     n = int(as_float(name, value))

@@ -30,6 +30,26 @@ def block_average(series, n_blocks: int | None = None, min_blocks: int = 8) -> B
     dropped) and the error is the standard error of the block means. Without it, the block length is doubled until
     the error estimate stops growing (its plateau within its own uncertainty), keeping at least ``min_blocks``
     blocks; the largest error of the plateau region is returned (conservative).
+
+    Parameters
+    ----------
+    series : array_like
+        The samples (flattened).
+    n_blocks : int, optional
+        Number of blocks, from 2 to the series length; default: the automatic plateau search.
+    min_blocks : int, default 8
+        Fewest blocks the automatic search keeps (at least 2).
+
+    Returns
+    -------
+    BlockEstimate
+        The mean of the whole series, the standard error and the block count and length it came from. Without
+        ``n_blocks``, a series shorter than ``max(min_blocks, 2)`` samples returns None (no block length fits).
+
+    Raises
+    ------
+    ValueError
+        If the series has fewer than 2 samples, or ``n_blocks`` is outside [2, series length].
     """
     x = np.asarray(series, dtype=float).ravel()
     if x.size < 2:
@@ -63,6 +83,18 @@ def integrated_autocorrelation_time(series, c: float = 5.0) -> float:
     smallest with M >= c tau_int(M)); Sokal 1997, "Monte Carlo methods in statistical mechanics", Sec. 3.
 
     The number of independent samples in a series of N is N / (2 tau_int). A constant series returns 0.5.
+
+    Parameters
+    ----------
+    series : array_like
+        The samples (flattened).
+    c : float, default 5.0
+        Window factor of Sokal's rule.
+
+    Returns
+    -------
+    float
+        tau_int in samples (>= 0.5); 0.5 for fewer than 2 samples or a constant series.
     """
     x = np.asarray(series, dtype=float).ravel()
     n = x.size
@@ -83,7 +115,18 @@ def integrated_autocorrelation_time(series, c: float = 5.0) -> float:
 
 
 def effective_sample_size(series) -> float:
-    """N / (2 tau_int): the number of statistically independent samples in a correlated series."""
+    """N / (2 tau_int): the number of statistically independent samples in a correlated series.
+
+    Parameters
+    ----------
+    series : array_like
+        The samples (flattened).
+
+    Returns
+    -------
+    float
+        N / (2 tau_int), with tau_int from :func:`integrated_autocorrelation_time`.
+    """
     x = np.asarray(series, dtype=float).ravel()
     return float(x.size / (2.0 * integrated_autocorrelation_time(x)))
 
@@ -93,6 +136,20 @@ def binomial_interval(successes: float, trials: float, confidence: float = 0.95)
 
     ``trials`` may be an effective (non-integer) number of independent trials, with ``successes`` scaled alike;
     it stays within [0, 1] and is sensible at p = 0 or 1, unlike the normal approximation.
+
+    Parameters
+    ----------
+    successes : float
+        Number of successes (may be effective, non-integer).
+    trials : float
+        Number of trials (may be effective, non-integer).
+    confidence : float, default 0.95
+        Two-sided confidence level.
+
+    Returns
+    -------
+    tuple of float
+        (low, high), clipped to [0, 1]; (0, 1) when ``trials`` <= 0.
     """
     if trials <= 0:
         return (0.0, 1.0)
@@ -109,7 +166,18 @@ def binomial_interval(successes: float, trials: float, confidence: float = 0.95)
 def mean_stderr(series) -> float:
     """Standard error of the mean of a correlated series: block averaging (:func:`block_average`) from 16 samples
     on, else sqrt(var 2 tau_int / n) with Sokal's tau_int (:func:`integrated_autocorrelation_time`); NaN below 2
-    samples, 0 for a constant series."""
+    samples, 0 for a constant series.
+
+    Parameters
+    ----------
+    series : array_like
+        The samples (flattened); non-finite samples are dropped first.
+
+    Returns
+    -------
+    float
+        The standard error of the mean, in the unit of the samples.
+    """
     x = np.asarray(series, dtype=float).ravel()
     x = x[np.isfinite(x)]
     if x.size < 2:
@@ -140,6 +208,17 @@ class HalfDrift:
     threshold: float = 2.0
 
     def as_dict(self, prefix: str = "") -> dict:
+        """The fields as a dict.
+
+        Parameters
+        ----------
+        prefix : str, default ""
+            Put before every key (e.g. ``"velocity_"``).
+
+        Returns
+        -------
+        dict
+        """
         return {f"{prefix}{k}": v for k, v in self.__dict__.items()}
 
 
@@ -155,7 +234,21 @@ def half_drift(series, threshold: float = 2.0) -> HalfDrift:
     (10-25 % at 20-60 samples with tau_int 1.5-4.5): a flag on a short run means "not shown to be stationary".
 
     Fewer than 4 finite samples: drift and its error are NaN and nothing is flagged. Two constant halves (a 0/1
-    series that never changes within each half) have zero error: they are flagged exactly when they differ."""
+    series that never changes within each half) have zero error: they are flagged exactly when they differ.
+
+    Parameters
+    ----------
+    series : array_like
+        The samples in time order (flattened).
+    threshold : float, default 2.0
+        Flag when |drift| > ``threshold`` x drift_err.
+
+    Returns
+    -------
+    HalfDrift
+        Means of the whole series and of each half, the drift, its error and significance, the flag, and the
+        number of finite samples.
+    """
     x = np.asarray(series, dtype=float).ravel()
     x = x[np.isfinite(x)]
     n = x.size
@@ -184,7 +277,22 @@ def drift_systematic_error(drift: float, drift_err: float, threshold: float = 2.
     If the series relaxes towards its stationary value, the whole-window mean lies D/2 from the second-half mean.
     Only the part of D beyond what noise explains at the flagging threshold counts: a value that is not flagged
     (|D| <= 2 sigma_D, the fate of 95 % of stationary series) keeps its statistical error, and a strongly drifting
-    one gets about |D|/2. The function is continuous in D (no jump at the flag)."""
+    one gets about |D|/2. The function is continuous in D (no jump at the flag).
+
+    Parameters
+    ----------
+    drift : float
+        The half-window drift D (:attr:`HalfDrift.drift`).
+    drift_err : float
+        Its standard error sigma_D (:attr:`HalfDrift.drift_err`).
+    threshold : float, default 2.0
+        t, the flagging threshold.
+
+    Returns
+    -------
+    float
+        The systematic error, in the unit of the series; 0 when D or sigma_D is not finite.
+    """
     if not (math.isfinite(drift) and math.isfinite(drift_err)):
         return 0.0
     return 0.5 * math.sqrt(max(0.0, drift * drift - (threshold * drift_err) ** 2))

@@ -33,5 +33,16 @@ BOLTZMANN_MICRO = BOLTZMANN_J_PER_K * J_TO_MICRO_ENERGY
 """Boltzmann constant in micro energy per K (1.380649e-8)."""
 
 def kbt_micro(temperature_K: float) -> float:
-    """Thermal energy kB T in LAMMPS micro energy units (1e-15 J)."""
+    """Thermal energy kB T in LAMMPS micro energy units (1e-15 J).
+
+    Parameters
+    ----------
+    temperature_K : float
+        Temperature T (K).
+
+    Returns
+    -------
+    float
+        kB T (pg um^2/us^2).
+    """
     return BOLTZMANN_MICRO * temperature_K

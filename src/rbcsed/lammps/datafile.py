@@ -87,6 +87,7 @@ class LammpsData:
 
     @property
     def n_atoms(self) -> int:
+        """Number of atoms."""
         return len(self.positions)
 
     def _ntypes(self, topo: Topology | None, explicit: int | None) -> int:
@@ -112,7 +113,21 @@ class LammpsData:
         return np.column_stack(cols), fmt
 
     def write(self, path: str | Path) -> Path:
-        """Write the data file to ``path`` (atomically: a temporary name, then renamed)."""
+        """Write the data file to ``path`` (atomically: a temporary name, then renamed).
+
+        The parent folder is created if missing. Type counts not given explicitly are the largest type used;
+        topology counts and sections are left out for ``atom_style atomic``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The data file; the temporary file is ``path`` + ``.tmp`` in the same folder.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")

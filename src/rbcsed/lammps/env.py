@@ -63,7 +63,24 @@ def plugin_path() -> Path:
 
 
 def lammps_environment(base: dict | None = None) -> dict:
-    """A copy of ``base`` (default ``os.environ``) with MPI on ``LD_LIBRARY_PATH`` and one OpenMP thread per rank."""
+    """A copy of ``base`` (default ``os.environ``) with MPI on ``LD_LIBRARY_PATH`` and one OpenMP thread per rank.
+
+    Parameters
+    ----------
+    base : dict, optional
+        The environment to start from (not modified); default ``os.environ``.
+
+    Returns
+    -------
+    dict
+        The environment: MPICH's folder (:func:`mpi_lib_dir`) prepended to ``LD_LIBRARY_PATH`` unless already on
+        it, and ``OMP_NUM_THREADS=1`` unless ``base`` sets it.
+
+    Raises
+    ------
+    RuntimeError
+        If ``libmpi.so.12`` is not found (:func:`mpi_lib_dir`).
+    """
     env = dict(os.environ if base is None else base)
     lib = str(mpi_lib_dir())
     old = env.get("LD_LIBRARY_PATH", "")

@@ -6,7 +6,7 @@ SLURM allocation the launcher can be ``srun``. The caller does not care which (p
 LAMMPS errors are mapped to causes that a user can act on (:func:`diagnose`), and a failed run raises
 :class:`rbcsed.core.errors.SimulationFailed` instead of leaving NaNs in result files.
 
-Supervision (issue 15): LAMMPS (or its launcher) starts in its own session and process group, with a parent-death
+Supervision: LAMMPS (or its launcher) starts in its own session and process group, with a parent-death
 signal (Linux ``prctl(PR_SET_PDEATHSIG, SIGTERM)``): if the Python process dies, even by SIGKILL, the kernel sends
 SIGTERM to the launcher, which ends its ranks (MPICH's hydra forwards it). SIGINT, SIGTERM and SIGHUP to the Python
 process, and the wall-time limit, end the whole tree (the process group and every descendant: hydra puts its
@@ -54,11 +54,25 @@ class RunResult:
     timing: dict = field(default_factory=dict)
 
     def log_text(self) -> str:
+        """The text of the log file, or the captured output if there is no log file."""
         return self.log_path.read_text() if self.log_path.exists() else self.output
 
 
 def diagnose(text: str) -> tuple[str, str]:
-    """Return (cause tag, message) for the first LAMMPS ``ERROR`` in ``text``, or ("error", line)."""
+    """Return (cause tag, message) for the first LAMMPS ``ERROR`` in ``text`` that matches a known cause.
+
+    Parameters
+    ----------
+    text : str
+        The LAMMPS log and/or output.
+
+    Returns
+    -------
+    tuple of str
+        ``(cause, message)``: a known cause (e.g. ``"lost_atoms"``) with what it usually means and the LAMMPS line;
+        else ``("lammps_error", line)`` with the first ``ERROR`` line; else, when no line holds ``ERROR`` (the
+        launcher or the loader failed), ``("unknown", ...)`` quoting the last three lines of ``text``.
+    """
     err_lines = [ln for ln in text.splitlines() if "ERROR" in ln]
     for ln in err_lines:
         for pattern, cause, meaning in _CAUSES:
@@ -76,6 +90,17 @@ def parse_timing(text: str) -> dict:
 
     Sections are LAMMPS's own (Pair, Bond, Neigh, Comm, Output, Modify, Other); ``Bond`` holds bonds, angles,
     dihedrals; ``Modify`` holds fixes (plugin constraint fixes land there).
+
+    Parameters
+    ----------
+    text : str
+        A LAMMPS log.
+
+    Returns
+    -------
+    dict
+        ``loop_s`` (s), ``procs`` and ``steps`` from the last "Loop time" line, and the ``%total`` of each section
+        of the last breakdown table; keys are missing when the log lacks them.
     """
     out: dict = {}
     loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", text)
@@ -138,7 +163,20 @@ def _proc_table() -> dict[int, tuple[int, str]]:
 
 
 def descendants(pid: int) -> list[int]:
-    """Every living descendant of ``pid`` (children first)."""
+    """Every living descendant of ``pid`` (children first).
+
+    Read from ``/proc``; zombies are left out.
+
+    Parameters
+    ----------
+    pid : int
+        The root process.
+
+    Returns
+    -------
+    list of int
+        The descendants' PIDs (the direct children first); empty where there is no ``/proc``.
+    """
     table = _proc_table()
     children: dict[int, list[int]] = {}
     for p, (pp, state) in table.items():
@@ -173,7 +211,17 @@ def _signal(pid: int, sig: int, group: bool = False) -> None:
 
 
 def stop_tree(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> None:
-    """End ``proc``, its process group and all its descendants: SIGTERM, then SIGKILL after ``grace_s``."""
+    """End ``proc``, its process group and all its descendants: SIGTERM, then SIGKILL after ``grace_s``.
+
+    Returns once ``proc`` has been reaped.
+
+    Parameters
+    ----------
+    proc : subprocess.Popen
+        The process, leader of its own process group (``start_new_session=True``).
+    grace_s : float, default STOP_GRACE_S
+        Seconds between SIGTERM and SIGKILL (5 s).
+    """
     pids = descendants(proc.pid)
     _signal(proc.pid, signal.SIGTERM, group=True)
     for pid in pids:
@@ -197,6 +245,37 @@ def supervised_run(cmd: list[str], *, cwd, env, timeout_s: float | None = None,
     Raises :class:`Interrupted` after SIGINT/SIGTERM/SIGHUP and ``subprocess.TimeoutExpired`` after ``timeout_s``,
     in both cases with the whole process tree ended. ``on_tick()``, if given, is called about every
     :data:`TICK_S` seconds while the command runs (progress reports, :mod:`rbcsed.pipeline.scene.progress`).
+
+    The signal handlers are installed only when called from the main thread; they are restored on return.
+
+    Parameters
+    ----------
+    cmd : list of str
+        The command line.
+    cwd : str or pathlib.Path
+        Working directory of the command.
+    env : dict
+        Its environment.
+    timeout_s : float, optional
+        Wall-time limit (s); default none.
+    pass_fds : tuple of int, default ()
+        File descriptors kept open in the child.
+    on_tick : callable, optional
+        Called without arguments about every :data:`TICK_S` seconds.
+
+    Returns
+    -------
+    tuple of (int, str)
+        The exit code (negative: killed by that signal) and the combined stdout + stderr.
+
+    Raises
+    ------
+    Interrupted
+        After SIGINT, SIGTERM or SIGHUP (the process tree has been ended).
+    subprocess.TimeoutExpired
+        After ``timeout_s`` (the process tree has been ended).
+    OSError
+        If ``cmd`` cannot be started.
     """
     state: dict = {"signum": None, "proc": None}
 
@@ -272,6 +351,54 @@ def run_lammps(
     non-zero exit raises :class:`SimulationFailed` with the diagnosed cause. The run is supervised
     (:func:`supervised_run`); ``pass_fds`` stay open in LAMMPS (e.g. the scene's lock, held while LAMMPS lives);
     ``on_tick`` is called every :data:`TICK_S` seconds while it runs.
+
+    The command is ``lmp -in INPUT -log LOG_NAME -nocite -screen none`` with the variables and ``extra_args``
+    appended, behind :func:`launcher_command`; it runs in :func:`rbcsed.lammps.env.lammps_environment`.
+
+    Parameters
+    ----------
+    input_file : str or pathlib.Path
+        The LAMMPS input script.
+    workdir : str or pathlib.Path, optional
+        Working directory, created if missing; default the folder of ``input_file``.
+    np : int, default 1
+        Number of MPI ranks.
+    launcher : str, default "mpirun"
+        ``"mpirun"`` or ``"srun"``.
+    variables : dict, optional
+        ``{NAME: value}``, passed as ``-var NAME VALUE``.
+    log_name : str, default "log.lammps"
+        Log file name, in ``workdir``.
+    timeout_s : float, optional
+        Wall-time limit (s); default none.
+    extra_args : list of str, optional
+        More command-line arguments for ``lmp``.
+    check : bool, default True
+        Raise :class:`SimulationFailed` on a failed run (see Raises); False returns the result as it is.
+    pass_fds : tuple of int, default ()
+        File descriptors kept open in LAMMPS.
+    on_tick : callable, optional
+        Called without arguments about every :data:`TICK_S` seconds.
+
+    Returns
+    -------
+    RunResult
+        Exit code, wall time (s), log path, captured output and the timing breakdown of the log
+        (:func:`parse_timing`).
+
+    Raises
+    ------
+    SimulationFailed
+        With ``check``: on a non-zero exit (cause from :func:`diagnose`), or when LAMMPS reports a rank count other
+        than ``np`` (cause ``"mpi_launch"``).
+    ParameterError
+        If ``launcher`` is neither ``"mpirun"`` nor ``"srun"``.
+    Interrupted
+        After SIGINT, SIGTERM or SIGHUP (:func:`supervised_run`).
+    subprocess.TimeoutExpired
+        After ``timeout_s``.
+    RuntimeError
+        If the LAMMPS package or MPICH's library is not installed (:mod:`rbcsed.lammps.env`).
     """
     input_file = Path(input_file).resolve()
     workdir = Path(workdir).resolve() if workdir else input_file.parent
@@ -313,6 +440,23 @@ def launcher_command(launcher: str, np: int) -> list[str]:
     with srun); ``"srun"`` needs ``--mpi=pmi2``: without it (SLURM's ``MpiDefault=none``) srun starts ``np``
     independent single-rank copies, and Debian's SLURM cannot load PMIx. ``$RBCSED_SRUN_MPI`` overrides
     the plugin for a cluster that needs another one.
+
+    Parameters
+    ----------
+    launcher : str
+        ``"mpirun"`` or ``"srun"``.
+    np : int
+        Number of MPI ranks.
+
+    Returns
+    -------
+    list of str
+        The prefix; empty for ``"mpirun"`` with ``np`` = 1 (``srun`` is used even for one rank).
+
+    Raises
+    ------
+    ParameterError
+        If ``launcher`` is neither ``"mpirun"`` nor ``"srun"``.
     """
     if launcher == "mpirun":
         return [str(mpirun_binary()), "-n", str(np)] if np > 1 else []
