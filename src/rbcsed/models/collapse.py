@@ -121,6 +121,37 @@ def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_
 
     Raises :class:`ParameterError` naming the parameter, its value and the allowed range: 0 < phim <= 1,
     0 < phi0 < phim, gamma > 0, t0 >= 0, and h0, drho, eta, g, r_rbc > 0, all finite.
+
+    Parameters
+    ----------
+    phi0 : float
+        Initial hematocrit (volume fraction of the cells).
+    phim : float
+        Maximal packing fraction of the gel.
+    gamma : float
+        gamma = kappa0 / R^2 (dimensionless; a^2/kappa0 = r_rbc^2/gamma).
+    t0_s : float, optional
+        Delay before the collapse starts, s; default 0.
+    h0_m : float, optional
+        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
+    eta_Pa_s : float, optional
+        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
+    g_m_per_s2 : float, optional
+        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    CollapseParameters
+        The parameters as finite floats (SI units).
+
+    Raises
+    ------
+    ParameterError
+        A parameter is not a finite number or outside its range.
     """
     phim_f = check_range("phim", phim, 0.0, 1.0, low_inclusive=False)
     phi0_f = as_float("phi0", phi0)
@@ -152,7 +183,29 @@ def _as_times(t_s) -> np.ndarray:
 
 def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
                            g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M):
-    """K = drho g r_rbc^2 / (gamma eta), the velocity prefactor of Darras Eq. 5 with a^2/kappa0 = r_rbc^2/gamma."""
+    """K = drho g r_rbc^2 / (gamma eta), the velocity prefactor of Darras Eq. 5 with a^2/kappa0 = r_rbc^2/gamma.
+
+    The arguments are not checked here (the callers check them: :func:`validate_parameters`,
+    :func:`interface_velocity_m_per_s`).
+
+    Parameters
+    ----------
+    gamma : float or numpy.ndarray
+        gamma = kappa0 / R^2 (dimensionless).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
+    eta_Pa_s : float, optional
+        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
+    g_m_per_s2 : float, optional
+        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        K, m/s (shaped like ``gamma``).
+    """
     return drho_kg_per_m3 * g_m_per_s2 * r_rbc_m ** 2 / (gamma * eta_Pa_s)
 
 
@@ -161,6 +214,23 @@ def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M
 
     Darras Eq. 4 writes the permeability k = (a^2/kappa0) (phim - phi)^3 / phi^2; the Supplement sets a = R r_rbc
     and gamma = kappa0 / R^2, hence a^2 / kappa0 = r_rbc^2 / gamma. ``a2_over_kappa0_m2`` is in m^2.
+
+    Parameters
+    ----------
+    a2_over_kappa0_m2 : float
+        Carman-Kozeny prefactor a^2/kappa0, m^2 (> 0).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    float
+        gamma (dimensionless).
+
+    Raises
+    ------
+    ParameterError
+        ``a2_over_kappa0_m2`` or ``r_rbc_m`` is not a finite number > 0.
     """
     a2 = check_range("a2_over_kappa0", a2_over_kappa0_m2, 0.0, None, low_inclusive=False, unit="m^2")
     r = check_range("r_rbc", r_rbc_m, 0.0, None, low_inclusive=False, unit="m")
@@ -168,7 +238,25 @@ def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M
 
 
 def a2_over_kappa0_from_gamma(gamma, r_rbc_m=constants.PAPER_R_RBC_M):
-    """a^2/kappa0 = r_rbc^2 / gamma (m^2), the inverse of :func:`gamma_from_a2_over_kappa0` (Darras Eq. 4, Suppl.)."""
+    """a^2/kappa0 = r_rbc^2 / gamma (m^2), the inverse of :func:`gamma_from_a2_over_kappa0` (Darras Eq. 4, Suppl.).
+
+    Parameters
+    ----------
+    gamma : float
+        gamma = kappa0 / R^2 (dimensionless, > 0).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    float
+        a^2/kappa0, m^2.
+
+    Raises
+    ------
+    ParameterError
+        ``gamma`` or ``r_rbc_m`` is not a finite number > 0.
+    """
     gm = check_range("gamma", gamma, 0.0, None, low_inclusive=False)
     r = check_range("r_rbc", r_rbc_m, 0.0, None, low_inclusive=False, unit="m")
     return r * r / gm
@@ -186,6 +274,33 @@ def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=constants.PAP
 
     For phi >= phim the gel is fully packed and does not move (0). For phim = 1 the factor is evaluated as
     (1 - phi)^2 / phi, which removes the removable 0/0 at phi = 1. ``phi`` must lie in (0, 1].
+
+    Parameters
+    ----------
+    phi : float or array_like
+        Volume fraction(s) of the gel, each in (0, 1].
+    phim : float
+        Maximal packing fraction, in (0, 1].
+    gamma : float
+        gamma = kappa0 / R^2 (dimensionless, > 0).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
+    eta_Pa_s : float, optional
+        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
+    g_m_per_s2 : float, optional
+        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    numpy.ndarray
+        dh/dt, m/s, shaped like ``phi`` (0-d for a scalar).
+
+    Raises
+    ------
+    ParameterError
+        ``phim``, ``gamma`` or a physical constant is out of range, or a ``phi`` is not finite or outside (0, 1].
     """
     pm = check_range("phim", phim, 0.0, 1.0, low_inclusive=False)
     scale = velocity_scale_m_per_s(
@@ -514,8 +629,9 @@ def _moving(tau, params, h, dh, w, d, scratch=None):
 # P = E (1 + beta E), beta = b/(a + 2b), which is exactly invertible and proportional to tau in all power regimes
 # (and to exp(tau) in the logarithmic one), so Delta/tau ~ s there; s = 2 (rtol/2)^(1/6) puts the bound at rtol/2.
 # The transitions between regimes are not covered by this argument; tests/test_collapse_fast.py measures the
-# error against the exact path on dense grids over the whole extreme matrix of issue 2 and against the 50-digit
-# reference: worst 0.04 rtol in h and dh (0.2 rtol in q) for rtol = 1e-12 ... 1e-3.
+# error against the exact path on dense grids over the whole extreme parameter matrix (``matrix_cases`` of
+# tests/test_collapse.py) and against the 50-digit reference: worst 0.04 rtol in h and dh (0.2 rtol in q) for
+# rtol = 1e-12 ... 1e-3.
 
 _RTOL_LOWEST = 1e-12
 """Tightest tolerance of the interpolated path (s = 0.018): the coefficients c3..c5 lose ~(tau/Delta)^3 ~ 2e5 of
@@ -524,7 +640,7 @@ _RTOL_HIGHEST = 1e-3
 """Coarsest tolerance (s = 0.56, about four nodes per decade of tau)."""
 _TAU_INTERPOLATED = (1e-30, 1e30)
 """Reduced times for which the interpolant's coefficients (c_k ~ q / tau^k, k <= 5) stay normal doubles; the
-issue's matrix spans tau ~ 1e-11 ... 1e11. Beyond, the exact path."""
+test matrix (``matrix_cases`` of tests/test_collapse.py) spans tau ~ 1e-11 ... 1e11. Beyond, the exact path."""
 
 
 # --- the compiled array code: one implementation of the tolerance path and of the reduced-time scan -----------
@@ -1005,6 +1121,39 @@ def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg
     Relative error <= 1e-10 against a 60-digit reference over phi0 in [1e-3, phim - 1e-6], phim in [0.5, 1],
     gamma in [1e-4, 1e4] and t - t0 in [1 ms, 1e8 s] (tests/test_collapse.py); h is non-increasing and never
     below h_inf = phi0 h0 / phim.
+
+    Parameters
+    ----------
+    t_s : array_like of float
+        Times since the tube was filled, s; any shape and order, finite.
+    phi0 : float
+        Initial hematocrit.
+    phim : float
+        Maximal packing fraction.
+    gamma : float
+        gamma = kappa0 / R^2 (dimensionless).
+    t0_s : float
+        Delay before the collapse, s.
+    h0_m : float, optional
+        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
+    eta_Pa_s : float, optional
+        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
+    g_m_per_s2 : float, optional
+        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    numpy.ndarray
+        h, m, shaped like ``t_s``.
+
+    Raises
+    ------
+    ParameterError
+        A parameter is out of range (:func:`validate_parameters`) or a time is not finite.
     """
     params = validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
                                  drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2,
@@ -1015,8 +1164,44 @@ def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg
 def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
                    drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
                    g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
-    """Plasma layer dh(t) = h0 - h(t) (m), computed directly (not as a difference), so that it keeps its relative
-    precision (<= 1e-8 against the reference) when tiny: just after t0 or for phi0 next to phim."""
+    """Plasma layer dh(t) = h0 - h(t) (m), computed directly (not as a difference).
+
+    So it keeps its relative precision (<= 1e-8 against the reference) when tiny: just after t0 or for phi0 next to
+    phim. At one hour it is the ESR reading (Westergren-like, in m).
+
+    Parameters
+    ----------
+    t_s : array_like of float
+        Times since the tube was filled, s; any shape and order, finite.
+    phi0 : float
+        Initial hematocrit.
+    phim : float
+        Maximal packing fraction.
+    gamma : float
+        gamma = kappa0 / R^2 (dimensionless).
+    t0_s : float
+        Delay before the collapse, s.
+    h0_m : float, optional
+        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
+    eta_Pa_s : float, optional
+        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
+    g_m_per_s2 : float, optional
+        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    numpy.ndarray
+        dh, m, shaped like ``t_s``.
+
+    Raises
+    ------
+    ParameterError
+        A parameter is out of range (:func:`validate_parameters`) or a time is not finite.
+    """
     params = validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
                                  drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2,
                                  r_rbc_m=r_rbc_m)
@@ -1024,5 +1209,25 @@ def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
 
 
 def final_height_m(*, phi0, phim, h0_m=constants.PAPER_H0_M) -> float:
-    """h_inf = phi0 h0 / phim: where the interface ends (volume conservation h phi = phi0 h0 at phi = phim)."""
+    """h_inf = phi0 h0 / phim: where the interface ends (volume conservation h phi = phi0 h0 at phi = phim).
+
+    Parameters
+    ----------
+    phi0 : float
+        Initial hematocrit.
+    phim : float
+        Maximal packing fraction.
+    h0_m : float, optional
+        Initial height h0, m; default the paper's ``PAPER_H0_M`` (40 mm).
+
+    Returns
+    -------
+    float
+        h_inf, m.
+
+    Raises
+    ------
+    ParameterError
+        ``phim`` is not in (0, 1], ``phi0`` not in (0, phim), or ``h0_m`` not > 0.
+    """
     return validate_parameters(phi0=phi0, phim=phim, gamma=1.0, h0_m=h0_m).final_height_m

@@ -1,8 +1,8 @@
 """From the simulated Carman-Kozeny parameters to the ESR they predict.
 
 The Carman-Kozeny fit of the simulated k(phi) gives A = a^2/kappa0 and phim (Darras et al. 2022, Eq. 4). The
-collapse model (:mod:`rbcsed.models.collapse`, Darras Eq. 5 and Suppl. Eqs. S1-S4) is written with gamma = kappa0/R^2 and
-a = R r_rbc (Supplement, "Details on the fitting process"), so
+collapse model (:mod:`rbcsed.models.collapse`, Darras Eq. 5 and Suppl. Eqs. S1-S4) is written with
+gamma = kappa0/R^2 and a = R r_rbc (Supplement, "Details on the fitting process"), so
 
     a^2/kappa0 = R^2 r_rbc^2 / kappa0 = r_rbc^2 / gamma,     gamma = r_rbc^2 / A.
 
@@ -40,13 +40,64 @@ DEFAULT_PHI0 = (0.35, 0.40, 0.45, 0.50)
 
 
 def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = constants.PAPER_R_RBC_M) -> float:
-    """gamma = r_rbc^2 / (a^2/kappa0) (Supplement: gamma = kappa0/R^2, a = R r_rbc), a2_over_kappa0 in um^2."""
+    """gamma = r_rbc^2 / (a^2/kappa0) from the simulated Carman-Kozeny prefactor.
+
+    Supplement of Darras et al. 2022 ("Details on the fitting process"): gamma = kappa0/R^2, a = R r_rbc, so
+    a^2/kappa0 = r_rbc^2/gamma (:func:`rbcsed.models.collapse.gamma_from_a2_over_kappa0`); a2_over_kappa0 in um^2.
+
+    Parameters
+    ----------
+    a2_over_kappa0_um2 : float
+        Carman-Kozeny prefactor A = a^2/kappa0 of Darras Eq. 4, um^2 (> 0).
+    r_rbc_m : float, optional
+        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+
+    Returns
+    -------
+    float
+        gamma (dimensionless).
+
+    Raises
+    ------
+    ParameterError
+        ``a2_over_kappa0_um2`` or ``r_rbc_m`` is not a finite number > 0.
+    """
     a = check_range("a2_over_kappa0_um2", a2_over_kappa0_um2, 0.0, None, low_inclusive=False, unit="um^2")
     return float(collapse.gamma_from_a2_over_kappa0(a * UM2_TO_M2, r_rbc_m=r_rbc_m))
 
 
 def esr_mm(phi0, *, gamma, phim, t0_s=0.0, t_s=ONE_HOUR_S, **physics) -> float:
-    """ESR reading (mm) at ``t_s``: the plasma layer dh = h0 - h(t) of the collapse model."""
+    """ESR reading (mm) at ``t_s``: the plasma layer dh = h0 - h(t) of the collapse model.
+
+    Darras et al. 2022, Eq. 5, solved by :func:`rbcsed.models.collapse.plasma_layer_m`.
+
+    Parameters
+    ----------
+    phi0 : float
+        Initial hematocrit.
+    gamma : float
+        gamma = kappa0/R^2 (dimensionless).
+    phim : float
+        Maximal packing fraction.
+    t0_s : float, optional
+        Delay before the collapse, s; default 0.
+    t_s : float, optional
+        Reading time, s; default :data:`ONE_HOUR_S` (3600 s).
+    **physics
+        ``h0_m``, ``drho_kg_per_m3``, ``eta_Pa_s``, ``g_m_per_s2``, ``r_rbc_m`` of the collapse model (SI; defaults
+        the paper's).
+
+    Returns
+    -------
+    float
+        dh(t_s), mm.
+
+    Raises
+    ------
+    ParameterError
+        A model parameter is out of range (:func:`rbcsed.models.collapse.validate_parameters`), e.g. phi0 >= phim, or
+        ``t_s`` is not finite.
+    """
     return float(collapse.plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s,
                                          **physics)[0] * 1e3)
 
@@ -80,7 +131,55 @@ def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=
     fitted to recordings, a dict {"gamma", "phim"} applied to every phi0, or a list of dicts with "phi0", "gamma",
     "phim" (and optionally "t0_s", "esr_mm"); default the paper's average gamma = 0.42, phim = 0.86.
     Returns ``(rows, note)``: rows of dicts (phi0, gamma_sim, esr_sim_mm, esr_sim_err_mm, gamma_ref, phim_ref,
-    esr_ref_mm) and a plain-language note on what the numbers mean and assume."""
+    esr_ref_mm) and a plain-language note on what the numbers mean and assume.
+
+    gamma_sim = r_rbc^2 / A (Supplement of Darras et al. 2022); the ESR is the plasma layer of Darras Eq. 5; the
+    error is propagated linearly from ``covariance`` with numerical derivatives.
+
+    Parameters
+    ----------
+    a2_over_kappa0_um2 : float
+        Carman-Kozeny prefactor A = a^2/kappa0 fitted to the simulated k(phi) (Darras Eq. 4), um^2.
+    phim : float
+        Maximal packing fraction of the same fit (> 0).
+    covariance : array_like or None, optional
+        2x2 covariance of (A in um^2, phim); default None: the error column is NaN.
+    phi0_values : iterable of float, optional
+        Initial hematocrits; default :data:`DEFAULT_PHI0` (0.35, 0.40, 0.45, 0.50).
+    t0_s : float, optional
+        Assumed collapse delay, s; default 0 (also used for a reference row without its own ``t0_s``).
+    t_s : float, optional
+        Reading time, s (> 0); default :data:`ONE_HOUR_S` (3600 s).
+    reference : dict or list of dict or None, optional
+        Parameters fitted to recordings (see above); default None: ``PAPER_GAMMA``, ``PAPER_PHIM``.
+    gravity_amplification : float, optional
+        The factor by which the simulations amplified gravity (>= 1), stated in the note; default 1.
+    r_rbc_m : float, optional
+        RBC disk radius, m; default ``PAPER_R_RBC_M`` (4 um).
+    h0_m : float, optional
+        Initial height h0 of the suspension, m; default the paper's 40 mm (``PAPER_H0_M``).
+    drho_kg_per_m3 : float, optional
+        RBC - plasma density difference, kg/m^3; default the paper's 80 kg/m^3.
+    eta_Pa_s : float, optional
+        Plasma viscosity, Pa s; default the paper's 1.2 mPa s.
+    g_m_per_s2 : float, optional
+        Gravitational acceleration, m/s^2; default 9.81 m/s^2.
+
+    Returns
+    -------
+    rows : list of dict
+        Per phi0: ``phi0``, ``gamma_sim``, ``phim_sim``, ``t0_s``, ``esr_sim_mm``, ``esr_sim_err_mm``, ``problem``
+        (the model's refusal, e.g. a fitted phim > 1 or <= phi0: then the ESR columns are NaN; else ""), and, when a
+        reference applies to that phi0, ``gamma_ref``, ``phim_ref``, ``esr_ref_mm``.
+    note : str
+        The plain-language note (:func:`bridge_note`).
+
+    Raises
+    ------
+    ParameterError
+        ``a2_over_kappa0_um2`` or ``r_rbc_m`` is not > 0, ``phim`` or ``t_s`` not > 0, ``gravity_amplification``
+        below 1, or a reference's parameters are refused by the collapse model.
+    """
     physics = dict(h0_m=h0_m, drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2)
     gamma_sim = gamma_from_ck(a2_over_kappa0_um2, r_rbc_m)
     check_range("phim", phim, 0.0, None, low_inclusive=False)
@@ -107,9 +206,21 @@ def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=
 
 
 def reference_from_fits(fits) -> list[dict]:
-    """The ``reference`` rows of :func:`predict_esr_table` from fits of recordings (:class:`rbcsed.models.esr_fit.
-    CollapseFit`): each sample's phi0 with its fitted gamma, phim and delay t0 (its own ESR is then computed with
-    its own t0). Fits whose gamma or phim is not determined (NaN) are skipped."""
+    """The ``reference`` rows of :func:`predict_esr_table` from fits of recordings.
+
+    Fits are :class:`rbcsed.models.esr_fit.CollapseFit`: each sample's phi0 with its fitted gamma, phim and delay t0
+    (its own ESR is then computed with its own t0). Fits whose gamma or phim is not determined (NaN) are skipped.
+
+    Parameters
+    ----------
+    fits : iterable of rbcsed.models.esr_fit.CollapseFit
+        The fits.
+
+    Returns
+    -------
+    list of dict
+        ``phi0``, ``gamma``, ``phim``, ``t0_s`` (0 where the fitted delay is not finite) and ``sample`` per kept fit.
+    """
     rows = []
     for f in fits:
         if math.isfinite(f.gamma) and math.isfinite(f.phim):
@@ -126,7 +237,31 @@ def _reference_for(reference, phi0):
 
 
 def bridge_note(a2_over_kappa0_um2, phim, gamma_sim, gravity_amplification, t0_s, t_s) -> str:
-    """A plain statement of what the predicted ESR assumes."""
+    """A plain statement of what the predicted ESR assumes.
+
+    The model (Darras Eq. 5) and its Carman-Kozeny parameters, the assumed delay t0, and whether the simulations
+    amplified gravity (then: k is assumed independent of the forcing).
+
+    Parameters
+    ----------
+    a2_over_kappa0_um2 : float
+        Carman-Kozeny prefactor a^2/kappa0, um^2.
+    phim : float
+        Maximal packing fraction of the fit.
+    gamma_sim : float
+        gamma from the fit (dimensionless).
+    gravity_amplification : float
+        The simulations' gravity amplification factor (1: real forcing).
+    t0_s : float
+        Assumed collapse delay, s.
+    t_s : float
+        Reading time, s.
+
+    Returns
+    -------
+    str
+        The note, one paragraph.
+    """
     parts = [
         f"The ESR column 'esr_sim_mm' is the plasma layer after {t_s / 3600:g} h predicted by the gel-collapse model "
         f"(Darras Eq. 5) with the Carman-Kozeny parameters fitted to the simulated permeabilities: "

@@ -5,11 +5,12 @@ Resolution order (later wins)::
     schema defaults  <  presets[preset]  <  keys set at the top level of config/config.yaml or with --config
 
 ``config/config.yaml`` holds ``preset:`` (which bundle to use: ``demo``, ``paper``, ``tiny``), ``presets:`` (the
-bundles) and any user keys. The merged configuration is checked against ``workflow/schemas/config.schema.yaml`` with
-jsonschema; the first violation becomes a :class:`rbcsed.core.errors.ParameterError` that names the key path, the value
-and the allowed range (``config key sweep.phi[2] = 0.8 is not allowed: must be <= 0.55``), so that an invalid config
-stops before any job. When the simulation branch is on, every sweep point is also built once with
-:func:`rbcsed.pipeline.scene.spec.from_workflow_config`, so a scene setting out of range stops the workflow at load time too.
+bundles) and any user keys. The merged configuration is checked against ``workflow/schemas/config.schema.yaml``
+with jsonschema; the first violation becomes a :class:`rbcsed.core.errors.ParameterError` that names the key path,
+the value and the allowed range (``config key sweep.phi[2] = 0.8 is not allowed: must be <= 0.55``), so that an
+invalid config stops before any job. When the simulation branch is on, every sweep point is also built once with
+:func:`rbcsed.pipeline.scene.spec.from_workflow_config`, so a scene setting out of range stops the workflow at load
+time too.
 
 Snakemake's own ``validate()`` would do the schema part, but its messages print the whole schema; this module is
 what the Snakefile calls (``workflow/rules/common.smk``) and what ``rbcsed report config`` uses.
@@ -36,8 +37,27 @@ DEFAULT_PRESET = "demo"
 
 # --- reading and merging ---------------------------------------------------------------------------------------
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping (:func:`rbcsed.core.inputs.read_yaml`): a missing, empty or unreadable file, a syntax error
-    or a non-mapping is a ParameterError naming the file; an empty document is ``{}``."""
+    """Read a YAML mapping (:func:`rbcsed.core.inputs.read_yaml`).
+
+    A missing, empty or unreadable file, a syntax error or a non-mapping is a ParameterError naming the file; an empty
+    document (only comments or blank lines) is ``{}``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The YAML (or JSON) file.
+
+    Returns
+    -------
+    dict
+        The mapping (``{}`` for an empty document).
+
+    Raises
+    ------
+    ParameterError
+        (:class:`rbcsed.core.inputs.InputError`) the file is missing, empty, unreadable, not valid YAML or not a
+        mapping.
+    """
     from rbcsed.core.inputs import InputError, read_yaml
 
     try:
@@ -49,7 +69,22 @@ def load_yaml(path: str | Path) -> dict:
 
 
 def deep_merge(base: dict, over: dict) -> dict:
-    """A new dict: ``base`` with ``over`` merged in; nested mappings merge, anything else (lists too) is replaced."""
+    """A new dict: ``base`` with ``over`` merged in; nested mappings merge, anything else (lists too) is replaced.
+
+    Both inputs are left unchanged (values are deep-copied).
+
+    Parameters
+    ----------
+    base : dict
+        The mapping merged into.
+    over : dict
+        The mapping whose values win (None: nothing merged).
+
+    Returns
+    -------
+    dict
+        The merged mapping.
+    """
     out = copy.deepcopy(base)
     for key, value in (over or {}).items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
@@ -60,7 +95,23 @@ def deep_merge(base: dict, over: dict) -> dict:
 
 
 def apply_preset(raw: dict) -> dict:
-    """Merge ``raw["presets"][raw["preset"]]`` under the user's top-level keys; drop ``presets``."""
+    """Merge ``raw["presets"][raw["preset"]]`` under the user's top-level keys; drop ``presets``.
+
+    Parameters
+    ----------
+    raw : dict
+        The configuration as read; ``preset`` defaults to :data:`DEFAULT_PRESET` (``demo``).
+
+    Returns
+    -------
+    dict
+        The preset's bundle with the user's keys merged over it, ``preset`` set to the name used, no ``presets``.
+
+    Raises
+    ------
+    ParameterError
+        ``presets`` is not a mapping, the preset is not one of its names, or its bundle is not a mapping.
+    """
     raw = dict(raw)
     presets = raw.pop("presets", None) or {}
     name = raw.pop("preset", DEFAULT_PRESET)
@@ -79,7 +130,20 @@ def apply_preset(raw: dict) -> dict:
 
 # --- schema: defaults and validation ---------------------------------------------------------------------------
 def fill_defaults(instance: Any, schema: dict) -> Any:
-    """Insert the schema's ``default`` of every missing property, recursively (objects and arrays of objects)."""
+    """Insert the schema's ``default`` of every missing property, recursively (objects and arrays of objects).
+
+    Parameters
+    ----------
+    instance : Any
+        The configuration (or a part of it); mappings are filled in place.
+    schema : dict
+        The JSON schema (or the sub-schema) of ``instance``.
+
+    Returns
+    -------
+    Any
+        ``instance`` with the defaults filled in (a new list for arrays).
+    """
     if isinstance(instance, dict) and "properties" in schema:
         for key, sub in schema["properties"].items():
             if key not in instance and "default" in sub:
@@ -99,7 +163,20 @@ def coerce_strings(instance: Any, schema: dict) -> Any:
 
     ``snakemake --config`` passes ``simulate=true`` as the string "true" and nested YAML (``sweep='{phi: [0.2]}'``)
     with every scalar a string; this makes those values what the user meant. Anything unparsable is left as it is,
-    for the schema check to report.
+    for the schema check to report. In an object without ``properties`` (a free section such as ``scene``) each
+    scalar's type is guessed.
+
+    Parameters
+    ----------
+    instance : Any
+        The configuration (or a part of it).
+    schema : dict
+        The JSON schema (or the sub-schema) of ``instance``.
+
+    Returns
+    -------
+    Any
+        The coerced value (new mappings and lists; ``instance`` is not modified).
     """
     types = schema.get("type")
     types = types if isinstance(types, list) else [types]
@@ -156,7 +233,20 @@ def _key_path(path) -> str:
 
 
 def validate_against_schema(config: dict, schema: dict) -> None:
-    """Raise ParameterError for the first schema violation (in key order), naming key path, value and range."""
+    """Raise ParameterError for the first schema violation (in key order), naming key path, value and range.
+
+    Parameters
+    ----------
+    config : dict
+        The configuration (presets applied, defaults filled).
+    schema : dict
+        The JSON schema (Draft 7).
+
+    Raises
+    ------
+    ParameterError
+        The first violation; an unknown key is named with the value ``(unknown key)``.
+    """
     validator = jsonschema.Draft7Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda e: [str(p) for p in e.absolute_path])
     if not errors:
@@ -216,7 +306,24 @@ def sweep_points(cfg: dict) -> list[dict]:
 
     The product kinds x phi x epsilon_kBT x seeds, then the ``controls`` (phi, epsilon_kBT) points for every kind and
     for the control's own ``seeds`` (default: the sweep's), each point once (one already in the product is not
-    repeated)."""
+    repeated).
+
+    Parameters
+    ----------
+    cfg : dict
+        A resolved configuration (its ``sweep`` section: ``kinds``, ``phi``, ``epsilon_kBT``, ``seeds``, optional
+        ``controls``).
+
+    Returns
+    -------
+    list of dict
+        One ``{"kind", "phi", "epsilon_kBT", "seed"}`` per simulation, grouped by kind.
+
+    Raises
+    ------
+    KeyError
+        ``cfg`` lacks one of the sweep keys (it is not resolved).
+    """
     sw = cfg["sweep"]
     seeds = [int(s) for s in sw["seeds"]]
     points = [(float(phi), float(eps), seed) for phi, eps, seed in itertools.product(sw["phi"], sw["epsilon_kBT"], seeds)]
@@ -250,6 +357,29 @@ def resolve_config(raw: dict, *, schema_path: str | Path | None = None, base_dir
 
     ``raw`` is what Snakemake read (config file merged with ``--config``); ``base_dir`` is where relative paths of
     ESR recordings are looked up (the working directory). Raises ParameterError on the first problem.
+
+    Parameters
+    ----------
+    raw : dict
+        The configuration as read.
+    schema_path : str or pathlib.Path or None, optional
+        The config schema; default None: :data:`DEFAULT_SCHEMA_PATH`.
+    base_dir : str or pathlib.Path, optional
+        Folder of relative ESR recording paths; default ``"."``.
+    check_scenes : bool, optional
+        With ``simulate`` on, build every sweep point's scene spec once; default True.
+
+    Returns
+    -------
+    dict
+        The resolved configuration.
+
+    Raises
+    ------
+    ParameterError
+        The schema cannot be read, the preset is unknown, a key violates the schema, the collapse settings are
+        inconsistent (``t0_s`` per ``phi0``, ``phi0 < phim``, master-curve range), an ESR recording is missing,
+        duplicated or refused by ``rbcsed collapse fit``, or a sweep point's scene spec is out of range.
     """
     schema = load_yaml(schema_path or DEFAULT_SCHEMA_PATH)
     cfg = apply_preset(raw)
@@ -264,7 +394,27 @@ def resolve_config(raw: dict, *, schema_path: str | Path | None = None, base_dir
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG_PATH, overrides: dict | None = None, **kwargs) -> dict:
-    """Read ``path``, merge ``overrides`` (as ``snakemake --config`` would) and resolve it."""
+    """Read ``path``, merge ``overrides`` (as ``snakemake --config`` would) and resolve it.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        The config file; default :data:`DEFAULT_CONFIG_PATH` (``config/config.yaml``).
+    overrides : dict or None, optional
+        Keys merged over the file's (:func:`deep_merge`); default None.
+    **kwargs
+        Passed to :func:`resolve_config` (``schema_path``, ``base_dir``, ``check_scenes``).
+
+    Returns
+    -------
+    dict
+        The resolved configuration.
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read as a mapping, or :func:`resolve_config` refuses the configuration.
+    """
     raw = deep_merge(load_yaml(path), overrides or {})
     return resolve_config(raw, **kwargs)
 

@@ -57,8 +57,20 @@ COLUMNS = ["statement", "paper", "this_study", "verdict"]
 
 
 def percolation_onset(p_by_phi: dict[float, float], always_p: float = ALWAYS_P) -> float | None:
-    """The lowest phi from which p >= always_p at that phi and at every higher simulated phi; None if the highest
-    phi is not always percolating."""
+    """The lowest phi from which p >= always_p at that phi and at every higher simulated phi.
+
+    Parameters
+    ----------
+    p_by_phi : dict of float to float
+        Percolation probability p of the largest cluster per simulated hematocrit phi.
+    always_p : float, optional
+        The "always percolating" bar; default :data:`ALWAYS_P` (0.9).
+
+    Returns
+    -------
+    float or None
+        The onset phi_c; None if the highest phi is not always percolating (or ``p_by_phi`` is empty).
+    """
     onset = None
     for phi in sorted(p_by_phi, reverse=True):
         if p_by_phi[phi] >= always_p:
@@ -69,7 +81,18 @@ def percolation_onset(p_by_phi: dict[float, float], always_p: float = ALWAYS_P) 
 
 
 def largest_jump(p_by_phi: dict[float, float]) -> tuple[float, float, float] | None:
-    """(jump, phi_low, phi_high): the largest rise of p between neighbouring simulated phi; None with < 2 phi."""
+    """(jump, phi_low, phi_high): the largest rise of p between neighbouring simulated phi; None with < 2 phi.
+
+    Parameters
+    ----------
+    p_by_phi : dict of float to float
+        Percolation probability p per simulated hematocrit phi.
+
+    Returns
+    -------
+    tuple of (float, float, float) or None
+        The largest p(phi_high) - p(phi_low) over neighbouring pairs, with the pair; None with fewer than 2 phi.
+    """
     phis = sorted(p_by_phi)
     if len(phis) < 2:
         return None
@@ -99,8 +122,25 @@ def _row(statement, paper, this_study, verdict):
 
 
 def permeability_pairs(perm: pd.DataFrame, attraction_kBT: float) -> list[tuple[float, int, float, float, float]]:
-    """(phi, seed, k at ``attraction_kBT``, k at epsilon 0, difference in combined standard errors) for every
-    sedimentation run at epsilon 0 that has a run at ``attraction_kBT`` with the same phi and seed."""
+    """Pairs of permeabilities with and without attraction at the same phi and seed.
+
+    (phi, seed, k at ``attraction_kBT``, k at epsilon 0, difference in combined standard errors) for every
+    sedimentation run at epsilon 0 that has a run at ``attraction_kBT`` with the same phi and seed. The combined
+    error is sqrt(err_a^2 + err_0^2); with a zero error the difference is +-inf by its sign.
+
+    Parameters
+    ----------
+    perm : pandas.DataFrame or None
+        The report's permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2; sedimentation runs, the
+        column ``kind`` is not read). None or empty: no pairs.
+    attraction_kBT : float
+        The attraction strength compared with the epsilon = 0 controls, kBT.
+
+    Returns
+    -------
+    list of tuple of (float, int, float, float, float)
+        One (phi, seed, k_att_um2, k_0_um2, z) per pair, in the order of the control rows; k in um^2.
+    """
     pairs = []
     if perm is None or perm.empty:
         return pairs
@@ -120,10 +160,36 @@ def permeability_pairs(perm: pd.DataFrame, attraction_kBT: float) -> list[tuple[
 
 def compare(perc: pd.DataFrame, ck_fits: dict[float, dict], box_um: float | None,
             attraction_kBT: float = 2.5, perm: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per paper statement (module docstring). ``perc``: the report's percolation table (columns kind,
-    epsilon_kBT, phi, p_percolating, face_to_face_fraction[_err]); ``ck_fits``: the Carman-Kozeny fit per epsilon
-    (rbcsed.models.carman_kozeny.CarmanKozenyFit as a dict); ``box_um``: this study's box edge; ``perm``: the report's
-    permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2), for the joint paper's statement P6."""
+    """One row per paper statement (module docstring), with the measured values and the verdict.
+
+    The statements are those of Darras et al. 2022 (PRL 128:088101; P1-P5) and of the joint paper Dasanna et al.
+    (arXiv:2108.13848; P6), preceded by a row on the box size; each verdict is ``agrees``, ``does not agree``,
+    ``not tested`` or, for the box, ``not a claim``.
+
+    Parameters
+    ----------
+    perc : pandas.DataFrame
+        The report's percolation table (columns kind, epsilon_kBT, phi, p_percolating, face_to_face_fraction[_err]).
+    ck_fits : dict of float to dict
+        The Carman-Kozeny fit per epsilon (rbcsed.models.carman_kozeny.CarmanKozenyFit as a dict).
+    box_um : float or None
+        This study's box edge, um (None: unknown).
+    attraction_kBT : float, optional
+        The attraction strength the statements are tested at, kBT; default 2.5 (the paper's).
+    perm : pandas.DataFrame or None, optional
+        The report's permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2), for the joint paper's
+        statement P6; default None (P6 not tested).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS` (statement, paper, this_study, verdict), one row for the box and one per statement.
+
+    Raises
+    ------
+    KeyError
+        A table lacks a column named above.
+    """
     rows = []
     box = "unknown box" if box_um is None else f"L = {box_um:.3g} um"
     rows.append(_row("Box (finite size)", f"L = {PAPER_BOX_UM:g} um, 200-500 cells",

@@ -27,7 +27,27 @@ PACKAGES = (
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename.
+
+    The parent folders are created; the temporary file is ``.<name>.<pid>.tmp``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Destination file.
+    text : str
+        Content to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    OSError
+        The folder or the file cannot be written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -37,11 +57,43 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 
 
 def write_json_atomic(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as JSON to ``path`` atomically (:func:`write_text_atomic`).
+
+    Indented by 2, keys sorted, values JSON cannot encode written as their ``str``, a final newline.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Destination file.
+    data : Any
+        The document.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    OSError
+        The folder or the file cannot be written.
+    """
     return write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
 
 
 def package_versions(names=PACKAGES) -> dict[str, str | None]:
-    """Installed version of each distribution (None when it is not installed)."""
+    """Installed version of each distribution (None when it is not installed).
+
+    Parameters
+    ----------
+    names : iterable of str, optional
+        Distribution names; default :data:`PACKAGES`.
+
+    Returns
+    -------
+    dict of str to (str or None)
+        Version string of each name, None for a distribution that is not installed.
+    """
     out = {}
     for name in names:
         try:
@@ -87,7 +139,21 @@ def plugin_digest() -> dict[str, Any]:
 
 
 def git_state(repo: str | Path | None = None) -> dict[str, Any]:
-    """Commit and whether the work tree differs from it (read-only git commands; None outside a repository)."""
+    """Commit and whether the work tree differs from it (read-only git commands; None outside a repository).
+
+    A git command that fails, cannot start or takes more than 20 s gives None; untracked files do not count as a
+    difference.
+
+    Parameters
+    ----------
+    repo : str or pathlib.Path or None, optional
+        Folder in the repository; default None: the rbcsed repository (``REPO_ROOT``).
+
+    Returns
+    -------
+    dict
+        ``commit`` (the HEAD hash or None) and ``dirty`` (bool, or None when ``git status`` failed).
+    """
     from rbcsed.pipeline.config import REPO_ROOT
 
     cwd = Path(repo) if repo else REPO_ROOT
@@ -105,6 +171,23 @@ def git_state(repo: str | Path | None = None) -> dict[str, Any]:
 
 
 def file_digest(path: str | Path) -> dict[str, Any]:
+    """The SHA-256 digest of a file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    dict
+        ``path`` (str) and ``sha256`` (hex digest).
+
+    Raises
+    ------
+    OSError
+        The file cannot be read.
+    """
     path = Path(path)
     return {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
 
@@ -113,6 +196,28 @@ def collect(config: dict | None = None, attach: list[str | Path] = (), with_lamm
     """The provenance record: time, host, Python, packages, LAMMPS, plugin, git, config and attached files.
 
     ``attach`` files (e.g. a scene spec, a health record) are embedded as parsed JSON/YAML with their SHA-256.
+    LAMMPS and plugin failures are recorded as ``{"error": ...}``, never raised (provenance must not fail a run).
+
+    Parameters
+    ----------
+    config : dict or None, optional
+        The resolved configuration, recorded under ``config``; default None: no ``config`` key.
+    attach : list of (str or pathlib.Path), optional
+        Files to embed under ``attached`` (each with ``path``, ``sha256``, ``content``); default none.
+    with_lammps : bool, optional
+        Start an in-process LAMMPS instance to record its version and packages; default True (False: ``lammps`` is
+        None).
+
+    Returns
+    -------
+    dict
+        Keys ``created_utc``, ``host``, ``platform``, ``python``, ``packages``, ``lammps``, ``plugin``, ``git``,
+        and ``config`` / ``attached`` when given.
+
+    Raises
+    ------
+    ParameterError
+        (:class:`rbcsed.core.inputs.InputError`) an attached file is missing, empty or not valid YAML/JSON.
     """
     record: dict[str, Any] = {
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

@@ -6,9 +6,9 @@ z < Lz/2 and -g for z > Lz/2. The steady flow is two counter-flowing Poiseuille 
     u(z) = + g / (2 nu) * z (Lz/2 - z)             for 0 < z < Lz/2,
     u(z) = - g / (2 nu) * (z - Lz/2) (Lz - z)      for Lz/2 < z < Lz,
 
-so that the amplitude A of u(z) = A s(z), s(z) the bracketed shape, gives the viscosity eta = rho g / (2 A). The flow is
-unidirectional, (u . grad) u = 0, so the profile is exact at any Reynolds number below the instability: a strong
-force can lift the SDPD signal far above the thermal noise without leaving the linear regime.
+so that the amplitude A of u(z) = A s(z), s(z) the bracketed shape, gives the viscosity eta = rho g / (2 A). The
+flow is unidirectional, (u . grad) u = 0, so the profile is exact at any Reynolds number below the instability: a
+strong force can lift the SDPD signal far above the thermal noise without leaving the linear regime.
 
 The amplitude is fitted to the time series of binned velocity profiles; its error is block-averaged
 (:func:`rbcsed.core.stats.block_average`).
@@ -32,8 +32,22 @@ from rbcsed.core.stats import block_average
 
 
 def profile_shape(z_um, box_length_um: float):
-    """s(z) of the reverse Poiseuille profile u = A s(z) (Backer et al. 2005): z (L/2 - z) below L/2, mirrored with
-    a minus sign above."""
+    """s(z) of the reverse Poiseuille profile u = A s(z) (Backer et al. 2005).
+
+    z (L/2 - z) below L/2, mirrored with a minus sign above; z is taken modulo L.
+
+    Parameters
+    ----------
+    z_um : float or array_like
+        Height(s) z, um.
+    box_length_um : float
+        Box length Lz along z, um.
+
+    Returns
+    -------
+    numpy.ndarray
+        s(z), um^2, shaped like ``z_um``.
+    """
     z = np.mod(np.asarray(z_um, dtype=float), box_length_um)
     half = box_length_um / 2.0
     return np.where(z < half, z * (half - z), -(z - half) * (box_length_um - z))
@@ -41,13 +55,45 @@ def profile_shape(z_um, box_length_um: float):
 
 def acceleration_for_peak_velocity(peak_velocity_um_per_us: float, kinematic_viscosity_um2_per_us: float,
                                    box_length_um: float) -> float:
-    """g = 32 nu u_max / Lz^2, inverting u_max = u(Lz/4) = g Lz^2 / (32 nu) of the reverse Poiseuille profile."""
+    """g = 32 nu u_max / Lz^2, inverting u_max = u(Lz/4) = g Lz^2 / (32 nu) of the reverse Poiseuille profile.
+
+    Parameters
+    ----------
+    peak_velocity_um_per_us : float
+        Peak velocity u_max, um/us.
+    kinematic_viscosity_um2_per_us : float
+        Kinematic viscosity nu, um^2/us.
+    box_length_um : float
+        Box length Lz along z, um.
+
+    Returns
+    -------
+    float
+        Acceleration g, um/us^2.
+    """
     return 32.0 * kinematic_viscosity_um2_per_us * peak_velocity_um_per_us / box_length_um**2
 
 
 def read_ave_chunk(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read a LAMMPS ``fix ave/chunk`` file with one value column: (timesteps, coords (n_chunks,), values
-    (n_frames, n_chunks))."""
+    """Read a LAMMPS ``fix ave/chunk`` file with one value column.
+
+    Comment and blank lines are skipped; each frame is a header line (step, number of chunks) followed by one line per
+    chunk (chunk ID, coordinate, ..., value).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``fix ave/chunk`` output file.
+
+    Returns
+    -------
+    steps : numpy.ndarray
+        Timestep of each frame, shape (n_frames,).
+    coords : numpy.ndarray
+        Chunk coordinates of the first frame (second column, in the chunk's units), shape (n_chunks,).
+    values : numpy.ndarray
+        Last column of each chunk line, shape (n_frames, n_chunks).
+    """
     steps, frames, coords = [], [], None
     lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
     i = 0
@@ -64,7 +110,22 @@ def read_ave_chunk(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def fit_amplitude(z_um, velocity_um_per_us, box_length_um: float) -> float:
-    """Least-squares amplitude A of u(z) = A s(z): A = sum(u s) / sum(s^2)."""
+    """Least-squares amplitude A of u(z) = A s(z): A = sum(u s) / sum(s^2).
+
+    Parameters
+    ----------
+    z_um : array_like
+        Bin heights z, um.
+    velocity_um_per_us : array_like
+        Velocity u along x in each bin, um/us.
+    box_length_um : float
+        Box length Lz along z, um.
+
+    Returns
+    -------
+    float
+        A, 1/(um us) (so that eta = rho g / (2 A)).
+    """
     s = profile_shape(z_um, box_length_um)
     return float(np.dot(velocity_um_per_us, s) / np.dot(s, s))
 
@@ -108,6 +169,35 @@ def setup(kind: str = "morris", *, spacing_um: float = 1.0, nz: int = 24, nxy: i
 
     Default peak velocity: 0.05 um/us (25x the SDPD thermal velocity of a 1 pg particle at 310 K, Mach 0.1 with the
     automatic sound speed); the length scale of the sound-speed criteria is the half box Lz/2.
+
+    Parameters
+    ----------
+    kind : str, optional
+        Fluid model (:data:`rbcsed.components.fluid.FLUID_KINDS`); default ``morris``.
+    spacing_um : float, optional
+        Particle spacing, um; default 1 um.
+    nz : int, optional
+        Spacings along z (the flow's gradient direction), 8-400; default 24.
+    nxy : int, optional
+        Spacings along x and y, 3-400 and at least two kernel supports across; default 6.
+    peak_velocity_um_per_us : float or None, optional
+        Peak velocity u_max, um/us, in (0, 1]; default None: 0.05 um/us.
+    dt_us : float or None, optional
+        Timestep, us; default None: the fluid's guarded timestep.
+
+    Returns
+    -------
+    fluid : FluidParameters
+        The plasma parameters (sound speed and timestep chosen for u_max, Lz/2 and g).
+    g : float
+        Acceleration, um/us^2.
+
+    Raises
+    ------
+    ParameterError
+        ``kind`` is unknown, ``nz``, ``nxy`` or the peak velocity is out of range, the box is narrower than two
+        kernel supports, or :func:`rbcsed.components.fluid.plasma` refuses a parameter (e.g. ``dt_us`` above its
+        guards).
     """
     check_fluid_kind(kind)
     nz = int(check_range("nz", nz, 8, 400))
@@ -133,6 +223,50 @@ def run(kind: str = "morris", *, spacing_um: float = 1.0, nz: int = 24, nxy: int
 
     Time is counted in units of the decay time of the slowest mode, tau = Lz^2 / (4 pi^2 nu): ``relax_times`` tau
     to reach the steady state (the start-up transient decays as exp(-t/tau)), then ``sample_times`` tau of profiles.
+    The amplitude is fitted to every profile (one every 10 steps, at least 20) and eta = rho g / (2 A) from its
+    block average (Backer, Pagonabarraga & Frenkel 2005).
+
+    Parameters
+    ----------
+    kind : str, optional
+        Fluid model; default ``morris``.
+    spacing_um : float, optional
+        Particle spacing, um; default 1 um.
+    nz : int, optional
+        Spacings along z; default 24.
+    nxy : int, optional
+        Spacings along x and y; default 6.
+    peak_velocity_um_per_us : float or None, optional
+        Peak velocity, um/us; default None: 0.05 um/us.
+    relax_times : float, optional
+        Equilibration length in units of tau; default 6.
+    sample_times : float, optional
+        Sampling length in units of tau; default 4.
+    profile_bins : int or None, optional
+        Bins of the velocity profile along z; default None: ``nz``.
+    dt_us : float or None, optional
+        Timestep, us; default None: the fluid's guarded timestep.
+    np_ranks : int, optional
+        MPI ranks; default 1.
+    workdir : str or pathlib.Path or None, optional
+        Folder of the run (kept); default None: a temporary folder, removed afterwards.
+    timeout_s : float, optional
+        Wall-time limit of the LAMMPS run, s; default 3600 s.
+
+    Returns
+    -------
+    PoiseuilleResult
+        Measured viscosity and its block-averaged error (pg/(um us) = mPa s), the input viscosity, the peak
+        velocity, acceleration, particle count, step count and wall time.
+
+    Raises
+    ------
+    ParameterError
+        A parameter is refused by :func:`setup`.
+    SimulationFailed
+        LAMMPS failed.
+    subprocess.TimeoutExpired
+        The run exceeded ``timeout_s``.
     """
     fluid, g = setup(kind, spacing_um=spacing_um, nz=nz, nxy=nxy, peak_velocity_um_per_us=peak_velocity_um_per_us,
                      dt_us=dt_us)

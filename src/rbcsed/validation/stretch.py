@@ -71,7 +71,49 @@ def write_cell_input(workdir, mesh: CellMesh, coeffs: MembraneCoefficients, *, b
                      **template_params) -> Path:
     """Write ``cell.data`` and ``in.cell`` for one cell (mesh vertices or ``positions``) into ``workdir``.
 
-    ``body`` holds the run lines (fixes, ``run``/``minimize``); returns the input path."""
+    ``body`` holds the run lines (fixes, ``run``/``minimize``); returns the input path. The per-triangle rest areas
+    go to ``local_areas.txt`` beside them; the box is the cube [-box_half_um, box_half_um]^3, periodic.
+
+    Parameters
+    ----------
+    workdir : str or pathlib.Path
+        Folder of the run (created if missing).
+    mesh : CellMesh
+        The cell's mesh (topology, and positions unless ``positions`` is given).
+    coeffs : MembraneCoefficients
+        Membrane coefficients of the cell (bonds, angles, dihedrals, local areas).
+    body : str
+        LAMMPS commands of the run, inserted into the template.
+    positions : array_like or None, optional
+        Vertex positions, shape (Nv, 3), um; default None: ``mesh.vertices_um``.
+    vertex_mass_pg : float, optional
+        Mass of a vertex, pg; default :data:`DEFAULT_VERTEX_MASS_PG` (0.2 pg).
+    dt_us : float, optional
+        Timestep, us; default 0.01 us.
+    box_half_um : float, optional
+        Half edge of the cubic box, um; default 12 um.
+    maxdrift : float, optional
+        ``maxdrift`` of the membrane's ``fix rbc/areavolume``: the largest relative deviation of a cell's area or
+        volume from its target before the run stops as blown up; default 0.2.
+    thermo_every : int, optional
+        Steps between thermo lines; default 100.
+    template : str, optional
+        Template in ``lammps_inputs/``; default ``cell.lmp.j2``.
+    **template_params
+        Further template variables.
+
+    Returns
+    -------
+    pathlib.Path
+        The input file ``workdir/in.cell``.
+
+    Raises
+    ------
+    jinja2.TemplateNotFound
+        No template ``template`` in ``lammps_inputs/``.
+    jinja2.UndefinedError
+        The template uses a variable that is not given.
+    """
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     x = mesh.vertices_um if positions is None else np.asarray(positions, float)
@@ -94,16 +136,49 @@ def write_cell_input(workdir, mesh: CellMesh, coeffs: MembraneCoefficients, *, b
 
 # ----------------------------------------------------------------------------------------------- the stretching test
 def end_patches(x: np.ndarray, fraction: float = PATCH_FRACTION) -> tuple[np.ndarray, np.ndarray]:
-    """0-based indices of the ceil(fraction Nv) vertices of smallest and of largest x (Fedosov 2010)."""
+    """0-based indices of the ceil(fraction Nv) vertices of smallest and of largest x (Fedosov 2010).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (Nv, 3), um.
+    fraction : float, optional
+        Fedosov's eps, the fraction of vertices in each patch; default :data:`PATCH_FRACTION` (0.02). At least one
+        vertex per patch.
+
+    Returns
+    -------
+    left, right : numpy.ndarray
+        Indices of the patch at smallest x and of the patch at largest x.
+    """
     n = max(1, int(math.ceil(fraction * len(x))))
     order = np.argsort(x[:, 0], kind="stable")
     return order[:n], order[-n:]
 
 
 def contact_patches(x: np.ndarray, contact_diameter_um: float) -> tuple[np.ndarray, np.ndarray]:
-    """0-based indices of the vertices within d_c/2 of the rim points (min x, 0, 0) and (max x, 0, 0) (centred
-    cell, disc in the x-y plane): the contact discs of two beads of contact diameter d_c (Dao et al. 2003, Mills
-    et al. 2004: d_c = 2 um)."""
+    """0-based indices of the vertices within d_c/2 of the rim points (min x, 0, 0) and (max x, 0, 0).
+
+    Centred cell, disc in the x-y plane: the contact discs of two beads of contact diameter d_c (Dao et al. 2003,
+    Mills et al. 2004: d_c = 2 um). A contact disc smaller than the mesh spacing holds the nearest vertex.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (Nv, 3), um.
+    contact_diameter_um : float
+        Contact diameter d_c, um, in (0, 4].
+
+    Returns
+    -------
+    left, right : numpy.ndarray
+        Indices of the contact disc at smallest x and of the one at largest x.
+
+    Raises
+    ------
+    ParameterError
+        ``contact_diameter_um`` is not in (0, 4] um.
+    """
     d = check_range("contact_diameter_um", contact_diameter_um, 0.0, 4.0, low_inclusive=False, unit="um")
     xc = x - x.mean(axis=0)
     ends = []
@@ -117,11 +192,32 @@ def contact_patches(x: np.ndarray, contact_diameter_um: float) -> tuple[np.ndarr
 
 
 def oblate_reference_um(mesh: CellMesh, reduced_volume: float) -> np.ndarray:
-    """Vertices of an oblate spheroid (semi-axes a, a, q a, axis z) with the same connectivity, the same area as
-    ``mesh`` and reduced volume v = V / (4 pi R_A^3 / 3), R_A = sqrt(A / (4 pi)): vertex i sits at the spheroid
-    point of its unit-sphere parameter p_i (``mesh.sphere_points``), (a p_x, a p_y, q a p_z). q is found by
-    bisection on the polyhedral v(q) (increasing in q, v(1) = sphere). A stress-free reference for the springs
-    (Lim, Wortis, Mukhopadhyay 2008, Soft Matter 4:83; Amoudruz et al. 2023, arXiv:2303.03404)."""
+    """Vertices of an oblate spheroid with the connectivity and area of ``mesh`` and a given reduced volume.
+
+    Semi-axes a, a, q a (axis z), the same area as ``mesh`` and reduced volume v = V / (4 pi R_A^3 / 3),
+    R_A = sqrt(A / (4 pi)): vertex i sits at the spheroid point of its unit-sphere parameter p_i
+    (``mesh.sphere_points``), (a p_x, a p_y, q a p_z). q is found by bisection on the polyhedral v(q) (increasing in
+    q, v(1) = sphere). A stress-free reference for the springs (Lim, Wortis, Mukhopadhyay 2008, Soft Matter 4:83;
+    Amoudruz et al. 2023, arXiv:2303.03404).
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        A mesh from :func:`rbcsed.components.mesh.biconcave_mesh` (with ``sphere_points``).
+    reduced_volume : float
+        Target reduced volume v, between v(q = 0.05) and 1 (the sphere).
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertex positions of the spheroid, shape (Nv, 3), um.
+
+    Raises
+    ------
+    ParameterError
+        ``mesh`` has no ``sphere_points``, or ``reduced_volume`` is outside [v(0.05), v(1)] (as
+        ``stress_free_reduced_volume``).
+    """
     if mesh.sphere_points is None:
         raise ParameterError("mesh", "without sphere_points", "an oblate reference needs biconcave_mesh() output")
     p, tri = mesh.sphere_points, mesh.triangles
@@ -146,9 +242,32 @@ def oblate_reference_um(mesh: CellMesh, reduced_volume: float) -> np.ndarray:
 
 def stretch_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None,
                          stress_free_reduced_volume: float | None = None) -> MembraneCoefficients:
-    """Membrane coefficients of the stretched cell: those of ``mesh`` (stress-free biconcave springs), or with
-    ``stress_free_reduced_volume`` the spring rest lengths l0_i (with lmax_i = l0_i / x0 and kp_i) and triangle rest
-    areas Aj0 of :func:`oblate_reference_um`; bending, the global area A0 and the volume V0 stay those of ``mesh``."""
+    """Membrane coefficients of the stretched cell.
+
+    Those of ``mesh`` (stress-free biconcave springs), or with ``stress_free_reduced_volume`` the spring rest lengths
+    l0_i (with lmax_i = l0_i / x0 and kp_i) and triangle rest areas Aj0 of :func:`oblate_reference_um`; bending, the
+    global area A0 and the volume V0 stay those of ``mesh``.
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The cell's mesh.
+    moduli : MembraneModuli or None, optional
+        Membrane moduli; default None: ``MembraneModuli()``.
+    stress_free_reduced_volume : float or None, optional
+        Reduced volume of the oblate stress-free reference; default None: the biconcave mesh itself.
+
+    Returns
+    -------
+    MembraneCoefficients
+        The coefficients.
+
+    Raises
+    ------
+    ParameterError
+        ``stress_free_reduced_volume`` is given with ``moduli.stress_free`` false, or is out of range
+        (:func:`oblate_reference_um`).
+    """
     moduli = moduli or MembraneModuli()
     coeffs = membrane_coefficients(mesh, moduli)
     if stress_free_reduced_volume is None:
@@ -165,15 +284,40 @@ def stretch_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None,
 
 
 def projected_extents_um(x: np.ndarray) -> tuple[float, float, float]:
-    """Extents of the cell along x (force), y and z (disc axis): what a top view of the disc shows (Mills et al.
-    2004 measured D_A and D_T on such images) is (x extent, y extent); z extent is the thickness."""
+    """Extents of the cell along x (force), y and z (disc axis).
+
+    What a top view of the disc shows (Mills et al. 2004 measured D_A and D_T on such images) is (x extent,
+    y extent); z extent is the thickness.
+
+    Parameters
+    ----------
+    x : array_like
+        Vertex positions, shape (Nv, 3), um.
+
+    Returns
+    -------
+    tuple of (float, float, float)
+        Extents along x, y and z, um.
+    """
     e = np.ptp(np.asarray(x, float), axis=0)
     return float(e[0]), float(e[1]), float(e[2])
 
 
 def diameters_um(x: np.ndarray) -> tuple[float, float]:
-    """(D_axial, D_transverse): extent along x, and twice the largest distance from the x axis through the
-    centre of mass (Fedosov 2010)."""
+    """(D_axial, D_transverse): the cell's diameters along and across the force (Fedosov 2010).
+
+    Extent along x, and twice the largest distance from the x axis through the centre of mass.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (Nv, 3), um.
+
+    Returns
+    -------
+    tuple of (float, float)
+        D_A and D_T, um.
+    """
     c = x.mean(axis=0)
     d_axial = float(x[:, 0].max() - x[:, 0].min())
     d_trans = float(2.0 * np.sqrt((x[:, 1] - c[1]) ** 2 + (x[:, 2] - c[2]) ** 2).max())
@@ -233,9 +377,28 @@ write_dump all custom final.dump id x y z modify sort id format float %.12g
 
 
 def minimization_stats(log_text: str) -> dict:
-    """The "Minimization stats" blocks of a LAMMPS log: ``stop`` (stopping criterion of the last one),
-    ``iterations`` and ``force_evaluations`` (summed over all), and the last one's final force two-norm and largest
-    component, converted to pN (``force_norm_pN``, ``force_max_pN``)."""
+    """The "Minimization stats" blocks of a LAMMPS log.
+
+    ``stop`` (stopping criterion of the last one), ``iterations`` and ``force_evaluations`` (summed over all), and
+    the last one's final force two-norm and largest component, converted to pN (``force_norm_pN``,
+    ``force_max_pN``).
+
+    Parameters
+    ----------
+    log_text : str
+        Text of the LAMMPS log.
+
+    Returns
+    -------
+    dict
+        ``stop`` (str), ``iterations`` (int), ``force_evaluations`` (int), ``force_norm_pN``, ``force_max_pN``
+        (float, pN).
+
+    Raises
+    ------
+    SimulationFailed
+        Cause ``no_minimization``: the log has no "Minimization stats" block, or an incomplete one.
+    """
     blocks = log_text.split("Minimization stats:")[1:]
     if not blocks:
         raise SimulationFailed("no_minimization", "the LAMMPS log has no 'Minimization stats' block")
@@ -255,7 +418,25 @@ def minimization_stats(log_text: str) -> dict:
 
 
 def read_dump_positions(path: Path, n: int) -> np.ndarray:
-    """Positions of a ``dump custom id x y z`` snapshot sorted by id."""
+    """Positions of a ``dump custom id x y z`` snapshot sorted by id.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The dump file (one snapshot).
+    n : int
+        Number of atoms.
+
+    Returns
+    -------
+    numpy.ndarray
+        Positions, shape (n, 3), in the dump's length unit (um).
+
+    Raises
+    ------
+    ValueError
+        The file has no ``ITEM: ATOMS id x y z`` line.
+    """
     lines = Path(path).read_text().splitlines()
     i = lines.index("ITEM: ATOMS id x y z")
     data = np.loadtxt(lines[i + 1 : i + 1 + n])
@@ -277,12 +458,61 @@ def stretch_curve(forces_pN, *, nv: int = 500, moduli: MembraneModuli | None = N
     criterion, the iterations and the residual norm (:attr:`StretchPoint.converged`); with ``require_converged``
     a point left above the tolerance raises :class:`rbcsed.core.errors.SimulationFailed` (cause ``not_converged``).
     Conjugate gradients alone with 2e4 iterations, used before, stopped on the iteration limit at Nv = 2000 with
-    D_T 4.9 % off at 50 pN (docs/membrane.md). ``patch_fraction``
-    is Fedosov's eps; ``rigid_patches`` makes each patch move as one body (``fix aveforce``), like a bead (not
-    Fedosov's protocol): at a given force D_T is unchanged and D_A 8-10 % shorter, so at a given D_A the cell is
-    7-9 % narrower (docs/membrane.md, "What is established about the D_T gap"). ``contact_diameter_um`` replaces the
-    eps patches by bead contact discs (:func:`contact_patches`); ``stress_free_reduced_volume`` takes the springs'
-    rest state from an oblate spheroid (:func:`stretch_coefficients`)."""
+    D_T 4.9 % off at 50 pN (docs/membrane.md). ``patch_fraction`` is Fedosov's eps; ``rigid_patches`` makes each
+    patch move as one body (``fix aveforce``), like a bead (not Fedosov's protocol): at a given force D_T is
+    unchanged and D_A 8-10 % shorter, so at a given D_A the cell is 7-9 % narrower (docs/membrane.md, "What is
+    established about the D_T gap"). ``contact_diameter_um`` replaces the eps patches by bead contact discs
+    (:func:`contact_patches`); ``stress_free_reduced_volume`` takes the springs' rest state from an oblate spheroid
+    (:func:`stretch_coefficients`).
+
+    Parameters
+    ----------
+    forces_pN : iterable of float
+        Total stretching forces F, pN, each in [0, 400] (:data:`FORCE_MAX_PN`); at least one.
+    nv : int, optional
+        Vertices of the biconcave mesh built when ``mesh`` is None; default 500.
+    moduli : MembraneModuli or None, optional
+        Membrane moduli; default None: ``MembraneModuli()``.
+    mesh : CellMesh or None, optional
+        The cell's mesh; default None: ``biconcave_mesh(nv)``.
+    workdir : str or pathlib.Path or None, optional
+        Folder of the runs (one sub-folder ``F<force>pN`` per force); default None: a new temporary folder.
+    np_ranks : int, optional
+        MPI ranks of each LAMMPS run; default 1.
+    minimize_iters : int, optional
+        Iteration limit of each minimisation stage (integer >= 1); default 20000.
+    timeout_s : float, optional
+        Wall-time limit of each LAMMPS run, s; default 1800 s.
+    patch_fraction : float, optional
+        Fedosov's eps, in (0, 0.25]; default :data:`PATCH_FRACTION` (0.02).
+    rigid_patches : bool, optional
+        Move each patch as one body; default False.
+    contact_diameter_um : float or None, optional
+        Bead contact diameter, um; default None: the eps patches.
+    stress_free_reduced_volume : float or None, optional
+        Reduced volume of the oblate stress-free reference; default None: the biconcave mesh.
+    force_tol_pN : float, optional
+        Residual force two-norm of convergence, pN, in (0, 1]; default :data:`MIN_FORCE_TOL_PN` (1e-4 pN).
+    require_converged : bool, optional
+        Raise for a point left above ``force_tol_pN``; default True.
+
+    Returns
+    -------
+    dict
+        ``nv`` (vertex count), ``points`` (list of :class:`StretchPoint`, one per force), ``wall_s`` (wall time, s)
+        and ``workdir`` (str).
+
+    Raises
+    ------
+    ParameterError
+        A force, ``patch_fraction``, ``force_tol_pN``, ``minimize_iters``, ``contact_diameter_um`` or the stress-free
+        reference is out of range, or no force is given.
+    SimulationFailed
+        LAMMPS failed, its log has no minimisation statistics, or (with ``require_converged``) a minimisation did
+        not converge (cause ``not_converged``).
+    subprocess.TimeoutExpired
+        A LAMMPS run exceeded ``timeout_s``.
+    """
     forces = [check_range("force_pN", f, 0.0, FORCE_MAX_PN, unit="pN") for f in forces_pN]
     if not forces:
         raise ParameterError("forces", forces_pN, "give at least one force")
@@ -329,8 +559,21 @@ def mills_2004() -> dict:
 
 
 def mills_interpolated(force_pN: float) -> tuple[float, float]:
-    """Mills (axial, transverse) diameters at ``force_pN``: linear interpolation, linear extrapolation of the last
-    segment above 193.1 pN."""
+    """Mills (axial, transverse) diameters at ``force_pN``.
+
+    Linear interpolation of the Mills et al. 2004 mean curves, linear extrapolation of the last segment above
+    193.1 pN.
+
+    Parameters
+    ----------
+    force_pN : float
+        Total stretching force, pN.
+
+    Returns
+    -------
+    tuple of (float, float)
+        D_A and D_T of Mills et al. 2004, um.
+    """
     m = mills_2004()
     f, da, dt = m["force_pN"], m["d_axial_um"], m["d_transverse_um"]
 
@@ -343,7 +586,18 @@ def mills_interpolated(force_pN: float) -> tuple[float, float]:
 
 
 def relative_errors(points) -> list[dict]:
-    """Relative deviation of each simulated diameter from Mills 2004 at the same force."""
+    """Relative deviation of each simulated diameter from Mills 2004 at the same force.
+
+    Parameters
+    ----------
+    points : iterable of StretchPoint
+        Simulated points (:func:`stretch_curve`).
+
+    Returns
+    -------
+    list of dict
+        ``force_pN``, ``err_axial`` and ``err_transverse`` (D_sim / D_Mills - 1) per point.
+    """
     out = []
     for p in points:
         ma, mt = mills_interpolated(p.force_pN)
@@ -353,13 +607,43 @@ def relative_errors(points) -> list[dict]:
 
 
 def stretch_guard_dt(mesh: CellMesh, moduli: MembraneModuli, vertex_mass_pg: float = DEFAULT_VERTEX_MASS_PG):
-    """Membrane timestep guard (us) of a single cell with these moduli (see rbcsed.components.membrane)."""
+    """Membrane timestep guard (us) of a single cell with these moduli (see rbcsed.components.membrane).
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The cell's mesh.
+    moduli : MembraneModuli
+        Membrane moduli.
+    vertex_mass_pg : float, optional
+        Mass of a vertex, pg; default :data:`DEFAULT_VERTEX_MASS_PG` (0.2 pg).
+
+    Returns
+    -------
+    float
+        Largest stable velocity-Verlet timestep, us (:func:`rbcsed.components.membrane.membrane_timestep_guard_us`).
+    """
     return membrane_timestep_guard_us(mesh, membrane_coefficients(mesh, moduli), vertex_mass_pg)
 
 
 def shape_rmsd_um(x: np.ndarray, ref: np.ndarray) -> float:
-    """RMS distance (um) between ``x`` and ``ref`` after removing translation and rotation (Kabsch 1976,
-    Acta Cryst. A32:922): the change of shape of a cell."""
+    """RMS distance (um) between ``x`` and ``ref`` after removing translation and rotation.
+
+    The change of shape of a cell. The optimal rotation is Kabsch's (Kabsch 1976, Acta Cryst. A32:922), without
+    reflection.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions, shape (Nv, 3), um.
+    ref : numpy.ndarray
+        Reference positions of the same vertices, shape (Nv, 3), um.
+
+    Returns
+    -------
+    float
+        RMSD, um.
+    """
     a = x - x.mean(axis=0)
     b = ref - ref.mean(axis=0)
     u, _, vt = np.linalg.svd(a.T @ b)

@@ -59,7 +59,40 @@ def error_vs_time_from_series(name, values, *, sample_dt_us, wall_s, equilibrati
 
     ``values``: per-sample k (``kind="mean"``) or the 0/1 percolation indicator per frame (``kind="fraction"``);
     ``sample_dt_us`` simulated time between samples; ``wall_s`` wall time of the whole run, of which
-    ``equilibration_wall_s`` went to the part before the production series."""
+    ``equilibration_wall_s`` went to the part before the production series. A mean is estimated by block averaging
+    (Flyvbjerg & Petersen 1989), a fraction p with the binomial error sqrt(p (1 - p) / n_ind), n_ind = n / (2 tau_int),
+    and the Wilson 95 % half-width; prefixes too short for that (fewer than 16 samples for a mean, 2 for a fraction)
+    give no row.
+
+    Parameters
+    ----------
+    name : str
+        The observable's name (column ``observable``).
+    values : array_like
+        The production series, one value per sample.
+    sample_dt_us : float
+        Simulated time between samples, us (> 0).
+    wall_s : float
+        Wall time of the whole run, s (>= 0).
+    equilibration_wall_s : float, optional
+        Wall time before the production series, s, in [0, ``wall_s``]; default 0.
+    fractions : iterable of float, optional
+        Prefix fractions, each in (0, 1]; default :data:`DEFAULT_FRACTIONS` (1/8, 1/4, 1/2, 1).
+    kind : str, optional
+        ``mean`` or ``fraction``; default ``mean``.
+
+    Returns
+    -------
+    list of dict
+        One row per prefix with the keys of :data:`COLUMNS` (sim_time_us in us, wall_s in s; ci_half_width 1.96
+        stderr for a mean, the Wilson half-width for a fraction).
+
+    Raises
+    ------
+    ParameterError
+        ``kind`` is unknown, ``sample_dt_us``, ``wall_s`` or ``equilibration_wall_s`` is out of range, or a fraction
+        is not in (0, 1].
+    """
     if kind not in ("mean", "fraction"):
         raise ParameterError("kind", kind, "must be 'mean' or 'fraction'")
     check_range("sample_dt_us", sample_dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -69,8 +102,28 @@ def error_vs_time_from_series(name, values, *, sample_dt_us, wall_s, equilibrati
 
 
 def error_vs_time_from_runs(name, runs):
-    """Rows from independent runs: each a dict with sim_time_us, wall_s, estimate, stderr (e.g. k_um2/k_err_um2
-    of :class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`, mapped by the caller)."""
+    """Rows from independent runs, sorted by simulated time.
+
+    Each run is a dict with sim_time_us, wall_s, estimate, stderr (e.g. k_um2/k_err_um2 of
+    :class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`, mapped by the caller), optionally n_samples.
+
+    Parameters
+    ----------
+    name : str
+        The observable's name.
+    runs : iterable of dict
+        One mapping per run (keys above; sim_time_us in us, wall_s in s).
+
+    Returns
+    -------
+    list of dict
+        Rows with the keys of :data:`COLUMNS` (fraction NaN, ci_half_width 1.96 stderr, n_samples 0 if not given).
+
+    Raises
+    ------
+    KeyError
+        A run lacks sim_time_us, wall_s, estimate or stderr.
+    """
     rows = []
     for r in runs:
         rows.append({"observable": name, "fraction": float("nan"), "sim_time_us": float(r["sim_time_us"]),
@@ -80,7 +133,23 @@ def error_vs_time_from_runs(name, runs):
 
 
 def scaling_exponent(rows, x="sim_time_us", y="stderr") -> float:
-    """Slope of log(error) against log(time) by least squares (-1/2 for independent samples)."""
+    """Slope of log(error) against log(time) by least squares (-1/2 for independent samples).
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows of :func:`error_vs_time_from_series` or :func:`error_vs_time_from_runs`; rows with a non-positive time
+        or error are left out.
+    x : str, optional
+        Key of the time; default ``sim_time_us``.
+    y : str, optional
+        Key of the error; default ``stderr``.
+
+    Returns
+    -------
+    float
+        The exponent; NaN with fewer than 2 usable rows.
+    """
     pts = [(r[x], r[y]) for r in rows if r[x] > 0 and r[y] > 0]
     if len(pts) < 2:
         return float("nan")
@@ -89,14 +158,38 @@ def scaling_exponent(rows, x="sim_time_us", y="stderr") -> float:
 
 
 def as_table(rows):
+    """The rows as a table.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows of :func:`error_vs_time_from_series` or :func:`error_vs_time_from_runs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS`, in that order.
+    """
     import pandas as pd
 
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
 def plot_error_vs_time(rows, path, title="Statistical error against run time") -> None:
-    """Error of each observable against wall time (bottom axis) with a t^-1/2 guide through its longest point;
-    one panel per observable (relative error stderr/estimate when the estimate is non-zero)."""
+    """Error of each observable against wall time (bottom axis) with a t^-1/2 guide through its longest point.
+
+    One panel per observable, log-log; the error is the absolute standard error (``ci_half_width`` / 1.96 where
+    ``stderr`` is 0, e.g. p = 0 or 1), and each panel's title gives the simulated time range.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows with the keys of :data:`COLUMNS`.
+    path : str or pathlib.Path
+        Image file to write (format from the suffix, 120 dpi).
+    title : str, optional
+        Figure title; default "Statistical error against run time".
+    """
     import matplotlib
 
     matplotlib.use("Agg")

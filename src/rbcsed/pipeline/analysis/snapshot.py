@@ -1,5 +1,5 @@
-"""A rendered picture of one frame of a scene: the cells as shaded triangulated surfaces coloured by cluster, inside
-the outline of the periodic box (the analogue of Darras et al. 2022, Fig. 1b/1c/1f; issue 17, item 7).
+"""A rendered picture of one frame of a scene: the cells as shaded triangulated surfaces coloured by cluster,
+inside the outline of the periodic box (the analogue of Darras et al. 2022, Fig. 1b/1c/1f).
 
 Rendering is matplotlib's mplot3d (``Poly3DCollection``, Agg backend: headless, no OpenGL), with the shading
 computed here: each triangle gets the Lambert term of a fixed light, two-sided (the light direction is taken on
@@ -17,8 +17,8 @@ closed triangulated surface are the 3-cycles of its edge graph. A genus-0 cell o
 (Euler); a mesh with a non-face 3-cycle (a vertex of degree 3 makes none; icosphere-like meshes have none) would get
 an extra, hidden triangle, which does not change the picture.
 
-Cells are drawn whole (made whole as in :mod:`rbcsed.pipeline.analysis.percolation`) and put at the periodic image whose
-centroid lies in the box, so cells crossing a face of the box stick out of the outline.
+Cells are drawn whole (made whole as in :mod:`rbcsed.pipeline.analysis.percolation`) and put at the periodic image
+whose centroid lies in the box, so cells crossing a face of the box stick out of the outline.
 """
 
 from __future__ import annotations
@@ -39,8 +39,28 @@ SINGLE_COLOUR = (0.72, 0.72, 0.72)
 
 
 def triangles_from_bonds(bonds, n_atoms: int) -> np.ndarray:
-    """The 3-cycles (i < j < k) of the undirected graph with edges ``bonds`` (m, 2): the faces of closed
-    triangulated surfaces given by their edges (module docstring). Returns (t, 3) int64."""
+    """The 3-cycles (i < j < k) of the undirected graph with edges ``bonds`` (m, 2).
+
+    The faces of closed triangulated surfaces given by their edges (module docstring). Returns (t, 3) int64.
+    Self-loops and repeated edges are ignored.
+
+    Parameters
+    ----------
+    bonds : array_like of int
+        Edges as 0-based atom index pairs, shape (m, 2).
+    n_atoms : int
+        Number of atoms (every index must be below it).
+
+    Returns
+    -------
+    numpy.ndarray
+        The triangles, shape (t, 3), int64, each row sorted (i < j < k); (0, 3) without edges.
+
+    Raises
+    ------
+    ParameterError
+        A bond names an atom index >= ``n_atoms``.
+    """
     e = np.sort(np.asarray(bonds, dtype=np.int64).reshape(-1, 2), axis=1)
     e = np.unique(e[e[:, 0] != e[:, 1]], axis=0)
     if e.size == 0:
@@ -78,7 +98,18 @@ def _cluster_colours(rank: np.ndarray, sizes_by_rank: np.ndarray) -> np.ndarray:
 
 
 def box_edges(L) -> list[np.ndarray]:
-    """The 12 edges of the box [0, Lx] x [0, Ly] x [0, Lz] as (2, 3) arrays."""
+    """The 12 edges of the box [0, Lx] x [0, Ly] x [0, Lz] as (2, 3) arrays.
+
+    Parameters
+    ----------
+    L : array_like of float
+        Edge lengths (Lx, Ly, Lz), um.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        12 arrays of shape (2, 3): the two end points of each edge.
+    """
     L = np.asarray(L, dtype=float)
     corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float)
     edges = []
@@ -92,10 +123,52 @@ def box_edges(L) -> list[np.ndarray]:
 def render_frame(points, cell_ids, triangles, box, out_png, *, cutoff_um: float, title: str = "",
                  elevation_deg: float = 22.0, azimuth_deg: float = -58.0, size_in: float = 6.0,
                  dpi: int = 110, edge_width: float = 0.15) -> dict:
-    """Draw one frame as a PNG (module docstring): ``points`` (N, 3) vertex positions, ``cell_ids`` (N,) cell of
-    each vertex, ``triangles`` (t, 3) vertex indices (all three of one cell), ``box`` the orthorhombic box,
-    ``cutoff_um`` the contact distance of the clusters. Returns what was drawn (cells, triangles, clusters, the
-    largest cluster's size) and the wall time ``render_s``."""
+    """Draw one frame as a PNG (module docstring).
+
+    ``points`` (N, 3) vertex positions, ``cell_ids`` (N,) cell of each vertex, ``triangles`` (t, 3) vertex indices
+    (all three of one cell), ``box`` the orthorhombic box, ``cutoff_um`` the contact distance of the clusters.
+    Returns what was drawn (cells, triangles, clusters, the largest cluster's size) and the wall time ``render_s``.
+    The clusters come from :func:`rbcsed.pipeline.analysis.percolation.wrapping`; the PNG is written atomically.
+
+    Parameters
+    ----------
+    points : array_like
+        Vertex positions, shape (N, 3), um (wrapped or not).
+    cell_ids : array_like
+        Cell label of each vertex, shape (N,).
+    triangles : array_like of int
+        Vertex indices of the triangles, shape (t, 3).
+    box : array_like
+        Orthorhombic box: (Lx, Ly, Lz) or MDAnalysis dimensions with 90 degree angles, um.
+    out_png : str or pathlib.Path
+        Image file to write (parent folders created).
+    cutoff_um : float
+        Contact distance of the clusters, um.
+    title : str, optional
+        First line of the picture's title (above the caption); default none.
+    elevation_deg : float, optional
+        Camera elevation, degrees; default 22.
+    azimuth_deg : float, optional
+        Camera azimuth, degrees; default -58.
+    size_in : float, optional
+        Figure edge, inches; default 6.
+    dpi : int, optional
+        Resolution, dots per inch; default 110.
+    edge_width : float, optional
+        Line width of the triangle edges, points; default 0.15.
+
+    Returns
+    -------
+    dict
+        ``out`` (path), ``n_cells``, ``n_triangles``, ``n_clusters``, ``largest_cluster_cells``, ``percolating``
+        (in x and y), ``mean_contacts`` (contacting cells per cell) and ``render_s`` (wall time, s).
+
+    Raises
+    ------
+    ParameterError
+        No triangles, a triangle index out of range, a triangle joining two cells, or points, cell labels, box or
+        cutoff refused by :func:`rbcsed.pipeline.analysis.percolation.wrapping`.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,8 +239,41 @@ def render_frame(points, cell_ids, triangles, box, out_png, *, cutoff_um: float,
 
 def render_snapshot(topology, trajectory, out_png, *, frame: int = -1, cutoff_um: float,
                     atom_style: str | None = None, title: str = "", **kwargs) -> dict:
-    """Render frame ``frame`` (default the last) of a scene's membrane trajectory (:func:`render_frame`); the
-    triangles come from the topology's bonds (:func:`triangles_from_bonds`)."""
+    """Render frame ``frame`` (default the last) of a scene's membrane trajectory (:func:`render_frame`).
+
+    The triangles come from the topology's bonds (:func:`triangles_from_bonds`); the cell of each vertex is its
+    residue ID (the molecule ID of the DATA file).
+
+    Parameters
+    ----------
+    topology : str or pathlib.Path
+        The scene's membrane topology (LAMMPS DATA file with bonds).
+    trajectory : str or pathlib.Path or None
+        The membrane trajectory (DCD), or None: the topology's coordinates.
+    out_png : str or pathlib.Path
+        Image file to write.
+    frame : int, optional
+        Frame index, negative from the end; default -1 (the last).
+    cutoff_um : float
+        Contact distance of the clusters, um.
+    atom_style : str or None, optional
+        Atoms-section columns of the DATA file; default None: ``DEFAULT_ATOM_STYLE``.
+    title : str, optional
+        First line of the title; default none.
+    **kwargs
+        Further options of :func:`render_frame` (view, size, dpi, edge width).
+
+    Returns
+    -------
+    dict
+        The record of :func:`render_frame` with ``frame`` (the frame index drawn).
+
+    Raises
+    ------
+    ParameterError
+        A file is missing, ``frame`` is out of range, the topology has no bonds, the frame has no box, or
+        :func:`render_frame` refuses the frame.
+    """
     from rbcsed.pipeline.analysis.universe import DEFAULT_ATOM_STYLE, open_scene
 
     u = open_scene(topology, trajectory, atom_style=atom_style or DEFAULT_ATOM_STYLE)

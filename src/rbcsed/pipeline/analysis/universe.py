@@ -1,11 +1,11 @@
 """Opening a scene's membrane trajectory as an MDAnalysis Universe (and writing small ones for tests).
 
-A scene (issue 5) writes a membrane-only LAMMPS DATA file (the topology: one atom per membrane vertex, molecule ID =
-cell ID) and a DCD trajectory of the same atoms. MDAnalysis reads the DATA file with an explicit ``atom_style``
-(the column order of its Atoms section); the LAMMPS reader stores the molecule ID as the residue ID, so
-``atoms.resids`` is the cell of each vertex. Lengths stay in the scene's units (um for ``units micro``): MDAnalysis
-calls them Angstrom but never converts them. DCD time stamps are meaningless in micro units (LAMMPS_NOTES); times
-come from the run's own records.
+A scene (:mod:`rbcsed.pipeline.scene`) writes a membrane-only LAMMPS DATA file (the topology: one atom per membrane
+vertex, molecule ID = cell ID) and a DCD trajectory of the same atoms. MDAnalysis reads the DATA file with an
+explicit ``atom_style`` (the column order of its Atoms section); the LAMMPS reader stores the molecule ID as the
+residue ID, so ``atoms.resids`` is the cell of each vertex. Lengths stay in the scene's units (um for
+``units micro``): MDAnalysis calls them Angstrom but never converts them. DCD time stamps are meaningless in micro
+units (LAMMPS_NOTES); times come from the run's own records.
 """
 
 from __future__ import annotations
@@ -21,9 +21,33 @@ DEFAULT_ATOM_STYLE = "id resid type x y z"
 
 
 def open_scene(topology, trajectory=None, atom_style: str = DEFAULT_ATOM_STYLE, **kwargs):
-    """``MDAnalysis.Universe`` of a scene: ``topology`` a LAMMPS DATA file (``.data``/``.lmp``/``.dat``: read with
-    ``format="DATA"`` and ``atom_style``) or any topology MDAnalysis knows; ``trajectory`` a DCD (or None: the
-    topology's coordinates as a single frame)."""
+    """``MDAnalysis.Universe`` of a scene.
+
+    ``topology`` a LAMMPS DATA file (``.data``/``.lmp``/``.dat``: read with ``format="DATA"`` and ``atom_style``) or
+    any topology MDAnalysis knows; ``trajectory`` a DCD (or None: the topology's coordinates as a single frame).
+    The suffix ``.lammps`` is read as DATA too.
+
+    Parameters
+    ----------
+    topology : str or pathlib.Path
+        The topology file.
+    trajectory : str or pathlib.Path or None, optional
+        The trajectory file; default None.
+    atom_style : str, optional
+        Atoms-section columns of a DATA file; default :data:`DEFAULT_ATOM_STYLE` (``id resid type x y z``).
+    **kwargs
+        Further arguments of ``MDAnalysis.Universe`` (they win over ``topology_format`` and ``atom_style``).
+
+    Returns
+    -------
+    MDAnalysis.Universe
+        The scene; lengths in the scene's units (um), ``atoms.resids`` the cell of each vertex.
+
+    Raises
+    ------
+    ParameterError
+        ``topology`` or ``trajectory`` is not an existing file.
+    """
     import MDAnalysis as mda
 
     topology = Path(topology)
@@ -39,10 +63,28 @@ def open_scene(topology, trajectory=None, atom_style: str = DEFAULT_ATOM_STYLE, 
 
 
 def write_scene(data_path, dcd_path, frames, cell_ids, box, bonds=None) -> None:
-    """Write a membrane-only scene with MDAnalysis's writers: a LAMMPS DATA file (Atoms ``id mol type x y z``,
-    molecule = cell) with the first frame, and a DCD of all ``frames`` (array (n_frames, N, 3)). ``box`` is (3,)
-    edge lengths, or (n_frames, 3) for a box per frame; ``bonds`` (m, 2) 0-based atom index pairs (the mesh edges,
-    as a scene's topology has them) or None. Used to build constructed test scenes."""
+    """Write a membrane-only scene with MDAnalysis's writers.
+
+    A LAMMPS DATA file (Atoms ``id mol type x y z``, molecule = cell) with the first frame, and a DCD of all
+    ``frames`` (array (n_frames, N, 3)). ``box`` is (3,) edge lengths, or (n_frames, 3) for a box per frame;
+    ``bonds`` (m, 2) 0-based atom index pairs (the mesh edges, as a scene's topology has them) or None. Used to build
+    constructed test scenes.
+
+    Parameters
+    ----------
+    data_path : str or pathlib.Path
+        The DATA file to write.
+    dcd_path : str or pathlib.Path
+        The DCD file to write.
+    frames : array_like
+        Positions, shape (n_frames, N, 3) or (N, 3) for one frame, um (stored as float32).
+    cell_ids : array_like of int
+        Cell (molecule ID) of each atom, shape (N,).
+    box : array_like
+        Edge lengths, um: (3,) for every frame or (n_frames, 3); the box is orthorhombic.
+    bonds : array_like or None, optional
+        Mesh edges as 0-based atom index pairs, shape (m, 2); default None: no bonds.
+    """
     import MDAnalysis as mda
     from MDAnalysis.coordinates.DCD import DCDWriter
     from MDAnalysis.coordinates.LAMMPS import DATAWriter

@@ -30,7 +30,21 @@ TAIL_BYTES = 4096
 
 
 def last_step(path: Path) -> int | None:
-    """The step of the last complete data line of a ``fix ave/time`` file, or None if there is none yet."""
+    """The step of the last complete data line of a ``fix ave/time`` file.
+
+    Only the last :data:`TAIL_BYTES` bytes are read; the text after the last newline (a line being written) and
+    comment lines are skipped.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``fix ave/time`` output file (first column the step).
+
+    Returns
+    -------
+    int or None
+        The step of the last complete data line, or None if there is none yet or the file cannot be read.
+    """
     try:
         with open(path, "rb") as f:
             f.seek(0, os.SEEK_END)
@@ -88,14 +102,58 @@ class Progress:
 
     @classmethod
     def for_scene(cls, resolved: dict, series_path: Path, start_step: int, n_steps: int, **kw) -> "Progress":
-        """The reporter for a scene's ``scene.json`` record (``resolved``)."""
+        """The reporter for a scene's ``scene.json`` record (``resolved``).
+
+        The physical step and the run-time unit come from ``derived.time_scales`` (``dt_physical_us``,
+        ``run_time_unit_us`` or else ``tau_membrane_us``, ``run_time_unit``); without them, ``derived.dt_us``, no unit
+        (times in us) and the unit name ``tau``.
+
+        Parameters
+        ----------
+        resolved : dict
+            The resolved scene record (``scene.json``).
+        series_path : pathlib.Path
+            The segment's diagnostics file (``run/diagnostics.K.dat``) whose last step is reported.
+        start_step : int
+            The step the segment starts from.
+        n_steps : int
+            The total step count of the run.
+        **kw
+            Further :class:`Progress` fields (``stream``, ``tty``, ``clock``).
+
+        Returns
+        -------
+        Progress
+            The reporter.
+
+        Raises
+        ------
+        KeyError
+            ``resolved`` has no ``derived`` section, or neither ``time_scales.dt_physical_us`` nor ``derived.dt_us``.
+        """
         ts = resolved["derived"].get("time_scales") or {}
         dt_phys = float(ts.get("dt_physical_us") or resolved["derived"]["dt_us"])
         unit_us = float(ts.get("run_time_unit_us") or ts.get("tau_membrane_us") or 0.0)
         return cls(series_path, n_steps, start_step, dt_phys, unit_us, ts.get("run_time_unit", "tau"), **kw)
 
     def line(self, step: int, now: float) -> str:
-        """The progress text at ``step`` (wall clock ``now``)."""
+        """The progress text at ``step`` (wall clock ``now``).
+
+        Steps done and percentage, the physical time in the run-time unit and in us, and, once the step has advanced
+        since the first reading, the wall time per step and the ETA.
+
+        Parameters
+        ----------
+        step : int
+            The last step reached.
+        now : float
+            Wall-clock reading of :attr:`clock`, s.
+
+        Returns
+        -------
+        str
+            One progress line (no newline).
+        """
         frac = min(1.0, step / self.n_steps) if self.n_steps else 1.0
         t_us = step * self.dt_physical_us
         text = f"step {step}/{self.n_steps} ({100 * frac:.0f} %)"

@@ -16,7 +16,7 @@ name and renamed; ``health.json`` is written last. A failed run (LAMMPS error, a
 missed) writes ``health.json`` with ``status: failed`` and its cause, removes any result file, and leaves the
 partial work files in ``run/`` with a ``run/FAILED`` marker: nothing downstream can mistake them for results.
 
-Supervision (issue 15): while a run is alive the scene folder is locked (``fcntl.flock`` on ``run.lock``, held by
+Supervision: while a run is alive the scene folder is locked (``fcntl.flock`` on ``run.lock``, held by
 rbcsed and inherited by LAMMPS, so it lasts as long as either lives): a second ``rbcsed scene run`` or ``--resume``
 of the same folder is refused. LAMMPS is stopped with rbcsed (SIGINT, SIGTERM, SIGHUP, or rbcsed's death: see
 :mod:`rbcsed.lammps.run`); the record is then ``incomplete`` (with the ``signal``) and ``--resume`` continues.
@@ -49,7 +49,28 @@ LOCK_FILE = "run.lock"
 
 @contextlib.contextmanager
 def scene_lock(scene_dir: Path):
-    """Hold the scene folder's lock (yield its file descriptor) or refuse: another run of the folder is alive."""
+    """Hold the scene folder's lock (yield its file descriptor) or refuse: another run of the folder is alive.
+
+    An exclusive, non-blocking ``fcntl.flock`` on ``run.lock`` (:data:`LOCK_FILE`), which then holds the holder's pid
+    and start time. Closing the descriptor on exit releases the lock unless LAMMPS, which inherits it, still holds it.
+
+    Parameters
+    ----------
+    scene_dir : pathlib.Path
+        The scene folder.
+
+    Yields
+    ------
+    int
+        The lock file's descriptor (to pass on to LAMMPS).
+
+    Raises
+    ------
+    ParameterError
+        The folder is locked by a run that is still alive (the message names the holder).
+    OSError
+        The lock file cannot be created or opened.
+    """
     fd = os.open(scene_dir / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -67,6 +88,24 @@ def scene_lock(scene_dir: Path):
 
 
 def load_resolved(scene_dir: Path) -> dict:
+    """The rendered scene record ``scene.json`` of a scene folder, checked against :data:`RESOLVED_SCHEMA`.
+
+    Parameters
+    ----------
+    scene_dir : pathlib.Path
+        The scene folder (rendered by ``rbcsed scene render``).
+
+    Returns
+    -------
+    dict
+        The record (NaN and Infinity allowed: a record's "not measured").
+
+    Raises
+    ------
+    ParameterError
+        The folder holds no ``scene.json``; or (:class:`rbcsed.core.inputs.InputError`, a subclass) the file is not
+        readable, not valid JSON or lacks keys a run needs.
+    """
     from rbcsed.core.inputs import read_json
 
     p = scene_dir / FILES["spec"]
@@ -96,7 +135,25 @@ RESOLVED_SCHEMA = {
 
 
 def restart_step(path: Path) -> int | None:
-    """Timestep stored in a LAMMPS restart file, or None if the file is missing or unreadable (e.g. truncated)."""
+    """Timestep stored in a LAMMPS restart file, or None if the file is missing or unreadable (e.g. truncated).
+
+    The file is read by a LAMMPS instance (with the rbcsed plugin loaded); any failure to read it gives None.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The restart file.
+
+    Returns
+    -------
+    int or None
+        The stored timestep (``ntimestep``), or None.
+
+    Raises
+    ------
+    RuntimeError
+        MPICH's ``libmpi.so.12`` is not found (LAMMPS is not set up: ``make setup``).
+    """
     if not path.exists() or path.stat().st_size == 0:
         return None
     from rbcsed.lammps.env import import_lammps, plugin_path
@@ -112,7 +169,23 @@ def restart_step(path: Path) -> int | None:
 
 
 def latest_restart(run_dir: Path) -> tuple[Path, int] | None:
-    """The newest readable restart file of ``run_dir`` and its step."""
+    """The newest readable restart file of ``run_dir`` and its step.
+
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The scene's ``run/`` folder holding the alternating :data:`RESTART_FILES`.
+
+    Returns
+    -------
+    tuple of (pathlib.Path, int) or None
+        The restart file with the largest stored step and that step, or None if neither file is readable.
+
+    Raises
+    ------
+    RuntimeError
+        As :func:`restart_step`: LAMMPS is not set up.
+    """
     found = [(p, s) for p in (run_dir / n for n in RESTART_FILES) if (s := restart_step(p)) is not None]
     return max(found, key=lambda ps: ps[1]) if found else None
 
@@ -142,6 +215,37 @@ def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", r
     ``incomplete`` and ``resume=True`` continues. Raises nothing for a failed simulation: the record says why.
     With ``progress_stream`` (e.g. ``sys.stderr``) the steps done, the simulated physical time and an ETA are
     reported there while LAMMPS runs (:mod:`rbcsed.pipeline.scene.progress`).
+
+    Parameters
+    ----------
+    scene_dir : str or pathlib.Path
+        The rendered scene folder.
+    np : int, optional
+        Number of MPI ranks; default 1.
+    launcher : str, optional
+        ``mpirun`` (the venv's MPICH hydra) or ``srun`` (inside a SLURM allocation); default ``mpirun``.
+    resume : bool, optional
+        Continue from the newest readable restart file instead of starting over (a run already ``ok`` is returned
+        as it is); default False.
+    timeout_s : float or None, optional
+        Wall-time limit of the segment, s (reached: the record is ``incomplete``); default None, no limit.
+    stop_after_step : int or None, optional
+        End the segment at this step; default None, run to the last step.
+    progress_stream : file-like or None, optional
+        Stream for the progress reports; default None, no reports.
+
+    Returns
+    -------
+    dict
+        The health record: ``status`` ``ok``, ``incomplete`` or ``failed`` (with ``cause`` and ``message``),
+        ``healthy``, the segments, the timestep and timing, and the health measurements of a finished run.
+
+    Raises
+    ------
+    ParameterError
+        The folder holds no usable ``scene.json``, another run of the folder is alive, or ``launcher`` is unknown.
+    RuntimeError
+        The LAMMPS wheel or its MPICH library is not installed (``make setup``).
     """
     scene_dir = Path(scene_dir).resolve()
     resolved = load_resolved(scene_dir)
@@ -235,9 +339,32 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
 
 
 def permeability_metadata(resolved: dict, wall_s: float) -> dict:
-    """Run metadata that :mod:`rbcsed.pipeline.analysis.permeability` reads beside ``permeability.dat``: phi, the driving
-    pressure gradient G and the plasma volume as the scene's :class:`rbcsed.pipeline.scene.derived.SceneDerived` holds them
-    (``scene.json`` ``derived.*``), nothing recomputed."""
+    """Run metadata that :mod:`rbcsed.pipeline.analysis.permeability` reads beside ``permeability.dat``.
+
+    phi, the driving pressure gradient G and the plasma volume as the scene's
+    :class:`rbcsed.pipeline.scene.derived.SceneDerived` holds them (``scene.json`` ``derived.*``), nothing
+    recomputed. The viscosity is the simulated (time-mapped) one, which goes with the simulated velocities of
+    ``permeability.dat`` so that k = U eta_sim / G is the physical k; ``dt_us`` is the physical step (dt x S).
+
+    Parameters
+    ----------
+    resolved : dict
+        The scene record (``scene.json``).
+    wall_s : float
+        Wall time of the run, s.
+
+    Returns
+    -------
+    dict
+        ``phi``, ``viscosity_mPa_s``, ``dt_us``, ``time_mapping_S``, ``wall_s``, ``body_force_density_micro``,
+        ``gravity_amplification``, ``kind``, ``seed``, ``epsilon_kBT``, ``fluid``, ``coupling``, ``n_cells``,
+        ``box_edge_um``, ``vertices_per_cell``, ``phi_hydrodynamic``, ``plasma_volume_um3``.
+
+    Raises
+    ------
+    KeyError
+        ``resolved`` lacks one of these fields.
+    """
     spec, d = resolved["spec"], resolved["derived"]
     return {
         "phi": d["phi_mesh"],

@@ -5,8 +5,8 @@ One spec is one point of the paper's sweeps (Darras et al. 2022, PRL 128:088101,
 without an explicit plasma, with or without inter-cell attraction, in equilibrium or sedimenting under gravity.
 
 Every field carries its unit in its name. Every value is checked when the spec is built (``SceneSpec.from_dict``,
-``SceneSpec.validate``): an out-of-range value raises :class:`rbcsed.core.errors.ParameterError` naming the allowed range,
-before anything expensive runs. YAML in and out (``load_spec``, ``dump_spec``) round-trips exactly.
+``SceneSpec.validate``): an out-of-range value raises :class:`rbcsed.core.errors.ParameterError` naming the allowed
+range, before anything expensive runs. YAML in and out (``load_spec``, ``dump_spec``) round-trips exactly.
 
 Sections (YAML keys)::
 
@@ -48,12 +48,12 @@ FLUID_KINDS = ("sdpd", "morris", "none")
 
 PHI_MIN = 0.05
 PHI_MAX = 0.55
-"""Hematocrits the packing reaches (issue 5: 0.05-0.55). Above ~0.6 deformable cells no longer fit without
+"""Hematocrits the packing reaches (0.05-0.55). Above ~0.6 deformable cells no longer fit without
 flattening (the gel's final compaction phi_m = 0.86 of the paper is reached only by sedimentation)."""
 
 VERTICES_MIN = 100
 VERTICES_MAX = 5000
-"""Membrane resolutions the mesh generator (issue 3) offers: ~100 (coarsest) to >= 3000."""
+"""Membrane resolutions the mesh generator offers: ~100 (coarsest) to >= 3000."""
 
 EPSILON_MAX_KBT = 20.0
 """Deeper attraction than ~10-20 kBT per vertex pair glues cells irreversibly (outside the paper's sweep 0-10)."""
@@ -90,16 +90,17 @@ class BoxSpec:
 
 @dataclass
 class CellSpec:
-    """The RBC membranes: mesh resolution and rigidity relative to the physiological moduli (issue 3).
+    """The RBC membranes: mesh resolution and rigidity relative to the physiological moduli.
 
     ``moduli_set`` names the published membrane parameters (rbcsed.components.membrane.PUBLISHED_MODULI; default
-    ``economides2021``, the set validated against Mills et al. 2004 in issue 3; ``fedosov2010`` for F-BJ's).
-    ``shear_modulus_scale`` multiplies mu0 (and the WLC spring constants), ``bending_rigidity_scale`` multiplies kc;
-    a "rigidity sweep" (joint paper) scales both. ``volume_modulus_Pa`` is the penalty kv that holds each cell's
-    volume (F-BJ Eq. 5; default rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa: stiff enough to hold the volume to
-    ~0.1 %, soft enough that the breathing mode does not set the time step). ``contact_sigma_um`` is the WCA
-    diameter of the repulsion between vertices of different cells (None: 0.7 x the mean edge length, so that no
-    vertex slips through a triangle).
+    ``economides2021``, the set validated against Mills et al. 2004, :mod:`rbcsed.validation.stretch`;
+    ``fedosov2010`` for F-BJ's). ``shear_modulus_scale`` multiplies mu0 (and the WLC spring constants),
+    ``bending_rigidity_scale`` multiplies kc; a "rigidity sweep" (joint paper) scales both. ``volume_modulus_Pa`` is
+    the penalty kv that holds each cell's volume (F-BJ Eq. 5; default
+    rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa: stiff enough to hold the volume to ~0.1 %, soft
+    enough that the breathing mode does not set the time step). ``contact_sigma_um`` is the WCA diameter of the
+    repulsion between vertices of different cells (None: 0.7 x the mean edge length, so that no vertex slips
+    through a triangle).
     """
 
     vertices_per_cell: int = 162
@@ -129,15 +130,16 @@ class FluidSpec:
     ``langevin_damp_us`` and no hydrodynamics (right for equilibrium structure, where hydrodynamics does not change
     the Boltzmann distribution). The default damping is weak (2 ms): a cell then moves ballistically at its thermal
     speed, the fastest decorrelation of the cell positions the membrane's timestep allows
-    (:mod:`rbcsed.pipeline.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle spacing.
+    (:mod:`rbcsed.pipeline.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle
+    spacing.
     ``coupling``: the fluid-membrane coupling, ``bounceback`` (the default: the plugin's fix rbc/bounceback on the
-    membrane triangles, the fluid reaches the membrane; issue 13) or ``skin`` (WCA skin + friction, the no-slip
+    membrane triangles, the fluid reaches the membrane) or ``skin`` (WCA skin + friction, the no-slip
     surface ~0.8 um outside the vertices); rbcsed.components.fluid.coupling_parameters, docs/fluid.md.
 
     ``time_mapping_S`` (explicit fluid only): the plasma and cytoplasm viscosities are divided by S in the
     simulation and every time is mapped back, t_phys = S t_sim (Stokes-flow time mapping,
-    :mod:`rbcsed.pipeline.scene.timescales`); ``viscosity_mPa_s`` stays the physical viscosity. An S beyond the Stokes-limit
-    guards is refused when the scene is composed.
+    :mod:`rbcsed.pipeline.scene.timescales`); ``viscosity_mPa_s`` stays the physical viscosity. An S beyond the
+    Stokes-limit guards is refused when the scene is composed.
     """
 
     kind: str = "none"
@@ -217,7 +219,8 @@ class GravitySpec:
 
     Force per cell F = amplification x drho g V_cell (paper: drho = 80 kg/m^3, g = 9.81 m/s^2). The real force
     (~0.07 pN per cell) is buried in thermal noise over simulation times, so it is amplified *explicitly* by
-    ``amplification``, which must keep the flow in the linear (Stokes) regime (issue 4 checks the Reynolds number).
+    ``amplification``, which must keep the flow in the linear (Stokes) regime (the mapped Reynolds
+    number is checked when the scene is composed: :func:`rbcsed.pipeline.scene.timescales.check_time_mapping`).
     """
 
     enabled: bool = False
@@ -243,12 +246,12 @@ class RunSpec:
     """Run length and timestep.
 
     ``duration_tau``: the run length in physical time, in units of the scene's governing time scale
-    (:mod:`rbcsed.pipeline.scene.timescales`): tau_membrane = eta D0 / mu0 with an explicit fluid, tau_cell_motion (the time
-    a free cell needs to move 1 um in the Langevin dynamics) in implicit solvent. The step count is derived from it
-    when the scene is composed. ``n_steps`` instead gives the step count directly; give one of the two (neither:
-    1000 steps). ``dt_us`` None: the guarded timestep (membrane stiffest mode, fluid sound speed, viscosity and body
-    force); a user value above the guard is refused when the scene is rendered. ``pack_steps``: length of the
-    preparatory compression run that brings the cells to the target hematocrit."""
+    (:mod:`rbcsed.pipeline.scene.timescales`): tau_membrane = eta D0 / mu0 with an explicit fluid, tau_cell_motion
+    (the time a free cell needs to move 1 um in the Langevin dynamics) in implicit solvent. The step count is
+    derived from it when the scene is composed. ``n_steps`` instead gives the step count directly; give one of the
+    two (neither: 1000 steps). ``dt_us`` None: the guarded timestep (membrane stiffest mode, fluid sound speed,
+    viscosity and body force); a user value above the guard is refused when the scene is rendered. ``pack_steps``:
+    length of the preparatory compression run that brings the cells to the target hematocrit."""
 
     n_steps: int | None = None
     duration_tau: float | None = None
@@ -352,7 +355,26 @@ class SceneSpec:
 
     @classmethod
     def from_dict(cls, data: dict) -> "SceneSpec":
-        """Build and validate a spec from nested dicts; unknown keys are refused (typos must not pass silently)."""
+        """Build and validate a spec from nested dicts; unknown keys are refused (typos must not pass silently).
+
+        Parameters
+        ----------
+        data : dict
+            The spec in its YAML layout: top-level ``kind``, ``seed``, ``temperature_K`` and the section mappings
+            (``box``, ``cells``, ``fluid``, ``attraction``, ``gravity``, ``run``, ``output``); missing keys take the
+            defaults.
+
+        Returns
+        -------
+        SceneSpec
+            The validated spec.
+
+        Raises
+        ------
+        ParameterError
+            ``data`` or a section is not a mapping, a key is unknown, a numeric field is given as a string or a boolean
+            (or None where None is not allowed), or :meth:`validate` refuses a value.
+        """
         if not isinstance(data, dict):
             raise ParameterError("scene spec", type(data).__name__, "must be a mapping")
         top = {f.name for f in dataclasses.fields(cls)}
@@ -372,7 +394,23 @@ class SceneSpec:
         return cls(**kwargs).validate()
 
     def with_overrides(self, overrides: dict) -> "SceneSpec":
-        """A new spec: this one with the nested ``overrides`` merged in, validated."""
+        """A new spec: this one with the nested ``overrides`` merged in, validated.
+
+        Parameters
+        ----------
+        overrides : dict
+            Nested mapping in the spec's layout; its values replace this spec's (mappings are merged key by key).
+
+        Returns
+        -------
+        SceneSpec
+            The new, validated spec (this one is unchanged).
+
+        Raises
+        ------
+        ParameterError
+            The merged spec is refused by :meth:`from_dict`.
+        """
         return SceneSpec.from_dict(_deep_merge(self.to_dict(), overrides))
 
     # --- derived quantities --------------------------------------------------------------------------------------
@@ -393,7 +431,7 @@ class SceneSpec:
 
 def _refuse_wrong_types(where: str, section_cls, values: dict) -> None:
     """A number given as a string (``phi: '0.15'``) or as a boolean is refused, naming the field: checks convert
-    but the spec would keep the raw value (issue 15)."""
+    but the spec would keep the raw value)."""
     types = {f.name: str(f.type) for f in dataclasses.fields(section_cls)}
     for name, value in values.items():
         declared = types.get(name, "")
@@ -420,7 +458,25 @@ def _deep_merge(base: dict, over: dict) -> dict:
 
 
 def load_spec(path: str | Path) -> SceneSpec:
-    """Read and validate a spec from YAML (or JSON, a subset of YAML)."""
+    """Read and validate a spec from YAML (or JSON, a subset of YAML).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The spec file; an empty file gives the default spec.
+
+    Returns
+    -------
+    SceneSpec
+        The validated spec.
+
+    Raises
+    ------
+    ParameterError
+        The file is not valid YAML, or its content is refused by :meth:`SceneSpec.from_dict`.
+    OSError
+        The file cannot be read.
+    """
     try:
         data = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:
@@ -429,7 +485,21 @@ def load_spec(path: str | Path) -> SceneSpec:
 
 
 def dump_spec(spec: SceneSpec, path: str | Path | None = None) -> str:
-    """The spec as YAML text (written atomically to ``path`` if given)."""
+    """The spec as YAML text (written atomically to ``path`` if given).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The spec to write.
+    path : str or pathlib.Path or None, optional
+        Destination file (its parent directories are created; written to ``<name>.tmp`` and renamed); default None:
+        nothing is written.
+
+    Returns
+    -------
+    str
+        The YAML text, keys in field order.
+    """
     text = yaml.safe_dump(spec.to_dict(), sort_keys=False)
     if path is not None:
         path = Path(path)
@@ -453,7 +523,32 @@ def from_workflow_config(
     The section holds the shared settings in the spec's own layout (``box: {L_um}``, ``cells``, ``fluid``, ...), and
     optionally per-kind overrides under ``by_kind: {equilibrium: {...}, sedimentation: {...}}``. The sweep
     variables (kind, phi, epsilon, seed) come from the arguments and win over the section. For kind
-    ``sedimentation`` gravity is switched on; for ``equilibrium`` it is off.
+    ``sedimentation`` gravity is switched on; for ``equilibrium`` it is off. A sedimentation scene whose merged
+    settings leave ``fluid.kind`` at ``none`` (or unset) gets the ``morris`` fluid.
+
+    Parameters
+    ----------
+    config_scene_section : dict or None
+        The workflow config's ``scene`` section (None: defaults only).
+    kind : str
+        ``equilibrium`` or ``sedimentation``.
+    phi : float
+        Hematocrit (``box.phi``).
+    epsilon_kBT : float
+        Attraction depth per vertex pair (``attraction.epsilon_kBT``), kBT.
+    seed : int
+        Random seed of the scene.
+
+    Returns
+    -------
+    SceneSpec
+        The validated spec.
+
+    Raises
+    ------
+    ParameterError
+        ``kind`` is not a known kind; the section, ``by_kind``, a ``by_kind`` entry or one of their sections is not
+        a mapping; ``by_kind`` names an unknown kind; or the merged spec is refused by :meth:`SceneSpec.from_dict`.
     """
     if not isinstance(config_scene_section, (dict, type(None))):
         raise ParameterError("scene", config_scene_section, "must be a mapping of sections")
@@ -485,12 +580,42 @@ def from_workflow_config(
 
 
 def cell_count(phi: float, L_um: float, cell_volume_um3: float) -> int:
-    """Number of cells N = round(phi L^3 / V_cell), at least 1."""
+    """Number of cells N = round(phi L^3 / V_cell), at least 1.
+
+    Parameters
+    ----------
+    phi : float
+        Hematocrit (cell volume fraction).
+    L_um : float
+        Box edge L, um.
+    cell_volume_um3 : float
+        Volume V_cell of one cell, um^3.
+
+    Returns
+    -------
+    int
+        N >= 1.
+    """
     return max(1, int(round(phi * L_um**3 / cell_volume_um3)))
 
 
 def box_edge_for(phi: float, n_cells: int, cell_volume_um3: float) -> float:
-    """Box edge L = (N V_cell / phi)^(1/3) that gives exactly hematocrit phi with N cells of volume V_cell."""
+    """Box edge L = (N V_cell / phi)^(1/3) that gives exactly hematocrit phi with N cells of volume V_cell.
+
+    Parameters
+    ----------
+    phi : float
+        Hematocrit (cell volume fraction).
+    n_cells : int
+        Number of cells N.
+    cell_volume_um3 : float
+        Volume V_cell of one cell, um^3.
+
+    Returns
+    -------
+    float
+        Box edge L, um.
+    """
     return (n_cells * cell_volume_um3 / phi) ** (1.0 / 3.0)
 
 

@@ -65,47 +65,168 @@ MAX_MAPPED_REYNOLDS = 0.1
 
 def membrane_relaxation_time_us(viscosity_mPa_s: float, cell_diameter_um: float,
                                 shear_modulus_N_per_m: float) -> float:
-    """tau_membrane = eta D0 / mu0 in us (Fedosov et al. 2010, Biophys. J. 98:2215, their time unit).
+    """Membrane shear relaxation time tau_membrane = eta D0 / mu0, in us.
 
-    eta in mPa s, D0 in um, mu0 in N/m: eta D0 / mu0 = 1e-3 Pa s x 1e-6 m / (N/m) = 1e-9 s x (eta D0 / mu0)."""
+    The time unit of Fedosov, Caswell & Karniadakis 2010 (Biophys. J. 98:2215). With eta in mPa s, D0 in um and mu0
+    in N/m: eta D0 / mu0 = 1e-3 Pa s x 1e-6 m / (N/m) = 1e-9 s x (eta D0 / mu0).
+
+    Parameters
+    ----------
+    viscosity_mPa_s : float
+        Viscosity eta of the suspending fluid (plasma), mPa s.
+    cell_diameter_um : float
+        Cell diameter D0, um.
+    shear_modulus_N_per_m : float
+        Membrane shear modulus mu0, N/m.
+
+    Returns
+    -------
+    float
+        tau_membrane, us.
+    """
     return viscosity_mPa_s * 1e-3 * cell_diameter_um * 1e-6 / shear_modulus_N_per_m * units.S_TO_US
 
 
 def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
                               radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """Stokes settling velocity F / (6 pi eta a) of one cell (F in nN = micro force; eta in mPa s = pg/(um us))."""
+    """Stokes settling velocity F / (6 pi eta a) of one cell.
+
+    Parameters
+    ----------
+    force_micro : float
+        Driving force F (the cell's weight), nN = LAMMPS micro force unit.
+    viscosity_mPa_s : float
+        Fluid viscosity eta, mPa s = pg/(um us).
+    radius_um : float, optional
+        Stokes radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere of the RBC volume).
+
+    Returns
+    -------
+    float
+        Settling velocity, um/us (signed like ``force_micro``).
+    """
     return force_micro / (6.0 * math.pi * viscosity_mPa_s * radius_um)
 
 
 def stokes_momentum_time_us(mass_pg: float, viscosity_mPa_s: float,
                             radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """A cell's momentum relaxation time M / (6 pi eta a) in us (Stokes drag; eta in mPa s = pg/(um us))."""
+    """A cell's momentum relaxation time M / (6 pi eta a) under Stokes drag, in us.
+
+    Parameters
+    ----------
+    mass_pg : float
+        Cell mass M, pg.
+    viscosity_mPa_s : float
+        Fluid viscosity eta, mPa s = pg/(um us).
+    radius_um : float, optional
+        Stokes radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+
+    Returns
+    -------
+    float
+        Momentum relaxation time, us.
+    """
     return mass_pg / (6.0 * math.pi * viscosity_mPa_s * radius_um)
 
 
 def viscous_time_us(viscosity_mPa_s: float, density_pg_per_um3: float,
                     radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """Vorticity diffusion over a cell radius, a^2 / nu = a^2 rho / eta, in us."""
+    """Vorticity diffusion time over a cell radius, a^2 / nu = a^2 rho / eta, in us.
+
+    Parameters
+    ----------
+    viscosity_mPa_s : float
+        Fluid viscosity eta, mPa s = pg/(um us).
+    density_pg_per_um3 : float
+        Fluid mass density rho, pg/um^3.
+    radius_um : float, optional
+        Cell radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+
+    Returns
+    -------
+    float
+        a^2 / nu, us.
+    """
     return radius_um**2 * density_pg_per_um3 / viscosity_mPa_s
 
 
 def particle_reynolds(density_pg_per_um3: float, velocity_um_per_us: float, viscosity_mPa_s: float,
                       radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """Particle Reynolds number Re = rho v 2a / eta (micro units: pg/um^3, um/us, pg/(um us))."""
+    """Particle Reynolds number Re = rho v 2a / eta.
+
+    All quantities in micro units (pg/um^3, um/us, pg/(um us)); the sign of the velocity is ignored.
+
+    Parameters
+    ----------
+    density_pg_per_um3 : float
+        Fluid mass density rho, pg/um^3.
+    velocity_um_per_us : float
+        Particle velocity v, um/us (its absolute value is used).
+    viscosity_mPa_s : float
+        Fluid viscosity eta, mPa s = pg/(um us).
+    radius_um : float, optional
+        Particle radius a, um (length scale 2a); default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+
+    Returns
+    -------
+    float
+        Re (dimensionless).
+    """
     return density_pg_per_um3 * abs(velocity_um_per_us) * 2.0 * radius_um / viscosity_mPa_s
 
 
 def ornstein_uhlenbeck_msd_um2(t_us: float, mass_pg: float, damp_us: float, temperature_K: float) -> float:
-    """MSD(t) = 6 (kT/M) tau^2 [t/tau - 1 + exp(-t/tau)] of a free Langevin particle of mass M (pg), damping time
-    tau (us), from a Maxwell-Boltzmann velocity (Uhlenbeck & Ornstein 1930); kT in micro energy units."""
+    """Mean-square displacement of a free Langevin particle started from a Maxwell-Boltzmann velocity.
+
+    The Ornstein-Uhlenbeck result (Uhlenbeck & Ornstein 1930, Phys. Rev. 36:823)
+
+        MSD(t) = 6 (kT/M) tau^2 [t/tau - 1 + exp(-t/tau)],
+
+    with kT in micro energy units.
+
+    Parameters
+    ----------
+    t_us : float
+        Elapsed time t, us.
+    mass_pg : float
+        Particle mass M, pg.
+    damp_us : float
+        Langevin damping time tau, us.
+    temperature_K : float
+        Temperature, K.
+
+    Returns
+    -------
+    float
+        MSD(t), um^2.
+    """
     x = t_us / damp_us
     return 6.0 * units.kbt_micro(temperature_K) / mass_pg * damp_us**2 * (x - 1.0 + math.exp(-x))
 
 
 def cell_motion_time_us(mass_pg: float, damp_us: float, temperature_K: float,
                         distance_um: float = CELL_MOTION_DISTANCE_UM) -> float:
-    """The time in which a free cell of mass M moves ``distance_um`` RMS in Langevin dynamics of damping ``damp_us``
-    (the root of :func:`ornstein_uhlenbeck_msd_um2` = distance^2)."""
+    """The time in which a free cell moves ``distance_um`` RMS in Langevin dynamics of damping ``damp_us``.
+
+    The root of :func:`ornstein_uhlenbeck_msd_um2` = distance^2, bracketed by doubling an upper bound from 1 us and
+    solved with Brent's method.
+
+    Parameters
+    ----------
+    mass_pg : float
+        Cell mass M, pg.
+    damp_us : float
+        Langevin damping time tau, us.
+    temperature_K : float
+        Temperature, K.
+    distance_um : float, optional
+        RMS distance, um; default ``CELL_MOTION_DISTANCE_UM`` (1 um).
+
+    Returns
+    -------
+    float
+        tau_cell_motion, us.
+    """
     target = distance_um**2
     hi = 1.0
     while ornstein_uhlenbeck_msd_um2(hi, mass_pg, damp_us, temperature_K) < target:
@@ -117,12 +238,35 @@ def cell_motion_time_us(mass_pg: float, damp_us: float, temperature_K: float,
 def face_to_face_attraction_force_micro(vertices_um: np.ndarray, *, epsilon_micro: float, r0_um: float,
                                         width_um: float, cutoff_um: float, contact_cutoff_um: float,
                                         n_gaps: int = 200) -> float:
-    """The largest Morse attraction force (nN) between two cells of rest shape ``vertices_um`` (axis z) stacked face
-    to face, over all separations at which no vertex pair is closer than the contact's WCA cutoff.
+    """The largest Morse attraction force between two cells stacked face to face.
 
-    Pair force of U = eps [exp(-2 (r - r0)/w) - 2 exp(-(r - r0)/w)] (the attraction block, Fedosov et al. 2011,
-    PNAS 108:35): -dU/dr = (2 eps / w) [exp(-2 (r - r0)/w) - exp(-(r - r0)/w)] (< 0: attractive for r > r0); the
-    total z force on the upper cell is the sum over vertex pairs within the cutoff of -dU/dr dz / r."""
+    Cells of rest shape ``vertices_um`` (axis z), over all separations at which no vertex pair is closer than the
+    contact's WCA cutoff. Pair force of U = eps [exp(-2 (r - r0)/w) - 2 exp(-(r - r0)/w)] (the attraction block,
+    Fedosov et al. 2011, PNAS 108:35): -dU/dr = (2 eps / w) [exp(-2 (r - r0)/w) - exp(-(r - r0)/w)] (< 0: attractive
+    for r > r0); the total z force on the upper cell is the sum over vertex pairs within the cutoff of -dU/dr dz / r.
+
+    Parameters
+    ----------
+    vertices_um : numpy.ndarray
+        Rest-shape vertex positions of one cell, shape (n, 3), um, axis along z.
+    epsilon_micro : float
+        Morse well depth eps, micro energy units (1e-15 J).
+    r0_um : float
+        Morse equilibrium distance r0, um.
+    width_um : float
+        Morse width w, um.
+    cutoff_um : float
+        Pair cutoff of the attraction, um.
+    contact_cutoff_um : float
+        WCA cutoff of the contact, um: separations with a closer vertex pair are skipped.
+    n_gaps : int, optional
+        Number of separations scanned from 0 to the cell thickness + ``cutoff_um``; default 200.
+
+    Returns
+    -------
+    float
+        The largest attraction force, nN (micro force units); 0.0 if no admissible separation attracts.
+    """
 
     def pair_force(r):
         s = (r - r0_um) / width_um
@@ -134,9 +278,30 @@ def face_to_face_attraction_force_micro(vertices_um: np.ndarray, *, epsilon_micr
 
 def face_to_face_force_micro(vertices_um: np.ndarray, pair_force, *, cutoff_um: float, contact_cutoff_um: float,
                              n_gaps: int = 200) -> float:
-    """The largest attraction force between two cells of rest shape ``vertices_um`` (axis z) stacked face to face,
-    over the separations at which no vertex pair is closer than ``contact_cutoff_um`` (the WCA core);
-    ``pair_force(r)`` is -dU/dr of the pair potential (> 0 repulsive, in the unit of the result)."""
+    """The largest attraction force between two cells of rest shape ``vertices_um`` (axis z) stacked face to face.
+
+    Scanned over the separations at which no vertex pair is closer than ``contact_cutoff_um`` (the WCA core).
+
+    Parameters
+    ----------
+    vertices_um : numpy.ndarray
+        Rest-shape vertex positions of one cell, shape (n, 3), um, axis along z.
+    pair_force : callable
+        ``pair_force(r)`` -> -dU/dr of the pair potential for an array of distances r (um); > 0 repulsive, in the unit
+        of the result.
+    cutoff_um : float
+        Pair cutoff, um.
+    contact_cutoff_um : float
+        WCA core distance, um: separations with a closer vertex pair are skipped.
+    n_gaps : int, optional
+        Number of separations scanned from 0 to the cell thickness + ``cutoff_um``; default 200.
+
+    Returns
+    -------
+    float
+        The largest attraction (the most negative total z force on the upper cell, sign flipped), in the unit of
+        ``pair_force``; 0.0 if no admissible separation attracts.
+    """
     from scipy.spatial import cKDTree
 
     x = np.asarray(vertices_um, dtype=float)
@@ -197,8 +362,29 @@ class TimeScales:
 
 def check_time_mapping(S: float, *, tau_membrane_us: float, tau_momentum_us: float, tau_viscous_us: float,
                        reynolds: float) -> None:
-    """Refuse a time mapping S whose mapped inertial times or Reynolds number break the Stokes limit (guards
-    :data:`MAX_INERTIAL_FRACTION_OF_TAU_MEMBRANE`, :data:`MAX_MAPPED_REYNOLDS`); quantities at S = 1."""
+    """Refuse a time mapping S whose mapped inertial times or Reynolds number break the Stokes limit.
+
+    The guards are :data:`MAX_INERTIAL_FRACTION_OF_TAU_MEMBRANE` (S^2 max(tau_momentum, tau_viscous) <= 0.1
+    tau_membrane) and :data:`MAX_MAPPED_REYNOLDS` (S^2 Re <= 0.1); the quantities are given at S = 1.
+
+    Parameters
+    ----------
+    S : float
+        Time-mapping factor (viscosity divided by S, t_phys = S t_sim).
+    tau_membrane_us : float
+        Membrane relaxation time at S = 1, us.
+    tau_momentum_us : float
+        Momentum relaxation time of a cell at S = 1, us.
+    tau_viscous_us : float
+        Viscous time a^2 / nu at S = 1, us.
+    reynolds : float
+        Particle Reynolds number at S = 1 (a value <= 0 sets no Reynolds limit).
+
+    Raises
+    ------
+    ParameterError
+        ``fluid.time_mapping_S`` exceeds the largest admissible S; the message names the guard that binds.
+    """
     inertial = max(tau_momentum_us, tau_viscous_us)
     s_max_inertia = math.sqrt(MAX_INERTIAL_FRACTION_OF_TAU_MEMBRANE * tau_membrane_us / inertial)
     s_max_re = math.sqrt(MAX_MAPPED_REYNOLDS / reynolds) if reynolds > 0 else math.inf
@@ -213,8 +399,26 @@ def check_time_mapping(S: float, *, tau_membrane_us: float, tau_momentum_us: flo
 
 
 def steps_for_duration(duration: float, unit_us: float, dt_physical_us: float, multiple_of: int = 1) -> int:
-    """The step count of a run of ``duration`` x ``unit_us`` physical time at a physical step ``dt_physical_us``,
-    rounded up to a whole multiple of ``multiple_of`` steps (the output intervals: the last step must be a sample
-    and a trajectory frame)."""
+    """The step count of a run of ``duration`` x ``unit_us`` physical time at a physical step ``dt_physical_us``.
+
+    Rounded up to a whole multiple of ``multiple_of`` steps (the output intervals: the last step must be a sample and
+    a trajectory frame), and at least one step before that rounding.
+
+    Parameters
+    ----------
+    duration : float
+        Run length in units of ``unit_us``.
+    unit_us : float
+        The run time unit (tau_membrane or tau_cell_motion), us.
+    dt_physical_us : float
+        Time step in physical time, us.
+    multiple_of : int, optional
+        The step count is rounded up to a multiple of this; default 1.
+
+    Returns
+    -------
+    int
+        Number of steps.
+    """
     n = max(1, int(math.ceil(duration * unit_us / dt_physical_us - 1e-9)))
     return int(math.ceil(n / multiple_of) * multiple_of)
