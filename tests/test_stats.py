@@ -45,3 +45,14 @@ def test_wilson_interval():
     lo, hi = binomial_interval(10, 10)
     assert hi == pytest.approx(1.0) and 0.70 < lo < 0.73
     assert binomial_interval(0, 0) == (0.0, 1.0)
+
+
+def test_block_average_refuses_a_series_too_short_for_min_blocks():
+    """Without n_blocks, a series shorter than min_blocks has no block length: an error, not a silent None."""
+    import pytest
+
+    from rbcsed.core.stats import block_average
+
+    with pytest.raises(ValueError, match="min_blocks = 8"):
+        block_average([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert block_average(list(range(16))).n_blocks >= 8

@@ -44,12 +44,13 @@ def block_average(series, n_blocks: int | None = None, min_blocks: int = 8) -> B
     -------
     BlockEstimate
         The mean of the whole series, the standard error and the block count and length it came from. Without
-        ``n_blocks``, a series shorter than ``max(min_blocks, 2)`` samples returns None (no block length fits).
+        ``n_blocks``.
 
     Raises
     ------
     ValueError
-        If the series has fewer than 2 samples, or ``n_blocks`` is outside [2, series length].
+        If the series has fewer than 2 samples, ``n_blocks`` is outside [2, series length], or (without
+        ``n_blocks``) the series is shorter than ``max(min_blocks, 2)`` samples, so that no block length fits.
     """
     x = np.asarray(series, dtype=float).ravel()
     if x.size < 2:
@@ -75,6 +76,9 @@ def block_average(series, n_blocks: int | None = None, min_blocks: int = 8) -> B
             break  # plateau reached
         prev_err, prev_unc = err, unc
         b *= 2
+    if best is None:
+        raise ValueError(f"block_average needs at least min_blocks = {max(min_blocks, 2)} samples without n_blocks, "
+                         f"got {x.size}")
     return best
 
 
