@@ -103,12 +103,12 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
 
 def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
     """Excluded volume: in every ``every``-th trajectory frame, the vertices of one cell that lie inside another
-    (winding number, :func:`rbcsed.components.coupling.inside_closed_surface`; cells unwrapped by the minimum image about their
-    first vertex). A vertex through another cell's triangle ends up inside it, so 0 means no crossing was seen."""
+    (winding number, :func:`rbcsed.core.geometry.inside_closed_surface`; cells unwrapped by the minimum image about
+    their first vertex). A vertex through another cell's triangle ends up inside it, so 0 means no crossing was seen."""
     import numpy as np
 
     from rbcsed.pipeline.analysis.universe import open_scene
-    from rbcsed.components.coupling import inside_closed_surface
+    from rbcsed.core.geometry import image_shift, inside_closed_surface
     from rbcsed.components.cellshape import cell_template
 
     resolved = json.loads((scene_dir / "scene.json").read_text())
@@ -119,7 +119,7 @@ def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
     for ts in u.trajectory[::every]:
         box = ts.dimensions[:3]
         x = u.atoms.positions.astype(float).reshape(-1, nv, 3)
-        x = x - box * np.round((x - x[:, :1]) / box)  # each cell whole
+        x = x - box * image_shift(x - x[:, :1], box)  # each cell whole (minimum image to its first vertex)
         flat = x.reshape(-1, 3)
         owner = np.repeat(np.arange(len(x)), nv)
         inside = 0

@@ -18,6 +18,7 @@ from MDAnalysis.lib.distances import self_capped_distance
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from rbcsed.core.geometry import wrap
 from rbcsed.pipeline.analysis.percolation import wrapping
 from rbcsed.cli.analyze import DEFAULT_CONTACT_CUTOFF_UM
 
@@ -54,7 +55,7 @@ def frame(seed=1):
             for k in range(14):
                 centre = np.array([(i + 0.5) * L_UM / 6, (j + 0.5) * L_UM / 6, (k + 0.5) * L_UM / 14])
                 cells.append(shape @ rotation(rng, 10).T + centre + rng.normal(scale=0.4, size=3))
-    pts = np.mod(np.concatenate(cells[:N_CELLS]), L_UM)
+    pts = wrap(np.concatenate(cells[:N_CELLS]), L_UM)
     return pts, np.repeat(np.arange(N_CELLS), N_VERTICES)
 
 

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time, superficial_velocity_um_per_us
-from rbcsed.validation.sphere_arrays import darcy_k_um2
+from rbcsed.core.inputs import read_ave_time
+from rbcsed.models.darcy import darcy_permeability_um2
+from rbcsed.pipeline.analysis.permeability import permeability_from_series, superficial_velocity_um_per_us
 from rbcsed.components.cellshape import cell_template
 from rbcsed.pipeline.scene.compose import compose
 from rbcsed.pipeline.scene.packing import _read_final_dump, packing_from_scene
@@ -76,7 +77,7 @@ def main() -> None:
         step = cols["TimeStep"]
         t = (step - step[0]) * meta["dt_us"]
         u_sup = superficial_velocity_um_per_us(cols["v_vrel_z"], meta["phi"], cols.get("v_usup_z"))
-        k_t = darcy_k_um2(u_sup, meta["viscosity_mPa_s"], cols["v_fbody_z"])
+        k_t = darcy_permeability_um2(u_sup, meta["viscosity_mPa_s"], cols["v_fbody_z"])
         edges = np.linspace(0.0, t[-1], 9)
         windows = [float(k_t[(t >= a) & (t < b)].mean()) for a, b in zip(edges[:-1], edges[1:])]
         half = permeability_from_series(step, cols["v_vrel_z"], cols["v_fbody_z"], phi=meta["phi"],

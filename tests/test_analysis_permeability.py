@@ -10,10 +10,10 @@ import json
 import numpy as np
 import pytest
 
+from rbcsed.core.inputs import read_ave_time
+from rbcsed.models.darcy import darcy_permeability_um2
 from rbcsed.pipeline.analysis.permeability import (combine_seeds, permeability_from_run, permeability_from_series,
-                                          permeability_table, read_ave_time, superficial_velocity_um_per_us,
-                                          write_ave_time)
-from rbcsed.validation.sphere_arrays import darcy_k_um2
+                                          permeability_table, superficial_velocity_um_per_us, write_ave_time)
 from rbcsed.core.errors import ParameterError
 
 PHI, ETA, G, V_INF = 0.3, 1.2, 2.0e-3, 5.0e-4  # mPa s, pg/(um^2 us^2), um/us
@@ -53,7 +53,7 @@ def run_files(tmp_path, n=6000, a=0.8, rel_noise=0.05, seed=0, drift=0.0, with_f
 
 def test_darcy_formula():
     # without a measured volume flux U = (1 - phi) v_rel (Darras et al. 2022, Fig. 3b): 0.7 x 5e-4 x 1.2 / 2e-3
-    assert darcy_k_um2(superficial_velocity_um_per_us(V_INF, PHI), ETA, G) == pytest.approx(0.21)
+    assert darcy_permeability_um2(superficial_velocity_um_per_us(V_INF, PHI), ETA, G) == pytest.approx(0.21)
 
 
 def test_known_k_and_its_error(tmp_path):
@@ -158,7 +158,7 @@ def test_k_from_the_plasmas_volume_flux(tmp_path):
     k_flux = 0.5 * V_INF * ETA / g_plasma
     assert r.k_um2 == pytest.approx(k_flux, rel=1e-3)
     assert K_TRUE / r.k_um2 == pytest.approx(1.96, rel=1e-3)
-    assert darcy_k_um2(0.5 * V_INF, ETA, g_plasma) == pytest.approx(k_flux, rel=1e-12)
+    assert darcy_permeability_um2(0.5 * V_INF, ETA, g_plasma) == pytest.approx(k_flux, rel=1e-12)
     cols["v_usup_z"][5] = np.nan
     write_ave_time(series, cols)
     with pytest.raises(ParameterError, match="v_usup_z"):

@@ -84,7 +84,7 @@ def _contact_graph(x, cell, box, n):
 
 
 def test_permeability_of_a_tiny_sedimentation_scene(tmp_path):
-    from rbcsed.pipeline.analysis.permeability import read_ave_time
+    from rbcsed.core.inputs import read_ave_time
 
     d = _scene(tmp_path, kind="sedimentation", fluid={"kind": "morris"},
                gravity={"enabled": True, "amplification": 1000.0})

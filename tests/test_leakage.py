@@ -9,13 +9,11 @@ import pytest
 
 from rbcsed.components.coupling import (
     count_near_membranes,
-    inside_any_cell,
-    inside_closed_surface,
     leakage_counts,
     normalised_leakage,
     viscous_time_us,
-    winding_number,
 )
+from rbcsed.core.geometry import inside_any_cell, inside_closed_surface, winding_number
 
 
 def icosphere(subdivisions: int = 2):

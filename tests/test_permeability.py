@@ -12,15 +12,16 @@ import pytest
 
 from rbcsed.validation import sphere_arrays as pm
 from rbcsed.core.errors import ParameterError
+from rbcsed.models.darcy import darcy_permeability_um2, drive_pressure_gradient
 
 
 def test_darcy_convention_uniform_drive():
     # uniform drive: the equivalent pressure gradient is the drive per fluid volume, dP/dz = rho g, so
     # k = (1-phi) v eta / (rho g) = (1-phi) nu v / g
     rho, eta, g, v, phi, vol = 1.0205, 1.2, 1e-3, 2e-3, 0.3, 1000.0
-    dpdz = pm.drive_pressure_gradient(total_fluid_force=rho * (1 - phi) * vol * g, fluid_volume_um3=(1 - phi) * vol)
+    dpdz = drive_pressure_gradient(total_fluid_force=rho * (1 - phi) * vol * g, fluid_volume_um3=(1 - phi) * vol)
     assert dpdz == pytest.approx(rho * g)
-    assert pm.darcy_k_um2((1 - phi) * v, eta, dpdz) == pytest.approx((1 - phi) * eta / rho * v / g, rel=1e-12)
+    assert darcy_permeability_um2((1 - phi) * v, eta, dpdz) == pytest.approx((1 - phi) * eta / rho * v / g, rel=1e-12)
 
 
 def test_channel_formula_limits():

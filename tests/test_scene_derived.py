@@ -106,7 +106,8 @@ def test_k_of_a_known_plasma_flux(packing, tmp_path):
     """The scene's own output: the plasma moved rigidly at v0 = 0.02 um/us, the cells at w = -0.005 um/us; at step 0
     (every density rho0, nothing integrated yet) v_usup_z must be V_plasma (v0 - w) / V_box, and the analysis then
     gives k = U eta / G with the scene's G."""
-    from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time
+    from rbcsed.core.inputs import read_ave_time
+    from rbcsed.pipeline.analysis.permeability import permeability_from_series
     from rbcsed.lammps.run import run_lammps
 
     scene = compose(SceneSpec.from_dict(BASE), packing=packing)

@@ -1,1 +1,2 @@
-"""The small core every other package uses: units, errors, statistics, file readers."""
+"""The small core every other package uses: units, errors, statistics, file readers, and geometry (the periodic box,
+the inside of a closed triangulated surface)."""

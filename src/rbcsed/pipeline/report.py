@@ -638,9 +638,12 @@ def figure_structure(table_csv: str | Path, out: str | Path) -> None:
 
 
 def carman_kozeny_k_um2(phi, a2_over_kappa0_um2: float, phim: float) -> np.ndarray:
-    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4), zero beyond phim."""
+    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4, :func:`rbcsed.models.carman_kozeny.carman_kozeny_k_um2`),
+    zero beyond phim."""
+    from rbcsed.models.carman_kozeny import carman_kozeny_k_um2 as k_um2
+
     phi = np.asarray(phi, float)
-    return a2_over_kappa0_um2 * np.clip(phim - phi, 0.0, None) ** 3 / phi**2
+    return np.where(phi < phim, k_um2(phi, a2_over_kappa0_um2, phim), 0.0)
 
 
 def figure_permeability(table_csv: str | Path, ck_files: Iterable[str | Path], out: str | Path) -> None:

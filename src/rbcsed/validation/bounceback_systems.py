@@ -13,7 +13,7 @@ Motion: the shell starts with the velocity ``shell_velocity_um_per_us`` and the 
 standard deviation ``fluid_velocity_um_per_us`` (or an equal and opposite body force, ``drive_um_per_us2`` on the
 shell, net force zero: a sedimenting shell), so that fluid particles hit moving, deforming triangles every step.
 
-Leakage: fluid particles whose side of the membrane (winding number, :func:`rbcsed.components.coupling.inside_closed_surface`)
+Leakage: fluid particles whose side of the membrane (winding number, :func:`rbcsed.core.geometry.inside_closed_surface`)
 at any dumped frame differs from their side at step 0.
 """
 
@@ -60,7 +60,7 @@ def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int =
                  gap_per_spacing: float = 0.3, vertex_mass_pg: float = 20.0, seed: int = 5):
     """(LammpsData, bond rest lengths per type (um), triangles (0-based vertex indices of the data's atoms))."""
     from rbcsed.validation.coupling_shells import membrane_sphere
-    from rbcsed.components.coupling import inside_closed_surface
+    from rbcsed.core.geometry import inside_closed_surface
 
     box_um = check_range("box_um", box_um, 4.0 * spacing_um, None, unit="um")
     radius_um = check_range("radius_um", radius_um, 2.0 * spacing_um, 0.45 * box_um, unit="um")
@@ -142,7 +142,7 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     The fluid's viscosity defaults to 1/10 of plasma's so that the random fluid motion lasts many steps (more
     collisions per run). ``correct_position=False`` runs the fix with ``position no``: velocities are reflected
     but the crossed particles stay where they are -- a broken reflection that the leakage count must catch."""
-    from rbcsed.components.coupling import inside_closed_surface
+    from rbcsed.core.geometry import inside_closed_surface
 
     data, r0, tri = build_system(box_um, radius_um)
     nf = int(np.sum(data.types != MEMBRANE_TYPE))
@@ -246,7 +246,7 @@ def _frames(path: Path) -> list[np.ndarray]:
     return out
 
 
-# --- leakage of a whole scene over a long run (issue 13, item 5.3) --------------------------------------------------
+# --- leakage of a whole scene over a long run --------------------------------------------------------------------
 @dataclass(frozen=True)
 class SceneLeakage:
     """Fluid particles of a bounce-back scene that crossed a membrane during a run, checked on dumped frames."""
@@ -282,7 +282,7 @@ class SceneLeakage:
 
 def _cell_owner(atoms: dict, triangles: np.ndarray, derived: dict) -> np.ndarray:
     """Index of the cell holding each fluid particle (-1: plasma), sorted by atom ID (winding number)."""
-    from rbcsed.components.coupling import inside_any_cell
+    from rbcsed.core.geometry import inside_any_cell
 
     n_cells = derived["n_cells"]
     nv = derived["n_membrane_atoms"] // n_cells
@@ -298,7 +298,8 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
                   timeout_s: float | None = None) -> SceneLeakage:
     """Run the sedimentation scene of ``spec`` (its ``fluid.coupling`` must be ``bounceback``) and count the fluid
     particles that crossed a membrane: every ``check_every`` steps all atoms are dumped and each fluid particle's
-    cell is found by winding number (:func:`rbcsed.components.coupling.inside_any_cell`); any change from step 0 is a crossing.
+    cell is found by winding number (:func:`rbcsed.core.geometry.inside_any_cell`); any change from step 0 is a
+    crossing.
 
     ``correct_position=False`` renders the fix with ``position no`` (velocities reflected, crossed particles left
     where they are: a broken reflection that this count and the scene's own check must catch).
@@ -406,7 +407,7 @@ def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000
                       seed: int = 1):
     """The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
     x 500) with ``fluid.coupling: bounceback`` in a box of ``L_um``, a fixed step count and few outputs: the scene
-    of the long leakage check (benchmarks/leakage_long.py, issue 13 item 5.3)."""
+    of the long leakage check (benchmarks/leakage_long.py)."""
     from rbcsed.pipeline.config import load_config
     from rbcsed.pipeline.scene.spec import from_workflow_config
 

@@ -29,9 +29,11 @@ the vertices, a ~ R_v + 1.05 sigma. The measured k is also turned into the impli
 radius whose Zick & Homsy permeability equals the measured k, :func:`hydrodynamic_radius_um`), reported as the
 offset a_h - R_v of the no-slip surface beyond the vertex surface.
 
-Darcy convention as in :mod:`rbcsed.validation.sphere_arrays`: k = (1 - phi) nu <v_plasma> / g (Darras et al., Fig. 3b).
-Leakage (:mod:`rbcsed.components.coupling`): plasma particles that end inside the shell and cytoplasm particles that end outside
-it, normalised per viscous time L^2 rho / eta by the fluid within one sphere diameter of the membrane.
+Darcy convention as in :mod:`rbcsed.validation.sphere_arrays` (:func:`rbcsed.models.darcy.darcy_permeability_um2`):
+k = (1 - phi) nu <v_plasma> / g (Darras et al., Fig. 3b). Leakage (:mod:`rbcsed.components.coupling`): plasma particles
+that end inside the shell (winding number, :func:`rbcsed.core.geometry.inside_closed_surface`) and cytoplasm particles
+that end outside it, normalised per viscous time L^2 rho / eta by the fluid within one sphere diameter of the
+membrane.
 """
 
 from __future__ import annotations
@@ -45,11 +47,14 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
+from rbcsed.core.inputs import read_ave_time
 from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
-from rbcsed.validation.sphere_arrays import (AgainstReference, darcy_k_um2, lattice_sites, particle_reynolds_number,
-                                 read_ave_time, relaxation_time_us)
+from rbcsed.models.darcy import darcy_permeability_um2
+from rbcsed.validation.sphere_arrays import (AgainstReference, lattice_sites, particle_reynolds_number,
+                                             relaxation_time_us)
 from rbcsed.plugin import ensure_plugin
 from rbcsed.core.stats import block_average
 from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
@@ -139,8 +144,6 @@ class ShellArray:
 def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusion_per_edge):
     from scipy.spatial import cKDTree
 
-    from rbcsed.components.coupling import inside_closed_surface
-
     box = resolution * spacing_um
     nv = vertices_for_edge(vertex_radius_um, edge_um)
     verts, tri = membrane_sphere(nv, vertex_radius_um)
@@ -148,7 +151,7 @@ def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusio
     edge = mean_edge_um(verts, tri)
     exclusion = max(0.5 * spacing_um, exclusion_per_edge * edge)
     sites = lattice_sites(resolution, spacing_um)
-    d, _ = cKDTree(verts, boxsize=box).query(np.mod(sites, box), k=1)
+    d, _ = cKDTree(verts, boxsize=box).query(wrap(sites, box), k=1)
     sites = sites[d > exclusion]
     inside = inside_closed_surface(sites, verts, tri, box_um=box)
     if not cytoplasm:
@@ -192,7 +195,7 @@ def write_shell_data(path: str | Path, array: ShellArray, density_pg_per_um3: fl
     path = Path(path)
     types = np.concatenate([np.where(array.fluid_inside, CYTOPLASM_TYPE, PLASMA_TYPE),
                             np.full(len(array.vertices_um), MEMBRANE_TYPE)])
-    x = np.vstack([array.fluid_um, np.mod(array.vertices_um, array.box_um)])
+    x = np.vstack([array.fluid_um, wrap(array.vertices_um, array.box_um)])
     b = array.box_um
     head = ["rbcsed coupling check: 1 plasma, 2 cytoplasm, 3 frozen membrane vertices", "",
             f"{len(types)} atoms", "3 atom types", "",
@@ -351,13 +354,13 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
         t0 = time.perf_counter()
         res = run_lammps(wd / "in.shell", wd, np=np_ranks, timeout_s=timeout_s)
         wall = time.perf_counter() - t0
-        _, values = read_ave_time(wd / "velocity.dat")
+        cols = read_ave_time(wd / "velocity.dat", "velocity series")
         _, types, x_end = read_dump(wd / "final.dump")
         cpu_ms = _cpu_ms_per_step(res)
-    v = values[:, 0]
-    v_cyto = float(values[:, 1].mean() / v.mean()) if values.shape[1] > 1 else 0.0
-    k_series = darcy_k_um2((1.0 - array.phi) * v, fluid.viscosity_pg_per_um_us,
-                           fluid.density_pg_per_um3 * g) / (a * a)
+    v = cols["v_vx_plasma"]
+    v_cyto = float(cols["v_vx_cyto"].mean() / v.mean()) if "v_vx_cyto" in cols else 0.0
+    k_series = darcy_permeability_um2((1.0 - array.phi) * v, fluid.viscosity_pg_per_um_us,
+                                      fluid.density_pg_per_um3 * g) / (a * a)
     est = block_average(k_series)
     half = len(k_series) // 2
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)
@@ -393,9 +396,9 @@ def _cpu_ms_per_step(result) -> float:
 def leakage(array: ShellArray, types_end: np.ndarray, x_end: np.ndarray, elapsed_us: float,
             fluid: FluidParameters) -> dict:
     """Fluid that crossed the (frozen) shell during the run: plasma now inside, cytoplasm now outside (winding
-    number, :func:`rbcsed.components.coupling.inside_closed_surface`), and the issue's normalised figure (fluid within one
-    sphere diameter of the membrane, per viscous time L^2 rho / eta)."""
-    from rbcsed.components.coupling import count_near_membranes, inside_closed_surface, normalised_leakage, viscous_time_us
+    number, :func:`rbcsed.core.geometry.inside_closed_surface`), and the normalised figure (fluid within one sphere
+    diameter of the membrane, per viscous time L^2 rho / eta)."""
+    from rbcsed.components.coupling import count_near_membranes, normalised_leakage, viscous_time_us
 
     inside = inside_closed_surface(x_end, array.vertices_um, array.triangles, box_um=array.box_um)
     plasma_in = int(np.sum(inside & (types_end == PLASMA_TYPE)))
@@ -428,8 +431,6 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
     cytoplasm (winding number). ``scene_exclusion``: instead, the scenes' bounce-back rule
     (rbcsed.pipeline.scene.compose.fluid_lattice with faces: no site within 0.5 dx of a vertex, a triangle centroid or an edge
     midpoint)."""
-    from rbcsed.components.coupling import inside_closed_surface
-
     phi = check_range("phi", phi, *PHI_RANGE)
     edge_um = check_range("edge_um", edge_um, *EDGE_RANGE_UM, unit="um")
     gap_per_spacing = check_range("gap_per_spacing", gap_per_spacing, 0.0, 0.5)
@@ -451,7 +452,7 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
         t = verts[tri]
         samples = np.vstack([verts, t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]),
                              0.5 * (t[:, 2] + t[:, 0])])
-        d, _ = cKDTree(np.mod(samples, box), boxsize=box).query(np.mod(sites, box), k=1)
+        d, _ = cKDTree(wrap(samples, box), boxsize=box).query(wrap(sites, box), k=1)
         gap_per_spacing = BOUNCEBACK_LATTICE_GAP_PER_SPACING
         sites = sites[d > gap_per_spacing * spacing_um]
     else:
@@ -471,12 +472,12 @@ def write_bounceback_data(path: str | Path, array: ShellArray, density_pg_per_um
     nf = len(array.fluid_um)
     b = array.box_um
     data = LammpsData(
-        box=np.array([[0.0, b]] * 3), positions=np.vstack([array.fluid_um, np.mod(array.vertices_um, b)]),
+        box=np.array([[0.0, b]] * 3), positions=np.vstack([array.fluid_um, wrap(array.vertices_um, b)]),
         types=np.concatenate([np.where(array.fluid_inside, CYTOPLASM_TYPE, PLASMA_TYPE),
                               np.full(len(array.vertices_um), MEMBRANE_TYPE)]),
         masses=np.array([particle_mass_pg, particle_mass_pg, 1.0]), atom_style="hybrid sph molecular",
         molecule_ids=np.concatenate([np.zeros(nf, int), np.ones(len(array.vertices_um), int)]),
-        image=np.vstack([np.zeros((nf, 3), int), np.floor_divide(array.vertices_um, b).astype(int)]),
+        image=np.vstack([np.zeros((nf, 3), int), image_flags(array.vertices_um, b)]),
         sph_rho=density_pg_per_um3, sph_cv=1.0, angles=Topology(array.triangles + nf, 1),
         title="rbcsed coupling check (bounce-back): 1 plasma, 2 cytoplasm, 3 frozen membrane vertices")
     return data.write(path)
@@ -584,13 +585,13 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         t0 = time.perf_counter()
         res = run_lammps(wd / "in.shell", wd, np=np_ranks, timeout_s=timeout_s)
         wall = time.perf_counter() - t0
-        _, values = read_ave_time(wd / "velocity.dat")
+        cols = read_ave_time(wd / "velocity.dat", "velocity series")
         _, types, x_end = read_dump(wd / "final.dump")
         cpu_ms = _cpu_ms_per_step(res)
         log = res.log_text()
-    u = values[:, 0]
-    v_cyto = float(values[:, 2].mean() / values[:, 1].mean())
-    k_series = darcy_k_um2(u, fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g) / (a * a)
+    u = cols["v_u_sup"]
+    v_cyto = float(cols["v_vx_cyto"].mean() / cols["v_vx_plasma"].mean())
+    k_series = darcy_permeability_um2(u, fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g) / (a * a)
     est = block_average(k_series)
     half = len(k_series) // 2
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)
@@ -676,9 +677,8 @@ def flat_sheet(nx: int, ny: int, lx_um: float, ly_um: float, z_um: float) -> tup
     # orient every triangle to +z using the minimum-image edge vectors
     e1 = verts[tri[:, 1]] - verts[tri[:, 0]]
     e2 = verts[tri[:, 2]] - verts[tri[:, 0]]
-    for e, L in ((e1, (lx_um, ly_um)), (e2, (lx_um, ly_um))):
-        for k in range(2):
-            e[:, k] -= L[k] * np.round(e[:, k] / L[k])
+    for e in (e1, e2):
+        e[:, :2] = minimum_image(e[:, :2], (lx_um, ly_um))
     flip = np.cross(e1, e2)[:, 2] < 0
     tri[flip] = tri[flip][:, [0, 2, 1]]
     return verts, tri
@@ -773,12 +773,12 @@ def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = 1.0, edge_um: 
         data.write(wd / "shell.data")
         (wd / "in.slip").write_text(text)
         run_lammps(wd / "in.slip", wd, np=np_ranks, timeout_s=timeout_s)
-        _, values = read_ave_time(wd / "flux.dat")
+        flux = read_ave_time(wd / "flux.dat", "flux series")["v_flux_z"]
         _, types, x_end = read_dump(wd / "final.dump")
-    q = float(values[:, 0].mean())  # sum_i V_i v_i / (Lx Ly)
+    q = float(flux.mean())  # sum_i V_i v_i / (Lx Ly)
     # H_eff^2 = (4 / H) (2 nu Q / g + H^3 / 12)
     h_eff = math.sqrt(4.0 / h * (2.0 * nu * q / g + h**3 / 12.0))
-    zf = np.mod(x_end[:, 2], lz)
+    zf = wrap(x_end[:, 2], lz)
     inside_now = (zf > z1) & (zf < z2)
     leak = int(np.sum(inside_now != (types == PLASMA_TYPE)))
     return SlipResult(gap_um=h, effective_gap_um=h_eff, slip_length_um=0.5 * (h_eff - h), spacing_um=spacing_um,

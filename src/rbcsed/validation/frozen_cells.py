@@ -1,4 +1,4 @@
-"""Permeability of any frozen configuration of cells (issue 13, item 4): ``rbcsed permeability frozen-cells``.
+"""Permeability of any frozen configuration of cells: ``rbcsed permeability frozen-cells``.
 
 Input: closed triangulated cell surfaces (OBJ or PLY, um, one connected component per cell) in a periodic box
 L_x x L_y x L_z. Vertices outside [0, L) are wrapped; a cell may cross the periodic boundary (each cell is made
@@ -19,13 +19,13 @@ method="bounceback")``, docs/fluid.md "Bounce-back coupling"):
   (``pair rbc/noslip``);
 - fluid on the scenes' simple cubic lattice (lattice constant adjusted so that an integer number of sites fits each
   side) minus the sites within ``BOUNCEBACK_LATTICE_GAP_PER_SPACING`` dx of a vertex, triangle centroid or edge
-  midpoint (as ``rbcsed.pipeline.scene.compose.fluid_lattice(..., faces=True)``); the sites inside a cell (generalised
-  winding number, :mod:`rbcsed.components.coupling`) are cytoplasm, the others plasma; plasma and cytoplasm do not interact by
-  SPH across the membrane;
+  midpoint (as ``rbcsed.pipeline.scene.compose.fluid_lattice(..., faces=True)``); the sites inside a cell
+  (generalised winding number, :func:`rbcsed.core.geometry.inside_any_cell`) are cytoplasm, the others plasma; plasma
+  and cytoplasm do not interact by SPH across the membrane;
 - every plasma particle gets m g along the flow axis (``blocks/driving.lmp.j2`` mode uniform); the cytoplasm is not
   driven;
-- Darcy (:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`): k = nu U / g with U = sum_plasma (m_i / rho_i) v_i / V_box the
-  plasma's superficial velocity (its volume flux), sampled every few steps over the whole run; k and its error are
+- Darcy (:func:`rbcsed.models.darcy.darcy_permeability_um2`): k = nu U / g with U = sum_plasma (m_i / rho_i) v_i / V_box
+  the plasma's superficial velocity (its volume flux), sampled every few steps over the whole run; k and its error are
   the block average (:func:`rbcsed.core.stats.block_average`) of the last ``sample`` part of the series, and the
   half-drift test (:func:`rbcsed.core.stats.half_drift`) shows whether that part is stationary.
 
@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
 
 AXES = ("x", "y", "z")
 MESH_SUFFIXES = (".obj", ".ply")
@@ -109,10 +110,6 @@ def lattice_counts(box_um: np.ndarray, spacing_um: float) -> np.ndarray:
     return n
 
 
-def minimum_image(d: np.ndarray, box_um: np.ndarray) -> np.ndarray:
-    return d - box_um * np.round(d / box_um)
-
-
 def mesh_edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(unique undirected edges (e, 2) sorted per row, count of each) of a triangulation."""
     t = np.asarray(triangles)
@@ -160,7 +157,7 @@ def unwrap_cell(vertices: np.ndarray, triangles: np.ndarray, box_um: np.ndarray)
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order
 
-    x = np.mod(np.asarray(vertices, dtype=float), box_um)
+    x = wrap(np.asarray(vertices, dtype=float), box_um)
     t = triangles
     rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
     cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
@@ -170,8 +167,7 @@ def unwrap_cell(vertices: np.ndarray, triangles: np.ndarray, box_um: np.ndarray)
     for i in order[1:]:
         p = pred[i]
         u[i] = u[p] + minimum_image(x[i] - x[p], box_um)
-    c = u.mean(axis=0)
-    return u - box_um * np.floor(c / box_um)
+    return u - image_flags(u.mean(axis=0), box_um) * box_um  # the image whose centroid is in the box
 
 
 @dataclass(frozen=True)
@@ -260,9 +256,8 @@ def find_intersections(cells: FrozenCells, max_report: int = 1) -> list[tuple[in
     t_radius = np.linalg.norm(tv - centroid[:, None, :], axis=2).max()
     mid = 0.5 * (x[edges[:, 0]] + x[edges[:, 1]])
     e_half = 0.5 * np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1).max()
-    wrap = lambda p: np.mod(p, box) % box  # noqa: E731 (the second mod maps L - tiny rounding to 0)
-    t_tree = cKDTree(wrap(centroid), boxsize=box)
-    e_tree = cKDTree(wrap(mid), boxsize=box)
+    t_tree = cKDTree(wrap(centroid, box), boxsize=box)
+    e_tree = cKDTree(wrap(mid, box), boxsize=box)
     pairs = e_tree.query_ball_tree(t_tree, r=t_radius + e_half + 1e-9)
     ei = np.repeat(np.arange(len(edges)), [len(p) for p in pairs])
     ti = np.fromiter((j for p in pairs for j in p), dtype=np.int64, count=len(ei))
@@ -287,7 +282,6 @@ def find_intersections(cells: FrozenCells, max_report: int = 1) -> list[tuple[in
 def check_cells(components: list[tuple[np.ndarray, np.ndarray]], box_um) -> FrozenCells:
     """Validate and assemble cells (module docstring): closed, oriented, non-degenerate, smaller than the box, no
     self-intersection, no overlap or nesting. Triangles of a cell oriented inward are flipped (outward)."""
-    from rbcsed.components.coupling import inside_closed_surface
     from rbcsed.components.mesh import enclosed_volume, triangle_areas
 
     box = check_box(box_um)
@@ -392,7 +386,7 @@ def write_cells(path, cells: FrozenCells) -> Path:
         raise ParameterError("out", str(path), f"must end in {' or '.join(MESH_SUFFIXES)}")
     x, tri, _ = cells.all_vertices()
     path.parent.mkdir(parents=True, exist_ok=True)
-    trimesh.Trimesh(vertices=np.mod(x, cells.box_um), faces=tri, process=False).export(str(path))
+    trimesh.Trimesh(vertices=wrap(x, cells.box_um), faces=tri, process=False).export(str(path))
     return path
 
 
@@ -411,8 +405,6 @@ def fluid_sites(cells: FrozenCells, n_sites: np.ndarray, exclusion_um: float) ->
     a cell)."""
     from scipy.spatial import cKDTree
 
-    from rbcsed.components.coupling import inside_any_cell
-
     box = cells.box_um
     a = box / n_sites
     g = [(np.arange(n) + 0.5) * ai for n, ai in zip(n_sites, a)]
@@ -422,7 +414,7 @@ def fluid_sites(cells: FrozenCells, n_sites: np.ndarray, exclusion_um: float) ->
         tv = v[t]
         pts += [v, tv.mean(axis=1), 0.5 * (tv[:, 0] + tv[:, 1]), 0.5 * (tv[:, 1] + tv[:, 2]),
                 0.5 * (tv[:, 2] + tv[:, 0])]
-    tree = cKDTree(np.mod(np.vstack(pts), box) % box, boxsize=box)
+    tree = cKDTree(wrap(np.vstack(pts), box), boxsize=box)
     d, _ = tree.query(sites, k=1)
     sites = sites[d > exclusion_um]
     inside = inside_any_cell(sites, cells.cells, box_um=box) >= 0
@@ -572,8 +564,8 @@ def write_data(path, cells: FrozenCells, sites: np.ndarray, inside: np.ndarray, 
     x, tri, cid = cells.all_vertices()
     box = cells.box_um
     nf = len(sites)
-    xw = np.mod(x, box) % box
-    img = np.round((x - xw) / box).astype(int)
+    xw = wrap(x, box)
+    img = image_flags(x, box)
     data = LammpsData(
         box=np.column_stack([np.zeros(3), box]), positions=np.vstack([sites, xw]),
         types=np.concatenate([np.where(inside, CYTOPLASM_TYPE, PLASMA_TYPE), np.full(len(x), MEMBRANE_TYPE)]),
@@ -610,9 +602,10 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
             workdir: str | Path | None = None, timeout_s: float = 7200) -> FrozenCellsResult:
     """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module
     docstring). ``relax_times`` / ``sample_times``: of :func:`rbcsed.validation.sphere_arrays.run_length_us`."""
+    from rbcsed.core.inputs import read_ave_time
+    from rbcsed.models.darcy import darcy_permeability_um2, darcy_superficial_velocity_um_per_us
     from rbcsed.validation.coupling_shells import _last_thermo_value, read_dump
-    from rbcsed.components.coupling import inside_any_cell
-    from rbcsed.validation.sphere_arrays import darcy_k_um2, read_ave_time, settle_time_us
+    from rbcsed.validation.sphere_arrays import settle_time_us
     from rbcsed.lammps.run import run_lammps
     from rbcsed.core.stats import block_average, half_drift
 
@@ -630,17 +623,17 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
         write_data(wd / "cells.data", cells, sites, inside, fluid)
         (wd / "in.frozen").write_text(render_input(plan))
         res = run_lammps(wd / "in.frozen", wd, np=np_ranks, timeout_s=timeout_s)
-        _, values = read_ave_time(wd / "flux.dat")
+        flux = read_ave_time(wd / "flux.dat", "flux series")
         _, types, x_end = read_dump(wd / "final.dump")
         log = res.log_text()
     g = plan["acceleration"]
-    k_all = darcy_k_um2(values[:, 0], fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g)
+    k_all = darcy_permeability_um2(flux["v_u_sup"], fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g)
     times = (np.arange(len(k_all)) + 1) * plan["every"] * fluid.dt_us
     n_sample = min(plan["n_sample"], len(k_all))
     k_series = k_all[-n_sample:]
     est = block_average(k_series)
     hd = half_drift(k_series)
-    v_plasma = float(values[-n_sample:, 1].mean())
+    v_plasma = float(flux["v_v_plasma"][-n_sample:].mean())
     owner = inside_any_cell(x_end, cells.cells, box_um=cells.box_um)
     nu = fluid.kinematic_viscosity_um2_per_us
     collisions = _last_thermo_value(log, "f_rbc_bounceback[2]")
@@ -653,7 +646,8 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
         stationary=bool(not hd.flagged or abs(hd.drift / hd.mean) <= STATIONARY_DRIFT_REL), n_samples=int(n_sample),
         settle_time_us=settle_time_us(times, k_all, est.mean, rel_tol=1e-2), run_us=plan["steps"] * fluid.dt_us,
         steps=plan["steps"], dt_us=fluid.dt_us, acceleration_um_per_us2=g,
-        reynolds=float(est.mean * g / nu * 2.0 * plan["a_cell_um"] / nu), k_estimate_um2=plan["k_estimate_um2"],
+        reynolds=float(darcy_superficial_velocity_um_per_us(est.mean, nu, g) * 2.0 * plan["a_cell_um"] / nu),
+        k_estimate_um2=plan["k_estimate_um2"],
         n_plasma=n_plasma, n_cytoplasm=n_cyto,
         leak_plasma_in=int(np.sum((types == PLASMA_TYPE) & (owner >= 0))),
         leak_cytoplasm_out=int(np.sum((types == CYTOPLASM_TYPE) & (owner < 0))),
@@ -672,7 +666,6 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
     from scipy.spatial import cKDTree
     from scipy.spatial.transform import Rotation
 
-    from rbcsed.components.coupling import inside_closed_surface
     from rbcsed.components.mesh import biconcave_mesh
 
     phi = check_range("phi", phi, 0.01, 0.4)
@@ -696,7 +689,7 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
         v = Rotation.random(random_state=rng).apply(v0) + rng.uniform(0.0, L, 3)
         ok = True
         if placed:
-            d, _ = tree.query(np.mod(v, L) % L, k=1, distance_upper_bound=min_gap_um)
+            d, _ = tree.query(wrap(v, L), k=1, distance_upper_bound=min_gap_um)
             if np.isfinite(d).any():
                 continue
             centre = v.mean(axis=0)
@@ -709,7 +702,7 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
                         break
         if ok:
             placed.append(v)
-            tree = cKDTree(np.mod(np.vstack(placed), L) % L, boxsize=L)
+            tree = cKDTree(wrap(np.vstack(placed), L), boxsize=L)
     return check_cells([(v, mesh.triangles.copy()) for v in placed], box)
 
 

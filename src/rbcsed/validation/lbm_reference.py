@@ -1,4 +1,4 @@
-"""Exact-Stokes reference for frozen geometries: lattice Boltzmann with lbmpy (issue 13, item 5.2).
+"""Exact-Stokes reference for frozen geometries: lattice Boltzmann with lbmpy.
 
 This is a *reference*, not a pipeline stage: lbmpy (Bauer et al. 2021, Comput. Phys. Commun. 259:107613; waLBerla
 group, FAU Erlangen-Nuernberg) is in the test extra only (``pip install -e '.[test]'``) and imported lazily.
@@ -12,9 +12,10 @@ Method (the recipe of shared/reference/EXACT_STOKES.md, re-checked here):
   forcing (Guo, Zheng & Shi 2002, Phys. Rev. E 65:046308), fully periodic box, solid voxels as ``NoSlip`` (halfway
   bounce-back) set by a mask.
 - Geometry by voxels: a voxel is solid when its centre lies inside a cell (:func:`voxelise`: the generalised winding
-  number of :mod:`rbcsed.components.coupling`, > 1/2 inside, evaluated per cell on the voxels of its bounding box only, the cell
-  whole by the minimum image).
-- Permeability: with a body force f per node on the fluid nodes, at steady state k = nu <u>_box / f, <u>_box =
+  number of :mod:`rbcsed.core.geometry`, > 1/2 inside, evaluated per cell on the voxels of its bounding box only, the
+  cell whole by the minimum image).
+- Permeability: with a body force f per node on the fluid nodes, at steady state Darcy's k = nu <u>_box / f
+  (:func:`rbcsed.models.darcy.darcy_permeability_um2` in lattice units, rho = 1 so eta = nu), <u>_box =
   (sum of fluid-node velocities) / (all nodes) (the superficial velocity), nu = (1/omega - 1/2) / 3 in lattice
   units; k_um2 = k_lattice dx^2. Inside the fluid a body force is a pressure gradient G = f (no (1 - phi) factor).
 - The fluid velocity is Guo's u = (sum_i f_i c_i + f / 2) / rho of the *pre*-collision populations. lbmpy's
@@ -39,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.models.darcy import darcy_permeability_um2
 
 MAGIC_NUMBER = 3.0 / 16.0
 DEFAULT_OMEGA = 1.0
@@ -62,7 +64,7 @@ def voxelise(cells, n_voxels) -> np.ndarray:
     """Boolean solid mask (n_x, n_y, n_z) of ``cells`` (:class:`rbcsed.validation.frozen_cells.FrozenCells`): voxel (i, j, k)
     with centre ((i + 1/2) L_x / n_x, ...) is solid when it lies inside a cell (winding number > 1/2). Each cell is
     tested only on the voxels of its (periodically wrapped) bounding box."""
-    from rbcsed.components.coupling import winding_number
+    from rbcsed.core.geometry import winding_number
 
     n = np.broadcast_to(np.asarray(n_voxels, dtype=int), (3,))
     box = np.asarray(cells.box_um, dtype=float)
@@ -171,7 +173,7 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
         prev = mean
     wall = time.perf_counter() - t0
     u_all = np.asarray(sc.velocity[:, :, :, :].filled(0.0)) - np.where(solid, 0.0, 1.0)[..., None] * np.asarray(force)
-    k_lat = nu * mean / force_lattice
+    k_lat = float(darcy_permeability_um2(mean, nu, force_lattice))  # lattice units: rho = 1, eta = nu
     return LBMResult(k_lattice=k_lat, k_um2=k_lat * spacing_um**2, spacing_um=spacing_um, shape=tuple(int(m) for m in n),
                      phi_voxels=float(solid.mean()), steps=steps, converged=converged, last_rel_change=rel,
                      mach=float(np.sqrt((u_all**2).sum(axis=-1)).max() * math.sqrt(3.0)), wall_s=wall,

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import wrap
 from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
 from rbcsed.lammps.render import write_input
 from rbcsed.lammps.run import run_lammps
@@ -34,7 +35,7 @@ from rbcsed.core.stats import block_average
 def profile_shape(z_um, box_length_um: float):
     """s(z) of the reverse Poiseuille profile u = A s(z) (Backer et al. 2005): z (L/2 - z) below L/2, mirrored with
     a minus sign above."""
-    z = np.mod(np.asarray(z_um, dtype=float), box_length_um)
+    z = wrap(np.asarray(z_um, dtype=float), box_length_um)
     half = box_length_um / 2.0
     return np.where(z < half, z * (half - z), -(z - half) * (box_length_um - z))
 

@@ -5,14 +5,14 @@ the solid gets minus the total, shared equally by its particles, so the net forc
 accelerate. At steady state the solid's drag balances the drive, and the drive per unit fluid volume plays the role
 of the mean pressure gradient:
 
-    dP/dz = F_drive / V_fluid = rho g           [:func:`drive_pressure_gradient`]
+    dP/dz = F_drive / V_fluid = rho g           [:func:`rbcsed.models.darcy.drive_pressure_gradient`]
 
 (a pressure gradient G pushes the fluid with G per unit fluid volume; its push G V_solid on the solid is taken up by
 the solid's holding force, so the fluid flow is the same as under the body force b = G). Darcy's law with the
 superficial velocity U = (1 - phi) v_rel (v_rel the mean fluid velocity relative to the solid) gives the seed
 paper's Fig. 3b definition (Darras et al.)
 
-    k = (1 - phi) v_rel eta / (dP/dz)          [:func:`darcy_k_um2` with U = (1 - phi) v_rel],
+    k = (1 - phi) v_rel eta / (dP/dz)   [:func:`rbcsed.models.darcy.darcy_permeability_um2`, U = (1 - phi) v_rel],
 
 which for the uniform drive reads k = (1 - phi) nu v_rel / g. With |grad P| = n F_total this is Zick & Homsy's
 convention k/a^2 = 2/(9 phi K) (:mod:`rbcsed.validation.stokes_flow`); the solid's measured drag is (1 - phi) F_total, van der
@@ -51,10 +51,13 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import minimum_image, wrap
+from rbcsed.core.inputs import read_ave_time
 from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
 from rbcsed.lammps.render import write_input
 from rbcsed.lammps.run import run_lammps
 from rbcsed.core.stats import block_average
+from rbcsed.models.darcy import darcy_permeability_um2, darcy_superficial_velocity_um_per_us, drive_pressure_gradient
 from rbcsed.validation.stokes_flow import reference_k_over_a2
 
 LATTICES = ("sc", "random")
@@ -64,26 +67,6 @@ PHI_RANGE = {"sc": (0.01, 0.45), "random": (0.05, 0.55)}
 SAMPLE_EVERY_STEPS = 10
 FLOW_AXES = ("x", "y", "z")
 FREE_SOUND_SPEED = True
-
-
-# --- Darcy conventions ------------------------------------------------------------------------------------------
-
-def darcy_k_um2(superficial_velocity_um_per_us, viscosity_pg_per_um_us, pressure_gradient_pg_per_um2_us2):
-    """Darcy's law, the one definition of the package: k = U eta / G (Darras et al., seed paper, Eq. 3 and Fig. 3b),
-    U the superficial velocity of the fluid relative to the solid (volume flux per box cross-section; from particles:
-    U = sum_i V_i (v_i - v_solid) / V_box, V_i = m_i / rho_i each particle's own volume), G the driving pressure
-    gradient (for a body-force drive: the force on the fluid per unit fluid volume, :func:`drive_pressure_gradient`).
-    Units: um^2 from um/us, pg/(um us) and pg/(um^2 us^2); elementwise on arrays."""
-    return np.asarray(superficial_velocity_um_per_us) * viscosity_pg_per_um_us / \
-        np.asarray(pressure_gradient_pg_per_um2_us2)
-
-
-def drive_pressure_gradient(total_fluid_force: float, fluid_volume_um3: float) -> float:
-    """dP/dz = F_drive / V_fluid: a body force density b on the fluid drives the same flow as a mean pressure gradient
-    G = b (a pressure gradient pushes the fluid with G per fluid volume, and the solid with G V_solid, which the
-    solid's holding force takes up). So the equivalent pressure gradient is the drive per unit *fluid* volume; the
-    solid's drag is then (1 - phi) G V, van der Hoef's F_d."""
-    return total_fluid_force / fluid_volume_um3
 
 
 def particle_reynolds_number(superficial_velocity_um_per_us: float, sphere_radius_um: float,
@@ -104,8 +87,7 @@ def periodic_distance_to_nearest(points: np.ndarray, centres: np.ndarray, box_um
     """Distance of every point to the nearest centre in a cubic periodic box (minimum image)."""
     best = np.full(len(points), np.inf)
     for c in np.atleast_2d(centres):
-        d = points - c
-        d -= box_um * np.round(d / box_um)
+        d = minimum_image(points - c, box_um)
         best = np.minimum(best, np.sqrt((d * d).sum(axis=1)))
     return best
 
@@ -142,17 +124,16 @@ def random_packing(n_spheres: int, phi: float, seed: int = 1, max_iter: int = 20
     x = rng.random((n_spheres, 3))
     iu = np.triu_indices(n_spheres, 1)
     for _ in range(max_iter):
-        d = x[:, None, :] - x[None, :, :]
-        d -= np.round(d)
+        d = minimum_image(x[:, None, :] - x[None, :, :], 1.0)
         dist = np.sqrt((d * d).sum(-1))
         np.fill_diagonal(dist, np.inf)
         overlap = 2.0 * r - dist
         if overlap[iu].max() <= 0.0:
-            return hard_sphere_sweeps(np.mod(x, 1.0), r, mc_sweeps, rng)
+            return hard_sphere_sweeps(wrap(x, 1.0), r, mc_sweeps, rng)
         push = np.where(overlap > 0, 0.5 * overlap * 1.05 + 1e-6 * r, 0.0) / dist
         x += (push[:, :, None] * d).sum(axis=1)
         x += rng.normal(scale=1e-4 * r, size=x.shape)  # break symmetric deadlocks
-        x = np.mod(x, 1.0)
+        x = wrap(x, 1.0)
     raise RuntimeError(f"random_packing: no overlap-free packing of {n_spheres} spheres at phi {phi} found")
 
 
@@ -167,9 +148,8 @@ def hard_sphere_sweeps(x: np.ndarray, radius: float, sweeps: int, rng: np.random
     min_d2 = (2.0 * radius) ** 2
     for sweep in range(sweeps):
         for i in rng.permutation(n):
-            trial = np.mod(x[i] + rng.uniform(-step, step, 3), 1.0)
-            d = x - trial
-            d -= np.round(d)
+            trial = wrap(x[i] + rng.uniform(-step, step, 3), 1.0)
+            d = minimum_image(x - trial, 1.0)
             d2 = (d * d).sum(axis=1)
             d2[i] = np.inf
             tried += 1
@@ -281,7 +261,7 @@ class AgainstReference:
 
 
 @dataclass(frozen=True)
-class PermeabilityResult(AgainstReference):
+class SphereArrayResult(AgainstReference):
     """k/a^2 of one driven run with its block-averaged error, the Reynolds number and the cost."""
 
     lattice: str
@@ -303,12 +283,6 @@ class PermeabilityResult(AgainstReference):
     relaxation_time_us: float = 0.0
     run_us: float = 0.0
     settle_time_us: float = 0.0
-
-
-def read_ave_time(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """(timesteps, values (n, n_columns)) of a LAMMPS ``fix ave/time`` file."""
-    data = np.loadtxt(path, comments="#", ndmin=2)
-    return data[:, 0].astype(int), data[:, 1:]
 
 
 def relaxation_time_us(box_um: float, k_um2: float, kinematic_viscosity_um2_per_us: float) -> float:
@@ -415,8 +389,8 @@ def run_driven(array: SphereArray, fluid: FluidParameters, acceleration_um_per_u
         t0 = time.perf_counter()
         run_lammps(inp, wd, np=np_ranks, timeout_s=timeout_s)
         wall = time.perf_counter() - t0
-        _, values = read_ave_time(wd / "velocity.dat")
-    return values[:, 0], relax + sample, wall
+        v_fluid = read_ave_time(wd / "velocity.dat", "velocity series")["v_vx_fluid"]
+    return v_fluid, relax + sample, wall
 
 
 def run_length_us(relaxation_darcy_us: float, relaxation_pressure_us: float, relax_times: float = 10.0,
@@ -454,18 +428,18 @@ def along_axis(array: SphereArray, flow_axis: str) -> SphereArray:
 
 def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: float = 1.0,
             relax_times: float = 10.0, sample_times: float = 1.0, flow_axis: str = "x", fluid_kind: str = "morris",
-            np_ranks: int = 1, workdir: str | Path | None = None, timeout_s: float = 7200) -> PermeabilityResult:
+            np_ranks: int = 1, workdir: str | Path | None = None, timeout_s: float = 7200) -> SphereArrayResult:
     """Drive the fluid through ``array`` along ``flow_axis`` and measure k/a^2.
 
     Run length (:func:`run_length_us`): ``relax_times`` Darcy times or ``relax_times / 2`` pressure-diffusion times
     of :func:`flow_relaxation_time_us` (for the reference k), whichever is longer, then ``sample_times`` x the larger
-    time of sampling. k = U eta / G (:func:`darcy_k_um2`) with U = (1 - phi) <v_f> (the frozen solid has v = 0;
-    each lattice particle stands for dx^3) and G = rho g, i.e. (1 - phi) nu <v_f> / g, over the sampling window,
-    its error by block averaging. The whole run is
-    recorded: ``settle_time_us`` is when the series entered (for good) the band +-0.2 % around the result
-    (:func:`settle_time_us`; < ``run_us`` minus the sampling window means the relaxation was long enough), and
-    ``drift_rel`` the relative difference of the second and first half of the sampling window (|drift| << 1 at a
-    steady state). ``acceleration_scale`` (e.g. 0.5) rescales the drive for the linear-regime check.
+    time of sampling. k = U eta / G (:func:`rbcsed.models.darcy.darcy_permeability_um2`) with U = (1 - phi) <v_f>
+    (the frozen solid has v = 0; each lattice particle stands for dx^3) and G = rho g, i.e. (1 - phi) nu <v_f> / g,
+    over the sampling window, its error by block averaging. The whole run is recorded: ``settle_time_us`` is when
+    the series entered (for good) the band +-0.2 % around the result (:func:`settle_time_us`; < ``run_us`` minus the
+    sampling window means the relaxation was long enough), and ``drift_rel`` the relative difference of the second
+    and first half of the sampling window (|drift| << 1 at a steady state). ``acceleration_scale`` (e.g. 0.5)
+    rescales the drive for the linear-regime check.
     """
     fluid, g = setup_run(array, reynolds, fluid_kind)
     g *= acceleration_scale
@@ -480,16 +454,16 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
     v_fluid, steps, wall = run_driven(along_axis(array, flow_axis), fluid, g, relax_us, sample_us,
                                       np_ranks=np_ranks, workdir=workdir, timeout_s=timeout_s,
                                       record_relaxation=True, sample_every=every)
-    k_all = darcy_k_um2((1.0 - array.phi) * v_fluid, fluid.viscosity_pg_per_um_us,
-                        drive_pressure_gradient(fluid.particle_mass_pg * g, fluid.spacing_um**3)) / (a * a)
+    k_all = darcy_permeability_um2((1.0 - array.phi) * v_fluid, fluid.viscosity_pg_per_um_us,
+                                   drive_pressure_gradient(fluid.particle_mass_pg * g, fluid.spacing_um**3)) / (a * a)
     times = (np.arange(len(k_all)) + 2) * every * fluid.dt_us  # first sample 2 x every steps in
     n_sample = max(40, round(sample_us / fluid.dt_us / every))
     k_series = k_all[-n_sample:]
     est = block_average(k_series)
     half = len(k_series) // 2
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)
-    u_sup = est.mean * a * a * g / nu
-    return PermeabilityResult(
+    u_sup = darcy_superficial_velocity_um_per_us(est.mean * a * a, nu, g)  # U = k g / nu
+    return SphereArrayResult(
         lattice=array.lattice, phi_target=array.phi_target, phi=array.phi, resolution=array.resolution,
         radius_um=a, k_over_a2=est.mean, k_over_a2_err=est.stderr,
         k_over_a2_reference=reference_k_over_a2(array.lattice, array.phi),
@@ -543,11 +517,12 @@ def measure_wall_offset_um(spacing_um: float = 1.0, smoothing_ratio: float | Non
                    body_acceleration_um_per_us2=g, **kw)
     tau = (width + 2 * spacing_um) ** 2 / (math.pi**2 * nu)  # slowest mode of the channel
     v, _, _ = run_driven(array, fluid, g, 8.0 * tau, 2.0 * tau, np_ranks=np_ranks)
-    k = float(darcy_k_um2(v.mean(), fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g))  # U = <v>, G = rho g
+    # U = <v>, G = rho g
+    k = float(darcy_permeability_um2(v.mean(), fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g))
     return brentq(lambda d: channel_k_um2(width, d) - k, -width / 4, width / 4)
 
 
-def linear_regime(full: PermeabilityResult, half: PermeabilityResult, rel_tol: float = 0.01) -> bool:
+def linear_regime(full: SphereArrayResult, half: SphereArrayResult, rel_tol: float = 0.01) -> bool:
     """Stokes (linear) regime check: k at half the force equals k at the full force within 3 combined standard
     errors, or within ``rel_tol`` (a deterministic fluid has almost no statistical error, and what is then left is
     the steady-state convergence, of order 1e-3)."""

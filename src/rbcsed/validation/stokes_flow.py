@@ -3,8 +3,9 @@
 Conventions (sphere radius a, solid volume fraction phi, superficial/Darcy velocity U, mean pressure gradient
 |grad P|, fluid viscosity mu):
 
-- Darcy: U = (k / mu) |grad P|; in a periodic cell at steady state |grad P| = n F with n = phi / (4/3 pi a^3) the
-  number density of spheres and F the total force of the fluid on one sphere.
+- Darcy: U = (k / mu) |grad P|, i.e. k = U mu / |grad P| (the package's one definition,
+  :func:`rbcsed.models.darcy.darcy_permeability_um2`); in a periodic cell at steady state |grad P| = n F with
+  n = phi / (4/3 pi a^3) the number density of spheres and F the total force of the fluid on one sphere.
 - Zick & Homsy (1982) drag: F = 6 pi mu a K U, hence (Zick & Homsy 1982, J. Fluid Mech. 115:13, and the reference
   file's header) k / a^2 = 2 / (9 phi K)            [:func:`k_over_a2_from_drag`].
 - van der Hoef, Beetstra & Kuipers (2005), J. Fluid Mech. 528:233: normalised drag F_vdH = F_d / (6 pi mu a U) with
@@ -94,9 +95,12 @@ def van_der_hoef_k_over_a2(phi: float) -> float:
 
 def carman_kozeny_k_over_a2(phi: float, kozeny_constant: float = 180.0) -> float:
     """Carman-Kozeny permeability k = d^2 (1-phi)^3 / (C phi^2), d = 2a, C = 180 (Carman 1937): k/a^2 =
-    4 (1-phi)^3 / (C phi^2)."""
+    4 (1-phi)^3 / (C phi^2), the law of :func:`rbcsed.models.carman_kozeny.carman_kozeny_k_um2` with phim = 1 and
+    a^2/kappa0 = 4 / C (in units of the sphere radius squared)."""
+    from rbcsed.models.carman_kozeny import carman_kozeny_k_um2
+
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
-    return 4.0 * (1.0 - phi) ** 3 / (kozeny_constant * phi**2)
+    return float(carman_kozeny_k_um2(phi, 4.0 / kozeny_constant, 1.0))
 
 
 def reference_k_over_a2(lattice: str, phi: float) -> float:

@@ -46,6 +46,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import image_shift, wrap
 from rbcsed.pipeline.analysis.structure import (cluster_size_fractions, rms_displacement_series_um,
                                        weight_average_cluster_size)
 from rbcsed.core.stats import binomial_interval, block_average, half_drift, integrated_autocorrelation_time, mean_stderr
@@ -104,8 +105,7 @@ def _whole_by_spanning_tree(x: np.ndarray, L: np.ndarray) -> np.ndarray:
 
     if x.shape[0] == 1:
         return x.copy()
-    xw = np.mod(x, L)
-    xw[xw >= L] = 0.0
+    xw = wrap(x, L)
     tree = cKDTree(xw, boxsize=L)
     r = 2.0 * float(tree.query(xw, k=2)[0][:, 1].max())
     while True:
@@ -121,7 +121,7 @@ def _whole_by_spanning_tree(x: np.ndarray, L: np.ndarray) -> np.ndarray:
     u = x.copy()
     for node in order[1:]:
         step = x[node] - x[pred[node]]
-        u[node] = u[pred[node]] + step - L * np.rint(step / L)
+        u[node] = u[pred[node]] + step - image_shift(step, L) * L  # the minimum image of the step
     return u
 
 
@@ -138,14 +138,14 @@ def _whole_cells(x: np.ndarray, cell: np.ndarray, n_cells: int, L: np.ndarray, c
         order = np.argsort(cell, kind="stable")
     start, count = _segments(cell[order])
     anchor = order[start]  # first vertex (lowest index) of each cell, cells in index order
-    n = -np.rint((x - x[anchor[cell]]) / L).astype(np.int64)
+    n = -image_shift(x - x[anchor[cell]], L)
     u = (x + n * L)[order]
     lo = np.minimum.reduceat(u, start, axis=0)
     hi = np.maximum.reduceat(u, start, axis=0)
     for c in np.flatnonzero(np.any(hi - lo >= 0.5 * L, axis=1)):
         idx = order[start[c]:start[c] + count[c]]
         uc = _whole_by_spanning_tree(x[idx], L)
-        n[idx] = np.rint((uc - x[idx]) / L).astype(np.int64)
+        n[idx] = image_shift(uc - x[idx], L)
         lo[c], hi[c] = uc.min(axis=0), uc.max(axis=0)
     ext = hi - lo
     too_big = ext >= L - cutoff
@@ -352,7 +352,7 @@ def _contacts_kdtree(x, cell, n, n_cells, L, cutoff):
     keep = cell[i] != cell[j]
     i, j = i[keep], j[keep]
     # the minimum image of x_j - x_i is x_j - x_i + w L; in whole frames u = x + n L this is u_j + s L - u_i
-    w = -np.rint((x[j] - x[i]) / L).astype(np.int64)
+    w = -image_shift(x[j] - x[i], L)
     a, b, s = _normalise(cell[i], cell[j], w + n[i] - n[j])
     return _decode(np.unique(_contact_key(a, b, s, n_cells)), n_cells)
 
@@ -465,8 +465,7 @@ def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict
     labels_in, cell = _compact_ids(cell_ids, x.shape[0])
     n_cells = labels_in.size
 
-    x = np.mod(x, L)
-    x[x >= L] = 0.0  # np.mod can round up to L
+    x = wrap(x, L)
     n, lo, hi = _whole_cells(x, cell, n_cells, L, cutoff)
     a, b, s = cell_contacts(x, cell, n, n_cells, L, cutoff)
 

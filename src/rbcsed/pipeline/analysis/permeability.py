@@ -1,7 +1,7 @@
 """Permeability k of the RBC network from one sedimentation run, and the table k(phi) across runs.
 
 Darcy's law (Darras et al. 2022, PRL 128:088101, Eq. 3 and Fig. 3b), the package's one definition
-:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`:
+:func:`rbcsed.models.darcy.darcy_permeability_um2`:
 
     k = U eta / G,      G = -dP/dz
 
@@ -10,8 +10,8 @@ with ``U`` the superficial velocity of the plasma relative to the cells (its vol
 cells are pushed down and the plasma up with equal and opposite total forces F; the body force on the plasma per
 unit plasma volume plays the role of G (paper Eq. 2), G = F / V_plasma (:mod:`rbcsed.pipeline.scene.derived`). A scene
 measures U from the plasma's actual volume flux, U = sum_i (m_i / rho_i)(v_i,z - v_cells,z) / V_box (column
-``v_usup_z``, issue 13), so k needs no volume fraction. For fixed spheres in pressure-driven flow this is Zick &
-Homsy's convention k/a^2 = 2/(9 phi K) of the fluid issue.
+``v_usup_z``), so k needs no volume fraction. For fixed spheres in pressure-driven flow this is Zick &
+Homsy's convention k/a^2 = 2/(9 phi K) (:mod:`rbcsed.validation.stokes_flow`).
 
 Input format (what a sedimentation scene writes; documented in docs/analysis.md)
 -------------------------------------------------------------------------------
@@ -45,33 +45,27 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.inputs import read_ave_time
 from rbcsed.core.stats import block_average, drift_systematic_error
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY
+from rbcsed.models.darcy import darcy_permeability_um2
 
 VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
 SUPERFICIAL_COLUMN = "v_usup_z"
-"""Optional (issue 13): U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's
-actual volume flux. With it k = U eta / G (:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`), which does not need phi."""
+"""Optional: U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's actual volume
+flux. With it k = U eta / G (:func:`rbcsed.models.darcy.darcy_permeability_um2`), which does not need phi."""
 STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
 DRIFT_FLAG_SIGMA = 2.0
-"""A value whose half-window drift exceeds this many standard errors is flagged in the report (issue 17)."""
+"""A value whose half-window drift exceeds this many standard errors is flagged in the report."""
 RBC_EQUIVALENT_RADIUS_UM = 2.82
 """Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung): the length of the particle Reynolds number."""
 
 
-def read_ave_time(path) -> dict[str, np.ndarray]:
-    """Columns of a LAMMPS ``fix ave/time`` (mode scalar) text file by name, from its last header comment line
-    (:func:`rbcsed.core.inputs.read_ave_time`: short rows, non-numbers, NaN/inf and a TimeStep that does not increase are
-    refused)."""
-    from rbcsed.core.inputs import read_ave_time as read
-
-    return read(path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
-
-
 def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeability series") -> None:
-    """Write columns in the ``fix ave/time`` layout :func:`read_ave_time` reads (for tests and converters)."""
+    """Write columns in the ``fix ave/time`` layout :func:`rbcsed.core.inputs.read_ave_time` reads (for tests and
+    converters)."""
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     with open(path, "w") as f:
@@ -96,7 +90,7 @@ class PermeabilityResult:
     (``k_stat_err_um2``, Flyvbjerg & Petersen 1989) and the systematic error of a drifting window
     (``k_sys_err_um2`` = :func:`rbcsed.core.stats.drift_systematic_error` of the half-window drift ``k_drift_um2`` =
     <k>_second half - <k>_first half, whose standard error is ``k_drift_err_um2``). ``drift_flagged``: |drift| >
-    2 drift errors (issue 17); ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error)."""
+    2 drift errors; ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error)."""
 
     phi: float
     k_um2: float
@@ -163,8 +157,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     of van der Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.validation.sphere_arrays);
     rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.components.fluid). Re << 1: the Stokes regime Darcy's law assumes.
 
-    k = U eta / G (:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`) with U the series ``superficial_um_per_us`` (the
-    plasma's actual volume flux, issue 13) if given, else (1 - phi) v_rel."""
+    k = U eta / G (:func:`rbcsed.models.darcy.darcy_permeability_um2`) with U the series ``superficial_um_per_us``
+    (the plasma's actual volume flux) if given, else (1 - phi) v_rel."""
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -187,10 +181,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         equilibration_us = DEFAULT_EQUILIBRATION_FRACTION * t_us[-1]
     equilibration_us = check_range("equilibration_us", equilibration_us, 0.0, None, unit="us")
     keep = t_us >= equilibration_us
-    from rbcsed.validation.sphere_arrays import darcy_k_um2
-
     u_sup = superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us)[keep]
-    k_t = darcy_k_um2(u_sup, eta, fb[keep])
+    k_t = darcy_permeability_um2(u_sup, eta, fb[keep])
     if k_t.size < 16:
         raise ParameterError("production samples", int(k_t.size),
                              "must be >= 16 after the equilibration (longer run or denser fix ave/time)")
@@ -221,15 +213,14 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
 def production_series(series_path, metadata_path):
     """(time_us, k_t) of the production part of a run and its metadata: the per-sample k series that
     :func:`permeability_from_run` averages (used by the error-against-run-time analysis)."""
-    cols, meta = read_ave_time(series_path), load_metadata(metadata_path)
+    cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
+    meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
     t_us = (step - step[0]) * float(meta["dt_us"])
     eq = meta.get("equilibration_us", DEFAULT_EQUILIBRATION_FRACTION * t_us[-1])
     keep = t_us >= eq
-    from rbcsed.validation.sphere_arrays import darcy_k_um2
-
     u_sup = superficial_velocity_um_per_us(vrel, float(meta["phi"]), cols.get(SUPERFICIAL_COLUMN))
-    k_t = darcy_k_um2(u_sup[keep], float(meta["viscosity_mPa_s"]), np.broadcast_to(fb, step.shape)[keep])
+    k_t = darcy_permeability_um2(u_sup[keep], float(meta["viscosity_mPa_s"]), np.broadcast_to(fb, step.shape)[keep])
     return t_us[keep], k_t, meta
 
 
@@ -253,7 +244,8 @@ _META_KEYS = {"phi", "viscosity_mPa_s", "dt_us", "wall_s", "equilibration_us", "
 
 def permeability_from_run(series_path, metadata_path, n_blocks=None) -> PermeabilityResult:
     """k of one sedimentation run from its ``fix ave/time`` file and metadata JSON (module docstring)."""
-    cols, meta = read_ave_time(series_path), load_metadata(metadata_path)
+    cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
+    meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
     labels = {k: v for k, v in meta.items() if k not in _META_KEYS and isinstance(v, (str, int, float, bool))}
     return permeability_from_series(

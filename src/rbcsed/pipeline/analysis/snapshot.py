@@ -1,5 +1,5 @@
 """A rendered picture of one frame of a scene: the cells as shaded triangulated surfaces coloured by cluster, inside
-the outline of the periodic box (the analogue of Darras et al. 2022, Fig. 1b/1c/1f; issue 17, item 7).
+the outline of the periodic box (the analogue of Darras et al. 2022, Fig. 1b/1c/1f).
 
 Rendering is matplotlib's mplot3d (``Poly3DCollection``, Agg backend: headless, no OpenGL), with the shading
 computed here: each triangle gets the Lambert term of a fixed light, two-sided (the light direction is taken on
@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError
+from rbcsed.core.geometry import image_flags, unwrap, wrap
 
 LIGHT_DIRECTION = np.array([0.4, -0.5, 0.77])
 AMBIENT = 0.35
@@ -116,12 +117,11 @@ def render_frame(points, cell_ids, triangles, box, out_png, *, cutoff_um: float,
     _, cell = _compact_ids(cell_ids, x.shape[0])
     if np.any(cell[tri[:, 0]] != cell[tri[:, 1]]) or np.any(cell[tri[:, 0]] != cell[tri[:, 2]]):
         raise ParameterError("triangles", "a triangle joining two cells", "must have its 3 vertices in one cell")
-    xw = np.mod(x, L)
-    xw[xw >= L] = 0.0
+    xw = wrap(x, L)
     n, _, _ = _whole_cells(xw, cell, res["n_cells"], L, cutoff_um)
-    u = xw + n * L
+    u = unwrap(xw, n, L)
     centres = res["centres"]
-    u -= (L * np.floor(centres / L))[cell]  # the image whose centroid is in the box
+    u -= (image_flags(centres, L) * L)[cell]  # the image whose centroid is in the box
 
     rank = res["cell_cluster"]
     sizes = np.asarray(res["cluster_sizes"])

@@ -1,5 +1,5 @@
 """Structural observables of a cell suspension, frame by frame: contacts per cell, face-to-face (rouleau) order,
-cluster sizes, and how far the cells moved (issue 17, items 4 and 6).
+cluster sizes, and how far the cells moved.
 
 Definitions (docs/analysis.md, "Structure")
 -------------------------------------------
@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from rbcsed.core.errors import ParameterError
+from rbcsed.core.geometry import minimum_image
 
 ALIGN_COS = 0.9
 """|n_i . n_j| above which two cell axes count as aligned."""
@@ -122,8 +123,7 @@ def unwrapped_centres(centres, boxes_um):
     L = np.broadcast_to(np.asarray(boxes_um, dtype=float).reshape(-1, 3), (x.shape[0], 3))
     if x.shape[0] == 0:
         return x.copy()
-    step = np.diff(x, axis=0)
-    step -= L[1:, None, :] * np.rint(step / L[1:, None, :])
+    step = minimum_image(np.diff(x, axis=0), L[1:, None, :])
     return np.concatenate([x[:1], x[:1] + np.cumsum(step, axis=0)], axis=0)
 
 
@@ -143,7 +143,7 @@ def rms_displacement_series_um(centres, boxes_um, weights=None) -> np.ndarray:
 COMPARED = (("mean_contacts", "mean_contacts_err"), ("face_to_face_fraction", "face_to_face_fraction_err"),
             ("weight_average_cluster_size", "weight_average_cluster_size_err"),
             ("largest_cluster_fraction_mean", "largest_cluster_fraction_err"))
-"""(value, error) keys of a percolation JSON compared by :func:`structure_difference` (issue 17, item 6: contacts,
+"""(value, error) keys of a percolation JSON compared by :func:`structure_difference` (contacts,
 face-to-face fraction and the cluster-size distribution, the latter by its weight average S_w and its largest
 cluster)."""
 

@@ -5,10 +5,10 @@ A scene is a set of components (ARCHITECTURE.md, "Scenes hold only what they nee
 =============  =====================================================  ==========================================
 component      present when                                           LAMMPS block (``lammps_inputs/blocks``)
 =============  =====================================================  ==========================================
-membrane       always (the cells)                                     ``membrane.lmp.j2`` (issue 3)
+membrane       always (the cells)                                     ``membrane.lmp.j2``
 contact        >= 2 cells (WCA between vertices of different cells)   ``contact.lmp.j2``
-fluid          ``fluid.kind`` sdpd | morris                           ``fluid.lmp.j2`` (issue 4)
-coupling       with fluid (fluid-membrane no-slip, impermeability)    ``coupling.lmp.j2`` (issue 4)
+fluid          ``fluid.kind`` sdpd | morris                           ``fluid.lmp.j2``
+coupling       with fluid (fluid-membrane no-slip, impermeability)    ``coupling.lmp.j2``
 attraction     ``attraction.epsilon_kBT`` > 0                         ``attraction.lmp.j2``
 gravity        kind sedimentation (``gravity.enabled``)               ``gravity.lmp.j2`` -> ``driving.lmp.j2``
 thermostat     ``fluid.kind`` none (implicit solvent)                 ``thermostat.lmp.j2``
@@ -66,7 +66,8 @@ barrier of 33 kBT."""
 CONTACT_SIGMA_PER_EDGE = 0.75
 """Default WCA diameter of the cell-cell contact in mean edge lengths. A vertex passing through a triangle of edge
 l comes within l / sqrt(3) of its corners, so every triangle is a barrier if 2^(1/6) sigma > l_max / sqrt(3);
-the meshes of issue 3 have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (0.75 with a 10 % margin)."""
+the meshes of rbcsed.components.mesh have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (0.75 with a
+10 % margin)."""
 
 THERMALISE_DAMP_US = 50.0
 """Damping time of the thermalisation stage of an implicit-solvent run (lammps_inputs/scene.lmp.j2). Measured on the
@@ -177,7 +178,7 @@ def _atomic_write(path: Path, text: str) -> None:
 # --- physics of the components --------------------------------------------------------------------------------------
 def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
     """The spec's published moduli set (``cells.moduli_set``, default economides2021: the set validated against the
-    Mills et al. 2004 stretching data, issue 3) scaled by its rigidity factors, with the scene's volume penalty
+    Mills et al. 2004 stretching data) scaled by its rigidity factors, with the scene's volume penalty
     (``cells.volume_modulus_Pa``), at the scene temperature."""
     base = published_moduli(spec.cells.moduli_set, temperature_K=spec.temperature_K,
                             volume_modulus_Pa=spec.cells.volume_modulus_Pa)
@@ -228,7 +229,7 @@ def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
 # --- timestep ------------------------------------------------------------------------------------------------------
 def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration_um_per_us2: float,
                       force_cell: float, mesh, coeffs, vertex_mass: float):
-    """The fluid's parameters (:func:`rbcsed.components.fluid.plasma`, issue 4), or None for an implicit solvent.
+    """The fluid's parameters (:func:`rbcsed.components.fluid.plasma`), or None for an implicit solvent.
 
     ``spacing_um`` is the lattice constant of the box (:func:`rbcsed.pipeline.scene.derived.lattice_spacing_um`), so that the
     particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma particles'
@@ -248,7 +249,7 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
                    viscosity_pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
                    membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
     # the scene loads the plugin before its pair_style line: Morris runs on the plugin's rbc/morris (the same
-    # forces as sph/taitwater/morris, a cheaper loop: issue 13, item 5.5)
+    # forces as sph/taitwater/morris, a cheaper loop)
     return replace(fluid, plugin_pair=True)
 
 
@@ -309,7 +310,7 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
 
 
 def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
-    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`, issue 4) between the plasma and
+    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`) between the plasma and
     cytoplasm types and the membrane type, or None without fluid."""
     if fluid is None:
         return None
@@ -323,8 +324,8 @@ def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
 
 def choose_timestep(spec: SceneSpec, mesh, coeffs, vertex_mass: float, fluid,
                     coupling=None) -> tuple[float, str, dict]:
-    """(dt_us, what limits it, every limit): the smallest of the membrane guard (issue 3), the fluid's Morris limits
-    (issue 4), the fluid-membrane friction's stability limit (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling``
+    """(dt_us, what limits it, every limit): the smallest of the membrane guard, the fluid's Morris limits, the
+    fluid-membrane friction's stability limit (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling``
     defaults to :func:`plasma_coupling`) and, in implicit solvent, 0.1 x the Langevin damping time. A user
     ``run.dt_us`` above it is refused."""
     limits = {"membrane_guard": membrane_timestep_guard_us(mesh, coeffs, vertex_mass)}
@@ -492,14 +493,15 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
     the sites inside a cell (cytoplasm)."""
     from scipy.spatial import cKDTree
 
-    from rbcsed.components.coupling import inside_any_cell
+    from rbcsed.core.geometry import inside_any_cell
 
+    box = packing.box
     L = packing.box_edge_um
     n = max(1, int(round(L / spacing_um)))
     a = L / n
     g = (np.arange(n) + 0.5) * a
     sites = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-    xm = np.mod(packing.wrapped()[0], L)
+    xm = box.wrap(packing.wrapped()[0])
     if faces:  # triangle centroids and edge midpoints of every cell (unwrapped per cell, then wrapped)
         nv_ = packing.template.nv
         tri = packing.template.triangles
@@ -508,9 +510,9 @@ def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
             v = packing.positions_um[i * nv_:(i + 1) * nv_]
             t = v[tri]
             pts += [t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]), 0.5 * (t[:, 2] + t[:, 0])]
-        xm = np.mod(np.vstack(pts), L)
+        xm = box.wrap(np.vstack(pts))
     tree = cKDTree(xm, boxsize=L)
-    d, _ = tree.query(np.mod(sites, L), k=1)
+    d, _ = tree.query(box.wrap(sites), k=1)
     sites = sites[d > exclusion_um]
     nv = packing.template.nv
     cells = [(packing.positions_um[i * nv:(i + 1) * nv], packing.template.triangles) for i in range(packing.n_cells)]

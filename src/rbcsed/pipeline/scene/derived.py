@@ -1,4 +1,4 @@
-"""The derived quantities of a scene, computed once (issue 13, item 3).
+"""The derived quantities of a scene, computed once.
 
 :func:`rbcsed.pipeline.scene.compose.compose` builds one :class:`SceneDerived` per scene, and everything downstream reads it:
 the input template (``lammps_inputs/scene.lmp.j2`` and its blocks: the drive's acceleration, the pressure gradient
@@ -20,8 +20,8 @@ Definitions (LAMMPS units micro: um, us, pg; force pg um/us^2 = nN):
   plasma is pushed up by the total F = N_cells F_cell (``drive_force_total_micro``), each plasma particle with the
   acceleration a_p = F / (N_plasma m) (``plasma_acceleration_um_per_us2``); the cytoplasm is not driven.
 - the driving pressure gradient G = F / V_plasma (``pressure_gradient_micro``, pg/(um^2 us^2) = 1e9 Pa/m): a mean
-  pressure gradient pushes the fluid with G per unit fluid volume (rbcsed.validation.sphere_arrays.drive_pressure_gradient), so
-  the body force per unit plasma volume is the G of Darcy's law k = U eta / G (rbcsed.validation.sphere_arrays.darcy_k_um2),
+  pressure gradient pushes the fluid with G per unit fluid volume (rbcsed.models.darcy.drive_pressure_gradient), so the
+  body force per unit plasma volume is the G of Darcy's law k = U eta / G (rbcsed.models.darcy.darcy_permeability_um2),
   with U the plasma's measured volume flux (``v_usup_z`` of the scene's permeability series).
 - the timestep ``dt_us``, every limit ``dt_limits_us`` and which one limits it (``dt_limited_by``),
   :func:`rbcsed.pipeline.scene.compose.choose_timestep`.
@@ -91,7 +91,7 @@ class SceneDerived:
         """G = F / V_plasma (pg/(um^2 us^2)): the driving pressure gradient of Darcy's law (0 without a drive)."""
         if not self.drive_force_total_micro or self.fluid_particle_mass_pg is None:
             return 0.0
-        from rbcsed.validation.sphere_arrays import drive_pressure_gradient
+        from rbcsed.models.darcy import drive_pressure_gradient
 
         return drive_pressure_gradient(self.drive_force_total_micro, self.plasma_volume_um3)
 

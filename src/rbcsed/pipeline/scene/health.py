@@ -13,7 +13,7 @@ Every run writes ``health.json`` (atomically, last), with
 - ``healthy``: True only when status is ok and every bar below is met.
 
 Bars: area and volume within ``DRIFT_BAR`` (5 %) of the rest values for every cell; normalised leakage
-<= ``LEAKAGE_BAR`` (0.5 % of the near-membrane fluid per viscous time, issue 4); no NaN.
+<= ``LEAKAGE_BAR`` (0.5 % of the near-membrane fluid per viscous time); no NaN.
 """
 
 from __future__ import annotations
@@ -145,8 +145,9 @@ def health_from_outputs(scene_dir: Path, resolved: dict, diagnostics: np.ndarray
 
 def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved: dict) -> dict:
     """Fluid that crossed a membrane during the run: fluid types mark the side at the start (rbcsed.pipeline.scene.compose.atom_types);
-    the final side comes from the winding-number test of :mod:`rbcsed.components.coupling`."""
-    from rbcsed.components.coupling import count_near_membranes, inside_any_cell, normalised_leakage, viscous_time_us
+    the final side comes from the winding-number test of :func:`rbcsed.core.geometry.inside_any_cell`."""
+    from rbcsed.components.coupling import count_near_membranes, normalised_leakage, viscous_time_us
+    from rbcsed.core.geometry import inside_any_cell
 
     L = derived["box_edge_um"]
     n_cells = derived["n_cells"]

@@ -12,10 +12,12 @@ Method (random sequential addition, then compression, the rigid-body version of 
    sigma between vertices of different cells. Shrinking the box by L0/L is the same as growing the cells from L/L0
    of their size to full size in a box of edge L. Rigid cells jam near phi ~ 0.5 / (1 + A sigma / 2V)
    (:func:`rigid_phi_max`); up to there the rigid run goes all the way, beyond it a second run with deformable
-   membranes (the membrane model of issue 3, implicit solvent) compresses the rest of the way.
+   membranes (the membrane model of :mod:`rbcsed.components.membrane`, implicit solvent) compresses the rest of the
+   way.
 4. The result is checked: the minimum vertex-vertex distance between different cells (the membrane-membrane
    distance, recorded) must be >= sigma/2, and no vertex may lie inside another cell (winding number,
-   :mod:`rbcsed.components.coupling`). The achieved phi is the sum of the cells' enclosed volumes over L^3.
+   :func:`rbcsed.core.geometry.inside_closed_surface`). The achieved phi is the sum of the cells' enclosed volumes
+   over L^3.
 
 Everything is a function of (spec, seed): numpy's PCG64 for placement and the seed of the Langevin thermostat.
 """
@@ -34,6 +36,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from rbcsed.core.errors import SimulationFailed
+from rbcsed.core.geometry import PeriodicBox, image_flags, inside_closed_surface, minimum_image, unwrap
 from rbcsed.components.mesh import CellMesh
 from rbcsed.pipeline.scene.spec import box_edge_for, cell_count
 
@@ -56,14 +59,19 @@ class Packing:
     record: dict = field(default_factory=dict)
 
     @property
+    def box(self) -> PeriodicBox:
+        """The periodic cube of edge ``box_edge_um``."""
+        return PeriodicBox.cube(self.box_edge_um)
+
+    @property
     def cell_ids(self) -> np.ndarray:
         """Cell (LAMMPS molecule) id of every vertex, 1-based."""
         return np.repeat(np.arange(1, self.n_cells + 1), self.template.nv)
 
     def wrapped(self) -> tuple[np.ndarray, np.ndarray]:
-        """(positions wrapped into [0, L)^3, integer image flags) such that unwrapped = wrapped + image * L."""
-        image = np.floor(self.positions_um / self.box_edge_um).astype(int)
-        return self.positions_um - image * self.box_edge_um, image
+        """(positions wrapped into [0, L)^3, integer image flags) such that unwrapped = wrapped + image * L
+        (:meth:`rbcsed.core.geometry.PeriodicBox.wrap_with_image_flags`)."""
+        return self.box.wrap_with_image_flags(self.positions_um)
 
     def centres_um(self) -> np.ndarray:
         return self.positions_um.reshape(self.n_cells, -1, 3).mean(axis=1)
@@ -86,8 +94,7 @@ def rsa_centres(n: int, box_um: float, min_separation_um: float, rng: np.random.
                                    f"{max_tries} tries (bounding spheres too dense)")
         c = rng.uniform(0.0, box_um, 3)
         if centres:
-            d = np.asarray(centres) - c
-            d -= box_um * np.round(d / box_um)
+            d = minimum_image(np.asarray(centres) - c, box_um)
             if np.min(np.einsum("ij,ij->i", d, d)) <= min_separation_um**2:
                 continue
         centres.append(c)
@@ -173,7 +180,7 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
     starting from single cells or from rouleaux (``initial_structure``, :data:`INITIAL_STRUCTURES`).
 
     Above :func:`rigid_phi_max` the rigid compression stops there and a second preparatory run compresses the box to
-    the target with deformable membranes (:func:`_compress_deformable`, membrane model of issue 3 with ``moduli``),
+    the target with deformable membranes (:func:`_compress_deformable`, the membrane model with ``moduli``),
     so that the cells flatten against each other as real RBCs do at high hematocrit.
     """
     t0 = time.perf_counter()
@@ -247,8 +254,7 @@ def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
     """Minimum min-image distance between vertices of different cells (inf for a single cell)."""
     if p.n_cells < 2:
         return math.inf
-    xw, _ = p.wrapped()
-    xw = np.mod(xw, p.box_edge_um)  # guard against x == L after rounding
+    xw = p.box.wrap(p.wrapped()[0])  # guard against x == L after rounding
     tree = cKDTree(xw, boxsize=p.box_edge_um)
     ids = p.cell_ids
     r = r_start_um
@@ -256,21 +262,19 @@ def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
         pairs = tree.query_pairs(r, output_type="ndarray")
         pairs = pairs[ids[pairs[:, 0]] != ids[pairs[:, 1]]]
         if len(pairs):
-            d = xw[pairs[:, 0]] - xw[pairs[:, 1]]
-            d -= p.box_edge_um * np.round(d / p.box_edge_um)
+            d = p.box.minimum_image(xw[pairs[:, 0]] - xw[pairs[:, 1]])
             return float(np.sqrt(np.einsum("ij,ij->i", d, d).min()))
         r *= 2.0
     return 0.5 * p.box_edge_um
 
 
 def count_overlaps(p: Packing) -> int:
-    """Number of vertices lying inside another cell (winding-number test of :mod:`rbcsed.components.coupling`, exact for any
-    closed, outward-oriented surface, deformed or not); 0 for a valid packing."""
-    from rbcsed.components.coupling import inside_closed_surface
-
-    L = p.box_edge_um
-    xw = np.mod(p.wrapped()[0], L)
-    tree = cKDTree(xw, boxsize=L)
+    """Number of vertices lying inside another cell (winding-number test,
+    :func:`rbcsed.core.geometry.inside_closed_surface`, exact for any closed, outward-oriented surface, deformed or
+    not); 0 for a valid packing."""
+    box = p.box
+    xw = box.wrap(p.wrapped()[0])
+    tree = cKDTree(xw, boxsize=box.lengths_um)
     ids = p.cell_ids
     nv = p.template.nv
     count = 0
@@ -278,10 +282,10 @@ def count_overlaps(p: Packing) -> int:
         cell = p.positions_um[i * nv:(i + 1) * nv]
         centre = cell.mean(axis=0)
         r_bound = float(np.linalg.norm(cell - centre, axis=1).max())
-        near = np.asarray(tree.query_ball_point(np.mod(centre, L), r_bound), dtype=int)
+        near = np.asarray(tree.query_ball_point(box.wrap(centre), r_bound), dtype=int)
         near = near[ids[near] != i + 1]
         if len(near):
-            count += int(inside_closed_surface(xw[near], cell, p.template.triangles, box_um=L).sum())
+            count += int(inside_closed_surface(xw[near], cell, p.template.triangles, box_um=box).sum())
     return count
 
 
@@ -315,8 +319,8 @@ def _compress_rigid(x: np.ndarray, nv: int, L0: float, L: float, sigma: float, s
 
     n_atoms = len(x)
     mol = np.repeat(np.arange(1, n_atoms // nv + 1), nv)
-    image = np.floor(x / L0).astype(int)
-    xw = (x - image * L0).tolist()
+    xw, image = PeriodicBox.cube(L0).wrap_with_image_flags(x)
+    xw = xw.tolist()
     rc = 2.0 ** (1.0 / 6.0) * sigma
     with tempfile.TemporaryDirectory(prefix="rbcsed-pack-") as tmp:
         data = Path(tmp) / "pack.data"
@@ -375,7 +379,7 @@ run {relax_steps}
 
 def _compress_deformable(x: np.ndarray, mesh: CellMesh, L_from: float, L_to: float, sigma: float, seed: int,
                          compress_steps: int, relax_steps: int, moduli, temperature_K: float) -> np.ndarray:
-    """Compress deformable cells (membrane model of issue 3, implicit solvent with a Langevin thermostat, WCA
+    """Compress deformable cells (the membrane model, implicit solvent with a Langevin thermostat, WCA
     contact between cells) from box ``L_from`` to ``L_to`` in LAMMPS units micro; return unwrapped positions."""
     from rbcsed.core import units
     from rbcsed.lammps.datafile import LammpsData
@@ -388,9 +392,9 @@ def _compress_deformable(x: np.ndarray, mesh: CellMesh, L_from: float, L_to: flo
     coeffs = membrane_coefficients(mesh, moduli or MembraneModuli(temperature_K=temperature_K))
     mass = 1.1 * mesh.volume_um3 / nv
     dt = membrane_timestep_guard_us(mesh, coeffs, mass)
-    image = np.floor(x / L_from).astype(int)
+    xw, image = PeriodicBox.cube(L_from).wrap_with_image_flags(x)
     bonds, angles, diheds = cell_topology(mesh, coeffs, n_cells)
-    data = LammpsData(box=np.array([[0.0, L_from]] * 3), positions=x - image * L_from, types=1, masses=[mass],
+    data = LammpsData(box=np.array([[0.0, L_from]] * 3), positions=xw, types=1, masses=[mass],
                       atom_style="molecular", molecule_ids=np.repeat(np.arange(1, n_cells + 1), nv), image=image,
                       bonds=bonds, angles=angles, dihedrals=diheds, n_bond_types=coeffs.n_bond_types,
                       n_angle_types=len(coeffs.local_area0_um2),
@@ -445,11 +449,11 @@ def _unwrap_gathered(pos: np.ndarray, img: np.ndarray, ids: np.ndarray, L: float
     ix = (img & mask) - imgmax
     iy = ((img >> img_bits) & mask) - imgmax
     iz = (img >> (2 * img_bits)) - imgmax
-    unwrapped = pos + L * np.column_stack([ix, iy, iz])
+    unwrapped = unwrap(pos, np.column_stack([ix, iy, iz]), L)
     out = np.empty_like(unwrapped)
     out[ids - 1] = unwrapped
     cells = out.reshape(-1, nv, 3)
-    shift = np.floor(cells.mean(axis=1) / L) * L
+    shift = image_flags(cells.mean(axis=1), L) * L  # the image whose centre is in the box
     return (cells - shift[:, None, :]).reshape(-1, 3)
 
 
@@ -524,5 +528,5 @@ def _read_final_dump(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     data = np.loadtxt(lines[atoms_at + 1:], ndmin=2)
     c = {name: data[:, k] for k, name in enumerate(cols)}
     edge = lo_hi[:, 1] - lo_hi[:, 0]
-    x = np.stack([c[a] + c["i" + a] * edge[k] for k, a in enumerate("xyz")], axis=1)
+    x = unwrap(np.stack([c[a] for a in "xyz"], axis=1), np.stack([c["i" + a] for a in "xyz"], axis=1), edge)
     return c["id"].astype(np.int64), c["mol"].astype(np.int64), x
