@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.core.geometry import wrap
 from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
 from rbcsed.lammps.render import write_input
 from rbcsed.lammps.run import run_lammps
@@ -48,7 +49,7 @@ def profile_shape(z_um, box_length_um: float):
     numpy.ndarray
         s(z), um^2, shaped like ``z_um``.
     """
-    z = np.mod(np.asarray(z_um, dtype=float), box_length_um)
+    z = wrap(np.asarray(z_um, dtype=float), box_length_um)
     half = box_length_um / 2.0
     return np.where(z < half, z * (half - z), -(z - half) * (box_length_um - z))
 
