@@ -1,5 +1,5 @@
-"""The Snakemake workflow: dry runs of the presets, lint, config validation, the report's aggregation, and a tiny
-end-to-end run (issue 7).
+"""The Snakemake workflow: dry runs of the presets, lint and format, the declared scene files, config validation,
+the report's aggregation and its rerun triggers, and a tiny end-to-end run.
 
 Every Snakemake call runs in a temporary working directory (``--directory``) with the repository's Snakefile and
 config, so nothing is written into the repository's own ``results/``.
@@ -52,7 +52,7 @@ def test_dry_run_demo_collapse_only(tmp_path):
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
     assert counts["collapse_curve"] == 4  # phi0 = 0.35, 0.40, 0.45, 0.50 (Fig. 2-like)
-    assert counts["table"] == 9 and counts["report_index"] == 1
+    assert sum(n for rule, n in counts.items() if rule.startswith("table_")) == 9 and counts["report_index"] == 1
     assert "scene_run" not in counts  # simulate: false leaves the simulation branch out
     assert not (tmp_path / "results").exists()
 
@@ -62,7 +62,8 @@ def test_dry_run_demo_with_simulations_by_default(tmp_path):
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
     # 4 hematocrits x 2 kinds x 1 epsilon x 1 seed; permeability for the 4 sedimentation runs; one CK fit
-    assert counts["scene_run"] == counts["scene_check"] == counts["analyze_percolation"] == 8
+    assert counts["scene_run"] == counts["scene_run_sedimentation"] == 4  # the LAMMPS rule of each kind
+    assert counts["scene_check"] == counts["analyze_percolation"] == 8
     assert counts["analyze_permeability"] == 4
     assert counts["fit_carman_kozeny"] == 1
 
@@ -72,7 +73,7 @@ def test_dry_run_paper_preset(tmp_path):
     assert out.returncode == 0, out.stderr + out.stdout
     counts = job_counts(out.stdout)
     # 6 hematocrits (0.15-0.40) x 2 kinds x 3 seeds
-    assert counts["scene_run"] == 36
+    assert counts["scene_run"] == counts["scene_run_sedimentation"] == 18
     assert counts["analyze_permeability"] == 18
     assert re.search(r"rbcsed scene run \S+/scene --np 32 --launcher mpirun --resume", out.stdout)
     assert "tasks=32" in out.stdout and "cpus_per_task=1" in out.stdout
@@ -84,17 +85,82 @@ def test_dry_run_study_preset(tmp_path):
     counts = job_counts(out.stdout)
     # 6 hematocrits x 2.5 kBT x 2 seeds + 2 no-attraction controls x 1 seed, x 2 kinds; one CK fit (the controls have
     # 2 phi)
-    assert counts["scene_run"] == 28 and counts["analyze_permeability"] == 14
+    assert counts["scene_run"] + counts["scene_run_sedimentation"] == 28 and counts["analyze_permeability"] == 14
     assert counts["fit_carman_kozeny"] == 1 and counts["figure_structure"] == 1
     assert "epsilon_kBT~0.0/seed~1" in out.stdout and "epsilon_kBT~0.0/seed~2" not in out.stdout
     assert re.search(r"rbcsed scene run \S+/scene --np 1 --launcher mpirun --resume", out.stdout)
 
 
-def test_lint_is_clean(tmp_path):
-    """Lint covers every rule whatever the preset (all rules are defined in every configuration)."""
-    out = snakemake(tmp_path, "--lint", "--config", "preset=paper")
+@pytest.mark.parametrize("preset", ["demo", "paper"])
+def test_lint_is_clean(tmp_path, preset):
+    """`snakemake --lint` finds nothing (it exits 1 on any finding). Lint covers every rule whatever the preset
+    (all rules are defined in every configuration)."""
+    out = snakemake(tmp_path, "--lint", "--config", f"preset={preset}")
+    text = out.stdout + out.stderr
+    assert out.returncode == 0 and "Lints for" not in text, text
+    assert "Congratulations, your workflow is in a good condition!" in text
+
+
+def test_snakefmt_check_is_clean():
+    """The Snakefile and workflow/ are formatted as `snakefmt` (pyproject.toml [tool.snakefmt]) formats them: run
+    `.venv/bin/snakefmt Snakefile workflow/` after editing a rule."""
+    snakefmt = Path(sys.executable).with_name("snakefmt")
+    out = subprocess.run([str(snakefmt), "--check", "--diff", "Snakefile", "workflow/"], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
+
+
+def test_summary_declares_the_scene_files(tmp_path):
+    """The files `rbcsed scene render` and `rbcsed scene run` write are declared outputs (rbcsed.scene.layout), so
+    the DAG and `snakemake --summary` see them; the restart files in scene/run/ are not (a rerun resumes from them)."""
+    out = snakemake(tmp_path, "--summary", "--config", "preset=tiny", "simulate=true")
     assert out.returncode == 0, out.stderr + out.stdout
-    assert "Congratulations, your workflow is in a good condition!" in out.stdout + out.stderr
+    rules = {}
+    for line in out.stdout.splitlines():
+        fields = line.split("\t")
+        if len(fields) >= 3:
+            rules[fields[0]] = fields[2]
+    sed = "results/runs/kind~sedimentation/phi~0.25/epsilon_kBT~2.5/seed~1/scene"
+    eq = sed.replace("kind~sedimentation", "kind~equilibrium")
+    for name in ("traj.dcd", "diagnostics.dat", "permeability.dat", "permeability_meta.json", "health.json"):
+        assert rules[f"{sed}/{name}"] == "scene_run_sedimentation", name
+    for name in ("traj.dcd", "diagnostics.dat", "health.json"):
+        assert rules[f"{eq}/{name}"] == "scene_run", name
+    assert f"{eq}/permeability.dat" not in rules  # an equilibrium scene has no gravity, hence no permeability series
+    for name in ("scene.data", "in.scene", "topology.data", "scene.json", "packing.json", "local_area.txt"):
+        assert rules[f"{eq}/{name}"] == "scene_render", name
+    assert not any("/scene/run/" in path for path in rules)
+
+
+def test_scene_layout_matches_the_scene_stage():
+    """rbcsed.scene.layout names the files the scene stage writes (until the stage reads its names from there)."""
+    from rbcsed.scene import compose, layout, run
+
+    assert layout.RENDERED == compose.FILES
+    assert tuple(layout.RESULTS.values()) == run.RESULT_FILES
+    assert (layout.WORK_DIR, layout.RESTART_FILES, layout.LOCK_FILE) == (run.RUN_DIR, run.RESTART_FILES,
+                                                                          run.LOCK_FILE)
+    assert "permeability_series" not in layout.results("equilibrium")
+    assert layout.results("sedimentation") == layout.RESULTS
+
+
+def test_a_config_change_reruns_only_the_tables_that_use_it(tmp_path):
+    """Each table rule has as params only the options of the config it uses: after a run of four tables, a new ESR
+    reading time reruns the ESR-prediction table alone, a new gamma the collapse-model tables alone."""
+    targets = [f"results/report/tables/{t}.csv" for t in ("esr_prediction", "collapse_curves", "esr_fits",
+                                                         "percolation")]
+    base = ["--cores", "2", "--config", "simulate=false"]
+    out = snakemake(tmp_path, *base, "--", *targets)
+    assert out.returncode == 0, out.stderr[-3000:]
+    t_s = snakemake(tmp_path, "-n", *base, "esr_prediction={t_s: 7200}", "--", *targets)
+    assert t_s.returncode == 0, t_s.stderr[-3000:]
+    assert job_counts(t_s.stdout) == {"table_esr_prediction": 1, "total": 1}
+    gamma = snakemake(tmp_path, "-n", *base, "collapse={gamma: 0.5}", "--", *targets)
+    assert gamma.returncode == 0, gamma.stderr[-3000:]
+    counts = job_counts(gamma.stdout)
+    assert "table_percolation" not in counts
+    assert counts == {"collapse_curve": 4, "table_collapse_curves": 1, "table_esr_fits": 1,
+                      "table_esr_prediction": 1, "total": 7}
 
 
 def test_slurm_profile_dry_run(tmp_path):
@@ -288,7 +354,7 @@ def test_tiny_end_to_end(tmp_path):
     assert out.returncode == 0, out.stderr[-4000:]
     rep = tmp_path / "results" / "report"
     assert (rep / "README.md").is_file()
-    snapshots = sorted((rep / "snapshots").rglob("*.png"))  # one picture of the last frame per run (issue 17)
+    snapshots = sorted((rep / "snapshots").rglob("*.png"))  # one picture of the last frame per run
     assert len(snapshots) == 4 and all(p.stat().st_size > 20000 for p in snapshots)
     assert "## Snapshots" in (rep / "README.md").read_text()
     for name in ("percolation", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"):
@@ -310,10 +376,10 @@ def test_tiny_end_to_end(tmp_path):
     assert prov["packages"]["snakemake"] == "9.27.1"
     perc = pd.read_csv(rep / "tables" / "percolation.csv")  # the simulation branch: 2 phi x 2 kinds
     assert len(perc) == 4 and perc.p_percolating.between(0, 1).all()
-    assert (perc.mean_contacts >= 0).all() and (perc.rms_displacement_um >= 0).all()  # structure (issue 17)
+    assert (perc.mean_contacts >= 0).all() and (perc.rms_displacement_um >= 0).all()  # structure
     assert {"face_to_face_fraction", "mean_contacts_drift", "not_stationary"} <= set(perc.columns)
     assert len(pd.read_csv(rep / "tables" / "permeability.csv")) == 2
-    scales = pd.read_csv(rep / "tables" / "time_scales.csv")  # every run's physical time (issue 17)
+    scales = pd.read_csv(rep / "tables" / "time_scales.csv")  # every run's physical time
     assert len(scales) == 4 and (scales.tau_membrane_us > 2000).all()
     assert set(scales.start) == {"packing", "scene"}   # sedimentation starts from the end of equilibrium
     assert len(list((tmp_path / "results" / "runs").rglob("provenance.json"))) == 4

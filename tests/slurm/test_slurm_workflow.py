@@ -123,7 +123,8 @@ def test_tiny_workflow_on_slurm_equals_local(local_tiny, tmp_path):
     work = tmp_path / "slurm_tiny"
     out = snakemake(work, *TINY, MPI % "srun", slurm=True)
     assert out.returncode == 0, out.stdout[-4000:]
-    run_ids = slurm_job_ids(work, "scene_run")
+    # the LAMMPS jobs: one rule per scene kind
+    run_ids = slurm_job_ids(work, "scene_run") + slurm_job_ids(work, "scene_run_sedimentation")
     assert run_ids, "no scene_run job went through SLURM"
     for job_id in run_ids:
         assert sacct_state(job_id) == ("COMPLETED", "0:0")

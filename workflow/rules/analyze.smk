@@ -1,5 +1,5 @@
-# Analysis stage: per-run observables from a run that passed its health check (rbcsed analyze, issue 6).
-# Each reads the scene folder only through health_ok.json, the gate written by rule scene_check.
+# Analysis stage: per-run observables from a run that passed its health check (rbcsed analyze). Each rule reads
+# the scene files it names as inputs, and depends on health_ok.json, the gate written by rule scene_check.
 
 
 rule analyze_percolation:
@@ -8,27 +8,26 @@ rule analyze_percolation:
     input:
         ok=f"{RUN}/health_ok.json",
         provenance=f"{RUN}/provenance.json",
+        topology=SCENE_RENDERED["topology"],
+        spec=SCENE_RENDERED["spec"],
+        trajectory=SCENE_RESULTS["trajectory"],
     output:
         json=f"{RUN}/percolation.json",
         frames=f"{RUN}/percolation_frames.csv",
-    params:
-        topology=scene_file(SCENE_TOPOLOGY),
-        trajectory=scene_file(SCENE_TRAJECTORY),
-        spec=scene_file(SCENE_SPEC),
-        cutoff=cutoff_option(),
     log:
-        f"{R}/logs/analyze_percolation/{BENCH_RUN}.log",
+        f"{R}/logs/analyze_percolation/{RUN_KEY}.log",
     benchmark:
-        f"{R}/benchmarks/analyze_percolation/{BENCH_RUN}.tsv"
-    threads: 1
+        f"{R}/benchmarks/analyze_percolation/{RUN_KEY}.tsv"
+    conda:
+        "../envs/rbcsed.yaml"
     resources:
         mem_mb=2000,
         runtime=30,
-    conda:
-        "../envs/rbcsed.yaml"
+    params:
+        cutoff=cutoff_option(),
     shell:
         "trap 'rm -f {output.json}.tmp' EXIT; "
-        "rbcsed analyze percolation {params.topology} {params.trajectory} --spec {params.spec} {params.cutoff}"
+        "rbcsed analyze percolation {input.topology} {input.trajectory} --spec {input.spec} {params.cutoff}"
         " --per-frame {output.frames} --json > {output.json}.tmp 2> {log} && mv {output.json}.tmp {output.json}"
 
 
@@ -38,28 +37,29 @@ rule analyze_snapshot:
     input:
         ok=f"{RUN}/health_ok.json",
         provenance=f"{RUN}/provenance.json",
+        topology=SCENE_RENDERED["topology"],
+        spec=SCENE_RENDERED["spec"],
+        trajectory=SCENE_RESULTS["trajectory"],
     output:
-        report(f"{R}/report/snapshots/{RUNS.wildcard_pattern}.png", caption="../report/snapshot.rst",
-               category="Snapshots", labels={"kind": "{kind}", "phi": "{phi}", "epsilon_kBT": "{epsilon_kBT}",
-                                             "seed": "{seed}"}),
-    params:
-        topology=scene_file(SCENE_TOPOLOGY),
-        trajectory=scene_file(SCENE_TRAJECTORY),
-        spec=scene_file(SCENE_SPEC),
-        cutoff=cutoff_option(),
-        title=snapshot_title,
+        report(
+            f"{R}/report/snapshots/{RUN_KEY}.png",
+            caption="../report/snapshot.rst",
+            category="Snapshots",
+            labels={"kind": "{kind}", "phi": "{phi}", "epsilon_kBT": "{epsilon_kBT}", "seed": "{seed}"},
+        ),
     log:
-        f"{R}/logs/analyze_snapshot/{BENCH_RUN}.log",
+        f"{R}/logs/analyze_snapshot/{RUN_KEY}.log",
     benchmark:
-        f"{R}/benchmarks/analyze_snapshot/{BENCH_RUN}.tsv"
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=10,
+        f"{R}/benchmarks/analyze_snapshot/{RUN_KEY}.tsv"
     conda:
         "../envs/rbcsed.yaml"
+    resources:
+        mem_mb=2000,
+    params:
+        cutoff=cutoff_option(),
+        title=snapshot_title,
     shell:
-        "rbcsed analyze snapshot {params.topology} {params.trajectory} --spec {params.spec} {params.cutoff}"
+        "rbcsed analyze snapshot {input.topology} {input.trajectory} --spec {input.spec} {params.cutoff}"
         " --title {params.title:q} --out {output} --json > {log} 2>&1"
 
 
@@ -69,24 +69,19 @@ rule analyze_permeability:
     input:
         ok=f"{SED_RUN}/health_ok.json",
         provenance=f"{SED_RUN}/provenance.json",
+        series=SED_SCENE_RESULTS["permeability_series"],
+        metadata=SED_SCENE_RESULTS["permeability_meta"],
     output:
         f"{SED_RUN}/permeability.json",
-    params:
-        series=scene_file(SCENE_PERMEABILITY_SERIES),
-        metadata=scene_file(SCENE_PERMEABILITY_META),
     log:
         f"{R}/logs/analyze_permeability/{SED_KEY}.log",
     benchmark:
         f"{R}/benchmarks/analyze_permeability/{SED_KEY}.tsv"
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=10,
     conda:
         "../envs/rbcsed.yaml"
     shell:
         "trap 'rm -f {output}.tmp' EXIT; "
-        "rbcsed analyze permeability {params.series} {params.metadata} --json > {output}.tmp 2> {log}"
+        "rbcsed analyze permeability {input.series} {input.metadata} --json > {output}.tmp 2> {log}"
         " && mv {output}.tmp {output}"
 
 
@@ -95,22 +90,17 @@ rule analyze_convergence:
     input:
         ok=f"{SED_RUN}/health_ok.json",
         permeability=f"{SED_RUN}/permeability.json",
+        series=SED_SCENE_RESULTS["permeability_series"],
+        metadata=SED_SCENE_RESULTS["permeability_meta"],
     output:
         f"{SED_RUN}/convergence.csv",
-    params:
-        series=scene_file(SCENE_PERMEABILITY_SERIES),
-        metadata=scene_file(SCENE_PERMEABILITY_META),
     log:
         f"{R}/logs/analyze_convergence/{SED_KEY}.log",
     benchmark:
         f"{R}/benchmarks/analyze_convergence/{SED_KEY}.tsv"
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=10,
     conda:
         "../envs/rbcsed.yaml"
     shell:
         "trap 'rm -f {output}.tmp' EXIT; "
-        "rbcsed analyze convergence --k {params.series} {params.metadata} --out {output}.tmp > {log} 2>&1"
+        "rbcsed analyze convergence --k {input.series} {input.metadata} --out {output}.tmp > {log} 2>&1"
         " && mv {output}.tmp {output}"

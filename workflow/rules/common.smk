@@ -4,7 +4,8 @@
 # Files under the results folder R (config key results_dir, default "results"):
 #   R/config/scene.yaml                     the scene section, the input of every `rbcsed scene spec`
 #   R/runs/<key>/spec.yaml                  one scene spec per sweep point, <key> = kind~K/phi~P/epsilon_kBT~E/seed~S
-#   R/runs/<key>/scene/                     the rendered scene and its LAMMPS outputs (rbcsed scene render/run)
+#   R/runs/<key>/scene/                     the rendered scene and its LAMMPS outputs (rbcsed scene render/run;
+#                                           file names: rbcsed.scene.layout; run/ holds the undeclared restart files)
 #   R/runs/<key>/health_ok.json             written only when `rbcsed scene check` passed; analyses depend on it
 #   R/runs/<key>/{percolation,permeability}.json   per-run observables
 #   R/fits/, R/collapse/                    fits (Carman-Kozeny, ESR recordings) and collapse-model curves
@@ -14,6 +15,7 @@
 
 import json
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -23,6 +25,7 @@ from snakemake.utils import Paramspace
 
 from rbcsed.config import resolve_config, sweep_points
 from rbcsed.errors import ParameterError
+from rbcsed.scene import layout
 
 # `rbcsed` in shell commands is the one of the Python environment running Snakemake, also when that environment is
 # not activated (e.g. `.venv/bin/snakemake ...`); cluster jobs re-read this file and do the same.
@@ -47,17 +50,30 @@ SIMULATE = CFG["simulate"]
 RUNS = Paramspace(pd.DataFrame(sweep_points(CFG), columns=["kind", "phi", "epsilon_kBT", "seed"]))
 RUN = f"{R}/runs/{RUNS.wildcard_pattern}"
 RUN_KEYS = list(RUNS.instance_patterns)  # e.g. kind~equilibrium/phi~0.15/epsilon_kBT~2.5/seed~1
-BENCH_RUN = RUNS.wildcard_pattern
+RUN_KEY = RUNS.wildcard_pattern  # the key with wildcards, in log and benchmark paths
 # The sedimentation runs only (the permeability analysis): the same pattern with the kind fixed.
 SED_KEY = "kind~sedimentation/phi~{phi}/epsilon_kBT~{epsilon_kBT}/seed~{seed}"
 SED_RUN = f"{R}/runs/{SED_KEY}"
 
-# What `rbcsed scene run` leaves in a scene folder (rbcsed.scene, issue 5) that the analyses read.
-SCENE_TOPOLOGY = "topology.data"
-SCENE_TRAJECTORY = "traj.dcd"
-SCENE_SPEC = "scene.json"
-SCENE_PERMEABILITY_SERIES = "permeability.dat"
-SCENE_PERMEABILITY_META = "permeability_meta.json"
+
+# --- the scene folder R/runs/<key>/scene/ (rbcsed.scene.layout) ----------------------------------------------
+def scene_files(names, run=RUN):
+    """{role: path} of the files `names` ({role: file name}) in the scene folder of `run` (a path pattern)."""
+    return {role: f"{run}/scene/{name}" for role, name in names.items()}
+
+
+SCENE_RENDERED = scene_files(layout.RENDERED)  # the outputs of rule scene_render
+SCENE_HEALTH = f"{RUN}/scene/{layout.HEALTH}"
+SCENE_RESULTS = scene_files(layout.RESULTS)  # the permeability pair exists for sedimentation runs only
+SED_SCENE_RESULTS = scene_files(layout.RESULTS, run=SED_RUN)
+
+
+def scene_run_outputs(kind):
+    """The declared outputs of the LAMMPS job of a scene of `kind`: the health record and the result files
+    (with the permeability series under gravity). Not the work files in scene/run/: Snakemake deletes a job's
+    declared outputs before it reruns it, and `rbcsed scene run --resume` continues from those."""
+    return {"health": SCENE_HEALTH, **{role: SCENE_RESULTS[role] for role in layout.results(kind)}}
+
 
 wildcard_constraints:
     kind="equilibrium|sedimentation",
@@ -103,8 +119,7 @@ def ck_fittable():
 
 # The paper's protocol (config protocol.sedimentation_from_equilibrium): a sedimentation scene starts from the end
 # of the equilibrium scene of the same phi, epsilon and seed.
-SED_FROM_EQ = (SIMULATE and CFG["protocol"]["sedimentation_from_equilibrium"]
-               and "equilibrium" in CFG["sweep"]["kinds"])
+SED_FROM_EQ = SIMULATE and CFG["protocol"]["sedimentation_from_equilibrium"] and "equilibrium" in CFG["sweep"]["kinds"]
 EQ_KEY = "kind~equilibrium/phi~{phi}/epsilon_kBT~{epsilon_kBT}/seed~{seed}"
 
 
@@ -123,29 +138,23 @@ def start_scene_arg(wildcards, input):
     return f"--start-from {Path(input.start[0]).parent / 'scene'}"
 
 
-def scene_dir(wildcards, output):
-    """The scene folder of a run: beside the job's first output file (for params, never hard-coded)."""
-    return str(Path(output[0]).parent / "scene")
-
-
-def scene_dir_of_input(wildcards, input):
-    """The scene folder of a run whose first input is R/runs/<key>/<file>."""
-    return str(Path(input[0]).parent / "scene")
-
-
-def folder_of_health(wildcards, input):
-    """The scene folder holding the job's input health.json."""
-    return str(Path(input.health).parent)
+def scene_folder(wildcards, input, output):
+    """The scene folder of the job's run, for params (never hard-coded): the folder of its `spec` output (rule
+    scene_render) or of its `health` output or input (the LAMMPS rules, scene_check)."""
+    return str(Path(output.get("spec") or output.get("health") or input.health).parent)
 
 
 # --- the collapse-model part ---------------------------------------------------------------------------------
 COLLAPSE = CFG["collapse"]
 CURVE_T0_S = {str(float(p)): float(t0) for p, t0 in zip(COLLAPSE["curves"]["phi0"], COLLAPSE["curves"]["t0_s"])}
-CURVE_TIMES_S = " ".join(f"{t:.6g}" for t in np.linspace(0.0, COLLAPSE["curves"]["t_end_s"],
-                                                       COLLAPSE["curves"]["n_times"]))
+CURVE_TIMES_S = " ".join(
+    f"{t:.6g}" for t in np.linspace(0.0, COLLAPSE["curves"]["t_end_s"], COLLAPSE["curves"]["n_times"])
+)
 RECORDINGS = {rec["name"]: rec for rec in CFG["esr_recordings"]}
-PHYSICS_ARGS_NO_H0 = (f"--drho {COLLAPSE['drho_kg_per_m3']} --eta {COLLAPSE['eta_Pa_s']} "
-                      f"--g {COLLAPSE['g_m_per_s2']} --r-rbc {COLLAPSE['r_rbc_m']}")
+PHYSICS_ARGS_NO_H0 = (
+    f"--drho {COLLAPSE['drho_kg_per_m3']} --eta {COLLAPSE['eta_Pa_s']} "
+    f"--g {COLLAPSE['g_m_per_s2']} --r-rbc {COLLAPSE['r_rbc_m']}"
+)
 PHYSICS_ARGS = f"--h0 {COLLAPSE['h0_m']} {PHYSICS_ARGS_NO_H0}"
 COLLAPSE_JSON = json.dumps({k: v for k, v in COLLAPSE.items() if not isinstance(v, dict)}, sort_keys=True)
 
@@ -161,8 +170,10 @@ def snapshot_pngs(wildcards=None):
 
 
 def snapshot_title(wildcards):
-    return (f"{wildcards.kind}, phi = {wildcards.phi}, epsilon = {wildcards.epsilon_kBT} kBT, seed {wildcards.seed}:"
-            " last frame")
+    return (
+        f"{wildcards.kind}, phi = {wildcards.phi}, epsilon = {wildcards.epsilon_kBT} kBT, seed {wildcards.seed}:"
+        " last frame"
+    )
 
 
 def permeability_jsons(wildcards=None):
@@ -199,24 +210,14 @@ def cost_benchmarks(wildcards=None):
 
 
 def cost_observables(wildcards=None):
-    return (curve_jsons() + esr_fit_jsons() + percolation_jsons() + permeability_jsons() + ck_fit_jsons()
-            + convergence_tables())
-
-
-REPORT_TABLES = ["paper_comparison", "collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny",
-                 "esr_prediction", "error_vs_runtime", "time_scales"]
-REPORT_FIGURES = ["percolation", "structure", "permeability", "collapse_curves", "master_curve", "error_vs_runtime"]
-
-
-def report_items(wildcards=None):
-    tables = [f"{R}/report/tables/{t}.{ext}" for t in REPORT_TABLES for ext in ("csv", "md")]
-    figures = [f"{R}/report/figures/{f}.png" for f in REPORT_FIGURES]
-    return tables + figures
-
-
-def scene_file(name):
-    """A params function: the path of file `name` in the scene folder of the job's run (inputs are in R/runs/<key>/)."""
-    return lambda wildcards, input: str(Path(input.ok).parent / "scene" / name)
+    return (
+        curve_jsons()
+        + esr_fit_jsons()
+        + percolation_jsons()
+        + permeability_jsons()
+        + ck_fit_jsons()
+        + convergence_tables()
+    )
 
 
 def cutoff_option():
@@ -224,28 +225,75 @@ def cutoff_option():
     return "" if cutoff is None else f"--cutoff {cutoff}"
 
 
+def health_gates(wildcards=None):
+    """Every run's health gate (R/runs/<key>/health_ok.json)."""
+    return [f"{R}/runs/{k}/health_ok.json" for k in run_keys()] if SIMULATE else []
+
+
+def scene_records(wildcards=None):
+    """Every run's resolved scene record (scene/scene.json), which the time-scales table reads beside its gate."""
+    return [f"{R}/runs/{k}/scene/{layout.RENDERED['spec']}" for k in run_keys()] if SIMULATE else []
+
+
+# --- the report's tables and figures: inputs and the options of each, only the config it uses ---------------
+def options(**values):
+    """Command-line options from keyword arguments (`t0_by_phi0` -> `--t0-by-phi0`): a string is shell-quoted, a
+    list is space-separated, True is a bare flag, False and None are left out."""
+    parts = []
+    for key, value in values.items():
+        if value is None or value is False:
+            continue
+        flag = f"--{key.replace('_', '-')}"
+        if value is True:
+            parts.append(flag)
+        elif isinstance(value, (list, tuple)):
+            parts.append(" ".join([flag, *(str(v) for v in value)]))
+        else:
+            parts.append(f"{flag} {shlex.quote(str(value))}")
+    return " ".join(parts)
+
+
 RECORDINGS_JSON = json.dumps(RECORDINGS, sort_keys=True)
 T0_JSON = json.dumps(CURVE_T0_S, sort_keys=True)
-SIMULATE_FLAG = "--simulate" if SIMULATE else ""
-ESR_PHI0 = " ".join(str(p) for p in CFG["esr_prediction"]["phi0"])
 CFG_JSON = json.dumps(CFG, sort_keys=True)
 
+# The report's tables, each made by its own rule table_<name> in report.smk. Per table the files `rbcsed report
+# table` aggregates ("inputs"), the files it reads beside them ("reads") and its command-line options ("options"),
+# built from only the config that table uses. The options are the only params of the table's rule, and Snakemake
+# reruns a job when its params change, so a config change reruns only the tables that use it.
+TABLES = {
+    "paper_comparison": {"inputs": lambda wildcards: percolation_jsons() + ck_fit_jsons() + permeability_jsons()},
+    "collapse_curves": {"inputs": curve_jsons, "options": options(collapse=COLLAPSE_JSON, t0_by_phi0=T0_JSON)},
+    "esr_fits": {"inputs": esr_fit_jsons, "options": options(collapse=COLLAPSE_JSON, recordings=RECORDINGS_JSON)},
+    "percolation": {"inputs": percolation_jsons, "options": options(simulate=SIMULATE)},
+    "permeability": {"inputs": permeability_jsons, "options": options(simulate=SIMULATE)},
+    "carman_kozeny": {"inputs": ck_fit_jsons, "options": options(simulate=SIMULATE)},
+    "esr_prediction": {
+        "inputs": lambda wildcards: ck_fit_jsons() + esr_fit_jsons(),
+        "options": options(
+            collapse=COLLAPSE_JSON,
+            recordings=RECORDINGS_JSON,
+            phi0=CFG["esr_prediction"]["phi0"],
+            t_s=CFG["esr_prediction"]["t_s"],
+        ),
+    },
+    "error_vs_runtime": {"inputs": lambda wildcards: cost_observables() + cost_benchmarks()},
+    "time_scales": {"inputs": health_gates, "reads": scene_records},
+}
 
-def table_inputs(name):
-    """The inputs of table `name` (a function of the configuration; see workflow/rules/report.smk)."""
-    return {
-        "collapse_curves": curve_jsons,
-        "esr_fits": esr_fit_jsons,
-        "percolation": percolation_jsons,
-        "permeability": permeability_jsons,
-        "carman_kozeny": ck_fit_jsons,
-        "esr_prediction": lambda wildcards: ck_fit_jsons() + esr_fit_jsons(),
-        "error_vs_runtime": lambda wildcards: cost_observables() + cost_benchmarks(),
-        "time_scales": health_gates,
-        "paper_comparison": lambda wildcards: percolation_jsons() + ck_fit_jsons() + permeability_jsons(),
-    }[name]
-
-
-def health_gates(wildcards=None):
-    """Every run's health gate (R/runs/<key>/health_ok.json); its scene.json lies beside it in scene/."""
-    return [f"{R}/runs/{k}/health_ok.json" for k in run_keys()] if SIMULATE else []
+# The report's figures, each made by its own rule figure_<name> in report.smk. Per figure its inputs, in the
+# order `rbcsed report figure` takes them, and its options.
+FIGURES = {
+    "percolation": {"inputs": {"table": f"{R}/report/tables/percolation.csv"}},
+    "structure": {"inputs": {"table": f"{R}/report/tables/percolation.csv"}},
+    "permeability": {"inputs": {"table": f"{R}/report/tables/permeability.csv", "fits": ck_fit_jsons}},
+    "collapse_curves": {
+        "inputs": {"curves": curve_jsons, "fits": esr_fit_jsons},
+        "options": options(collapse=COLLAPSE_JSON, recordings=RECORDINGS_JSON),
+    },
+    "master_curve": {
+        "inputs": {"curve": f"{R}/collapse/master_curve.csv", "fits": esr_fit_jsons},
+        "options": options(recordings=RECORDINGS_JSON),
+    },
+    "error_vs_runtime": {"inputs": {"table": f"{R}/report/tables/error_vs_runtime.csv"}},
+}

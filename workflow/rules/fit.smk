@@ -1,5 +1,5 @@
 # Fits and the collapse model: h(t) curves (Fig. 2), the velocity master curve (Fig. 3a), fits of ESR recordings
-# (rbcsed collapse, issue 2), the k(phi) table and its Carman-Kozeny fit (rbcsed fit, issue 6), and the ESR that
+# (rbcsed collapse), the k(phi) table and its Carman-Kozeny fit (rbcsed fit), and the ESR that
 # the fit predicts (rbcsed.esr_bridge).
 
 
@@ -7,22 +7,18 @@ rule collapse_curve:
     """h(t) and the plasma layer dh(t) of the collapse model for one initial hematocrit (Darras Suppl. Eq. S4)."""
     output:
         f"{R}/collapse/curves/phi0~{{phi0}}.json",
+    log:
+        f"{R}/logs/collapse_curve/phi0~{{phi0}}.log",
+    benchmark:
+        f"{R}/benchmarks/collapse_curve/phi0~{{phi0}}.tsv"
+    conda:
+        "../envs/rbcsed.yaml"
     params:
         t0_s=lambda wildcards: CURVE_T0_S[wildcards.phi0],
         times=CURVE_TIMES_S,
         phim=COLLAPSE["phim"],
         gamma=COLLAPSE["gamma"],
         physics=PHYSICS_ARGS,
-    log:
-        f"{R}/logs/collapse_curve/phi0~{{phi0}}.log",
-    benchmark:
-        f"{R}/benchmarks/collapse_curve/phi0~{{phi0}}.tsv"
-    threads: 1
-    resources:
-        mem_mb=500,
-        runtime=5,
-    conda:
-        "../envs/rbcsed.yaml"
     shell:
         "trap 'rm -f {output}.tmp' EXIT; "
         "rbcsed collapse curve --phi0 {wildcards.phi0} --phim {params.phim} --gamma {params.gamma}"
@@ -34,21 +30,17 @@ rule master_curve:
     """Interface velocity against the local hematocrit, dh/dt(phi) of Darras Eq. 5 (Fig. 3a)."""
     output:
         f"{R}/collapse/master_curve.csv",
+    log:
+        f"{R}/logs/master_curve.log",
+    benchmark:
+        f"{R}/benchmarks/master_curve.tsv"
+    conda:
+        "../envs/rbcsed.yaml"
     params:
         collapse=COLLAPSE_JSON,
         phi_min=COLLAPSE["master_curve"]["phi_min"],
         phi_max=COLLAPSE["master_curve"]["phi_max"],
         n=COLLAPSE["master_curve"]["n_points"],
-    log:
-        f"{R}/logs/master_curve.log",
-    benchmark:
-        f"{R}/benchmarks/master_curve.tsv"
-    threads: 1
-    resources:
-        mem_mb=500,
-        runtime=5,
-    conda:
-        "../envs/rbcsed.yaml"
     shell:
         "rbcsed report master-curve --collapse {params.collapse:q} --phi-min {params.phi_min}"
         " --phi-max {params.phi_max} --n {params.n} --out {output} > {log} 2>&1"
@@ -61,21 +53,17 @@ rule fit_esr:
         lambda wildcards: RECORDINGS[wildcards.name]["path"],
     output:
         f"{R}/fits/esr/{{name}}.json",
+    log:
+        f"{R}/logs/fit_esr/{{name}}.log",
+    benchmark:
+        f"{R}/benchmarks/fit_esr/{{name}}.tsv"
+    conda:
+        "../envs/rbcsed.yaml"
     params:
         phi0=lambda wildcards: RECORDINGS[wildcards.name]["phi0"],
         h0_m=lambda wildcards: RECORDINGS[wildcards.name]["h0_m"],
         physics=PHYSICS_ARGS_NO_H0,
         plots=lambda wildcards: f"{R}/fits/esr/{wildcards.name}_fit",
-    log:
-        f"{R}/logs/fit_esr/{{name}}.log",
-    benchmark:
-        f"{R}/benchmarks/fit_esr/{{name}}.tsv"
-    threads: 1
-    resources:
-        mem_mb=500,
-        runtime=10,
-    conda:
-        "../envs/rbcsed.yaml"
     shell:
         "trap 'rm -f {output}.tmp' EXIT; "
         "rbcsed collapse fit {input} --phi0 {params.phi0} --h0 {params.h0_m} {params.physics}"
@@ -93,10 +81,6 @@ rule carman_kozeny_input:
         f"{R}/logs/carman_kozeny_input/epsilon_kBT~{{epsilon_kBT}}.log",
     benchmark:
         f"{R}/benchmarks/carman_kozeny_input/epsilon_kBT~{{epsilon_kBT}}.tsv"
-    threads: 1
-    resources:
-        mem_mb=200,
-        runtime=5,
     conda:
         "../envs/rbcsed.yaml"
     shell:
@@ -113,10 +97,6 @@ rule fit_carman_kozeny:
         f"{R}/logs/fit_carman_kozeny/epsilon_kBT~{{epsilon_kBT}}.log",
     benchmark:
         f"{R}/benchmarks/fit_carman_kozeny/epsilon_kBT~{{epsilon_kBT}}.tsv"
-    threads: 1
-    resources:
-        mem_mb=500,
-        runtime=5,
     conda:
         "../envs/rbcsed.yaml"
     shell:

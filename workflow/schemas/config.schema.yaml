@@ -97,16 +97,16 @@ properties:
         minimum: 1
         maximum: 100000
         default: 2
-        description: MPI ranks of one LAMMPS run (resources.tasks of rule scene_run)
+        description: MPI ranks of one LAMMPS run (resources.tasks of the rules scene_run and scene_run_sedimentation)
       launcher:
         enum: [mpirun, srun]
         default: mpirun
-        description: MPI launcher (resources.mpi of rule scene_run); the SLURM profile sets srun
+        description: MPI launcher (resources.mpi of the LAMMPS rules); the SLURM profile sets srun
   resources:
     type: object
     default: {}
     additionalProperties: false
-    description: cluster requests of the LAMMPS rule (the SLURM profile sets the small rules)
+    description: cluster requests of the LAMMPS rules (the other rules get the profiles' default-resources)
     properties:
       scene_run_runtime_min:
         type: integer

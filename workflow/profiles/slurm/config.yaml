@@ -17,9 +17,9 @@ slurm-init-seconds-before-status-checks: 20
 # slurm.conf to keep finished jobs long enough: MinJobAge >= 3x the status-check interval (SLURM's default 300 s is).
 slurm-status-command: squeue
 
-# Every job: partition and account from the environment (placeholders; a job with an unset one is refused by sbatch).
-# Memory (MB) and runtime (min) are declared per rule in workflow/rules/*.smk and overridden below where the paper
-# scale needs more.
+# Every job: partition and account from the environment (placeholders; a job with an unset one is refused by sbatch),
+# and the memory (MB) and runtime (min) of every rule that declares none (as in workflow/profiles/default). Rules
+# declare resources only where they need more (workflow/rules/*.smk); set-resources raises them for the paper scale.
 default-resources:
   slurm_partition: "$RBCSED_SLURM_PARTITION"
   slurm_account: "$RBCSED_SLURM_ACCOUNT"
@@ -28,11 +28,13 @@ default-resources:
   cpus_per_task: 1
 
 set-resources:
-  # The LAMMPS rule: resources.tasks = config mpi.ranks_per_run MPI ranks of 1 CPU each (--ntasks, --cpus-per-task 1),
-  # started with `rbcsed scene run ... --np {resources.tasks} --launcher {resources.mpi}` inside the allocation.
-  # Its runtime and memory per rank come from the config (resources.scene_run_runtime_min, ..._mem_mb_per_rank).
-  scene_run:
+  # The LAMMPS rules (scene_run for equilibrium, scene_run_sedimentation): resources.tasks = config mpi.ranks_per_run
+  # MPI ranks of 1 CPU each (--ntasks, --cpus-per-task 1), started with `rbcsed scene run ... --np {resources.tasks}
+  # --launcher {resources.mpi}` inside the allocation. Runtime and memory per rank come from the config
+  # (resources.scene_run_runtime_min, ..._mem_mb_per_rank).
+  scene_run: &lammps
     mpi: srun
+  scene_run_sedimentation: *lammps
   scene_render:
     mem_mb: 4000
     runtime: 30
