@@ -61,7 +61,27 @@ def _one_line(text: str) -> str:
 
 # --- files ----------------------------------------------------------------------------------------------------
 def existing_file(path, what: str = "file") -> Path:
-    """``path`` as a Path if it names a readable, non-empty regular file; else an :class:`InputError`."""
+    """``path`` as a Path if it names a readable, non-empty regular file; else an :class:`InputError`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to check.
+    what : str, default "file"
+        What the file is, for the error message (e.g. ``"topology"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty (no path at all, so the error names ``what``, not a file).
+    InputError
+        If the file does not exist, is a directory or not a regular file, is not readable, or is empty.
+    """
     if path is None or str(path) == "":
         raise ParameterError(what, path, "must be a file path")
     p = Path(path)
@@ -79,6 +99,28 @@ def existing_file(path, what: str = "file") -> Path:
 
 
 def read_text(path, what: str = "file") -> str:
+    """The text of a file, decoded as UTF-8 (:func:`existing_file` first).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    what : str, default "file"
+        What the file is, for the error message.
+
+    Returns
+    -------
+    str
+        The file's content.
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty.
+    InputError
+        If the file is missing, a directory, not a regular file, unreadable or empty (:func:`existing_file`), or not
+        UTF-8 text (a binary or corrupt file; the message names the first bad byte).
+    """
     p = existing_file(path, what)
     data = p.read_bytes()
     try:
@@ -89,7 +131,18 @@ def read_text(path, what: str = "file") -> str:
 
 # --- documents: YAML and JSON ---------------------------------------------------------------------------------
 def key_path(parts: Iterable) -> str:
-    """``["sweep", "phi", 2]`` -> ``sweep.phi[2]``."""
+    """The dotted key path of a place in a document: ``["sweep", "phi", 2]`` -> ``sweep.phi[2]``.
+
+    Parameters
+    ----------
+    parts : iterable of str or int
+        Mapping keys and list indices (int) from the top level down.
+
+    Returns
+    -------
+    str
+        Keys joined by ``.``, indices as ``[i]``; ``"(top level)"`` for no parts.
+    """
     out = ""
     for part in parts:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
@@ -109,7 +162,19 @@ def _refuse_non_finite(p: Path, data: Any, where: list) -> None:
 
 
 def schema_reason(error) -> str:
-    """What a JSON-schema rule allows at the failing place, in words (bounds, choices, type, required keys)."""
+    """What a JSON-schema rule allows at the failing place, in words (bounds, choices, type, required keys).
+
+    Parameters
+    ----------
+    error : jsonschema.ValidationError
+        One schema violation (:func:`first_schema_error`).
+
+    Returns
+    -------
+    str
+        E.g. ``"must be >= 0 and <= 1"``, ``"must be one of sc, random"``, ``"must be of type number"``; for a
+        rule without a phrasing of its own, the validator's message.
+    """
     s = error.schema if isinstance(error.schema, dict) else {}
     v = error.validator
     if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
@@ -145,7 +210,20 @@ def schema_reason(error) -> str:
 
 
 def first_schema_error(data: Any, schema: dict):
-    """The first violation of ``schema`` (Draft 7) in key order, or None."""
+    """The first violation of ``schema`` (Draft 7) in key order, or None.
+
+    Parameters
+    ----------
+    data : Any
+        The parsed document.
+    schema : dict
+        A JSON schema (Draft 7).
+
+    Returns
+    -------
+    jsonschema.ValidationError or None
+        The violation whose key path sorts first, or None if ``data`` satisfies ``schema``.
+    """
     import jsonschema
 
     errors = sorted(jsonschema.Draft7Validator(schema).iter_errors(data),
@@ -154,7 +232,23 @@ def first_schema_error(data: Any, schema: dict):
 
 
 def check_schema(p, data: Any, schema: dict) -> None:
-    """Raise an :class:`InputError` naming the key, its value and the rule for the first schema violation."""
+    """Raise an :class:`InputError` naming the key, its value and the rule for the first schema violation.
+
+    Parameters
+    ----------
+    p : str or os.PathLike
+        The file the document came from (named in the message).
+    data : Any
+        The parsed document.
+    schema : dict
+        A JSON schema (Draft 7).
+
+    Raises
+    ------
+    InputError
+        For the first violation (:func:`first_schema_error`): a required key missing, an unknown key (naming it
+        and the allowed keys), or a value the rule does not allow (naming the key, the value and the rule).
+    """
     err = first_schema_error(data, schema)
     if err is None:
         return
@@ -188,7 +282,34 @@ def _check_document(p: Path, data: Any, *, mapping: bool, schema: dict | None, w
 
 
 def read_yaml(path, what: str = "YAML file", *, mapping: bool = True, schema: dict | None = None) -> Any:
-    """A YAML (or JSON) document; with ``mapping`` it must be a mapping; with ``schema`` it must satisfy it."""
+    """A YAML (or JSON) document; with ``mapping`` it must be a mapping; with ``schema`` it must satisfy it.
+
+    NaN and infinite numbers (YAML ``.nan``, ``.inf``) are refused anywhere in the document, naming the key.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The YAML file.
+    what : str, default "YAML file"
+        What the file is, for the error messages.
+    mapping : bool, default True
+        Require a mapping (key: value) at the top level.
+    schema : dict, optional
+        A JSON schema (Draft 7) the document must satisfy (:func:`check_schema`); default none.
+
+    Returns
+    -------
+    Any
+        The parsed document (a dict with ``mapping``).
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty.
+    InputError
+        If the file is unusable (:func:`read_text`), is not valid YAML (naming line and column), holds no document,
+        is not a mapping with ``mapping``, holds a NaN or infinite number, or violates ``schema``.
+    """
     import yaml
 
     p = existing_file(path, what)
@@ -204,8 +325,37 @@ def read_yaml(path, what: str = "YAML file", *, mapping: bool = True, schema: di
 
 def read_json(path, what: str = "JSON file", *, mapping: bool = True, schema: dict | None = None,
               allow_non_finite: bool = False) -> Any:
-    """A JSON document (NaN and Infinity refused unless ``allow_non_finite``: a record's "not measured");
-    with ``mapping`` a mapping; with ``schema`` checked by it."""
+    """A JSON document (NaN and Infinity refused unless ``allow_non_finite``: a record's "not measured").
+
+    With ``mapping`` it must be a mapping; with ``schema`` it is checked by it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The JSON file.
+    what : str, default "JSON file"
+        What the file is, for the error messages.
+    mapping : bool, default True
+        Require an object (mapping) at the top level.
+    schema : dict, optional
+        A JSON schema (Draft 7) the document must satisfy (:func:`check_schema`); default none.
+    allow_non_finite : bool, default False
+        Accept ``NaN`` and ``Infinity`` values (as float nan/inf).
+
+    Returns
+    -------
+    Any
+        The parsed document (a dict with ``mapping``).
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty.
+    InputError
+        If the file is unusable (:func:`read_text`), is not valid JSON (naming line and column, and hinting at a
+        truncated file), is not a mapping with ``mapping``, holds NaN or Infinity without ``allow_non_finite``, or
+        violates ``schema``.
+    """
     import json
 
     p = existing_file(path, what)
@@ -228,6 +378,37 @@ def read_csv(path, what: str = "CSV file", *, numeric: Iterable[str] = (), optio
     (a cell that is not a number, an empty cell -- e.g. of a short row -- and NaN/inf are refused, naming the
     column and the line), except that ``allow_missing`` columns may have empty cells (left NaN for the caller).
     ``required`` columns must exist (any type).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file (a header line, then the data rows; spaces after the commas are ignored).
+    what : str, default "CSV file"
+        What the file is, for the error messages.
+    numeric : iterable of str, default ()
+        Columns that must exist and hold finite numbers.
+    optional_numeric : iterable of str, default ()
+        Columns converted and checked like ``numeric`` if present.
+    required : iterable of str, default ()
+        Columns that must exist, of any type.
+    allow_missing : iterable of str, default ()
+        Numeric columns whose empty cells are allowed (left NaN).
+    min_rows : int, default 1
+        Minimum number of data rows.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table, column names stripped of spaces, the numeric columns as float64.
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty.
+    InputError
+        If the file is unusable or not text (:func:`read_text`), has no header line, is not a valid CSV table,
+        lacks a ``required`` or ``numeric`` column, has fewer than ``min_rows`` data rows, or a numeric column holds
+        a non-number, an empty cell (outside ``allow_missing``) or an infinite value (:func:`numeric_column`).
     """
     import pandas as pd
 
@@ -253,7 +434,30 @@ def read_csv(path, what: str = "CSV file", *, numeric: Iterable[str] = (), optio
 
 
 def numeric_column(p, df, column: str, *, allow_missing: bool = False):
-    """``df[column]`` as float64: non-numbers, empty cells (unless ``allow_missing``) and NaN/inf refused."""
+    """``df[column]`` as float64: non-numbers, empty cells (unless ``allow_missing``) and NaN/inf refused.
+
+    Parameters
+    ----------
+    p : str or os.PathLike
+        The file the table came from (named in the message).
+    df : pandas.DataFrame
+        The table (:func:`pandas.read_csv`, header on line 1).
+    column : str
+        The column to convert; it must exist.
+    allow_missing : bool, default False
+        Leave empty cells as NaN instead of refusing them.
+
+    Returns
+    -------
+    pandas.Series
+        The column as float64.
+
+    Raises
+    ------
+    InputError
+        Naming the column and the file line (data row + 1 for the header) of the first cell that is not a
+        number, is empty or NaN (unless ``allow_missing``), or is infinite.
+    """
     import pandas as pd
 
     raw = df[column]
@@ -282,6 +486,33 @@ def read_ave_time(path, what: str = "time series", *, required: Iterable[str] = 
 
     Every row must have one number per header name (:func:`numpy.loadtxt` refuses short rows and non-numbers),
     every number finite, the ``required`` columns present, and ``step_column`` strictly increasing.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``fix ave/time`` output file (``# TimeStep name ...`` header comment, then whitespace-separated rows).
+    what : str, default "time series"
+        What the file is, for the error messages.
+    required : iterable of str, default ()
+        Column names that must be in the header.
+    step_column : str or None, default "TimeStep"
+        Column that must increase strictly from row to row, if present; None: no check.
+    min_rows : int, default 1
+        Minimum number of data rows (at least one in any case).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        One float array per header name, in file order.
+
+    Raises
+    ------
+    ParameterError
+        If ``path`` is None or empty.
+    InputError
+        If the file is unusable or not text (:func:`read_text`), has no header comment line, has a bad row (short
+        or not numeric), fewer than ``min_rows`` data rows, a header naming more or fewer columns than the rows
+        hold, a ``required`` column missing, a non-finite number, or a ``step_column`` that does not increase.
     """
     p = existing_file(path, what)
     text = read_text(p, what)
@@ -326,7 +557,24 @@ def read_ave_time(path, what: str = "time series", *, required: Iterable[str] = 
 
 # --- trajectories: LAMMPS data file + DCD ------------------------------------------------------------------------
 def dcd_header_frames(p: Path) -> int | None:
-    """The frame count (NSET) a DCD header declares (LAMMPS and MDAnalysis keep it up to date), or None."""
+    """The frame count (NSET) a DCD header declares (LAMMPS and MDAnalysis keep it up to date), or None.
+
+    Parameters
+    ----------
+    p : pathlib.Path
+        The DCD file.
+
+    Returns
+    -------
+    int or None
+        NSET from the first 12 bytes (either byte order), or None if the file does not start with a DCD (CORD)
+        header.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be opened.
+    """
     with open(p, "rb") as fh:
         head = fh.read(12)
     for endian in "<>":
@@ -365,6 +613,30 @@ def open_trajectory(topology, trajectory=None, *, atom_style: str = "id resid ty
 
     The DCD must be complete: its size must be the header plus a whole number of frames, and that number must be
     the frame count the header declares (a run killed while writing leaves fewer).
+
+    Parameters
+    ----------
+    topology : str or os.PathLike
+        The topology file; a ``.data``, ``.lmp``, ``.dat`` or ``.lammps`` file is read as a LAMMPS DATA file,
+        other suffixes by MDAnalysis's own format guess.
+    trajectory : str or os.PathLike, optional
+        The DCD trajectory; default none (the Universe of the topology only).
+    atom_style : str, default "id resid type x y z"
+        The DATA file's atom columns, as MDAnalysis's ``atom_style``.
+
+    Returns
+    -------
+    MDAnalysis.Universe
+        The topology with the trajectory loaded, if given.
+
+    Raises
+    ------
+    ParameterError
+        If ``topology`` is None or empty, or ``trajectory`` is an empty path.
+    InputError
+        If a file is missing, a directory, unreadable or empty, the topology cannot be read, the trajectory has no
+        DCD header or does not fit the topology's atoms, or the DCD is truncated (not a whole number of frames, or
+        fewer frames than its header declares).
     """
     import MDAnalysis as mda
 

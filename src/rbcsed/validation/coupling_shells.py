@@ -2,28 +2,28 @@
 
 The scenes couple the plasma (SPH, types 1 = plasma outside the cells and 2 = cytoplasm inside) to the membrane
 vertices (type 3) only through ``lammps_inputs/blocks/coupling.lmp.j2``: WCA repulsion for impermeability and
-``pair dpd/tstat`` friction for no-slip (:func:`rbcsed.components.fluid.coupling_parameters`). The vertices are not in the SPH
-sums. This module measures how well that coupling imposes no-slip, with the yardstick of the frozen-particle
-sphere arrays (:mod:`rbcsed.validation.sphere_arrays`): a single sphere in a periodic cube (simple cubic array), here a
-triangulated membrane shell whose vertices are frozen, and Zick & Homsy's (1982, J. Fluid Mech. 115:13, Table 2)
-permeability k/a^2 = 2/(9 phi K).
+``pair dpd/tstat`` friction for no-slip (:func:`rbcsed.components.fluid.coupling_parameters`). The vertices are not
+in the SPH sums. This module measures how well that coupling imposes no-slip, with the yardstick of the
+frozen-particle sphere arrays (:mod:`rbcsed.validation.sphere_arrays`): a single sphere in a periodic cube (simple
+cubic array), here a triangulated membrane shell whose vertices are frozen, and Zick & Homsy's (1982, J. Fluid Mech.
+115:13, Table 2) permeability k/a^2 = 2/(9 phi K).
 
 Set-up (the scene's, component by component):
 
-- shell: ``nv`` points of the golden-angle spiral (:func:`rbcsed.components.mesh.fibonacci_sphere`) at radius ``R_v``,
-  triangulated by their convex hull, outward oriented; ``nv`` chosen so that the mean edge is the scene's (162-vertex
-  RBC: ~1.1 um, 500-vertex: ~0.6 um at spacing 1 um). The vertices are frozen (never integrated, v = 0).
+- shell: ``nv`` points of the golden-angle spiral (:func:`rbcsed.components.mesh.fibonacci_sphere`) at radius
+  ``R_v``, triangulated by their convex hull, outward oriented; ``nv`` chosen so that the mean edge is the scene's
+  (162-vertex RBC: ~1.1 um, 500-vertex: ~0.6 um at spacing 1 um). The vertices are frozen (never integrated, v = 0).
 - fluid: the scene's lattice (sites (i + 1/2) dx) minus the sites within ``max(dx/2, 1.05 sigma)`` of a vertex
   (``rbcsed.pipeline.scene.compose.FLUID_EXCLUSION_PER_SIGMA``, sigma = 0.75 mean edge); sites inside the shell are
   cytoplasm (type 2), as in the scenes (``cytoplasm=False`` removes them instead). Plasma and cytoplasm share one
   Morris pair_coeff (type range 1*2), so -- as in the scenes -- they also interact by SPH across the membrane.
-- coupling: ``pair_style hybrid/overlay`` of the fluid and :func:`rbcsed.components.fluid.coupling_parameters`, the scene's
-  coupling block verbatim.
+- coupling: ``pair_style hybrid/overlay`` of the fluid and :func:`rbcsed.components.fluid.coupling_parameters`, the
+  scene's coupling block verbatim.
 - drive: ``blocks/driving.lmp.j2`` mode uniform, every *plasma* particle gets m g, the frozen vertices share minus
   the total (net force zero); the cytoplasm is not driven (as in ``blocks/gravity.lmp.j2``).
 
-Radius rule (one rule, not fitted per case): the **volume rule** of :mod:`rbcsed.validation.sphere_arrays`, applied to the
-plasma: each plasma particle stands for its lattice cell dx^3, so the solid (cell) volume fraction is
+Radius rule (one rule, not fitted per case): the **volume rule** of :mod:`rbcsed.validation.sphere_arrays`, applied
+to the plasma: each plasma particle stands for its lattice cell dx^3, so the solid (cell) volume fraction is
 phi = 1 - N_plasma dx^3 / V and a = (3 phi V / 4 pi)^(1/3). Because fluid sites are removed out to 1.05 sigma from
 the vertices, a ~ R_v + 1.05 sigma. The measured k is also turned into the implied hydrodynamic radius a_h (the
 radius whose Zick & Homsy permeability equals the measured k, :func:`hydrodynamic_radius_um`), reported as the
@@ -61,11 +61,12 @@ from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
 SCENE_EXCLUSION_PER_SIGMA = 1.05
-"""= rbcsed.pipeline.scene.compose.FLUID_EXCLUSION_PER_SIGMA (checked by the tests): fluid sites closer than 1.05 sigma to a
-vertex are left empty when a scene is composed (sigma = rbcsed.components.fluid.WCA_SIGMA_PER_EDGE mean edges)."""
+"""= rbcsed.pipeline.scene.compose.FLUID_EXCLUSION_PER_SIGMA (checked by the tests): fluid sites closer than
+1.05 sigma to a vertex are left empty when a scene is composed (sigma = rbcsed.components.fluid.WCA_SIGMA_PER_EDGE
+mean edges)."""
 SCENE_DT_US = 0.0504
-"""The timestep of the 162-vertex cell scenes (their membrane guard, rbcsed.pipeline.scene.compose.choose_timestep; dx = 1 um):
-the check runs at the scenes' timestep, which matters for the friction's stability."""
+"""The timestep of the 162-vertex cell scenes (their membrane guard, rbcsed.pipeline.scene.compose.choose_timestep;
+dx = 1 um): the check runs at the scenes' timestep, which matters for the friction's stability."""
 PHI_RANGE = (0.02, 0.35)
 EDGE_RANGE_UM = (0.3, 2.0)
 
@@ -73,15 +74,47 @@ EDGE_RANGE_UM = (0.3, 2.0)
 # --- geometry -------------------------------------------------------------------------------------------------------
 
 def vertices_for_edge(radius_um: float, edge_um: float) -> int:
-    """Vertex count of a sphere triangulation of mean edge ~``edge_um``: a closed triangulation of nv vertices has
-    2 nv - 4 triangles; equating their equilateral area (sqrt(3)/4) l^2 (2 nv - 4) with 4 pi R^2 gives
-    nv = 8 pi R^2 / (sqrt(3) l^2) + 2. (The hull of the spiral points has edges ~5 % longer than equilateral.)"""
+    """Vertex count of a sphere triangulation of mean edge ~``edge_um``.
+
+    A closed triangulation of nv vertices has 2 nv - 4 triangles; equating their equilateral area
+    (sqrt(3)/4) l^2 (2 nv - 4) with 4 pi R^2 gives nv = 8 pi R^2 / (sqrt(3) l^2) + 2. (The hull of the spiral points
+    has edges ~5 % longer than equilateral.)
+
+    Parameters
+    ----------
+    radius_um : float
+        Sphere radius R (um).
+    edge_um : float
+        Target mean edge l (um).
+
+    Returns
+    -------
+    int
+        nv, rounded, at least 12.
+    """
     return max(12, int(round(8.0 * math.pi * radius_um**2 / (math.sqrt(3.0) * edge_um**2) + 2.0)))
 
 
 def membrane_sphere(nv: int, radius_um: float) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (nv, 3), outward triangles) of a sphere of radius ``radius_um`` centred at the origin: golden-angle
-    spiral points (Gonzalez 2010) triangulated by their convex hull (every spiral point is a hull vertex)."""
+    """Triangulated sphere of radius ``radius_um`` centred at the origin, triangles oriented outward.
+
+    Golden-angle spiral points (Gonzalez 2010) triangulated by their convex hull (every spiral point is a hull
+    vertex).
+
+    Parameters
+    ----------
+    nv : int
+        Number of vertices (:func:`vertices_for_edge`).
+    radius_um : float
+        Sphere radius (um).
+
+    Returns
+    -------
+    vertices : numpy.ndarray, shape (nv, 3)
+        Vertex positions (um).
+    triangles : numpy.ndarray of int64, shape (2 nv - 4, 3)
+        Vertex indices of each triangle, outward oriented.
+    """
     from scipy.spatial import ConvexHull
 
     from rbcsed.components.mesh import fibonacci_sphere, orient_outward
@@ -92,6 +125,20 @@ def membrane_sphere(nv: int, radius_um: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mean_edge_um(vertices: np.ndarray, triangles: np.ndarray) -> float:
+    """Mean edge length of a triangulation (:func:`rbcsed.components.mesh.mesh_quality`).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (nv, 3)
+        Vertex positions (um).
+    triangles : numpy.ndarray, shape (nt, 3)
+        Vertex indices of each triangle.
+
+    Returns
+    -------
+    float
+        The mean edge (um).
+    """
     from rbcsed.components.mesh import mesh_quality
 
     return mesh_quality(vertices, triangles).mean_edge_um
@@ -114,6 +161,7 @@ class ShellArray:
 
     @property
     def box_um(self) -> float:
+        """Box edge L = resolution x spacing (um)."""
         return self.resolution * self.spacing_um
 
     @property
@@ -135,6 +183,7 @@ class ShellArray:
         return (3.0 * self.phi * self.box_um**3 / (4.0 * math.pi)) ** (1.0 / 3.0)
 
     def geometry(self) -> dict:
+        """The array's geometry as a flat dict (resolution, spacing, vertices, edge, radii, particle counts, phi)."""
         return {"resolution": self.resolution, "spacing_um": self.spacing_um, "n_vertices": len(self.vertices_um),
                 "edge_um": self.edge_um, "vertex_radius_um": self.vertex_radius_um,
                 "exclusion_um": self.exclusion_um, "n_plasma": self.n_plasma, "n_cytoplasm": self.n_cytoplasm,
@@ -162,10 +211,39 @@ def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusio
 def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = 1.0,
                 cytoplasm: bool = True,
                 exclusion_per_edge: float = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE) -> ShellArray:
-    """SC array of one membrane shell at volume-rule fraction ~``phi``: the vertex radius is found (a few fixed-point
-    steps R_v += a_target - a) so that the volume-rule radius matches a_target = (3 phi / (4 pi))^(1/3) L; the result
-    is compared with Zick & Homsy at the *realised* phi. Fluid sites closer than ``exclusion_per_edge`` mean edges
-    to a vertex are left empty (the scenes: 1.05 sigma, sigma = ``WCA_SIGMA_PER_EDGE`` mean edges)."""
+    """SC array of one membrane shell at volume-rule fraction ~``phi``.
+
+    The vertex radius is found (a few fixed-point steps R_v += a_target - a) so that the volume-rule radius matches
+    a_target = (3 phi / (4 pi))^(1/3) L; the result is compared with Zick & Homsy at the *realised* phi. Fluid sites
+    closer than ``exclusion_per_edge`` mean edges to a vertex are left empty (the scenes: 1.05 sigma,
+    sigma = ``WCA_SIGMA_PER_EDGE`` mean edges).
+
+    Parameters
+    ----------
+    phi : float
+        Target volume-rule solid fraction, in [0.02, 0.35] (:data:`PHI_RANGE`).
+    resolution : int
+        Box edge in lattice spacings, an integer >= 8.
+    edge_um : float, default 1.1
+        Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um).
+    cytoplasm : bool, default True
+        Keep the fluid sites inside the shell as cytoplasm (type 2); False removes them.
+    exclusion_per_edge : float, default SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE
+        Fluid exclusion radius around each vertex in mean edges (1.05 x 0.75); at least dx/2 in any case.
+
+    Returns
+    -------
+    ShellArray
+        The fixed-point iterate (at most 4) whose volume-rule radius is closest to a_target.
+
+    Raises
+    ------
+    ParameterError
+        If ``phi`` or ``edge_um`` is out of range, ``resolution`` is not an integer >= 8, or the box is too coarse
+        (the first vertex radius guess below 2 edges).
+    """
     phi = check_range("phi", phi, *PHI_RANGE)
     edge_um = check_range("edge_um", edge_um, *EDGE_RANGE_UM, unit="um")
     if not isinstance(resolution, (int, np.integer)) or resolution < 8:
@@ -191,7 +269,22 @@ def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um
 
 
 def write_shell_data(path: str | Path, array: ShellArray, density_pg_per_um3: float) -> Path:
-    """LAMMPS data file, ``atom_style sph`` (id type rho esph cv x y z): 1 plasma, 2 cytoplasm, 3 vertices."""
+    """LAMMPS data file, ``atom_style sph`` (id type rho esph cv x y z): 1 plasma, 2 cytoplasm, 3 vertices.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write (overwritten).
+    array : ShellArray
+        The shell array; the vertices are wrapped into the box.
+    density_pg_per_um3 : float
+        SPH density rho of every particle (pg/um^3).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     types = np.concatenate([np.where(array.fluid_inside, CYTOPLASM_TYPE, PLASMA_TYPE),
                             np.full(len(array.vertices_um), MEMBRANE_TYPE)])
@@ -245,6 +338,39 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 
 def render_input(array: ShellArray, fluid: FluidParameters, coupling: CouplingParameters, acceleration: float,
                  relax_steps: int, sample_steps: int, every: int = 10) -> str:
+    """The LAMMPS input of the (skin-coupling) shell check: :data:`INPUT` with the scene's blocks filled in.
+
+    Fluid (``blocks/fluid.lmp.j2`` over plasma and cytoplasm), the scene's coupling block
+    (``blocks/coupling.lmp.j2``) and the uniform drive of the plasma (``blocks/driving.lmp.j2``, net force zero).
+
+    Parameters
+    ----------
+    array : ShellArray
+        The shell array (decides whether the cytoplasm velocity is recorded).
+    fluid : FluidParameters
+        The fluid.
+    coupling : CouplingParameters
+        The fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`).
+    acceleration : float
+        Body acceleration g of the plasma along x (um/us^2).
+    relax_steps : int
+        Steps before sampling.
+    sample_steps : int
+        Steps sampled into ``velocity.dat``.
+    every : int, default 10
+        Sampling interval (steps) of the velocity series.
+
+    Returns
+    -------
+    str
+        The input script.
+
+    Raises
+    ------
+    PluginNotBuilt
+        If the coupling needs the plugin (``coupling.plugin_style``) and it is missing or stale
+        (:func:`rbcsed.plugin.ensure_plugin`).
+    """
     fluid_block = render("blocks/fluid.lmp.j2", fluid=fluid.template_params(), fluid_group="fluid",
                          fluid_types=f"{PLASMA_TYPE}*{CYTOPLASM_TYPE}", pair_hybrid=True)
     coupling_block = render("blocks/coupling.lmp.j2", coupling=coupling.template_params())
@@ -261,7 +387,27 @@ def render_input(array: ShellArray, fluid: FluidParameters, coupling: CouplingPa
 
 
 def read_dump(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ids, types, positions) of a ``write_dump ... custom id type x y z`` file."""
+    """(ids, types, positions) of a ``write_dump ... custom id type x y z`` file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The dump file (one frame).
+
+    Returns
+    -------
+    ids : numpy.ndarray of int, shape (N,)
+        Atom ids.
+    types : numpy.ndarray of int, shape (N,)
+        Atom types.
+    positions : numpy.ndarray, shape (N, 3)
+        Positions (um), as written (wrapped).
+
+    Raises
+    ------
+    StopIteration
+        If the file has no ``ITEM: ATOMS`` line.
+    """
     lines = Path(path).read_text().splitlines()
     start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
     data = np.loadtxt(lines[start:], ndmin=2)
@@ -302,9 +448,23 @@ class CouplingCheckResult(AgainstReference):
 
 
 def hydrodynamic_radius_um(k_um2: float, box_um: float) -> float:
-    """The sphere radius a_h of an SC array of period ``box_um`` whose Zick & Homsy permeability equals ``k_um2``:
+    """The sphere radius a_h of an SC array of period ``box_um`` whose Zick & Homsy permeability equals ``k_um2``.
+
     k = (k/a^2)_ZH(phi(a_h)) a_h^2 with phi(a) = 4 pi a^3 / (3 L^3); k falls monotonically with a over the table
-    (phi 0.027-0.5235). Returns nan outside it."""
+    (phi 0.027-0.5235), so the root is found by Brent's method. Returns nan outside it.
+
+    Parameters
+    ----------
+    k_um2 : float
+        Measured Darcy permeability k (um^2).
+    box_um : float
+        Period L of the array (um).
+
+    Returns
+    -------
+    float
+        a_h (um); nan if ``k_um2`` lies outside the permeabilities of the table's range.
+    """
     from scipy.optimize import brentq
 
     def k_of(a):
@@ -326,9 +486,61 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
     """Drive plasma through the shell array with the scene's coupling (optionally with another dpd/tstat cutoff and
     friction rule, :func:`rbcsed.components.fluid.coupling_parameters`) and measure k/a^2, leakage and cost per step.
 
-    Drive and fluid as :func:`rbcsed.validation.sphere_arrays.setup_run`: the acceleration g = Re nu^2 / (k_ref 2a) gives the
-    target particle Reynolds number for the reference permeability; relaxation ``relax_times`` x
-    :func:`rbcsed.validation.sphere_arrays.relaxation_time_us`, then ``sample_times`` of the mean plasma velocity."""
+    Drive and fluid as :func:`rbcsed.validation.sphere_arrays.setup_run`: the acceleration g = Re nu^2 / (k_ref 2a)
+    gives the target particle Reynolds number for the reference permeability; relaxation ``relax_times`` x
+    :func:`rbcsed.validation.sphere_arrays.relaxation_time_us`, then ``sample_times`` of the mean plasma velocity.
+
+    Parameters
+    ----------
+    array : ShellArray
+        The shell array (:func:`shell_array`); a is its volume-rule radius.
+    variant : str, default "scene"
+        Label of the result.
+    dpd_cutoff_um : float, optional
+        Friction cutoff rc (um); default the coupling rule's (the kernel support h).
+    gamma_rule : str, default "slip_length"
+        Friction rule of :func:`rbcsed.components.fluid.coupling_parameters`, one of
+        :data:`rbcsed.components.fluid.GAMMA_RULES`.
+    gamma_factor : float, default 1.0
+        Factor on the rule's friction gamma (experiments only).
+    membrane_dt_guard_us : float or None, default SCENE_DT_US
+        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    wca_sigma_um : float, optional
+        WCA sigma (um); default ``WCA_SIGMA_PER_EDGE`` mean edges.
+    reynolds : float, default 0.05
+        Target particle Reynolds number.
+    relax_times : float, default 6.0
+        Relaxation before sampling, in relaxation times.
+    sample_times : float, default 1.0
+        Sampling, in relaxation times (at least 400 steps).
+    np_ranks : int, default 1
+        MPI ranks of the LAMMPS run.
+    workdir : str or pathlib.Path, optional
+        Folder that keeps the run's files; default a temporary folder, removed afterwards.
+    timeout_s : float, default 7200
+        Wall-time limit of the LAMMPS run (s).
+
+    Returns
+    -------
+    CouplingCheckResult
+        k/a^2 (block-averaged, with its standard error) against Zick & Homsy at the array's phi, the hydrodynamic
+        radius and the no-slip offset a_h - R_v (um), the coupling's cutoff and friction, Reynolds number, leakage,
+        steps, cost per step (ms) and the first-to-second-half drift of k.
+
+    Raises
+    ------
+    ParameterError
+        If the fluid or coupling parameters are refused (:func:`rbcsed.components.fluid.plasma`,
+        :func:`rbcsed.components.fluid.coupling_parameters`).
+    PluginNotBuilt
+        If the coupling needs the plugin and it is missing or stale.
+    SimulationFailed
+        If the LAMMPS run fails (:func:`rbcsed.lammps.run.run_lammps`, cause diagnosed from the log).
+    subprocess.TimeoutExpired
+        If the run takes longer than ``timeout_s``.
+    InputError
+        If the run's velocity series is unusable (:func:`rbcsed.core.inputs.read_ave_time`).
+    """
     a = array.radius_um
     k_ref = zick_homsy_sc_k_over_a2(array.phi) * a * a
     probe = plasma("morris", spacing_um=array.spacing_um)
@@ -395,9 +607,36 @@ def _cpu_ms_per_step(result) -> float:
 
 def leakage(array: ShellArray, types_end: np.ndarray, x_end: np.ndarray, elapsed_us: float,
             fluid: FluidParameters) -> dict:
-    """Fluid that crossed the (frozen) shell during the run: plasma now inside, cytoplasm now outside (winding
-    number, :func:`rbcsed.core.geometry.inside_closed_surface`), and the normalised figure (fluid within one sphere
-    diameter of the membrane, per viscous time L^2 rho / eta)."""
+    """Fluid that crossed the (frozen) shell during the run.
+
+    Plasma now inside, cytoplasm now outside (winding number, :func:`rbcsed.core.geometry.inside_closed_surface`),
+    and the normalised figure (fluid within one sphere diameter of the membrane, per viscous time L^2 rho / eta;
+    :func:`rbcsed.components.coupling.normalised_leakage`).
+
+    Parameters
+    ----------
+    array : ShellArray
+        The shell array; its initial fluid positions give the number of particles near the membrane.
+    types_end : numpy.ndarray of int, shape (n_fluid,)
+        Type of every fluid particle at the end (1 plasma, 2 cytoplasm).
+    x_end : numpy.ndarray, shape (n_fluid, 3)
+        Fluid positions at the end (um).
+    elapsed_us : float
+        Duration of the run (us), > 0.
+    fluid : FluidParameters
+        The fluid (density and viscosity of the viscous time).
+
+    Returns
+    -------
+    dict
+        ``plasma_in`` and ``cytoplasm_out`` (int counts) and ``normalised`` (float, crossed fraction of the near
+        fluid per viscous time).
+
+    Raises
+    ------
+    ValueError
+        If no fluid particle is near the membrane or ``elapsed_us`` <= 0 (:func:`normalised_leakage`).
+    """
     from rbcsed.components.coupling import count_near_membranes, normalised_leakage, viscous_time_us
 
     inside = inside_closed_surface(x_end, array.vertices_um, array.triangles, box_um=array.box_um)
@@ -426,11 +665,40 @@ laid out, so that no particle starts on a triangle; the SPH fluid closes the gap
 def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = 1.0,
                            gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING,
                            scene_exclusion: bool = False) -> ShellArray:
-    """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L (``phi`` is the vertex-sphere
-    fraction), fluid on the lattice minus the sites within ``gap_per_spacing`` dx of the sphere r = R_v; inside is
-    cytoplasm (winding number). ``scene_exclusion``: instead, the scenes' bounce-back rule
-    (rbcsed.pipeline.scene.compose.fluid_lattice with faces: no site within 0.5 dx of a vertex, a triangle centroid or an edge
-    midpoint)."""
+    """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L, for the bounce-back coupling.
+
+    ``phi`` is the vertex-sphere fraction; the fluid is on the lattice minus the sites within ``gap_per_spacing`` dx
+    of the sphere r = R_v; inside is cytoplasm (winding number). ``scene_exclusion``: instead, the scenes'
+    bounce-back rule (rbcsed.pipeline.scene.compose.fluid_lattice with faces: no site within
+    ``rbcsed.components.fluid.BOUNCEBACK_LATTICE_GAP_PER_SPACING`` dx (0.35 dx) of a vertex, a triangle centroid or
+    an edge midpoint).
+
+    Parameters
+    ----------
+    phi : float
+        Vertex-sphere fraction 4 pi R_v^3 / (3 L^3), in [0.02, 0.35] (:data:`PHI_RANGE`).
+    resolution : int
+        Box edge in lattice spacings, an integer >= 8.
+    edge_um : float, default 1.1
+        Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um).
+    gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
+        Empty gap around the sphere r = R_v, in spacings (0.25), in [0, 0.5]; ignored with ``scene_exclusion``.
+    scene_exclusion : bool, default False
+        Use the scenes' exclusion rule instead of the spherical gap.
+
+    Returns
+    -------
+    ShellArray
+        The array; its ``exclusion_um`` is the gap used (um).
+
+    Raises
+    ------
+    ParameterError
+        If ``phi``, ``edge_um`` or ``gap_per_spacing`` is out of range, ``resolution`` is not an integer >= 8, or the
+        vertex radius is below 2 edges.
+    """
     phi = check_range("phi", phi, *PHI_RANGE)
     edge_um = check_range("edge_um", edge_um, *EDGE_RANGE_UM, unit="um")
     gap_per_spacing = check_range("gap_per_spacing", gap_per_spacing, 0.0, 0.5)
@@ -465,8 +733,26 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
 
 def write_bounceback_data(path: str | Path, array: ShellArray, density_pg_per_um3: float,
                           particle_mass_pg: float) -> Path:
-    """``atom_style hybrid sph molecular`` data file: 1 plasma, 2 cytoplasm, 3 vertices (molecule 1) with the
-    triangles as angles (outward ordered)."""
+    """``atom_style hybrid sph molecular`` data file: 1 plasma, 2 cytoplasm, 3 vertices (molecule 1).
+
+    The triangles are written as angles (outward ordered), the vertices wrapped into the box with image flags.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write.
+    array : ShellArray
+        The shell array (:func:`bounceback_shell_array`).
+    density_pg_per_um3 : float
+        SPH density rho of every particle (pg/um^3).
+    particle_mass_pg : float
+        Mass of a fluid particle (pg); the vertices get mass 1.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file (:meth:`rbcsed.lammps.datafile.LammpsData.write`).
+    """
     from rbcsed.lammps.datafile import LammpsData, Topology
 
     nf = len(array.fluid_um)
@@ -532,9 +818,59 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
     """k/a^2 of a frozen membrane shell with bounce-back, a = R_v, against Zick & Homsy at phi = 4 pi R_v^3 / (3 L^3).
 
     ``skin_sigma_um``: None = no skin (the fluid meets the membrane only through bounce-back); else a WCA core of
-    that sigma plus the slip-length friction of :func:`rbcsed.components.fluid.coupling_parameters` x ``skin_gamma_factor``
-    (0: WCA only), with cutoff ``friction_cutoff_um`` (default: the kernel support h), in one pair rbc/noslip. ``cross_membrane_sph``: plasma and cytoplasm share
-    one SPH pair (as in the scenes); False: they do not see each other."""
+    that sigma plus the slip-length friction of :func:`rbcsed.components.fluid.coupling_parameters` x
+    ``skin_gamma_factor`` (0: WCA only), with cutoff ``friction_cutoff_um`` (default: the kernel support h), in one
+    pair rbc/noslip. ``cross_membrane_sph``: plasma and cytoplasm share one SPH pair (as in the scenes); False: they
+    do not see each other.
+
+    Parameters
+    ----------
+    array : ShellArray
+        The shell array (:func:`bounceback_shell_array`); a = its vertex radius R_v.
+    skin_sigma_um : float, optional
+        WCA sigma of the skin (um); default None, no skin.
+    skin_gamma_factor : float, default 0.0
+        Factor on the slip-length friction of the skin; 0: WCA only.
+    friction_cutoff_um : float, optional
+        Cutoff of the skin's friction (um); default the kernel support h.
+    cross_membrane_sph : bool, default True
+        Plasma and cytoplasm interact by SPH across the membrane.
+    membrane_dt_guard_us : float or None, default SCENE_DT_US
+        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    reynolds : float, default 0.05
+        Target particle Reynolds number.
+    relax_times : float, default 6.0
+        Relaxation before sampling, in relaxation times.
+    sample_times : float, default 1.0
+        Sampling, in relaxation times (at least 400 steps).
+    np_ranks : int, default 1
+        MPI ranks of the LAMMPS run.
+    workdir : str or pathlib.Path, optional
+        Folder that keeps the run's files; default a temporary folder, removed afterwards.
+    timeout_s : float, default 7200
+        Wall-time limit of the LAMMPS run (s).
+
+    Returns
+    -------
+    CouplingCheckResult
+        k/a^2 from the plasma's volume flux (block-averaged, with its standard error) against Zick & Homsy, the
+        hydrodynamic radius and no-slip offset a_h - R_v (um), the skin's cutoff and friction (0 without skin),
+        Reynolds number, leakage, the cytoplasm-to-plasma velocity ratio, steps and cost per step (ms).
+
+    Raises
+    ------
+    ParameterError
+        If the fluid or skin parameters are refused (:func:`rbcsed.components.fluid.plasma`,
+        :func:`rbcsed.components.fluid.coupling_parameters`).
+    PluginNotBuilt
+        If the plugin (fix rbc/bounceback) is missing or stale.
+    SimulationFailed
+        If the LAMMPS run fails (:func:`rbcsed.lammps.run.run_lammps`, cause diagnosed from the log).
+    subprocess.TimeoutExpired
+        If the run takes longer than ``timeout_s``.
+    InputError
+        If the run's velocity series is unusable (:func:`rbcsed.core.inputs.read_ave_time`).
+    """
     a = array.vertex_radius_um
     box = array.box_um
     phi = 4.0 * math.pi * a**3 / (3.0 * box**3)
@@ -653,8 +989,33 @@ class SlipResult:
 
 
 def flat_sheet(nx: int, ny: int, lx_um: float, ly_um: float, z_um: float) -> tuple[np.ndarray, np.ndarray]:
-    """Periodic triangulated plane z = ``z_um``: rows j of ``nx`` vertices at y = j ly/ny, x = (i + (j mod 2)/2) lx/nx
-    (ny even), two triangles per vertex; triangles oriented with normal +z."""
+    """Periodic triangulated plane z = ``z_um``, triangles oriented with normal +z.
+
+    Rows j of ``nx`` vertices at y = j ly/ny, x = (i + (j mod 2)/2) lx/nx (ny even), two triangles per vertex.
+
+    Parameters
+    ----------
+    nx : int
+        Vertices per row.
+    ny : int
+        Number of rows, even.
+    lx_um, ly_um : float
+        Periodic lengths of the plane along x and y (um).
+    z_um : float
+        Height of the plane (um).
+
+    Returns
+    -------
+    vertices : numpy.ndarray, shape (nx ny, 3)
+        Vertex positions (um).
+    triangles : numpy.ndarray of int64, shape (2 nx ny, 3)
+        Vertex indices of each triangle (periodic across the box edges), normal +z.
+
+    Raises
+    ------
+    ParameterError
+        If ``ny`` is odd.
+    """
     if ny % 2:
         raise ParameterError("ny", ny, "must be even (the rows alternate their offset)")
     ex, ey = lx_um / nx, ly_um / ny
@@ -708,6 +1069,56 @@ def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = 1.0, edge_um: 
     slab of width H (the fluid exists only there):
 
         Q = g / (2 nu) (H_eff^2 H / 4 - H^3 / 12)    ->    H_eff,   b = (H_eff - H) / 2.
+
+    Parameters
+    ----------
+    gap_um : float, default 6.0
+        Requested membrane-to-membrane distance H (um), rounded to a whole number of spacings.
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um).
+    edge_um : float, default 1.1
+        Target membrane edge (um); adapted so that the sheets fill the box.
+    skin_sigma_um : float, default 0.2
+        WCA sigma of the rbc/noslip skin (um).
+    friction_cutoff_um : float, default 2.0
+        Cutoff of the skin's friction (um).
+    gamma_factor : float, default 1.0
+        Factor on the slip-length friction of :func:`rbcsed.components.fluid.coupling_parameters`.
+    lattice_gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
+        Lattice sites closer than this many spacings to a plane are left empty (0.25).
+    acceleration_um_per_us2 : float, default 2e-3
+        Body acceleration g of the plasma along x (um/us^2).
+    relax_viscous_times : float, default 1.5
+        Relaxation before sampling, in viscous times H^2 / nu.
+    sample_viscous_times : float, default 0.5
+        Sampling, in viscous times H^2 / nu (at least 400 steps).
+    membrane_dt_guard_us : float or None, default SCENE_DT_US
+        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    np_ranks : int, default 1
+        MPI ranks of the LAMMPS run.
+    workdir : str or pathlib.Path, optional
+        Folder that keeps the run's files; default a temporary folder, removed afterwards.
+    timeout_s : float, default 3600
+        Wall-time limit of the LAMMPS run (s).
+
+    Returns
+    -------
+    SlipResult
+        H and H_eff (um), the slip length b (um), the mean flux Q (um^2/us), the number of fluid particles that
+        ended on the other side of a membrane, the steps and the timestep (us).
+
+    Raises
+    ------
+    ParameterError
+        If the fluid parameters are refused (:func:`rbcsed.components.fluid.plasma`).
+    PluginNotBuilt
+        If the plugin (fix rbc/bounceback, pair rbc/noslip) is missing or stale.
+    SimulationFailed
+        If the LAMMPS run fails (:func:`rbcsed.lammps.run.run_lammps`, cause diagnosed from the log).
+    subprocess.TimeoutExpired
+        If the run takes longer than ``timeout_s``.
+    InputError
+        If the run's flux series is unusable (:func:`rbcsed.core.inputs.read_ave_time`).
     """
     from rbcsed.lammps.datafile import LammpsData, Topology
 

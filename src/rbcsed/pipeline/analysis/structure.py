@@ -42,9 +42,35 @@ STACK_COS = 0.5
 
 
 def centres_and_axes(u, cell, n_cells):
-    """Centroid (C, 3), symmetry axis (C, 3, unit, smallest-eigenvalue eigenvector of the gyration tensor) and the
+    """Centroid, symmetry axis and gyration eigenvalues of each cell.
+
+    Centroid (C, 3), symmetry axis (C, 3, unit, smallest-eigenvalue eigenvector of the gyration tensor) and the
     three gyration eigenvalues (C, 3, ascending, length^2) of each cell from whole coordinates ``u`` (N, 3) and
-    the cell index 0..C-1 of every vertex."""
+    the cell index 0..C-1 of every vertex.
+
+    Parameters
+    ----------
+    u : array_like, shape (N, 3)
+        Vertex positions, each cell whole (unwrapped), in any length unit (um in the package).
+    cell : array_like of int, shape (N,)
+        Cell index 0..C-1 of every vertex.
+    n_cells : int
+        Number of cells C.
+
+    Returns
+    -------
+    centres : numpy.ndarray, shape (C, 3)
+        Vertex centroid of each cell (unit of ``u``).
+    axes : numpy.ndarray, shape (C, 3)
+        Unit symmetry axis of each cell (sign arbitrary).
+    eigenvalues : numpy.ndarray, shape (C, 3)
+        Gyration-tensor eigenvalues, ascending (unit of ``u`` squared).
+
+    Raises
+    ------
+    ParameterError
+        If a cell index in 0..C-1 has no vertex.
+    """
     u = np.asarray(u, dtype=float)
     cell = np.asarray(cell, dtype=np.int64)
     count = np.bincount(cell, minlength=n_cells).astype(float)
@@ -61,7 +87,25 @@ def centres_and_axes(u, cell, n_cells):
 
 
 def distinct_pairs(a, b, s):
-    """The distinct cell pairs (A < B) of a contact list with image shifts, and the first listed shift of each."""
+    """The distinct cell pairs (A < B) of a contact list with image shifts, and the first listed shift of each.
+
+    A pair touching through two periodic images counts once.
+
+    Parameters
+    ----------
+    a, b : array_like of int, shape (K,)
+        Cell indices of each contact, A < B as listed by
+        :func:`rbcsed.pipeline.analysis.percolation.cell_contacts`.
+    s : array_like of int, shape (K, 3)
+        Image shift of each contact (cell B touches cell A shifted by ``s`` box edges).
+
+    Returns
+    -------
+    a, b : numpy.ndarray of int64, shape (P,)
+        The distinct pairs, sorted by (A, B).
+    s : numpy.ndarray of int64, shape (P, 3)
+        The first listed shift of each pair.
+    """
     a, b, s = np.asarray(a, np.int64), np.asarray(b, np.int64), np.asarray(s, np.int64).reshape(-1, 3)
     if a.size == 0:
         return a, b, s
@@ -71,8 +115,30 @@ def distinct_pairs(a, b, s):
 
 
 def pair_alignment(axes, centres, a, b, s, box_um):
-    """|n_A . n_B| and |d_hat . n_bar| of each contact pair: d = c_B + s L - c_A (the separation under which the
-    two cells touch), n_bar = unit(n_A + sign(n_A . n_B) n_B)."""
+    """|n_A . n_B| and |d_hat . n_bar| of each contact pair.
+
+    d = c_B + s L - c_A (the separation under which the two cells touch), n_bar = unit(n_A + sign(n_A . n_B) n_B).
+
+    Parameters
+    ----------
+    axes : numpy.ndarray, shape (C, 3)
+        Unit symmetry axis n of each cell (:func:`centres_and_axes`).
+    centres : numpy.ndarray, shape (C, 3)
+        Centroid c of each cell (um).
+    a, b : numpy.ndarray of int, shape (P,)
+        Cell indices of each contact pair.
+    s : numpy.ndarray of int, shape (P, 3)
+        Image shift of each pair, in box edges.
+    box_um : float or array_like, shape (3,)
+        Box edge(s) L (um).
+
+    Returns
+    -------
+    cos_axes : numpy.ndarray, shape (P,)
+        |n_A . n_B|.
+    cos_stack : numpy.ndarray, shape (P,)
+        |d_hat . n_bar|; 0 for a pair at zero separation.
+    """
     L = np.asarray(box_um, dtype=float)
     na, nb = axes[a], axes[b]
     dot = np.einsum("ij,ij->i", na, nb)
@@ -86,8 +152,36 @@ def pair_alignment(axes, centres, a, b, s, box_um):
 
 
 def contact_structure(axes, centres, a, b, s, box_um, n_cells, align_cos=ALIGN_COS, stack_cos=STACK_COS) -> dict:
-    """``mean_contacts`` (2 P / C), ``n_contact_pairs`` P, ``face_to_face_fraction`` (aligned and stacked pairs
-    over P), ``aligned_fraction`` (aligned pairs over P; NaN without contacts) of one frame (module docstring)."""
+    """Contacts per cell and face-to-face (rouleau) order of one frame (module docstring).
+
+    ``mean_contacts`` (2 P / C), ``n_contact_pairs`` P, ``face_to_face_fraction`` (aligned and stacked pairs
+    over P), ``aligned_fraction`` (aligned pairs over P; NaN without contacts).
+
+    Parameters
+    ----------
+    axes : numpy.ndarray, shape (C, 3)
+        Unit symmetry axis of each cell (:func:`centres_and_axes`).
+    centres : numpy.ndarray, shape (C, 3)
+        Centroid of each cell (um).
+    a, b : array_like of int, shape (K,)
+        Cell indices of each contact (A < B), possibly repeated for contacts through several images.
+    s : array_like of int, shape (K, 3)
+        Image shift of each contact, in box edges.
+    box_um : float or array_like, shape (3,)
+        Box edge(s) L (um).
+    n_cells : int
+        Number of cells C.
+    align_cos : float, default ALIGN_COS
+        |n_i . n_j| above which two axes count as aligned (0.9).
+    stack_cos : float, default STACK_COS
+        |d_hat . n_bar| above which an aligned pair counts as stacked (0.5, 60 degrees).
+
+    Returns
+    -------
+    dict
+        ``n_contact_pairs`` (int P), ``mean_contacts`` (2 P / C; NaN for C = 0), ``face_to_face_fraction`` and
+        ``aligned_fraction`` (NaN both when P = 0).
+    """
     a, b, s = distinct_pairs(a, b, s)
     p = int(a.size)
     out = {"n_contact_pairs": p, "mean_contacts": 2.0 * p / n_cells if n_cells else float("nan")}
@@ -102,21 +196,66 @@ def contact_structure(axes, centres, a, b, s, box_um, n_cells, align_cos=ALIGN_C
 
 
 def cluster_size_fractions(cluster_sizes, n_cells) -> np.ndarray:
-    """P(s), s = 0..C: the fraction of cells in clusters of s cells (P(0) = 0), from one frame's cluster sizes."""
+    """P(s), s = 0..C: the fraction of cells in clusters of s cells (P(0) = 0), from one frame's cluster sizes.
+
+    P(s) = s N_s / C (module docstring).
+
+    Parameters
+    ----------
+    cluster_sizes : array_like of int
+        The size (number of cells) of every cluster of the frame.
+    n_cells : int
+        Number of cells C.
+
+    Returns
+    -------
+    numpy.ndarray, shape (C + 1,)
+        P(s) for s = 0..C; sums to 1 when the sizes add up to C.
+    """
     sizes = np.asarray(cluster_sizes, dtype=np.int64)
     n_s = np.bincount(sizes, minlength=n_cells + 1)[: n_cells + 1]
     return np.arange(n_cells + 1) * n_s / float(n_cells)
 
 
 def weight_average_cluster_size(fractions) -> float:
-    """S_w = sum_s s P(s): the mean size of the cluster a randomly picked cell belongs to."""
+    """S_w = sum_s s P(s): the mean size of the cluster a randomly picked cell belongs to.
+
+    Parameters
+    ----------
+    fractions : array_like, shape (C + 1,)
+        P(s), s = 0..C (:func:`cluster_size_fractions`).
+
+    Returns
+    -------
+    float
+        The weight-average cluster size S_w (cells).
+    """
     f = np.asarray(fractions, dtype=float)
     return float(np.sum(np.arange(f.size) * f))
 
 
 def unwrapped_centres(centres, boxes_um):
-    """Centroids (T, C, 3) followed through the periodic box: each step is taken as its minimum image. ``boxes_um``
-    (T, 3) or (3,)."""
+    """Centroids (T, C, 3) followed through the periodic box: each step is taken as its minimum image.
+
+    Valid while a centroid moves less than half a box edge between frames.
+
+    Parameters
+    ----------
+    centres : array_like, shape (T, C, 3)
+        Cell centroids (um) of T frames.
+    boxes_um : array_like, shape (T, 3) or (3,)
+        Box edges (um) of each frame, or one box for all.
+
+    Returns
+    -------
+    numpy.ndarray, shape (T, C, 3)
+        The unwrapped centroids (um); the first frame as given.
+
+    Raises
+    ------
+    ParameterError
+        If ``centres`` is not a (frames, cells, 3) array.
+    """
     x = np.asarray(centres, dtype=float)
     if x.ndim != 3 or x.shape[2] != 3:
         raise ParameterError("centres", f"shape {x.shape}", "must be (frames, cells, 3)")
@@ -128,9 +267,30 @@ def unwrapped_centres(centres, boxes_um):
 
 
 def rms_displacement_series_um(centres, boxes_um, weights=None) -> np.ndarray:
-    """RMS over cells of each cell's displacement from the first frame, relative to the box centre of mass
-    (``weights`` per cell, e.g. vertex counts; equal by default): an array (T,) whose last entry is the first-to-
-    last-frame RMS displacement, in the length unit of the input (um)."""
+    """RMS over cells of each cell's displacement from the first frame, relative to the box centre of mass.
+
+    The centre of mass is weighted by ``weights`` per cell (e.g. vertex counts; equal by default); the result is an
+    array (T,) whose last entry is the first-to-last-frame RMS displacement, in the length unit of the input (um).
+
+    Parameters
+    ----------
+    centres : array_like, shape (T, C, 3)
+        Cell centroids (um) of T frames, wrapped or not (:func:`unwrapped_centres`).
+    boxes_um : array_like, shape (T, 3) or (3,)
+        Box edges (um) of each frame, or one box for all.
+    weights : array_like, shape (C,), optional
+        Weight of each cell in the centre of mass; default equal weights.
+
+    Returns
+    -------
+    numpy.ndarray, shape (T,)
+        RMS displacement (um) of frame t from frame 0; 0 at t = 0, empty for T = 0.
+
+    Raises
+    ------
+    ParameterError
+        If ``centres`` is not a (frames, cells, 3) array.
+    """
     u = unwrapped_centres(centres, boxes_um)
     if u.shape[0] == 0:
         return np.zeros(0)
@@ -149,9 +309,25 @@ cluster)."""
 
 
 def structure_difference(a: dict, b: dict) -> dict:
-    """{observable: {a, a_err, b, b_err, difference, difference_err, sigma}} between two runs' percolation JSONs
+    """Difference of the structural observables of two runs, in standard errors.
+
+    {observable: {a, a_err, b, b_err, difference, difference_err, sigma}} between two runs' percolation JSONs
     (``rbcsed analyze percolation --json``): difference = b - a, its error sqrt(err_a^2 + err_b^2) (independent
-    runs), sigma = |difference| / error (inf when both errors are zero and the values differ)."""
+    runs), sigma = |difference| / error (inf when both errors are zero and the values differ).
+
+    Parameters
+    ----------
+    a, b : dict
+        The two runs' percolation JSON documents; the keys of :data:`COMPARED` are read, a missing or null error
+        counts as 0.
+
+    Returns
+    -------
+    dict
+        One entry per observable of :data:`COMPARED` present in both documents (others are skipped), each a dict
+        with ``a``, ``a_err``, ``b``, ``b_err``, ``difference``, ``difference_err`` and ``sigma`` (0 when both errors
+        are zero and the values are equal).
+    """
     import math
 
     out = {}

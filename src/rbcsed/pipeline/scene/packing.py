@@ -75,17 +75,55 @@ class Packing:
         return self.box.wrap_with_image_flags(self.positions_um)
 
     def centres_um(self) -> np.ndarray:
+        """Vertex centroid of each cell, shape (n_cells, 3), um (unwrapped)."""
         return self.positions_um.reshape(self.n_cells, -1, 3).mean(axis=1)
 
 
 def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
-    """n rotation matrices uniform on SO(3) (uniform random unit quaternions, Shoemake 1992)."""
+    """n rotation matrices uniform on SO(3) (uniform random unit quaternions, Shoemake 1992).
+
+    Parameters
+    ----------
+    n : int
+        Number of rotations.
+    rng : numpy.random.Generator
+        The random generator (consumed).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3, 3)
+        Rotation matrices.
+    """
     return Rotation.random(n, random_state=rng).as_matrix()
 
 
 def rsa_centres(n: int, box_um: float, min_separation_um: float, rng: np.random.Generator,
                 max_tries: int = 200000) -> np.ndarray:
-    """Random sequential addition of n points in a periodic cube, pairwise min-image distances > min_separation."""
+    """Random sequential addition of n points in a periodic cube, pairwise min-image distances > min_separation.
+
+    Parameters
+    ----------
+    n : int
+        Number of points.
+    box_um : float
+        Cube edge (um).
+    min_separation_um : float
+        Distance (um) every pair must exceed (minimum image).
+    rng : numpy.random.Generator
+        The random generator (consumed).
+    max_tries : int, default 200000
+        Trial positions allowed in total before giving up.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        The points (um), in [0, box_um)^3.
+
+    Raises
+    ------
+    SimulationFailed
+        Cause ``"packing_rsa"``: ``max_tries`` trials did not place all n points (bounding spheres too dense).
+    """
     centres: list[np.ndarray] = []
     tries = 0
     while len(centres) < n:
@@ -104,7 +142,34 @@ def rsa_centres(n: int, box_um: float, min_separation_um: float, rng: np.random.
 
 def place_dilute(template: CellMesh, n_cells: int, box_um: float, sigma_um: float,
                  rng: np.random.Generator) -> np.ndarray:
-    """Unwrapped vertex positions of n non-overlapping cells (bounding spheres apart) at random orientations."""
+    """Unwrapped vertex positions of n non-overlapping cells (bounding spheres apart) at random orientations.
+
+    The bounding sphere of a cell has radius R_b = max |vertex| + sigma/2; the centres are placed by
+    :func:`rsa_centres` at least 2 R_b apart.
+
+    Parameters
+    ----------
+    template : CellMesh
+        The rest-shape cell, centred at the origin.
+    n_cells : int
+        Number of cells.
+    box_um : float
+        Cube edge (um) of the placement.
+    sigma_um : float
+        Contact (WCA) diameter sigma (um).
+    rng : numpy.random.Generator
+        The random generator (consumed).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_cells * nv, 3)
+        Vertex positions (um), cell-major, each cell whole.
+
+    Raises
+    ------
+    SimulationFailed
+        Cause ``"packing_rsa"`` if the bounding spheres do not fit (:func:`rsa_centres`).
+    """
     r_bound = float(np.linalg.norm(template.vertices_um, axis=1).max()) + 0.5 * sigma_um
     centres = rsa_centres(n_cells, box_um, 2.0 * r_bound, rng)
     rots = random_rotations(n_cells, rng)
@@ -118,16 +183,58 @@ rouleaux of ``rouleau_length`` cells (:func:`place_rouleaux`), the two starts of
 
 
 def rouleau_spacing_um(template: CellMesh, sigma_um: float) -> float:
-    """Centre-to-centre distance of two cells stacked face to face: the rest shape's thickness plus the contact
-    distance 2^(1/6) sigma (the WCA minimum), so that the rims just touch."""
+    """Centre-to-centre distance of two cells stacked face to face.
+
+    The rest shape's thickness plus the contact distance 2^(1/6) sigma (the WCA minimum), so that the rims just
+    touch.
+
+    Parameters
+    ----------
+    template : CellMesh
+        The rest-shape cell, axis z.
+    sigma_um : float
+        Contact (WCA) diameter sigma (um).
+
+    Returns
+    -------
+    float
+        The spacing along the rouleau axis (um).
+    """
     return float(np.ptp(template.vertices_um[:, 2])) + 2.0 ** (1.0 / 6.0) * sigma_um
 
 
 def place_rouleaux(template: CellMesh, n_cells: int, box_um: float, sigma_um: float, rng: np.random.Generator,
                    rouleau_length: int) -> np.ndarray:
-    """Unwrapped vertex positions of n cells stacked in rouleaux of ``rouleau_length`` (the last one shorter):
-    each rouleau a straight stack along its axis at :func:`rouleau_spacing_um`, the rouleaux placed by random
-    sequential addition of their bounding spheres at uniformly random orientations."""
+    """Unwrapped vertex positions of n cells stacked in rouleaux of ``rouleau_length`` (the last one shorter).
+
+    Each rouleau is a straight stack along its axis at :func:`rouleau_spacing_um`, the rouleaux placed by random
+    sequential addition of their bounding spheres at uniformly random orientations.
+
+    Parameters
+    ----------
+    template : CellMesh
+        The rest-shape cell, centred at the origin, axis z.
+    n_cells : int
+        Number of cells.
+    box_um : float
+        Cube edge (um) of the placement.
+    sigma_um : float
+        Contact (WCA) diameter sigma (um).
+    rng : numpy.random.Generator
+        The random generator (consumed).
+    rouleau_length : int
+        Cells per rouleau, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_cells * nv, 3)
+        Vertex positions (um), cell-major (rouleau by rouleau), each cell whole.
+
+    Raises
+    ------
+    SimulationFailed
+        Cause ``"packing_rsa"`` if the rouleaux' bounding spheres do not fit (:func:`rsa_centres`).
+    """
     sizes = [rouleau_length] * (n_cells // rouleau_length) + ([n_cells % rouleau_length] if n_cells % rouleau_length
                                                               else [])
     r_bound = _rouleau_bound_um(template, sigma_um, rouleau_length)
@@ -150,8 +257,29 @@ def _rouleau_bound_um(template: CellMesh, sigma_um: float, rouleau_length: int) 
 
 def dilute_box_edge(template: CellMesh, n_cells: int, sigma_um: float, box_um: float,
                     rouleau_length: int = 1) -> float:
-    """Smallest box edge >= box_um in which the bounding spheres (of single cells, or of rouleaux of
-    ``rouleau_length``) fill <= RSA_SPHERE_FRACTION (and fit one of them)."""
+    """Smallest box edge >= box_um in which the bounding spheres fill <= RSA_SPHERE_FRACTION.
+
+    The bounding spheres are those of single cells, or of rouleaux of ``rouleau_length``; the box also fits one of
+    them (edge >= 2 R_b + sigma).
+
+    Parameters
+    ----------
+    template : CellMesh
+        The rest-shape cell.
+    n_cells : int
+        Number of cells.
+    sigma_um : float
+        Contact (WCA) diameter sigma (um).
+    box_um : float
+        Smallest acceptable edge (um), e.g. the rigid stage's target box.
+    rouleau_length : int, default 1
+        Cells per rouleau; 1 for single cells.
+
+    Returns
+    -------
+    float
+        The box edge L0 (um) of the dilute placement.
+    """
     if rouleau_length > 1:
         r_bound = _rouleau_bound_um(template, sigma_um, rouleau_length)
         n_bodies = -(-n_cells // rouleau_length)
@@ -170,7 +298,23 @@ is a deformable compression."""
 
 
 def rigid_phi_max(mesh: CellMesh, sigma_um: float) -> float:
-    """Largest hematocrit the rigid compression is asked to reach: 0.5 / (1 + A sigma / (2 V))."""
+    """Largest hematocrit the rigid compression is asked to reach: 0.5 / (1 + A sigma / (2 V)).
+
+    The effective fraction counts a shell of half the contact diameter around each membrane (V_eff = V + A sigma / 2),
+    :data:`RIGID_EFFECTIVE_PHI_MAX` = 0.5.
+
+    Parameters
+    ----------
+    mesh : CellMesh
+        The rest-shape cell, of area A (um^2) and volume V (um^3).
+    sigma_um : float
+        Contact (WCA) diameter sigma (um).
+
+    Returns
+    -------
+    float
+        The hematocrit (volume fraction) where the rigid stage stops.
+    """
     return RIGID_EFFECTIVE_PHI_MAX / (1.0 + mesh.area_um2 * sigma_um / (2.0 * mesh.volume_um3))
 
 
@@ -183,6 +327,46 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
     Above :func:`rigid_phi_max` the rigid compression stops there and a second preparatory run compresses the box to
     the target with deformable membranes (:func:`_compress_deformable`, the membrane model with ``moduli``),
     so that the cells flatten against each other as real RBCs do at high hematocrit.
+
+    Parameters
+    ----------
+    template : CellMesh
+        The rest-shape cell (um, centred at the origin, axis z).
+    phi : float
+        Target hematocrit (cell volume fraction).
+    box_edge_um : float
+        Requested box edge (um): it sets N = round(phi L^3 / V_cell); the actual edge is (N V_cell / phi)^(1/3).
+    seed : int
+        Seed of the placement (numpy PCG64) and of the Langevin thermostats of the compression runs.
+    sigma_um : float
+        Contact (WCA) diameter sigma (um) between vertices of different cells; the packing must keep them >= sigma/2
+        apart.
+    compress_steps : int, default 4000
+        Steps of each compression run (rigid, then deformable if needed).
+    relax_steps : int, default 500
+        Steps at the final box after each compression.
+    moduli : MembraneModuli, optional
+        Membrane moduli of the deformable stage; default ``MembraneModuli(temperature_K=temperature_K)``.
+    temperature_K : float, default BODY_TEMPERATURE_K
+        Temperature (K) of the deformable stage (thermostat, default moduli, WCA strength in kB T).
+    initial_structure : str, default "dispersed"
+        ``"rouleaux"`` to start from rouleaux (:func:`place_rouleaux`); any other value places single cells.
+    rouleau_length : int, default 3
+        Cells per rouleau (``"rouleaux"`` only).
+
+    Returns
+    -------
+    Packing
+        The cells, with ``record``: cell count, box edges (requested, final, initial), phi requested / achieved /
+        of the rest volumes, the minimum membrane distance (um), overlapping vertices, which compression stages
+        ran, the largest cell-volume deviation, the seed and the wall time (s).
+
+    Raises
+    ------
+    SimulationFailed
+        Cause ``"packing_rsa"`` if the dilute placement fails (:func:`rsa_centres`), ``"packing_jammed"`` if the
+        rigid compression fails or the result has vertices inside other cells or a membrane distance < sigma/2,
+        ``"packing_deformable"`` if the deformable compression fails.
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
@@ -243,7 +427,18 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
 
 
 def cell_volumes_um3(p: Packing) -> np.ndarray:
-    """Enclosed volume of each (possibly deformed) cell, divergence theorem on its unwrapped vertices."""
+    """Enclosed volume of each (possibly deformed) cell, divergence theorem on its unwrapped vertices.
+
+    Parameters
+    ----------
+    p : Packing
+        The packing (template triangles, outward oriented).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_cells,)
+        Volumes (um^3).
+    """
     x = p.positions_um.reshape(p.n_cells, p.template.nv, 3)
     x = x - x.mean(axis=1, keepdims=True)
     t = x[:, p.template.triangles]
@@ -252,7 +447,23 @@ def cell_volumes_um3(p: Packing) -> np.ndarray:
 
 # --- checks ------------------------------------------------------------------------------------------------------
 def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
-    """Minimum min-image distance between vertices of different cells (inf for a single cell)."""
+    """Minimum min-image distance between vertices of different cells (inf for a single cell).
+
+    The search radius starts at ``r_start_um`` and doubles until a pair of vertices of different cells is found.
+
+    Parameters
+    ----------
+    p : Packing
+        The packing.
+    r_start_um : float, default 2.0
+        First search radius (um).
+
+    Returns
+    -------
+    float
+        The distance (um); inf for fewer than two cells; half the box edge if no pair was found before the search
+        radius reached half the box edge.
+    """
     if p.n_cells < 2:
         return math.inf
     xw = p.box.wrap(p.wrapped()[0])  # guard against x == L after rounding
@@ -270,9 +481,21 @@ def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
 
 
 def count_overlaps(p: Packing) -> int:
-    """Number of vertices lying inside another cell (winding-number test,
-    :func:`rbcsed.core.geometry.inside_closed_surface`, exact for any closed, outward-oriented surface, deformed or
-    not); 0 for a valid packing."""
+    """Number of vertices lying inside another cell; 0 for a valid packing.
+
+    Winding-number test, :func:`rbcsed.core.geometry.inside_closed_surface`, exact for any closed, outward-oriented
+    surface, deformed or not; only vertices within a cell's bounding sphere are tested against it.
+
+    Parameters
+    ----------
+    p : Packing
+        The packing.
+
+    Returns
+    -------
+    int
+        Number of vertices found inside another cell (a vertex inside two other cells counts twice).
+    """
     box = p.box
     xw = box.wrap(p.wrapped()[0])
     tree = cKDTree(xw, boxsize=box.lengths_um)
@@ -291,7 +514,20 @@ def count_overlaps(p: Packing) -> int:
 
 
 def kabsch_rotation(body: np.ndarray, lab: np.ndarray) -> np.ndarray:
-    """Rotation R minimising sum |lab_i - R body_i|^2 for centred point sets (Kabsch 1976, Acta Cryst. A32:922)."""
+    """Rotation R minimising sum |lab_i - R body_i|^2 for centred point sets (Kabsch 1976, Acta Cryst. A32:922).
+
+    Parameters
+    ----------
+    body : numpy.ndarray, shape (n, 3)
+        Reference points, centred.
+    lab : numpy.ndarray, shape (n, 3)
+        The same points after a motion, centred.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        The proper rotation R (det +1), so that lab_i ~ R body_i.
+    """
     u, _, vt = np.linalg.svd(body.T @ lab)
     d = np.sign(np.linalg.det(vt.T @ u.T))
     return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
@@ -301,7 +537,20 @@ def restore_rest_shapes(x: np.ndarray, template: CellMesh) -> np.ndarray:
     """Each cell replaced by the rest mesh under its best-fit rigid motion (centroid + Kabsch rotation).
 
     The rigid run keeps shapes only up to the affine remap of its last ``fix deform`` step (a relative strain of
-    ~1e-3 per step for short runs), which would bias the volumes; this puts back the exact rest shape."""
+    ~1e-3 per step for short runs), which would bias the volumes; this puts back the exact rest shape.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (N * nv, 3)
+        Unwrapped vertex positions (um), cell-major.
+    template : CellMesh
+        The rest-shape cell.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N * nv, 3)
+        The rest shapes at each cell's centroid and best-fit orientation (um).
+    """
     nv = template.nv
     body = template.vertices_um - template.vertices_um.mean(axis=0)
     cells = x.reshape(-1, nv, 3)
@@ -470,7 +719,31 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     the start of a scene that continues it, e.g. a sedimentation scene from the end of the equilibrium one.
 
     Refuses a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
-    :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field)."""
+    :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field).
+
+    Parameters
+    ----------
+    scene_dir : str or pathlib.Path
+        The finished scene's folder (``scene.json``, ``health.json``, ``run/final.K.dump``).
+    spec : rbcsed.pipeline.scene.spec.SceneSpec
+        The spec of the scene that starts from it (its ``to_dict()`` is compared with the earlier scene's spec).
+    template : CellMesh
+        The rest-shape cell of both scenes.
+
+    Returns
+    -------
+    Packing
+        The membrane vertices of the last frame (unwrapped, um) in the box of ``scene.json``, with ``record``: the
+        earlier scene's packing record updated with the start (folder, frame), the achieved phi, the minimum
+        membrane distance (um), overlapping vertices and the largest cell-volume deviation.
+
+    Raises
+    ------
+    ParameterError
+        If ``scene.json`` or ``health.json`` is missing, the scene is not healthy, the seed, the temperature or a
+        field of :data:`START_MATCH_SECTIONS` differs, there is no ``run/final.K.dump``, or the dump does not hold
+        n_cells x nv membrane vertices.
+    """
     import json
 
     from rbcsed.core.errors import ParameterError
