@@ -60,3 +60,14 @@ def test_dilute_packing_needs_no_compression(mesh):
     wrapped, image = p.wrapped()
     assert wrapped.min() >= 0.0 and wrapped.max() < p.box_edge_um
     np.testing.assert_allclose(wrapped + image * p.box_edge_um, p.positions_um, atol=1e-9)
+
+
+def test_pack_refuses_an_unknown_initial_structure():
+    """A misspelt initial structure is refused before any packing work, naming the parameter and the choices."""
+    import pytest
+
+    from rbcsed.core.errors import ParameterError
+    from rbcsed.pipeline.scene.packing import pack
+
+    with pytest.raises(ParameterError, match="initial_structure = 'rouleau' .*dispersed, rouleaux"):
+        pack(cell_template(162), 0.25, 20.0, 1, sigma_um=0.3, initial_structure="rouleau")

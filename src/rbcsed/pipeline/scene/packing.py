@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from rbcsed.core.errors import SimulationFailed
+from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.core.geometry import PeriodicBox, image_flags, inside_closed_surface, minimum_image, unwrap
 from rbcsed.components.mesh import CellMesh
 from rbcsed.pipeline.scene.spec import box_edge_for, cell_count
@@ -363,11 +363,15 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
 
     Raises
     ------
+    ParameterError
+        ``initial_structure`` is not one of :data:`INITIAL_STRUCTURES`.
     SimulationFailed
         Cause ``"packing_rsa"`` if the dilute placement fails (:func:`rsa_centres`), ``"packing_jammed"`` if the
         rigid compression fails or the result has vertices inside other cells or a membrane distance < sigma/2,
         ``"packing_deformable"`` if the deformable compression fails.
     """
+    if initial_structure not in INITIAL_STRUCTURES:
+        raise ParameterError("initial_structure", initial_structure, "must be one of " + ", ".join(INITIAL_STRUCTURES))
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     v_cell = template.volume_um3
