@@ -2,12 +2,13 @@
 membrane triangles): momentum conservation and leakage (tests/test_bounceback.py).
 
 System: a periodic cube of side ``box_um`` holding one spherical membrane shell (golden-spiral points triangulated
-by their convex hull, :func:`rbcsed.validation.coupling_shells.membrane_sphere`), its edges harmonic springs at their rest
-lengths (one bond type per 1 % class of rest length), its area and volume held by the plugin's fix rbc/areavolume
-(so that the shell does not fold up: a self-intersecting surface has no inside), the triangles the angles of the data file (``angle_style
-zero``), and a fluid (SPH: Morris or SDPD, :func:`rbcsed.components.fluid.plasma`) on the lattice (i + 1/2) dx, inside
-(cytoplasm, type 2) and outside (plasma, type 1), minus the sites within ``gap_per_spacing`` dx of a vertex. The
-fluid couples to the membrane only through the bounce-back (no WCA, no friction): every non-crossing is the fix's.
+by their convex hull, :func:`rbcsed.validation.coupling_shells.membrane_sphere`), its edges harmonic springs at their
+rest lengths (one bond type per 1 % class of rest length), its area and volume held by the plugin's fix
+rbc/areavolume (so that the shell does not fold up: a self-intersecting surface has no inside), the triangles the
+angles of the data file (``angle_style zero``), and a fluid (SPH: Morris or SDPD,
+:func:`rbcsed.components.fluid.plasma`) on the lattice (i + 1/2) dx, inside (cytoplasm, type 2) and outside
+(plasma, type 1), minus the sites within ``gap_per_spacing`` dx of a vertex. The fluid couples to the membrane only
+through the bounce-back (no WCA, no friction): every non-crossing is the fix's.
 
 Motion: the shell starts with the velocity ``shell_velocity_um_per_us`` and the fluid with random velocities of
 standard deviation ``fluid_velocity_um_per_us`` (or an equal and opposite body force, ``drive_um_per_us2`` on the
@@ -58,7 +59,43 @@ def _edges(tri: np.ndarray) -> np.ndarray:
 
 def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int = 162, spacing_um: float = 1.0,
                  gap_per_spacing: float = 0.3, vertex_mass_pg: float = 20.0, seed: int = 5):
-    """(LammpsData, bond rest lengths per type (um), triangles (0-based vertex indices of the data's atoms))."""
+    """The bounce-back test system: one spherical membrane shell in a periodic cube of fluid (module docstring).
+
+    The shell (:func:`rbcsed.validation.coupling_shells.membrane_sphere`, centred in the box) has one harmonic bond
+    type per 1 % class of edge rest length; the fluid sites (i + 1/2) dx closer than ``gap_per_spacing`` dx to a
+    vertex are left out, those inside the shell are cytoplasm (type 2), the others plasma (type 1), with the mass
+    and density of the Morris plasma at ``spacing_um`` (:func:`rbcsed.components.fluid.plasma`). The atoms are the
+    fluid first, then the vertices (type 3, molecule 1); the triangles are the data file's angles.
+
+    Parameters
+    ----------
+    box_um : float, default 10.0
+        Side of the periodic cube (um), >= 4 ``spacing_um``.
+    radius_um : float, default 3.0
+        Shell radius (um), between 2 ``spacing_um`` and 0.45 ``box_um``.
+    n_vertices : int, default 162
+        Vertices of the shell.
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um), > 0.
+    gap_per_spacing : float, default 0.3
+        Fluid sites within this many dx of a vertex are removed.
+    vertex_mass_pg : float, default 20.0
+        Mass of a membrane vertex (pg).
+    seed : int, default 5
+        Accepted but not used: the system is deterministic.
+
+    Returns
+    -------
+    tuple of (LammpsData, numpy.ndarray, numpy.ndarray)
+        The data (``atom_style hybrid sph molecular``), the bond rest lengths per bond type (um; type i + 1 at
+        index i), and the triangles (0-based vertex indices of the data's atoms, i.e. counted after the fluid).
+
+    Raises
+    ------
+    ParameterError
+        If ``box_um`` < 4 ``spacing_um``, ``radius_um`` is outside [2 ``spacing_um``, 0.45 ``box_um``], or
+        ``spacing_um`` is not > 0.
+    """
     from rbcsed.validation.coupling_shells import membrane_sphere
     from rbcsed.core.geometry import inside_closed_surface
 
@@ -139,9 +176,58 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
                timeout_s: float = 600) -> BounceResult:
     """Run the test system with ``fix rbc/bounceback`` (no thermostat) and measure momentum drift and leakage.
 
-    The fluid's viscosity defaults to 1/10 of plasma's so that the random fluid motion lasts many steps (more
-    collisions per run). ``correct_position=False`` runs the fix with ``position no``: velocities are reflected
-    but the crossed particles stay where they are -- a broken reflection that the leakage count must catch."""
+    The system is :func:`build_system` at 1 um spacing (module docstring). The fluid's viscosity defaults to 1/10 of
+    plasma's so that the random fluid motion lasts many steps (more collisions per run). ``correct_position=False``
+    runs the fix with ``position no``: velocities are reflected but the crossed particles stay where they are -- a
+    broken reflection that the leakage count must catch.
+
+    Parameters
+    ----------
+    fluid_kind : str, default "morris"
+        SPH fluid: ``"morris"`` or ``"sdpd"`` (:func:`rbcsed.components.fluid.plasma`).
+    box_um : float, default 10.0
+        Side of the periodic cube (um).
+    radius_um : float, default 3.0
+        Shell radius (um).
+    steps : int, default 1000
+        Steps to run.
+    shell_velocity_um_per_us : float, default 1.0
+        Initial velocity of the shell along x (um/us).
+    fluid_velocity_um_per_us : float, default 0.5
+        Standard deviation of the fluid's random initial velocities per component (um/us).
+    drive_um_per_us2 : float, default 0.0
+        Acceleration of the shell's vertices along z (um/us^2), balanced by an equal and opposite total force on the
+        fluid (net force zero: a sedimenting shell); 0: no drive.
+    viscosity_pa_s : float, default 1.2e-4
+        Dynamic viscosity of the fluid (Pa s).
+    correct_position : bool, default True
+        False renders the fix with ``position no`` (see above).
+    np_ranks : int, default 1
+        MPI ranks.
+    every : int, default 50
+        Steps between thermo rows (momentum, fix tallies) and dumped frames.
+    workdir : str or pathlib.Path, optional
+        Folder kept with the run's files; default a temporary folder.
+    timeout_s : float, default 600
+        Wall-time limit of the LAMMPS run (s).
+
+    Returns
+    -------
+    BounceResult
+        Fluid particles and vertices, steps, the fix's collisions and rescues (its vector elements 2 and 3 at the
+        end), the leaked fluid particles over the dumped frames, the largest total momentum change over the thermo
+        rows divided by the momentum scale (total mass x the larger of the two initial speeds, plus the shell's mass
+        x |drive| x the run time), that scale, the timestep (us) and the ranks.
+
+    Raises
+    ------
+    ParameterError
+        If :func:`build_system` or :func:`rbcsed.components.fluid.plasma` refuses a parameter.
+    PluginNotBuilt
+        If the rbcsed LAMMPS plugin is missing or stale (:func:`rbcsed.plugin.ensure_plugin`).
+    SimulationFailed
+        If LAMMPS exits with an error (:func:`rbcsed.lammps.run.run_lammps`).
+    """
     from rbcsed.core.geometry import inside_closed_surface
 
     data, r0, tri = build_system(box_um, radius_um)
@@ -275,8 +361,9 @@ class SceneLeakage:
     status: str
     """The scene's health status (ok | failed | incomplete)."""
     scene_check: dict
-    """The scene's own end-of-run check (rbcsed.pipeline.scene.health.leakage_record: side at the end against the fluid type
-    written at composition), or {} if the run did not finish."""
+    """The scene's own end-of-run check (rbcsed.pipeline.scene.health.leakage_record: side at the end against the fluid
+    type written at composition); when the health record has none (a failed run), the same check on the last frame
+    the run wrote (``final.*.dump``), or {} if there is no such frame."""
     wall_s: float
 
 
@@ -310,7 +397,49 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
     of rbc/noslip: epsilon = gamma = 0), so that only the fix keeps the fluid out, as in :func:`run_system` (with
     the friction on, the fluid near a membrane moves with it and a short run has few collisions). ``frozen_cells``
     stops integrating the membrane vertices and renders the fix with ``vertices frozen``: static cells, which a
-    kicked fluid cannot blow up (a vertex is lighter than a fluid particle)."""
+    kicked fluid cannot blow up (a vertex is lighter than a fluid particle).
+
+    Parameters
+    ----------
+    spec : rbcsed.pipeline.scene.spec.SceneSpec
+        The scene; ``fluid.coupling`` must be ``bounceback`` and ``run`` a fixed step count.
+    np_ranks : int, default 1
+        MPI ranks.
+    check_every : int, default 5000
+        Steps between the checked frames (and the fix tallies), in [1, the run's steps].
+    packing : rbcsed.pipeline.scene.packing.Packing, optional
+        The cells' packing, passed to :func:`rbcsed.pipeline.scene.compose.compose`; default None, the scene packs
+        its own.
+    correct_position : bool, default True
+        False renders the fix with ``position no`` (see above).
+    fluid_kick_um_per_us : float, default 0.0
+        Standard deviation of the fluid's random velocities per component after the set-up (um/us), in [0, 10];
+        0: no kick.
+    fix_only : bool, default False
+        Zero the fluid-membrane pair forces (see above).
+    frozen_cells : bool, default False
+        Freeze the membrane vertices (see above).
+    workdir : str or pathlib.Path, optional
+        Folder kept with the scene and its run; default a temporary folder.
+    timeout_s : float, optional
+        Wall-time limit of the run (s); default None, no limit.
+
+    Returns
+    -------
+    SceneLeakage
+        The crossings (distinct particles, and the most in one frame), the frames checked and the last one's step,
+        the fix's collisions, rescues and unresolved crossings (its vector elements 2, 3 and 7 at the last tally),
+        the scene's health status and its own leakage check, and the scene's size, phi, box, timestep and wall time.
+
+    Raises
+    ------
+    ParameterError
+        If ``spec.fluid.coupling`` is not ``bounceback``, ``spec.run`` has no fixed step count, ``check_every`` is
+        outside [1, steps], ``fluid_kick_um_per_us`` is outside [0, 10] um/us, or the scene cannot be composed.
+    RuntimeError
+        If the rendered scene input has no ``fix rbc/bounceback ... vertices moving`` line, or (``frozen_cells``)
+        no membrane integration line.
+    """
     import time
 
     from rbcsed.core.errors import ParameterError
@@ -405,9 +534,35 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
 
 def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000, check_every: int = 5000,
                       seed: int = 1):
-    """The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
-    x 500) with ``fluid.coupling: bounceback`` in a box of ``L_um``, a fixed step count and few outputs: the scene
-    of the long leakage check (benchmarks/leakage_long.py)."""
+    """The scene of the long leakage check (benchmarks/leakage_long.py): the demo preset with bounce-back coupling.
+
+    The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
+    x 500; epsilon 2.5 kBT) with ``fluid.coupling: bounceback`` in a box of ``L_um``, a fixed step count and few
+    outputs (thermo every 1000 steps, trajectory every ``check_every``, series every 10, one restart at the end).
+
+    Parameters
+    ----------
+    L_um : float, default 13.0
+        Box edge (um).
+    phi : float, default 0.45
+        Hematocrit (cell volume fraction).
+    steps : int, default 100000
+        Fixed step count of the run.
+    check_every : int, default 5000
+        Steps between trajectory frames.
+    seed : int, default 1
+        Random seed of the scene.
+
+    Returns
+    -------
+    rbcsed.pipeline.scene.spec.SceneSpec
+        The scene spec, for :func:`scene_leakage`.
+
+    Raises
+    ------
+    ParameterError
+        If the configuration cannot be loaded or the scene spec refuses the values.
+    """
     from rbcsed.pipeline.config import load_config
     from rbcsed.pipeline.scene.spec import from_workflow_config
 

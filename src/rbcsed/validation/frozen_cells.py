@@ -29,8 +29,8 @@ method="bounceback")``, docs/fluid.md "Bounce-back coupling"):
   the block average (:func:`rbcsed.core.stats.block_average`) of the last ``sample`` part of the series, and the
   half-drift test (:func:`rbcsed.core.stats.half_drift`) shows whether that part is stationary.
 
-Run length: the Darcy time T_D = k / ((1 - phi) nu) and the pressure-diffusion time
-L^2 nu / (4 pi^2 c^2 k) (:func:`rbcsed.validation.sphere_arrays.flow_relaxation_time_us`, :func:`rbcsed.validation.sphere_arrays.run_length_us`)
+Run length: the Darcy time T_D = k / ((1 - phi) nu) and the pressure-diffusion time L^2 nu / (4 pi^2 c^2 k)
+(:func:`rbcsed.validation.sphere_arrays.flow_relaxation_time_us`, :func:`rbcsed.validation.sphere_arrays.run_length_us`)
 from a Kozeny-Carman estimate of k (:func:`kozeny_carman_estimate_um2`: k = (1 - phi)^3 / (5 S_v^2), S_v the
 membrane area per box volume), with margins: T_D from 2 x that estimate, T_p from half of it.
 
@@ -59,8 +59,9 @@ MIN_SITES_PER_SIDE = 8
 MAX_SITES = 2_000_000
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
 SCENE_DT_US = 0.0504
-"""The 162-vertex cell scenes' timestep at dx = 1 um (their membrane guard, = rbcsed.validation.coupling_shells.SCENE_DT_US): the
-frozen-cell runs use it as a cap so that the coupling is run at the scenes' step."""
+"""The 162-vertex cell scenes' timestep at dx = 1 um (their membrane guard, equal to
+rbcsed.validation.coupling_shells.SCENE_DT_US): the frozen-cell runs use it as a cap so that the coupling is run at
+the scenes' step."""
 DEFAULT_REYNOLDS = 5e-4
 """Particle Reynolds number k g 2a / nu^2 (Kozeny-Carman k, a the cells' volume radius) that sets the plasma's drive
 g. At 0.05 (the sphere arrays' value) the drive was ~300x the demo scenes' gravity drive and, at phi 0.45, pushed
@@ -71,8 +72,8 @@ cells": the measured drive check)."""
 SAMPLE_EVERY_STEPS = 10
 DEGENERATE_AREA_UM2 = 1e-10
 STATIONARY_DRIFT_REL = 0.005
-"""The sampled k series counts as stationary when the half-drift test (rbcsed.core.stats.half_drift) does not flag it, or
-when its halves differ by at most this fraction of k: the deterministic (Morris) fluid has almost no noise, so the
+"""The sampled k series counts as stationary when the half-drift test (rbcsed.core.stats.half_drift) does not flag it,
+or when its halves differ by at most this fraction of k: the deterministic (Morris) fluid has almost no noise, so the
 test flags the last 0.1 % of the start-up transient, far below the 10 % bar the command serves."""
 WCA_STEPS_RULE = 0.25
 """Cap of dt c0 / sigma_WCA when the sound speed is raised: the coupling's WCA epsilon is rho c0^2 dx^3, so its core's
@@ -83,7 +84,23 @@ free sound speed of the sphere arrays (c0 8.6 um/us, dt c0 / sigma 1.25) lost at
 # --- geometry: cells in a periodic box ------------------------------------------------------------------------------
 
 def check_box(box_um) -> np.ndarray:
-    """The box lengths (3,) in um, each > 0 and finite."""
+    """The box lengths (3,) in um, each > 0 and finite.
+
+    Parameters
+    ----------
+    box_um : array_like, shape (3,)
+        Box lengths L_x, L_y, L_z (um).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        The lengths as floats (um).
+
+    Raises
+    ------
+    ParameterError
+        If ``box_um`` is not three values, or a length is not a finite number > 0.
+    """
     b = list(np.atleast_1d(np.asarray(box_um, dtype=object)).ravel())
     if len(b) != 3:
         raise ParameterError("box", box_um, "must be three lengths LX LY LZ in um")
@@ -92,13 +109,49 @@ def check_box(box_um) -> np.ndarray:
 
 
 def check_axis(axis: str) -> str:
+    """Check a flow axis name.
+
+    Parameters
+    ----------
+    axis : str
+        "x", "y" or "z".
+
+    Returns
+    -------
+    str
+        ``axis``.
+
+    Raises
+    ------
+    ParameterError
+        If ``axis`` is not x, y or z.
+    """
     if axis not in AXES:
         raise ParameterError("axis", axis, f"must be one of {', '.join(AXES)}")
     return axis
 
 
 def lattice_counts(box_um: np.ndarray, spacing_um: float) -> np.ndarray:
-    """Sites per side n_i = round(L_i / dx), checked: >= ``MIN_SITES_PER_SIDE`` each, <= ``MAX_SITES`` in all."""
+    """Sites per side n_i = round(L_i / dx), checked: >= ``MIN_SITES_PER_SIDE`` each, <= ``MAX_SITES`` in all.
+
+    Parameters
+    ----------
+    box_um : numpy.ndarray, shape (3,)
+        Box lengths (um).
+    spacing_um : float
+        Lattice spacing dx (um), in ``SPACING_RANGE_UM`` = [0.25, 2.0].
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (3,)
+        Sites per side.
+
+    Raises
+    ------
+    ParameterError
+        If ``spacing_um`` is outside [0.25, 2.0] um, leaves fewer than ``MIN_SITES_PER_SIDE`` (8) sites on a side,
+        or gives more than ``MAX_SITES`` (2,000,000) sites.
+    """
     spacing_um = check_range("spacing_um", spacing_um, *SPACING_RANGE_UM, unit="um")
     n = np.maximum(1, np.round(box_um / spacing_um)).astype(int)
     if n.min() < MIN_SITES_PER_SIDE:
@@ -111,7 +164,18 @@ def lattice_counts(box_um: np.ndarray, spacing_um: float) -> np.ndarray:
 
 
 def mesh_edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(unique undirected edges (e, 2) sorted per row, count of each) of a triangulation."""
+    """Unique undirected edges of a triangulation and how many triangles share each.
+
+    Parameters
+    ----------
+    triangles : array_like of int, shape (t, 3)
+        Vertex indices of the triangles.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, numpy.ndarray)
+        The edges (e, 2), each row sorted (and the rows in lexicographic order), and the count of each (e,).
+    """
     t = np.asarray(triangles)
     directed = np.vstack([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     und = np.sort(directed, axis=1)
@@ -120,8 +184,28 @@ def mesh_edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def split_components(vertices: np.ndarray, triangles: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """One (vertices, triangles re-indexed from 0) per connected component of the triangulation (shared vertices).
-    Vertices referenced by no triangle are refused."""
+    """Split a triangulation into its connected components (connected through shared vertices).
+
+    One (vertices, triangles re-indexed from 0) per connected component. Vertices referenced by no triangle are
+    refused.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+        Vertex positions (um).
+    triangles : array_like of int, shape (t, 3)
+        Vertex indices of the triangles.
+
+    Returns
+    -------
+    list of tuple of (numpy.ndarray, numpy.ndarray)
+        Per component: its vertices (in their original order) and its triangles indexing them.
+
+    Raises
+    ------
+    ParameterError
+        If ``triangles`` is not a non-empty (t, 3) array, an index is out of range, or a vertex is in no triangle.
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -151,9 +235,25 @@ def split_components(vertices: np.ndarray, triangles: np.ndarray) -> list[tuple[
 
 
 def unwrap_cell(vertices: np.ndarray, triangles: np.ndarray, box_um: np.ndarray) -> np.ndarray:
-    """Make a cell whole: walk its edges breadth-first from vertex 0 and place each vertex at the minimum image of
-    its parent's neighbour (valid while every edge is shorter than half the box). Returns unwrapped vertices, with
-    the cell's centroid in [0, L)."""
+    """Make a cell whole across the periodic boundaries.
+
+    Walk its edges breadth-first from vertex 0 and place each vertex at the minimum image of its parent's neighbour,
+    i.e. at its parent plus the minimum-image edge vector (valid while every edge is shorter than half the box).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (n, 3)
+        Vertex positions (um), wrapped or not.
+    triangles : numpy.ndarray of int, shape (t, 3)
+        The cell's triangles (one connected surface).
+    box_um : numpy.ndarray, shape (3,)
+        Box lengths (um).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        Unwrapped vertices (um), with the cell's centroid in [0, L).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order
 
@@ -211,7 +311,13 @@ class FrozenCells:
         return float(np.concatenate(lengths).mean())
 
     def all_vertices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(unwrapped vertices (N, 3), global triangles (T, 3), cell id per vertex (N,))."""
+        """All cells' vertices and triangles in one numbering.
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+            Unwrapped vertices (N, 3) (um), the triangles (T, 3) indexing them, and the cell id of each vertex (N,).
+        """
         verts, tris, ids, off = [], [], [], 0
         for i, (v, t) in enumerate(self.cells):
             verts.append(v)
@@ -239,8 +345,24 @@ def _segment_hits_triangle(p0, p1, a, b, c, eps=1e-12) -> np.ndarray:
 
 
 def find_intersections(cells: FrozenCells, max_report: int = 1) -> list[tuple[int, int]]:
-    """Pairs (cell of the edge, cell of the triangle) where an edge crosses a triangle it does not share a vertex
-    with (periodic minimum image). Same cell: self-intersection; different cells: overlap."""
+    """Edge-triangle crossings between or within cells (periodic minimum image).
+
+    Pairs (cell of the edge, cell of the triangle) where an edge crosses a triangle it does not share a vertex with
+    (segment-triangle test of Moller & Trumbore 1997, J. Graph. Tools 2:21; touching does not count). Same cell:
+    self-intersection; different cells: overlap.
+
+    Parameters
+    ----------
+    cells : FrozenCells
+        The cells.
+    max_report : int, default 1
+        Stop when this many crossings are found.
+
+    Returns
+    -------
+    list of tuple of (int, int)
+        Up to ``max_report`` (cell of the edge, cell of the triangle) pairs; empty if no edge crosses a triangle.
+    """
     from scipy.spatial import cKDTree
 
     x, tri, cid = cells.all_vertices()
@@ -280,8 +402,33 @@ def find_intersections(cells: FrozenCells, max_report: int = 1) -> list[tuple[in
 
 
 def check_cells(components: list[tuple[np.ndarray, np.ndarray]], box_um) -> FrozenCells:
-    """Validate and assemble cells (module docstring): closed, oriented, non-degenerate, smaller than the box, no
-    self-intersection, no overlap or nesting. Triangles of a cell oriented inward are flipped (outward)."""
+    """Validate and assemble cells (module docstring).
+
+    Each cell must be closed, oriented, non-degenerate, smaller than the box, with no self-intersection, and no two
+    cells may overlap or nest; in detail: finite coordinates, every edge in exactly two triangles and in opposite
+    directions, sphere topology (Euler characteristic V - E + F = 2), edges shorter than half the box (so that
+    :func:`unwrap_cell` can make the cell whole), an extent below the box along every axis, every triangle area
+    above ``DEGENERATE_AREA_UM2``, no edge crossing a triangle (:func:`find_intersections`), no cell inside
+    another. Triangles of a cell oriented inward are flipped (outward).
+
+    Parameters
+    ----------
+    components : list of tuple of (numpy.ndarray, numpy.ndarray)
+        Per cell: vertices (n, 3) (um, wrapped or not) and triangles (t, 3) indexing them.
+    box_um : array_like, shape (3,)
+        Box lengths (um).
+
+    Returns
+    -------
+    FrozenCells
+        The cells, unwrapped (centroids in the box) and outward oriented.
+
+    Raises
+    ------
+    ParameterError
+        If the box is refused (:func:`check_box`), there is no cell, or a cell fails one of the checks above; the
+        message names the cell(s) and the reason.
+    """
     from rbcsed.components.mesh import enclosed_volume, triangle_areas
 
     box = check_box(box_um)
@@ -348,8 +495,29 @@ def check_cells(components: list[tuple[np.ndarray, np.ndarray]], box_um) -> Froz
 
 
 def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 3) um, triangles (t, 3)) of an OBJ or PLY file, read with trimesh (no processing: vertices
-    are neither merged nor reordered)."""
+    """Vertices and triangles of an OBJ or PLY file.
+
+    Read with trimesh (no processing: vertices are neither merged nor reordered).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The mesh file, suffix ``.obj`` or ``.ply`` (any case).
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, numpy.ndarray)
+        Vertices (n, 3) (um) and triangles (t, 3) (int64 vertex indices).
+
+    Raises
+    ------
+    ParameterError
+        If the suffix is neither OBJ nor PLY, trimesh cannot read the file as a triangle mesh, or it holds no
+        vertices or no faces.
+    InputError
+        If the file does not exist, is not a readable regular file, or is empty
+        (:func:`rbcsed.core.inputs.existing_file`).
+    """
     from rbcsed.core.inputs import existing_file
 
     p = existing_file(path, "mesh file")
@@ -371,14 +539,53 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_cells(path, box_um) -> FrozenCells:
-    """Read and check a MESH file (module docstring)."""
+    """Read and check a MESH file (module docstring).
+
+    Each connected component of the mesh (:func:`split_components`) is one cell, checked by :func:`check_cells`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The OBJ or PLY file (um).
+    box_um : array_like, shape (3,)
+        Box lengths (um).
+
+    Returns
+    -------
+    FrozenCells
+        The checked cells.
+
+    Raises
+    ------
+    ParameterError
+        If the box, the file (:func:`read_mesh`, including its :class:`rbcsed.core.inputs.InputError`) or a cell
+        (:func:`split_components`, :func:`check_cells`) is refused.
+    """
     box = check_box(box_um)
     v, f = read_mesh(path)
     return check_cells(split_components(v, f), box)
 
 
 def write_cells(path, cells: FrozenCells) -> Path:
-    """Write the cells (wrapped into [0, L), one component per cell) as PLY or OBJ, by the suffix of ``path``."""
+    """Write the cells (wrapped into [0, L), one component per cell) as PLY or OBJ, by the suffix of ``path``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write, suffix ``.obj`` or ``.ply``; its folder is created.
+    cells : FrozenCells
+        The cells.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    ParameterError
+        If the suffix is neither ``.obj`` nor ``.ply``.
+    """
     import trimesh
 
     path = Path(path)
@@ -393,16 +600,49 @@ def write_cells(path, cells: FrozenCells) -> Path:
 # --- fluid ---------------------------------------------------------------------------------------------------------
 
 def kozeny_carman_estimate_um2(phi: float, area_um2: float, box_volume_um3: float) -> float:
-    """k ~ (1 - phi)^3 / (5 S_v^2), S_v = wetted area per total volume (Carman 1937, Kozeny constant 5): only to
-    size the drive and the run length."""
+    """Kozeny-Carman estimate k ~ (1 - phi)^3 / (5 S_v^2) of the permeability.
+
+    S_v = wetted area per total volume (Carman 1937, Kozeny constant 5): only to size the drive and the run length.
+
+    Parameters
+    ----------
+    phi : float
+        Solid volume fraction.
+    area_um2 : float
+        Wetted (membrane) area (um^2).
+    box_volume_um3 : float
+        Total (box) volume (um^3).
+
+    Returns
+    -------
+    float
+        k (um^2).
+    """
     s_v = area_um2 / box_volume_um3
     return (1.0 - phi) ** 3 / (5.0 * s_v * s_v)
 
 
 def fluid_sites(cells: FrozenCells, n_sites: np.ndarray, exclusion_um: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lattice sites ((i + 1/2) a_x, ...) with a_i = L_i / n_i, minus those within ``exclusion_um`` of a vertex,
-    triangle centroid or edge midpoint (``rbcsed.pipeline.scene.compose.fluid_lattice`` with faces); returns (sites, inside
-    a cell)."""
+    """Fluid lattice sites around the cells, and which of them lie inside a cell.
+
+    Lattice sites ((i + 1/2) a_x, ...) with a_i = L_i / n_i, minus those within ``exclusion_um`` of a vertex,
+    triangle centroid or edge midpoint (``rbcsed.pipeline.scene.compose.fluid_lattice`` with faces; periodic
+    distances). Inside a cell: generalised winding number (:func:`rbcsed.core.geometry.inside_any_cell`).
+
+    Parameters
+    ----------
+    cells : FrozenCells
+        The cells.
+    n_sites : numpy.ndarray of int, shape (3,)
+        Sites per side (:func:`lattice_counts`).
+    exclusion_um : float
+        Exclusion distance (um).
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, numpy.ndarray)
+        The sites (N, 3) (um) and a bool mask (N,), True inside a cell (cytoplasm).
+    """
     from scipy.spatial import cKDTree
 
     box = cells.box_um
@@ -452,6 +692,18 @@ class FrozenCellsResult:
     times_us: list = field(repr=False, default_factory=list)
 
     def as_dict(self, series: bool = False) -> dict:
+        """The result as a plain dict, e.g. for JSON.
+
+        Parameters
+        ----------
+        series : bool, default False
+            Keep the sampled series ``k_series_um2`` and ``times_us``; False leaves them out.
+
+        Returns
+        -------
+        dict
+            One entry per field (without the two series unless ``series``).
+        """
         d = dict(self.__dict__)
         if not series:
             d.pop("k_series_um2")
@@ -501,7 +753,46 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 
 def prepare(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", reynolds: float = DEFAULT_REYNOLDS,
             relax_times: float = 10.0, sample_times: float = 2.0, dt_cap_us: float = SCENE_DT_US) -> dict:
-    """Everything a run needs (fluid and coupling parameters, sites, drive, step counts), checked before any run."""
+    """Everything a run needs (fluid and coupling parameters, sites, drive, step counts), checked before any run.
+
+    The drive g gives the particle Reynolds number ``reynolds`` with the Kozeny-Carman estimate of k
+    (:func:`kozeny_carman_estimate_um2`) and the cells' volume radius a: g = Re nu^2 / (k 2a). The timestep is
+    capped at ``dt_cap_us`` and at the coupling friction's stability limit; the sound speed is raised as in
+    :func:`rbcsed.validation.sphere_arrays.setup_run` but at most to dt c0 / sigma_WCA = ``WCA_STEPS_RULE``. The run
+    length is :func:`rbcsed.validation.sphere_arrays.run_length_us` of T_D from 2 x the estimate and T_p from half of
+    it (module docstring), with at least 100 samples.
+
+    Parameters
+    ----------
+    cells : FrozenCells
+        The cells.
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um), in [0.25, 2.0]; adjusted so that an integer number of sites fits each side.
+    axis : str, default "z"
+        Flow direction: "x", "y" or "z".
+    reynolds : float, default DEFAULT_REYNOLDS
+        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    relax_times : float, default 10.0
+        Darcy times of relaxation (:func:`rbcsed.validation.sphere_arrays.run_length_us`), > 0.
+    sample_times : float, default 2.0
+        Sampling time in units of the larger relaxation time, > 0.
+    dt_cap_us : float, default SCENE_DT_US
+        Largest timestep (us), > 0; the scenes' 0.0504 us.
+
+    Returns
+    -------
+    dict
+        ``fluid`` (FluidParameters), ``coupling`` (the bounce-back coupling parameters), ``n_sites`` (sites per
+        side), ``spacing_um`` (the lattice's own spacing, um), ``acceleration`` (g, um/us^2), ``k_estimate_um2``,
+        ``a_cell_um``, ``every`` (steps per sample), ``n_sample`` (samples of the sampling window), ``steps``,
+        ``axis``, ``edge_um`` (mean membrane edge) and ``exclusion_um`` (lattice gap at the membranes).
+
+    Raises
+    ------
+    ParameterError
+        If ``axis``, ``reynolds``, ``spacing_um`` (:func:`lattice_counts`), ``dt_cap_us``, ``relax_times`` or
+        ``sample_times`` is refused, phi_mesh >= 0.9, or the fluid or coupling parameters are refused.
+    """
     from rbcsed.components.fluid import (BOUNCEBACK_LATTICE_GAP_PER_SPACING, MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS,
                               coupling_friction_rates_per_us, coupling_parameters, plasma)
     from rbcsed.validation.sphere_arrays import run_length_us
@@ -557,8 +848,29 @@ def prepare(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
 
 
 def write_data(path, cells: FrozenCells, sites: np.ndarray, inside: np.ndarray, fluid) -> Path:
-    """``atom_style hybrid sph molecular`` data file: fluid (1 plasma, 2 cytoplasm) first, then the vertices (type
-    3, molecule = cell + 1, image flags of the unwrapped cells) with the triangles as angles."""
+    """Write the ``atom_style hybrid sph molecular`` data file of a frozen-cell run.
+
+    Fluid (1 plasma, 2 cytoplasm) first, then the vertices (type 3, molecule = cell + 1, image flags of the
+    unwrapped cells) with the triangles as angles; the vertex mass is 1 pg (the vertices are frozen).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The data file to write.
+    cells : FrozenCells
+        The cells.
+    sites : numpy.ndarray, shape (N, 3)
+        Fluid positions (um).
+    inside : numpy.ndarray of bool, shape (N,)
+        True for the cytoplasm sites.
+    fluid : FluidParameters
+        The fluid (particle mass, density).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     from rbcsed.lammps.datafile import LammpsData, Topology
 
     x, tri, cid = cells.all_vertices()
@@ -578,6 +890,26 @@ def write_data(path, cells: FrozenCells, sites: np.ndarray, inside: np.ndarray, 
 
 
 def render_input(plan: dict) -> str:
+    """The LAMMPS input of a frozen-cell run (``INPUT`` with the fluid, coupling and driving blocks).
+
+    The coupling's bounce-back fix is rendered with ``vertices frozen``; the plasma is driven along ``plan["axis"]``
+    (mode uniform, the membrane the solid group).
+
+    Parameters
+    ----------
+    plan : dict
+        The run plan of :func:`prepare`.
+
+    Returns
+    -------
+    str
+        The input script.
+
+    Raises
+    ------
+    PluginNotBuilt
+        If the rbcsed LAMMPS plugin is missing or stale (:func:`rbcsed.plugin.ensure_plugin`).
+    """
     from rbcsed.lammps.render import render
     from rbcsed.plugin import ensure_plugin
 
@@ -600,8 +932,55 @@ def render_input(plan: dict) -> str:
 def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", reynolds: float = DEFAULT_REYNOLDS,
             relax_times: float = 10.0, sample_times: float = 2.0, dt_cap_us: float = SCENE_DT_US, np_ranks: int = 1,
             workdir: str | Path | None = None, timeout_s: float = 7200) -> FrozenCellsResult:
-    """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module
-    docstring). ``relax_times`` / ``sample_times``: of :func:`rbcsed.validation.sphere_arrays.run_length_us`."""
+    """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module docstring).
+
+    ``relax_times`` / ``sample_times``: of :func:`rbcsed.validation.sphere_arrays.run_length_us`. Darcy's
+    k = nu U / g (:func:`rbcsed.models.darcy.darcy_permeability_um2`) of the plasma's superficial velocity U, block
+    averaged over the last samples; leaks are counted on the final frame (winding number).
+
+    Parameters
+    ----------
+    cells : FrozenCells
+        The cells.
+    spacing_um : float, default 1.0
+        Fluid lattice spacing dx (um), in [0.25, 2.0].
+    axis : str, default "z"
+        Flow direction: "x", "y" or "z".
+    reynolds : float, default DEFAULT_REYNOLDS
+        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    relax_times : float, default 10.0
+        Darcy times of relaxation, > 0.
+    sample_times : float, default 2.0
+        Sampling time in units of the larger relaxation time, > 0.
+    dt_cap_us : float, default SCENE_DT_US
+        Largest timestep (us), > 0.
+    np_ranks : int, default 1
+        MPI ranks.
+    workdir : str or pathlib.Path, optional
+        Folder kept with the run's files; default a temporary folder.
+    timeout_s : float, default 7200
+        Wall-time limit of the LAMMPS run (s).
+
+    Returns
+    -------
+    FrozenCellsResult
+        k and its block-averaged standard error (um^2), phi_mesh, phi_hydrodynamic and phi_lattice, the half-drift
+        test (relative drift, its sigma, ``stationary``), the settling time (within 1 % of k) and run time (us),
+        the steps, timestep (us) and drive (um/us^2), the particle Reynolds number of the measured flow, the
+        Kozeny-Carman estimate, the plasma and cytoplasm counts, the leaks at the end (plasma inside a cell,
+        cytoplasm outside every cell), the fix's bounces per step, the wall time (s) and the k series with its times.
+
+    Raises
+    ------
+    ParameterError
+        If :func:`prepare` refuses a parameter or the lattice leaves no plasma site.
+    PluginNotBuilt
+        If the rbcsed LAMMPS plugin is missing or stale.
+    SimulationFailed
+        If LAMMPS exits with an error (:func:`rbcsed.lammps.run.run_lammps`).
+    InputError
+        If the flux series is missing or malformed (:func:`rbcsed.core.inputs.read_ave_time`).
+    """
     from rbcsed.core.inputs import read_ave_time
     from rbcsed.models.darcy import darcy_permeability_um2, darcy_superficial_velocity_um_per_us
     from rbcsed.validation.coupling_shells import _last_thermo_value, read_dump
@@ -658,11 +1037,40 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
 
 def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1, min_gap_um: float = 0.6,
                          max_attempts: int = 200_000) -> FrozenCells:
-    """Evans-Fung cells (:func:`rbcsed.components.mesh.biconcave_mesh`, ``nv`` vertices) at uniformly random positions and
-    orientations (random sequential addition) in a cubic periodic box, as many as give the mesh fraction closest to
-    ``phi``. A trial cell is rejected when one of its vertices comes within ``min_gap_um`` of another cell's vertex
-    or lies inside another cell; the result passes :func:`check_cells`. Random sequential addition of these discs
-    jams near phi ~0.35: denser targets raise ParameterError."""
+    """Evans-Fung cells at uniformly random positions and orientations (random sequential addition) in a cubic box.
+
+    The cells (:func:`rbcsed.components.mesh.biconcave_mesh`, ``nv`` vertices) are as many as give the mesh
+    fraction closest to ``phi``. A trial cell is rejected when one of its vertices comes within ``min_gap_um`` of
+    another cell's vertex or lies inside another cell (tested for nearby cells with one vertex each way: the trial's
+    first vertex inside the other cell, or the other's inside the trial); the result passes :func:`check_cells`.
+    Random sequential addition of these discs jams near phi ~0.35: denser targets raise ParameterError.
+
+    Parameters
+    ----------
+    phi : float
+        Target mesh volume fraction, in [0.01, 0.4].
+    box_um : float
+        Edge of the cubic periodic box (um), > the cell diameter.
+    nv : int, default 162
+        Vertices per cell.
+    seed : int, default 1
+        Seed of the random positions and orientations.
+    min_gap_um : float, default 0.6
+        Smallest distance between vertices of different cells (um).
+    max_attempts : int, default 200_000
+        Trial cells allowed before giving up.
+
+    Returns
+    -------
+    FrozenCells
+        The checked cells.
+
+    Raises
+    ------
+    ParameterError
+        If ``phi`` is outside [0.01, 0.4], ``box_um`` is not > 0 or not larger than the cell diameter, the cells
+        cannot all be placed within ``max_attempts`` trials, or :func:`check_cells` refuses the result.
+    """
     from scipy.spatial import cKDTree
     from scipy.spatial.transform import Rotation
 
@@ -707,10 +1115,34 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
 
 
 def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1) -> FrozenCells:
-    """Evans-Fung cells packed as the scenes pack them (:func:`rbcsed.pipeline.scene.packing.pack`: random positions and
-    orientations in a dilute box, rigid compression to ~0.32, beyond that a deformable compression with the
-    membrane model), with the scenes' contact sigma (``CONTACT_SIGMA_PER_EDGE`` mean edges): the dense
-    configurations (phi 0.3-0.45) that random sequential addition cannot reach."""
+    """Evans-Fung cells packed as the scenes pack them: dense configurations for validation.
+
+    The packing is that of :func:`rbcsed.pipeline.scene.packing.pack` (random positions and orientations in a dilute
+    box, rigid compression to ~0.32, beyond that a deformable compression with the membrane model), with the scenes'
+    contact sigma (``CONTACT_SIGMA_PER_EDGE`` mean edges): the dense configurations (phi 0.3-0.45) that random
+    sequential addition cannot reach.
+
+    Parameters
+    ----------
+    phi : float
+        Target cell volume fraction, in [0.01, 0.55].
+    box_um : float
+        Edge of the cubic periodic box (um).
+    nv : int, default 162
+        Vertices per cell (the cell template).
+    seed : int, default 1
+        Seed of the packing.
+
+    Returns
+    -------
+    FrozenCells
+        The checked cells, in the packing's box.
+
+    Raises
+    ------
+    ParameterError
+        If ``phi`` is outside [0.01, 0.55], or the packing or :func:`check_cells` refuses the configuration.
+    """
     from rbcsed.components.cellshape import cell_template, mean_edge_um
     from rbcsed.pipeline.scene.compose import CONTACT_SIGMA_PER_EDGE
     from rbcsed.pipeline.scene.packing import pack
@@ -724,9 +1156,32 @@ def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
 
 
 def scene_last_frame(scene_dir) -> FrozenCells:
-    """The cells of a scene's last trajectory frame (``traj.dcd`` with ``topology.data``, ``scene.json``): the
-    membrane vertices of each cell (molecule) with the scene's template triangles (``cells.vertices_per_cell`` of
-    the spec, :func:`rbcsed.components.mesh.biconcave_mesh`, the mesh the scene was composed from)."""
+    """The cells of a scene's last trajectory frame (``traj.dcd`` with ``topology.data``, ``scene.json``).
+
+    The membrane vertices of each cell (molecule) with the scene's template triangles (``cells.vertices_per_cell`` of
+    the spec, :func:`rbcsed.components.mesh.biconcave_mesh`, the mesh the scene was composed from).
+
+    The box is the frame's (float32 in the DCD), replaced by the scene's own box edge when they agree to 1e-5.
+
+    Parameters
+    ----------
+    scene_dir : str or pathlib.Path
+        The scene folder.
+
+    Returns
+    -------
+    FrozenCells
+        The checked cells of the last frame.
+
+    Raises
+    ------
+    InputError
+        If ``scene.json``, ``traj.dcd`` or the topology file is missing, unreadable or empty, or ``scene.json`` is
+        not valid JSON.
+    ParameterError
+        If the trajectory's atom count is not a multiple of the vertices per cell, or :func:`check_cells` refuses
+        the cells.
+    """
     from rbcsed.pipeline.analysis.universe import open_scene
     from rbcsed.core.inputs import existing_file, read_json
     from rbcsed.components.cellshape import cell_template

@@ -61,9 +61,24 @@ def _lbmpy():
 
 
 def voxelise(cells, n_voxels) -> np.ndarray:
-    """Boolean solid mask (n_x, n_y, n_z) of ``cells`` (:class:`rbcsed.validation.frozen_cells.FrozenCells`): voxel (i, j, k)
-    with centre ((i + 1/2) L_x / n_x, ...) is solid when it lies inside a cell (winding number > 1/2). Each cell is
-    tested only on the voxels of its (periodically wrapped) bounding box."""
+    """Boolean solid mask of frozen cells on a periodic voxel grid.
+
+    Voxel (i, j, k) with centre ((i + 1/2) L_x / n_x, ...) is solid when it lies inside a cell: generalised winding
+    number (:func:`rbcsed.core.geometry.winding_number`) > 1/2. Each cell is tested only on the voxels of its
+    (periodically wrapped) bounding box, and there only on the voxel centres within its bounding sphere.
+
+    Parameters
+    ----------
+    cells : rbcsed.validation.frozen_cells.FrozenCells
+        Closed, unwrapped cell surfaces (um) in the periodic box ``cells.box_um``.
+    n_voxels : int or array_like of int, shape (3,)
+        Voxels per box side (n_x, n_y, n_z); one int for all three.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n_x, n_y, n_z)
+        True where the voxel centre is inside a cell.
+    """
     from rbcsed.core.geometry import winding_number
 
     n = np.broadcast_to(np.asarray(n_voxels, dtype=int), (3,))
@@ -92,7 +107,22 @@ def voxelise(cells, n_voxels) -> np.ndarray:
 
 
 def sphere_mask(n: int, radius_lattice: float) -> np.ndarray:
-    """Solid mask of one sphere of radius ``radius_lattice`` (voxels) centred in an n^3 periodic box (SC array)."""
+    """Solid mask of one sphere centred in an n^3 periodic box: a simple cubic (SC) array of spheres.
+
+    A voxel is solid when its centre, at (i + 1/2 - n/2, ...) from the box centre, lies strictly inside the sphere.
+
+    Parameters
+    ----------
+    n : int
+        Voxels per box side.
+    radius_lattice : float
+        Sphere radius in voxels (lattice units).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n, n, n)
+        True inside the sphere.
+    """
     g = np.arange(n) + 0.5 - n / 2.0
     x, y, z = np.meshgrid(g, g, g, indexing="ij")
     return x * x + y * y + z * z < radius_lattice**2
@@ -114,6 +144,13 @@ class LBMResult:
     mlups: float
 
     def as_dict(self) -> dict:
+        """The result as a plain dict (``shape`` as a list), e.g. for JSON.
+
+        Returns
+        -------
+        dict
+            One entry per field.
+        """
         d = dict(self.__dict__)
         d["shape"] = list(self.shape)
         return d
@@ -129,8 +166,50 @@ def _superficial_velocity(sc, solid: np.ndarray, comp: int, force_lattice: float
 def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega: float = DEFAULT_OMEGA,
           force_lattice: float = DEFAULT_FORCE_LATTICE, rel_tol: float = 1e-7, check_every: int = 200,
           max_steps: int = 200_000) -> LBMResult:
-    """Steady Stokes flow through the periodic voxel geometry ``solid`` (True = solid) driven by a body force
-    ``force_lattice`` per node along ``axis``; returns k (module docstring)."""
+    """Steady Stokes flow through the periodic voxel geometry ``solid`` driven by a body force, and its permeability.
+
+    Lattice Boltzmann (lbmpy; module docstring): D3Q19, TRT collision (Ginzburg, Verhaeghe & d'Humieres 2008,
+    Commun. Comput. Phys. 3:427) with the symmetric rate ``omega`` and the antisymmetric rate from the magic parameter
+    Lambda = 3/16, incompressible equilibrium, Guo forcing, halfway bounce-back (``NoSlip``) on the solid voxels, fully
+    periodic box. A body force ``force_lattice`` per node along ``axis`` drives the fluid; the run goes on in blocks
+    of ``check_every`` steps until the superficial velocity <u>_box changes by less than ``rel_tol`` per block (or
+    ``max_steps`` is reached). Darcy's k = nu <u>_box / f (lattice units, rho = 1 so eta = nu,
+    :func:`rbcsed.models.darcy.darcy_permeability_um2`), nu = (1/omega - 1/2) / 3, with Guo's velocity of the
+    fluid nodes (the scenario's velocity getter minus the force, module docstring).
+
+    Parameters
+    ----------
+    solid : array_like of bool, shape (n_x, n_y, n_z)
+        True = solid voxel; >= 4 voxels per side, not all solid.
+    spacing_um : float, default 1.0
+        Voxel side dx (um), > 0; only converts k: k_um2 = k_lattice dx^2.
+    axis : str, default "x"
+        Direction of the body force: "x", "y" or "z".
+    omega : float, default DEFAULT_OMEGA
+        Symmetric TRT relaxation rate (lattice units), in (0, 2); 1.0 by default.
+    force_lattice : float, default DEFAULT_FORCE_LATTICE
+        Body force per node f (lattice units, 1e-6 by default).
+    rel_tol : float, default 1e-7
+        Convergence: relative change of <u>_box per block of ``check_every`` steps.
+    check_every : int, default 200
+        Steps per block between convergence checks.
+    max_steps : int, default 200_000
+        Step budget; the run stops at the first block end at or beyond it, converged or not.
+
+    Returns
+    -------
+    LBMResult
+        k in lattice units (voxel^2) and in um^2, the voxel solid fraction, the steps run, whether the run converged
+        and its last relative change, the Mach number max |u| sqrt(3), the wall time (s) and the speed (MLUPS).
+
+    Raises
+    ------
+    ImportError
+        If lbmpy or pystencils is not installed (the test extra).
+    ParameterError
+        If ``axis`` is not x, y or z, ``solid`` is not a 3-d mask of >= 4 voxels per side or is solid everywhere,
+        ``omega`` is outside (0, 2), or ``spacing_um`` is not > 0.
+    """
     lbmpy = _lbmpy()
     from lbmpy.boundaries import NoSlip
     from lbmpy.relaxationrates import relaxation_rate_from_magic_number
@@ -181,8 +260,36 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
 
 
 def permeability(cells, spacing_um: float, *, axis: str = "z", **kw) -> tuple[LBMResult, float]:
-    """(LBM result, voxelisation wall s) for ``cells`` at voxels of ~``spacing_um`` (n_i = round(L_i / dx); the
-    voxel is a cube of side (prod L_i / n_i)^(1/3) when the box is not a multiple of dx in every direction)."""
+    """Lattice Boltzmann permeability of frozen cells at voxels of about ``spacing_um``.
+
+    The box is cut into n_i = round(L_i / dx) voxels per side (at least 4); the voxel is a cube of side
+    (prod L_i / n_i)^(1/3) when the box is not a multiple of dx in every direction. The cells are voxelised
+    (:func:`voxelise`) and the flow solved (:func:`solve`) at that voxel side.
+
+    Parameters
+    ----------
+    cells : rbcsed.validation.frozen_cells.FrozenCells
+        Closed, unwrapped cell surfaces (um) in a periodic box.
+    spacing_um : float
+        Target voxel side dx (um), in [0.02, 2.0].
+    axis : str, default "z"
+        Flow direction: "x", "y" or "z".
+    **kw
+        Further keyword arguments of :func:`solve` (``omega``, ``force_lattice``, ``rel_tol``, ``check_every``,
+        ``max_steps``).
+
+    Returns
+    -------
+    tuple of (LBMResult, float)
+        The LBM result and the voxelisation wall time (s).
+
+    Raises
+    ------
+    ParameterError
+        If ``spacing_um`` is outside [0.02, 2.0] um, or :func:`solve` refuses its input.
+    ImportError
+        If lbmpy or pystencils is not installed.
+    """
     spacing_um = check_range("spacing_um", spacing_um, 0.02, 2.0, unit="um")
     n = np.maximum(4, np.round(np.asarray(cells.box_um) / spacing_um)).astype(int)
     t0 = time.perf_counter()
