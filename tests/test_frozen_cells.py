@@ -198,3 +198,19 @@ def test_cli_runs_a_small_configuration(plugin, cell, tmp_path, capsys):
     assert out["phi_hydrodynamic"] > out["phi_mesh"]  # the lattice gap at the membrane
     assert out["k_um2"] > 0 and out["k_err_um2"] < 0.05 * out["k_um2"]
     assert out["leak_plasma_in"] == 0 and out["leak_cytoplasm_out"] == 0
+
+
+def test_lbm_reference_refuses_a_run_too_short_to_converge():
+    """The exact-Stokes reference refuses run settings that would end before one convergence check."""
+    import numpy as np
+    import pytest
+
+    from rbcsed.core.errors import ParameterError
+    from rbcsed.validation.lbm_reference import solve
+
+    solid = np.zeros((6, 6, 6), dtype=bool)
+    solid[2:4, 2:4, 2:4] = True
+    with pytest.raises(ParameterError, match="max_steps = 0"):
+        solve(solid, spacing_um=0.5, max_steps=0)
+    with pytest.raises(ParameterError, match="check_every = 0"):
+        solve(solid, spacing_um=0.5, check_every=0)

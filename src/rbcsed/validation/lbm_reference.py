@@ -208,7 +208,9 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
         If lbmpy or pystencils is not installed (the test extra).
     ParameterError
         If ``axis`` is not x, y or z, ``solid`` is not a 3-d mask of >= 4 voxels per side or is solid everywhere,
-        ``omega`` is outside (0, 2), or ``spacing_um`` is not > 0.
+        ``omega`` is outside (0, 2), ``spacing_um`` is not > 0, ``force_lattice`` is outside (0, 1e-2] (the
+        low-Mach range), ``rel_tol`` is outside (0, 1), ``check_every`` is not an integer >= 1 or ``max_steps`` is
+        not an integer >= ``check_every``.
     """
     lbmpy = _lbmpy()
     from lbmpy.boundaries import NoSlip
@@ -223,6 +225,13 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
         raise ParameterError("solid", "all voxels solid", "must leave fluid voxels")
     omega = check_range("omega", omega, 0.0, 2.0, low_inclusive=False, high_inclusive=False)
     spacing_um = check_range("spacing_um", spacing_um, 0.0, None, low_inclusive=False, unit="um")
+    force_lattice = check_range("force_lattice", force_lattice, 0.0, 1e-2, low_inclusive=False)
+    rel_tol = check_range("rel_tol", rel_tol, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+    if int(check_every) != check_every or check_every < 1:
+        raise ParameterError("check_every", check_every, "must be an integer >= 1")
+    if int(max_steps) != max_steps or max_steps < check_every:
+        raise ParameterError("max_steps", max_steps, f"must be an integer >= check_every = {check_every}")
+    check_every, max_steps = int(check_every), int(max_steps)
     comp = AXES.index(axis)
     force = [0.0, 0.0, 0.0]
     force[comp] = float(force_lattice)
