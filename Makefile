@@ -14,7 +14,7 @@ PLUGIN_SRC := $(wildcard src/rbcsed/plugin/*.cpp)
 PLUGIN_HDR := $(wildcard src/rbcsed/plugin/*.h)
 PLUGIN := build/rbcsedplugin.so
 
-.PHONY: setup plugin run test test-slow bench clean
+.PHONY: setup plugin run test test-slow lint bench clean
 
 setup: $(STAMP) plugin
 
@@ -41,6 +41,12 @@ run: setup
 
 test: setup
 	$(VENV)/bin/pytest -q
+
+# ruff on the Python code and snakemake --lint / snakefmt on the workflow (also run as tests by `make test`)
+lint: setup
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/snakefmt --check Snakefile workflow/
+	$(VENV)/bin/snakemake --lint
 
 test-slow: setup
 	$(VENV)/bin/pytest -q -m slow
