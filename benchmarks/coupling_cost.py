@@ -46,13 +46,16 @@ def _render(spec_path: Path, start_from: Path | None, coupling: str, steps: int,
 def _run(scene: Path) -> dict:
     subprocess.run([sys.executable, "-m", "rbcsed.cli", "scene", "run", str(scene), "--json"], capture_output=True,
                    text=True)
-    h = json.loads((scene / "health.json").read_text())
-    d = json.loads((scene / "scene.json").read_text())["derived"]
-    tm = dict(h.get("timing") or {})
+    from rbcsed.pipeline.scene.compose import SceneRecord
+    from rbcsed.pipeline.scene.health import HealthRecord
+
+    h = HealthRecord.read(scene / "health.json")
+    d = SceneRecord.read(scene / "scene.json").derived
+    tm = dict(h.timing or {})
     cpu = re.findall(r"([0-9.]+)% CPU use", (scene / "run" / "log.0.lammps").read_text())
     wall = 1e3 * tm["loop_s"] / tm["steps"] if tm else float("nan")
     cpu_fraction = float(cpu[-1]) / 100.0 if cpu else float("nan")  # the last: the run, not the minimisation
-    return {"status": h["status"], "cause": h.get("cause"), "leakage": h.get("leakage"),
+    return {"status": h.status, "cause": h.cause, "leakage": h.leakage,
             "wall_ms_per_step": wall, "cpu_ms_per_step": wall * cpu_fraction, "cpu_fraction": cpu_fraction,
             "timing_pct": {k: tm.get(k) for k in ("Pair", "Bond", "Neigh", "Comm", "Modify", "Output", "Other")},
             "n_fluid": d["n_fluid_atoms"], "n_plasma": d["n_plasma"], "phi_mesh": d["phi_mesh"],

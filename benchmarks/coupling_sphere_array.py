@@ -52,7 +52,7 @@ def run_case(phi, resolution, edge, variant=("default", None, "slip_length", 1.0
     except Exception as exc:  # an unstable variant is a result too
         return {"variant": name, "phi_target": phi, "resolution": resolution, "edge_um": edge,
                 "failed": f"{type(exc).__name__}: {exc}"[:300]}
-    return r.as_dict()
+    return r.to_json()
 
 
 def scene_cost(cutoffs_um=(None, 1.5, 2.0, 3.0), steps: int = 300, repeats: int = 2) -> dict:
@@ -77,7 +77,7 @@ def scene_cost(cutoffs_um=(None, 1.5, 2.0, 3.0), steps: int = 300, repeats: int 
     sys.path.insert(0, str(sys_path))
     from scene_speed import FLUID_ONLY
 
-    spec = SceneSpec.from_dict({
+    spec = SceneSpec.from_json({
         "kind": "sedimentation", "seed": 5, "box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162},
         "fluid": {"kind": "morris", "spacing_um": 1.0}, "gravity": {"enabled": True, "amplification": 1000.0},
         "run": {"n_steps": steps, "pack_steps": 1500},
@@ -135,7 +135,7 @@ def run_bounceback_case(phi, resolution, edge=1.1):
     arr = bounceback_shell_array(phi, resolution, edge)
     r = measure_bounceback_shell(arr, relax_times=10.0, skin_sigma_um=0.2, skin_gamma_factor=1.0,
                                  friction_cutoff_um=2.0, cross_membrane_sph=False)
-    return r.as_dict()
+    return r.to_json()
 
 
 def main(argv=None) -> int:

@@ -37,14 +37,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
-from rbcsed.pipeline.analysis.structure import structure_difference
+from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.analysis.structure import COMPARED, structure_difference
 from rbcsed.pipeline.config import load_config
-from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.compose import SceneRecord, compose
+from rbcsed.pipeline.scene.health import HealthRecord
 from rbcsed.pipeline.scene.run import run_scene
 from rbcsed.pipeline.scene.spec import SceneSpec, from_workflow_config
 
@@ -84,9 +88,14 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
     resolved = scene_dir / "scene.json"
     health = scene_dir / "health.json"
     if resolved.exists() and health.exists():
-        same = json.loads(resolved.read_text())["spec"] == json.loads(json.dumps(spec.to_dict()))
-        if same and json.loads(health.read_text()).get("healthy"):
-            return float(json.loads(health.read_text()).get("wall_s", float("nan")))
+        try:
+            done, h = SceneRecord.read(resolved), HealthRecord.read(health)
+        except ParameterError:  # a record of another version: run again
+            done = h = None
+        same = done is not None and json.loads(json.dumps(done.spec.to_json())) == json.loads(
+            json.dumps(spec.to_json()))
+        if same and h.healthy:
+            return float(h.wall_s if h.wall_s is not None else float("nan"))
     packing = None
     if start_from is not None:
         from rbcsed.components.cellshape import cell_template
@@ -96,8 +105,8 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
     compose(spec, packing=packing).write(scene_dir)
     t0 = time.perf_counter()
     record = run_scene(scene_dir, np=np)
-    if not record["healthy"]:
-        raise SystemExit(f"{scene_dir}: {record.get('cause')}: {record.get('message')}")
+    if not record.healthy:
+        raise SystemExit(f"{scene_dir}: {record.cause}: {record.message}")
     return time.perf_counter() - t0
 
 
@@ -111,9 +120,9 @@ def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
     from rbcsed.components.coupling import inside_closed_surface
     from rbcsed.components.cellshape import cell_template
 
-    resolved = json.loads((scene_dir / "scene.json").read_text())
+    resolved = SceneRecord.read(scene_dir / "scene.json")
     u = open_scene(scene_dir / "topology.data", scene_dir / "traj.dcd")
-    nv = resolved["spec"]["cells"]["vertices_per_cell"]
+    nv = resolved.spec.cells.vertices_per_cell
     triangles = cell_template(nv).triangles
     worst, frames = 0, 0
     for ts in u.trajectory[::every]:
@@ -132,8 +141,8 @@ def vertices_inside_other_cells(scene_dir: Path, every: int = 4) -> dict:
 
 def analyse(scene_dir: Path) -> dict:
     """``rbcsed analyze percolation`` over the second half of the frames, plus the whole-run RMS displacement."""
-    n_frames = json.loads((scene_dir / "scene.json").read_text())["derived"]["n_steps"] // json.loads(
-        (scene_dir / "scene.json").read_text())["spec"]["output"]["trajectory_every"] + 1
+    scene = SceneRecord.read(scene_dir / "scene.json")
+    n_frames = scene.derived["n_steps"] // scene.spec.output.trajectory_every + 1
     rbcsed = str(Path(sys.executable).with_name("rbcsed"))
     common = [rbcsed, "analyze", "percolation", str(scene_dir / "topology.data"), str(scene_dir / "traj.dcd"),
               "--spec", str(scene_dir / "scene.json"), "--json"]
@@ -146,8 +155,13 @@ def analyse(scene_dir: Path) -> dict:
     return half
 
 
+def _compared_fields(run: dict) -> SimpleNamespace:
+    """The fields structure_difference compares, of a measured run (null: not determined, NaN)."""
+    return SimpleNamespace(**{k: (math.nan if run.get(k) is None else run[k]) for pair in COMPARED for k in pair})
+
+
 def compare(a: dict, b: dict, keys, bar: float, above: bool) -> dict:
-    diff = {k: v for k, v in structure_difference(a, b).items() if k in keys}
+    diff = {k: v for k, v in structure_difference(_compared_fields(a), _compared_fields(b)).items() if k in keys}
     ok = all((d["sigma"] > bar) if above else (d["sigma"] <= bar) for d in diff.values())
     return {"bar_sigma": bar, "must_differ": above, "pass": ok and len(diff) == len(keys), "observables": diff}
 
@@ -163,9 +177,9 @@ KEEP = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_
 def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> dict:
     wall = ensure_run(spec, scene_dir, np, start_from)
     res = analyse(scene_dir)
-    ts = json.loads((scene_dir / "scene.json").read_text())["derived"]["time_scales"]
-    res.update(wall_s=wall, simulated_time_us=ts["simulated_time_us"],
-               simulated_time_over_tau_cell_motion=ts["simulated_time_over_run_unit"])
+    ts = SceneRecord.read(scene_dir / "scene.json").time_scales
+    res.update(wall_s=wall, simulated_time_us=ts.simulated_time_us,
+               simulated_time_over_tau_cell_motion=ts.simulated_time_over_run_unit)
     return {k: res.get(k) for k in KEEP}
 
 

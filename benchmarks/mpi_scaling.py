@@ -40,7 +40,7 @@ from pathlib import Path
 from rbcsed.pipeline.config import load_config, sweep_points
 from rbcsed.lammps.env import lammps_environment, lmp_binary
 from rbcsed.lammps.run import parse_timing, run_lammps
-from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.compose import SceneRecord, compose
 from rbcsed.pipeline.scene.spec import from_workflow_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -74,11 +74,10 @@ def render_scene(preset: str, kind: str, phi: float, L_um: float | None, pack_st
 
 def scene_info(scene_dir: Path, preset: str) -> dict:
     """What the cost extrapolation needs: the rendered scene's size, and the preset's run length and sweep."""
-    resolved = json.loads((scene_dir / "scene.json").read_text())
-    derived = resolved["derived"]
+    derived = SceneRecord.read(scene_dir / "scene.json").derived
     cfg = load_config(REPO / "config" / "config.yaml", overrides={"preset": preset})
     return {"n_cells": derived["n_cells"], "n_fluid": derived["n_fluid_atoms"], "dt_us": derived["dt_us"],
-            "dt_limited_by": derived.get("dt_limited_by"), "L_um": derived["box_edge_um"],
+            "dt_limited_by": derived["dt_limited_by"], "L_um": derived["box_edge_um"],
             "n_steps_preset": derived["n_steps"],
             "sweep_runs": len(sweep_points(cfg))}
 

@@ -31,7 +31,7 @@ import tempfile
 from pathlib import Path
 
 from rbcsed.pipeline.config import load_config
-from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.compose import SceneRecord, compose
 from rbcsed.pipeline.scene.run import run_scene
 from rbcsed.pipeline.scene.spec import from_workflow_config
 
@@ -70,9 +70,9 @@ def measure(name: str, phi: float, box_um: float | str | None, steps: int, coupl
     scene_dir = root / name
     scene = compose(spec)
     scene.write(scene_dir)
-    resolved = json.loads((scene_dir / "scene.json").read_text())
-    ts = resolved["derived"]["time_scales"]
-    n_cells = int(resolved["derived"]["n_cells"])
+    resolved = SceneRecord.read(scene_dir / "scene.json")
+    ts = resolved.derived["time_scales"]
+    n_cells = int(resolved.derived["n_cells"])
     # rounds of (1 rank, 2 ranks) back to back: this VM's speed drifts by 10-30 % within minutes (docs/scenes.md
     # section 6), so the figures are medians over rounds and the speed-up is the median of the per-round ratios
     rounds = {1: [], 2: []}
@@ -80,9 +80,9 @@ def measure(name: str, phi: float, box_um: float | str | None, steps: int, coupl
     for _ in range(repeats):
         for np_ in (1, 2):
             record = run_scene(scene_dir, np=np_)
-            if not record.get("healthy"):
-                raise SystemExit(f"{name} on {np_} ranks: {record.get('cause')}: {record.get('message')}")
-            timing = record["timing"]
+            if not record.healthy:
+                raise SystemExit(f"{name} on {np_} ranks: {record.cause}: {record.message}")
+            timing = record.timing
             rounds[np_].append(1e3 * timing["loop_s"] / timing["steps"])
             timings[np_] = timing
     ratios = [a / b for a, b in zip(rounds[1], rounds[2])]
@@ -96,7 +96,7 @@ def measure(name: str, phi: float, box_um: float | str | None, steps: int, coupl
             "cells": n_cells, "ms_per_step": ms, "ms_per_step_rounds": [round(x, 2) for x in rounds[np_]],
             "dt_us": ts["dt_simulated_us"], "time_mapping_S": ts["time_mapping_S"],
             "tau_membrane_us": ts["tau_membrane_us"], "steps_per_tau_membrane": steps_per_tau,
-            "particles": resolved["derived"]["n_membrane_atoms"] + resolved["derived"]["n_fluid_atoms"],
+            "particles": resolved.derived["n_membrane_atoms"] + resolved.derived["n_fluid_atoms"],
             "core_s_per_cell_per_tau_membrane": ms * 1e-3 * np_ * steps_per_tau / n_cells,
             "wall_s_per_tau_membrane": ms * 1e-3 * steps_per_tau,
             "timing_percent": {k: v for k, v in timing.items() if k[:1].isupper()},

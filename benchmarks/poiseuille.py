@@ -18,7 +18,7 @@ def main(nz):
     runs = {}
     for kind in ("morris", "sdpd"):
         r = poiseuille.run(kind, nz=nz, nxy=8)
-        runs[kind] = r.as_dict()
+        runs[kind] = r.to_json()
         print(json.dumps(runs[kind]), file=sys.stderr, flush=True)
     worst = max(abs(r["rel_err"]) for r in runs.values())
     print(json.dumps({"benchmark": "poiseuille", "nz": nz, "runs": runs, "max_abs_rel_err": worst, "bar": BAR,

@@ -58,7 +58,7 @@ BAR_COUPLING_RATIO = 1.25
 
 
 def scene_spec(fluid: str, L_um: float, phi: float, nv: int, coupling: str = "skin") -> SceneSpec:
-    return SceneSpec.from_dict({
+    return SceneSpec.from_json({
         "kind": "sedimentation", "seed": 1,
         "box": {"L_um": L_um, "phi": phi}, "cells": {"vertices_per_cell": nv},
         "fluid": {"kind": fluid, "spacing_um": 1.0, "coupling": coupling},

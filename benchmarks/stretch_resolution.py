@@ -74,7 +74,7 @@ def main(argv=None) -> int:
             "lammps_cpu_s": round(cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime, 2),
             "max_abs_err_axial": max(abs(e["err_axial"]) for e in errs),
             "max_abs_err_transverse": max(abs(e["err_transverse"]) for e in errs),
-            "points": [dict(p.as_dict(), area_rel_dev=p.area_rel_dev, volume_rel_dev=p.volume_rel_dev,
+            "points": [dict(p.to_json(), area_rel_dev=p.area_rel_dev, volume_rel_dev=p.volume_rel_dev,
                             d_transverse_projected_um=p.d_transverse_projected_um, thickness_um=p.thickness_um,
                             min_stop=p.min_stop, min_iterations=p.min_iterations, force_norm_pN=p.force_norm_pN)
                        for p in res["points"]],

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.pipeline.config import load_config, sweep_points
-from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.compose import SceneRecord, compose
 from rbcsed.pipeline.scene.run import run_scene
 from rbcsed.pipeline.scene.spec import from_workflow_config
 
@@ -71,20 +71,20 @@ def measure(cfg: dict, kind: str, phi: float, steps: int, ranks: int, root: Path
                                             "series_every": 10, "thermo_every": max(1, steps // 5)}})
     scene_dir = root / f"{kind}_{phi:g}"
     compose(short, packing=full.packing).write(scene_dir)
-    resolved = json.loads((scene_dir / "scene.json").read_text())
+    resolved = SceneRecord.read(scene_dir / "scene.json")
     t1 = time.perf_counter()
     record = run_scene(scene_dir, np=ranks)
     wall_s = time.perf_counter() - t1
-    if not record.get("healthy"):
-        raise SystemExit(f"{kind} phi {phi} on {ranks} ranks: {record.get('cause')}: {record.get('message')}")
-    timing = record["timing"]
+    if not record.healthy:
+        raise SystemExit(f"{kind} phi {phi} on {ranks} ranks: {record.cause}: {record.message}")
+    timing = record.timing
     ms = 1e3 * timing["loop_s"] / timing["steps"]
     volume_factor = (preset_box_um / spec.box.L_um) ** 3  # particles and cells scale with the box volume
     return {"kind": kind, "phi": phi, "ranks": ranks, "box_um": spec.box.L_um, "preset_box_um": preset_box_um,
             "core_h_per_scene_extrapolated": ms * 1e-3 * ranks * volume_factor * n_steps_full / 3600.0,
-            "cells": int(resolved["derived"]["n_cells"]),
-            "particles": int(resolved["derived"]["n_membrane_atoms"] + resolved["derived"]["n_fluid_atoms"]),
-            "n_steps_preset": n_steps_full, "dt_us": resolved["derived"]["dt_us"], "ms_per_step": ms,
+            "cells": int(resolved.derived["n_cells"]),
+            "particles": int(resolved.derived["n_membrane_atoms"] + resolved.derived["n_fluid_atoms"]),
+            "n_steps_preset": n_steps_full, "dt_us": resolved.derived["dt_us"], "ms_per_step": ms,
             "compose_s": compose_s, "fixed_s": max(wall_s - timing["loop_s"], 0.0),
             "timing_percent": {k: v for k, v in timing.items() if k[:1].isupper()},
             "load_average_1min": os.getloadavg()[0]}

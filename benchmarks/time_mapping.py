@@ -23,7 +23,7 @@ import numpy as np
 from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time, superficial_velocity_um_per_us
 from rbcsed.validation.sphere_arrays import darcy_k_um2
 from rbcsed.components.cellshape import cell_template
-from rbcsed.pipeline.scene.compose import compose
+from rbcsed.pipeline.scene.compose import SceneRecord, compose
 from rbcsed.pipeline.scene.packing import _read_final_dump, packing_from_scene
 from rbcsed.pipeline.scene.run import run_scene
 from rbcsed.pipeline.scene.spec import SceneSpec
@@ -50,14 +50,14 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     eq_dir = out / "equilibrium"
-    eq = SceneSpec.from_dict({**BASE, "kind": "equilibrium", "run": {"pack_steps": 1000, "n_steps": 4000}})
+    eq = SceneSpec.from_json({**BASE, "kind": "equilibrium", "run": {"pack_steps": 1000, "n_steps": 4000}})
     if not (eq_dir / "health.json").exists():
         compose(eq).write(eq_dir)
-        assert run_scene(eq_dir, np=args.np)["healthy"]
+        assert run_scene(eq_dir, np=args.np).healthy
     start_centres = None
     rows = []
     for S in args.S:
-        spec = SceneSpec.from_dict({**BASE, "kind": "sedimentation", "fluid": {"kind": "morris", "time_mapping_S": S},
+        spec = SceneSpec.from_json({**BASE, "kind": "sedimentation", "fluid": {"kind": "morris", "time_mapping_S": S},
                                     "gravity": {"enabled": True, "amplification": 500.0},
                                     "run": {"pack_steps": 1000, "duration_tau": args.duration_tau}})
         d = out / f"S{S:g}"
@@ -69,8 +69,8 @@ def main() -> None:
         t0 = time.perf_counter()
         record = run_scene(d, np=args.np)
         wall = time.perf_counter() - t0
-        if not record["healthy"]:
-            raise SystemExit(f"S = {S}: {record.get('cause')}: {record.get('message')}")
+        if not record.healthy:
+            raise SystemExit(f"S = {S}: {record.cause}: {record.message}")
         meta = json.loads((d / "permeability_meta.json").read_text())
         cols = read_ave_time(d / "permeability.dat")
         step = cols["TimeStep"]
@@ -82,7 +82,7 @@ def main() -> None:
         half = permeability_from_series(step, cols["v_vrel_z"], cols["v_fbody_z"], phi=meta["phi"],
                                         viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"], wall_s=wall,
                                         equilibration_us=0.5 * t[-1], superficial_um_per_us=cols.get("v_usup_z"))
-        ts = json.loads((d / "scene.json").read_text())["derived"]["time_scales"]
+        ts = SceneRecord.read(d / "scene.json").derived["time_scales"]
         rows.append({"S": S, "n_steps": ts["n_steps"], "dt_simulated_us": ts["dt_simulated_us"],
                      "simulated_time_us": ts["simulated_time_us"], "wall_s": round(wall, 1),
                      "mapped_reynolds": ts["reynolds"], "mapped_inertial_time_us": ts["mapped_inertial_time_us"],

@@ -130,8 +130,10 @@ def test_the_analysis_reads_the_contact_distance_of_the_spec(tmp_path):
     from rbcsed.cli.analyze import contact_cutoff_from_spec
     from rbcsed.pipeline.scene.spec import SceneSpec
 
+    from artifact_docs import scene_doc
+
     spec = SceneSpec().with_overrides({"attraction": {"potential": "gauss", "cutoff_um": 2.4}})
-    (tmp_path / "scene.json").write_text(json.dumps({"spec": spec.to_dict()}))
+    (tmp_path / "scene.json").write_text(json.dumps(scene_doc(spec)))
     assert contact_cutoff_from_spec(tmp_path / "scene.json") == adhesion.contact_distance_um(GAUSS)
-    (tmp_path / "morse.json").write_text(json.dumps({"spec": SceneSpec().to_dict()}))
+    (tmp_path / "morse.json").write_text(json.dumps(scene_doc(SceneSpec())))
     assert contact_cutoff_from_spec(tmp_path / "morse.json") == 1.2

@@ -79,7 +79,7 @@ def test_reynolds_number_of_the_flow_through_the_cells(tmp_path):
     r = permeability_from_run(series, meta)
     v_mean = V_INF * np.mean(1 - np.exp(-np.arange(1500, 6000) * 0.1 / 20.0))  # production part of the series
     assert r.reynolds == pytest.approx(1.0205 * (1 - PHI) * v_mean * 2 * 2.82 / ETA, rel=1e-12)
-    assert r.as_dict()["reynolds"] == r.reynolds < 0.01  # carried into the run JSON; Stokes regime
+    assert r.to_json()["reynolds"] == r.reynolds < 0.01  # carried into the run record; Stokes regime
     series, meta = run_files(tmp_path, rel_noise=0.0, density_kg_per_m3=2041.0)
     assert permeability_from_run(series, meta).reynolds == pytest.approx(2 * r.reynolds, rel=1e-12)
 

@@ -29,7 +29,7 @@ def _rbcsed(*args, timeout=900):
 def _scene(tmp_path, **over):
     from rbcsed.pipeline.scene.spec import SceneSpec, dump_spec
 
-    spec = SceneSpec.from_dict(BASE).with_overrides(over)
+    spec = SceneSpec.from_json(BASE).with_overrides(over)
     dump_spec(spec, tmp_path / "spec.yaml")
     _rbcsed("scene", "render", tmp_path / "spec.yaml", "--out", tmp_path / "scene")
     _rbcsed("scene", "run", tmp_path / "scene")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from artifact_docs import carman_kozeny_doc, health_doc, permeability_doc, scene_doc
 
 from rbcsed.cli import main
 from rbcsed.core.errors import available_cores
@@ -32,7 +33,13 @@ def _series(rows):
 
 GOOD_ROWS = [(10 * i, 0.01 + 0.001 * np.sin(i), 0.5) for i in range(200)]
 GOOD_META = {"phi": 0.3, "viscosity_mPa_s": 1.2, "dt_us": 0.05, "wall_s": 10.0}
-HEALTH_OK = {"status": "ok", "healthy": True, "n_steps": 10, "dt_us": 0.01, "dt_limited_by": "membrane_guard"}
+HEALTH_OK = health_doc()
+FIT_GOOD = carman_kozeny_doc(a2_over_kappa0_um2=2.0, phim=0.86, a2_over_kappa0_err_um2=0.1, phim_err=0.01)
+RES_GOOD = permeability_doc(phi=0.3, k_um2=1.0, k_err_um2=0.1)
+
+
+def _without(doc: dict, key: str) -> dict:
+    return {k: v for k, v in doc.items() if k != key}
 SPEC = {"kind": "equilibrium", "seed": 1, "box": {"L_um": 13.0, "phi": 0.15}, "run": {"n_steps": 100}}
 
 
@@ -63,14 +70,16 @@ FILES = {
     "ck_two_rows.csv": "phi,k_um2,k_err_um2\n0.2,3,0.1\n0.4,0.3,0.02\n",
     "ck_amp_text.csv": "phi,k_um2,k_err_um2,gravity_amplification\n0.2,3,0.1,x\n0.3,1,0.05,1\n0.4,0.3,0.02,1\n",
     # Carman-Kozeny fit JSON (input of fit esr)
-    "fit_good.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 0.86, "a2_over_kappa0_err_um2": 0.1, "phim_err": 0.01}),
-    "fit_truncated.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 0.86})[:-9],
+    "fit_good.json": _j(FIT_GOOD),
+    "fit_truncated.json": _j(FIT_GOOD)[:-9],
     "fit_list.json": "[1, 2]",
-    "fit_no_phim.json": _j({"a2_over_kappa0_um2": 2.0}),
-    "fit_phim_str.json": _j({"a2_over_kappa0_um2": 2.0, "phim": "0.86"}),
-    "fit_phim_nan.json": '{"a2_over_kappa0_um2": 2.0, "phim": NaN}',
-    "fit_neg_a2.json": _j({"a2_over_kappa0_um2": -2.0, "phim": 0.86}),
-    "fit_phim_big.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 1.5}),
+    "fit_no_phim.json": _j(_without(FIT_GOOD, "phim")),
+    "fit_phim_str.json": _j({**FIT_GOOD, "phim": "0.86"}),
+    "fit_phim_nan.json": _j(FIT_GOOD).replace('"phim": 0.86', '"phim": NaN'),
+    "fit_neg_a2.json": _j({**FIT_GOOD, "a2_over_kappa0_um2": -2.0}),
+    "fit_phim_big.json": _j({**FIT_GOOD, "phim": 1.5}),
+    "fit_misspelled.json": _j({**_without(FIT_GOOD, "phim_err"), "phim_error": 0.01}),
+    "fit_old_version.json": _j({**FIT_GOOD, "schema_version": 0}),
     "ref_mapping.json": _j({"phi0": 0.45, "gamma": 0.4, "phim": 0.86}),
     "ref_no_gamma.json": _j([{"phi0": 0.45, "phim": 0.86}]),
     # permeability series and metadata
@@ -96,8 +105,8 @@ FILES = {
     "meta_wall_inf.json": _j(GOOD_META).replace("10.0", "Infinity"),
     "meta_list.json": "[]",
     # per-run permeability results (input of permeability-table)
-    "res_no_k.json": _j({"phi": 0.3, "k_err_um2": 0.1}),
-    "res_phi_str.json": _j({"phi": "0.3", "k_um2": 1.0, "k_err_um2": 0.1}),
+    "res_no_k.json": _j(_without(RES_GOOD, "k_um2")),
+    "res_phi_str.json": _j({**RES_GOOD, "phi": "0.3"}),
     # per-frame percolation CSV (input of convergence --p)
     "frames_good.csv": "frame,percolating\n" + "".join(f"{i},{i % 2}\n" for i in range(40)),
     "frames_no_col.csv": "frame,wraps\n" + "".join(f"{i},1\n" for i in range(40)),
@@ -138,20 +147,13 @@ FILES = {
     # scene folders (scene run / scene check): a folder with these files
     "scene_no_json/": None,
     "scene_trunc/scene.json": '{"spec": {"run": {"n_steps": 10',
-    "scene_no_spec/scene.json": _j({"derived": {}, "components": []}),
-    "scene_steps_str/scene.json": _j({"spec": {"run": {"n_steps": None}, "output": {"trajectory_every": 5},
-                                               "cells": {}},
-                                      "derived": {"dt_us": 0.1, "dt_limited_by": "x", "dt_limits_us": {},
-                                                  "n_steps": "10", "time_scales": {"dt_physical_us": 0.1,
-                                                                                   "time_mapping_S": 1.0},
-                                                  "phi_mesh": 0.1, "phi_hydrodynamic": None,
-                                                  "plasma_volume_um3": None, "pressure_gradient_micro": 0.0,
-                                                  "plasma_acceleration_um_per_us2": 0.0},
-                                      "components": []}),
+    "scene_no_spec/scene.json": _j(_without(scene_doc(), "spec")),
+    "scene_steps_str/scene.json": _j(scene_doc(n_steps="10")),
+    "scene_bad_spec/scene.json": _j({**scene_doc(), "spec": {**scene_doc()["spec"], "kind": "flowing"}}),
     "health_empty/health.json": "",
     "health_trunc/health.json": _j(HEALTH_OK)[:25],
     "health_list/health.json": "[]",
-    "health_no_healthy/health.json": _j({"status": "ok"}),
+    "health_no_healthy/health.json": _j(_without(HEALTH_OK, "healthy")),
     "health_bad_status/health.json": _j({**HEALTH_OK, "status": "great"}),
     "health_healthy_str/health.json": _j({**HEALTH_OK, "healthy": "yes"}),
     # mesh --out targets
@@ -184,7 +186,7 @@ CASES = [
     ("fit carman-kozeny {d}/ck_amp_text.csv", "column gravity_amplification line 2"),
     ("fit carman-kozeny {d}/ck_good.csv --out {d}/no/such/dir/fit.json", "No such file or directory"),
     # --- fit esr ------------------------------------------------------------------------------------------------
-    ("fit esr {d}/nope.json", "nope.json: Carman-Kozeny fit JSON does not exist"),
+    ("fit esr {d}/nope.json", "nope.json: Carman-Kozeny fit does not exist"),
     ("fit esr {d}/empty.txt", "is empty"),
     ("fit esr {d}/fit_truncated.json", "not valid JSON"),
     ("fit esr {d}/fit_list.json", "must hold a mapping"),
@@ -193,6 +195,8 @@ CASES = [
     ("fit esr {d}/fit_phim_nan.json", "key phim = nan"),
     ("fit esr {d}/fit_neg_a2.json", "key a2_over_kappa0_um2 = -2.0"),
     ("fit esr {d}/fit_phim_big.json", "key phim = 1.5"),
+    ("fit esr {d}/fit_misspelled.json", "fit_misspelled.json: key phim_err is missing"),
+    ("fit esr {d}/fit_old_version.json", "key schema_version = 0 is not allowed: must be 1"),
     ("fit esr {d}/fit_good.json --phi0 1.5", "--phi0 = 1.5"),
     ("fit esr {d}/fit_good.json --phi0 nan", "--phi0"),
     ("fit esr {d}/fit_good.json --hours 0", "--hours = 0.0"),
@@ -260,7 +264,7 @@ CASES = [
     ("analyze permeability {d}/series_good.dat {d}/meta_good.json --n-blocks x", "argument --n-blocks"),
     ("analyze permeability {d}/series_good.dat {d}/meta_good.json --out {d}/no/dir/r.json", "No such file"),
     # --- analyze permeability-table / convergence ------------------------------------------------------------
-    ("analyze permeability-table {d}/nope.json --out {d}/t.csv", "nope.json: result JSON"),
+    ("analyze permeability-table {d}/nope.json --out {d}/t.csv", "nope.json: permeability record does not exist"),
     ("analyze permeability-table {d}/empty.txt --out {d}/t.csv", "is empty"),
     ("analyze permeability-table {d}/res_no_k.json --out {d}/t.csv", "key k_um2 is missing"),
     ("analyze permeability-table {d}/res_phi_str.json --out {d}/t.csv", "key phi = '0.3'"),
@@ -375,6 +379,7 @@ CASES = [
     ("scene run {d}/scene_trunc", "scene.json: is not valid JSON"),
     ("scene run {d}/scene_no_spec", "key spec is missing"),
     ("scene run {d}/scene_steps_str", "key derived.n_steps = '10'"),
+    ("scene run {d}/scene_bad_spec", "scene.json: key spec.kind = 'flowing' is not allowed"),
     ("scene run {d}/scene_no_json --launcher ssh", "argument --launcher"),
     # --- scene check -----------------------------------------------------------------------------------------
     ("scene check {d}/nope", "scene directory = '{d}/nope'"),
@@ -398,13 +403,16 @@ CASES = [
     ("report write-yaml '{{' --out {d}/w.yaml", "document"),
     ("report master-curve --collapse '{{}}' --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "key 'phim' is missing"),
     ("report master-curve --collapse [] --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "--collapse = '[]'"),
-    ("report table percolation {d}/nope.json --csv {d}/x.csv --md {d}/x.md", "nope.json: JSON input does not exist"),
-    ("report table percolation {d}/empty.txt --csv {d}/x.csv --md {d}/x.md", "empty.txt: JSON input is empty"),
+    ("report table percolation {d}/nope.json --csv {d}/x.csv --md {d}/x.md",
+     "nope.json: percolation record does not exist"),
+    ("report table percolation {d}/empty.txt --csv {d}/x.csv --md {d}/x.md", "empty.txt: percolation record is empty"),
     ("report table percolation {d}/fit_truncated.json --csv {d}/x.csv --md {d}/x.md", "is not valid JSON"),
-    ("report table percolation {d}/fit_good.json --csv {d}/x.csv --md {d}/x.md", "key 'kind' is missing"),
-    ("report table permeability {d}/fit_list.json --csv {d}/x.csv --md {d}/x.md", "inputs of `rbcsed report table`"),
+    ("report table percolation {d}/fit_good.json --csv {d}/x.csv --md {d}/x.md",
+     "fit_good.json: key frames is missing"),
+    ("report table permeability {d}/fit_list.json --csv {d}/x.csv --md {d}/x.md", "must hold a mapping"),
     ("report table carman_kozeny {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md", "key 'epsilon_kBT'"),
-    ("report table esr_fits {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md", "inputs of `rbcsed report table`"),
+    ("report table esr_fits {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md",
+     "meta_good.json: key schema_version is missing"),
     ("report figure percolation {d}/nope.csv --out {d}/x.png", "nope.csv: No such file"),
     ("report figure percolation {d}/ck_good.csv --out {d}/x.png", "key 'kind' is missing"),
     ("report figure master_curve {d}/frames_good.csv --out {d}/x.png", "key 'phi' is missing"),
@@ -527,8 +535,8 @@ def test_good_inputs_of_the_table_are_accepted(files, capsys):
     assert code == 0 and json.loads(out)["box"]["L_um"] == 13.0
     h = Path(f["d"]) / "health_ok"
     h.mkdir(exist_ok=True)
-    (h / "health.json").write_text(json.dumps({**HEALTH_OK, "energy_drift_rel": float("nan")}))
-    assert run_cli(["scene", "check", str(h)], capsys)[0] == 0  # NaN in a record's measurements is allowed
+    (h / "health.json").write_text(json.dumps({**HEALTH_OK, "energy_drift_rel": None}))
+    assert run_cli(["scene", "check", str(h)], capsys)[0] == 0  # a measurement not determined (null) is allowed
 
 
 def test_mesh_out_refusal_keeps_the_existing_files(files, capsys):

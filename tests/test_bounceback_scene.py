@@ -26,7 +26,7 @@ def packing():
 
 
 def _scene(packing, coupling, kind="morris", n_steps=200):
-    spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": kind, "coupling": coupling},
+    spec = SceneSpec.from_json(BASE).with_overrides({"fluid": {"kind": kind, "coupling": coupling},
                                                      "run": {"n_steps": n_steps}})
     return compose(spec, packing=packing)
 
@@ -39,8 +39,8 @@ def test_bounceback_scene_input_and_timestep(packing):
     assert text.index("pair_coeff      1 2 none") > text.index("rbc/morris 1.0205")
     assert "rbc_bounceback" not in skin.input_text() and "1 2 none" not in skin.input_text()
     # the default coupling is bounce-back (the skin stays selectable)
-    assert SceneSpec.from_dict(BASE).fluid.coupling == "bounceback"
-    assert text == compose(SceneSpec.from_dict(BASE).with_overrides({"run": {"n_steps": 200}}),
+    assert SceneSpec.from_json(BASE).fluid.coupling == "bounceback"
+    assert text == compose(SceneSpec.from_json(BASE).with_overrides({"run": {"n_steps": 200}}),
                            packing=packing).input_text()
     # the friction's stability limit is what limits both; the bounce-back coupling's is higher (measured 0.0288
     # vs 0.0247 us at the box's lattice constant 0.992 um): the step is no smaller than the skin's
@@ -48,7 +48,7 @@ def test_bounceback_scene_input_and_timestep(packing):
     # the fluid fills the space up to 0.35 dx from the triangles, not 1.05 sigma = 0.87 um from the vertices
     assert bb.derived["n_fluid_atoms"] > 1.2 * skin.derived["n_fluid_atoms"]  # measured 2258 vs 1665
     with pytest.raises(Exception, match="fluid.coupling"):
-        SceneSpec.from_dict(BASE).with_overrides({"fluid": {"kind": "morris", "coupling": "glue"}}).validate()
+        SceneSpec.from_json(BASE).with_overrides({"fluid": {"kind": "morris", "coupling": "glue"}}).validate()
 
 
 @pytest.mark.parametrize("kind, np_ranks", [("morris", 1), pytest.param("morris", 2, marks=pytest.mark.slow),
@@ -57,8 +57,8 @@ def test_bounceback_scene_runs_healthy_without_leakage(packing, tmp_path, kind, 
     scene = _scene(packing, "bounceback", kind=kind)
     scene.write(tmp_path / "scene")
     h = run_scene(tmp_path / "scene", np=np_ranks)
-    assert h["status"] == "ok", {k: h.get(k) for k in ("cause", "message")}
-    leak = h["leakage"]
+    assert h.status == "ok", (h.cause, h.message)
+    leak = h.leakage
     assert leak["outside_to_inside"] == 0 and leak["inside_to_outside"] == 0, leak
 
 
@@ -76,7 +76,7 @@ def test_scene_leakage_check_catches_broken_reflection(packing):
     collisions, 0 crossed."""
     from rbcsed.validation.bounceback_systems import scene_leakage
 
-    spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"coupling": "bounceback"}})
+    spec = SceneSpec.from_json(BASE).with_overrides({"fluid": {"coupling": "bounceback"}})
     broken = scene_leakage(spec, packing=packing, correct_position=False, **KICK)
     assert broken.collisions >= 1000, broken
     assert broken.crossings >= 10, broken

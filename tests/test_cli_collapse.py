@@ -15,7 +15,7 @@ from rbcsed.models import collapse, esr_fit
 from rbcsed.cli import main
 
 CURVE = ["collapse", "curve", "--phi0", "0.45", "--phim", "0.86", "--gamma", "0.42", "--t0", "600"]
-FIT_KEYS = {"gamma", "gamma_err", "phim", "phim_err", "t0", "t0_err", "rms_residual_m"}
+FIT_KEYS = {"schema_version", "gamma", "gamma_err", "phim", "phim_err", "t0_s", "t0_err_s", "rms_residual_m"}
 
 
 def rbcsed(*args, cwd=None):
@@ -96,16 +96,16 @@ def recording_csv(tmp_path_factory):
     return path
 
 
-def test_fit_json_prints_exactly_the_issue_keys(recording_csv, tmp_path):
+def test_fit_json_prints_exactly_the_collapse_fit_record(recording_csv, tmp_path):
     out = rbcsed("collapse", "fit", str(recording_csv), "--phi0", "0.45", "--h0", "0.04", "--json", "--no-plot",
                  "--out-dir", str(tmp_path))
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
-    assert set(doc) == FIT_KEYS
+    assert set(doc) == FIT_KEYS and esr_fit.CollapseFitRecord.from_json(doc).t0_s == doc["t0_s"]
     # the file was made with gamma 0.42, phim 0.86, t0 1200 s: within 3 standard errors
     assert abs(doc["gamma"] - 0.42) < 3 * doc["gamma_err"]
     assert abs(doc["phim"] - 0.86) < 3 * doc["phim_err"]
-    assert abs(doc["t0"] - 1200.0) < 3 * doc["t0_err"]
+    assert abs(doc["t0_s"] - 1200.0) < 3 * doc["t0_err_s"]
     assert 1.5e-4 < doc["rms_residual_m"] < 2.5e-4
     # the same numbers as the library call
     (rec,) = esr_fit.read_recordings(recording_csv, phi0=0.45)
@@ -144,7 +144,7 @@ def test_fit_undetermined_parameters_are_null_and_said(inprocess, tmp_path):
                                str(tmp_path))
     assert code == 0, err
     doc = json.loads(out)
-    assert doc["gamma"] is None and doc["phim"] is None and doc["t0"] is not None
+    assert doc["gamma"] is None and doc["phim"] is None and doc["t0_s"] is not None
     assert "not determined" in err
 
 

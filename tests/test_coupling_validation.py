@@ -98,7 +98,7 @@ sigma = edge) to +340 % (the old rule), so 6 % can fail."""
 def test_default_coupling_gives_no_slip_and_no_leak():
     arr = shell_array(0.125, 12, 1.1)
     r = measure_shell(arr, relax_times=10.0, sample_times=1.0)
-    assert abs(r.rel_err) <= DEFAULT_REL_ERR_TOL, r.as_dict()
+    assert abs(r.rel_err) <= DEFAULT_REL_ERR_TOL, r.to_json()
     assert abs(r.drift_rel) < 0.01
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
     assert r.reynolds < 0.2
@@ -113,7 +113,7 @@ def test_pre_validation_friction_slips():
     check must see it (k/a^2 several times Zick & Homsy's)."""
     arr = shell_array(0.125, 12, 1.1)
     r = measure_shell(arr, gamma_rule="pair_at_dx", relax_times=20.0, sample_times=1.0)
-    assert r.rel_err > 1.0, r.as_dict()
+    assert r.rel_err > 1.0, r.to_json()
 
 
 # --- bounce-back coupling (plugin fix rbc/bounceback + thin WCA core + short friction) ------------------------------
@@ -137,8 +137,8 @@ def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
 
     arr = bounceback_shell_array(0.125, 12, 1.1)
     r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
-    assert abs(r.rel_err) <= ZH_TOL, r.as_dict()
-    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.as_dict()
+    assert abs(r.rel_err) <= ZH_TOL, r.to_json()
+    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
     assert abs(r.drift_rel) < 0.01
 
@@ -150,8 +150,8 @@ def test_bounceback_shell_arrays_slow(phi, resolution):
 
     arr = bounceback_shell_array(phi, resolution, 1.1)
     r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
-    assert abs(r.rel_err) <= ZH_TOL, r.as_dict()
-    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.as_dict()
+    assert abs(r.rel_err) <= ZH_TOL, r.to_json()
+    assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
 
 
@@ -163,7 +163,7 @@ def test_bounceback_without_friction_slips():
 
     arr = bounceback_shell_array(0.125, 12, 1.1)
     r = measure_bounceback_shell(arr, relax_times=4.0, sample_times=0.5)
-    assert r.rel_err > 0.5, r.as_dict()
+    assert r.rel_err > 0.5, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
 
 

@@ -69,11 +69,13 @@ def test_amplified_forcing_is_said_and_bad_phim_reported():
 
 
 def test_cli_fit_esr(tmp_path, capsys):
+    from artifact_docs import carman_kozeny_doc
+
     from rbcsed.cli import main
 
     fit = tmp_path / "fit.json"
-    fit.write_text(json.dumps({"a2_over_kappa0_um2": A_PAPER_UM2, "a2_over_kappa0_err_um2": 3.0, "phim": 0.86,
-                               "phim_err": 0.02, "correlation": -0.5, "gravity_amplification": 1e4}))
+    fit.write_text(json.dumps(carman_kozeny_doc(a2_over_kappa0_um2=A_PAPER_UM2, a2_over_kappa0_err_um2=3.0, phim=0.86,
+                                                phim_err=0.02, correlation=-0.5, gravity_amplification=1e4)))
     out = tmp_path / "esr.csv"
     assert main(["fit", "esr", str(fit), "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -98,7 +98,7 @@ def test_too_short_recording_says_gamma_and_phim_are_not_determined(seed):
     fit = esr_fit.fit_recording(t, h, phi0=0.45)
     assert not fit.identifiable["gamma"] and not fit.identifiable["phim"]
     assert math.isnan(fit.gamma) and math.isnan(fit.phim)
-    doc = fit.to_json_dict()
+    doc = fit.to_json()
     assert doc["gamma"] is None and doc["phim"] is None and doc["phim_err"] is None
     assert any("not determined" in m for m in fit.messages)
     assert fit.identifiable["t0"] and abs(fit.t0_s - 1200.0) < 4 * fit.t0_err_s

@@ -199,7 +199,7 @@ def test_scene_timestep_respects_the_coupling_limit():
     from rbcsed.components.cellshape import cell_template
     from rbcsed.pipeline.scene.compose import CELL_DENSITY_PG_PER_UM3, membrane_moduli, plasma_parameters
 
-    spec = SceneSpec.from_dict({"kind": "sedimentation", "box": {"L_um": 20.0, "phi": 0.3},
+    spec = SceneSpec.from_json({"kind": "sedimentation", "box": {"L_um": 20.0, "phi": 0.3},
                                 "cells": {"vertices_per_cell": 162}, "fluid": {"kind": "morris"},
                                 "gravity": {"enabled": True, "amplification": 500.0}})
     mesh = cell_template(162)

@@ -24,7 +24,7 @@ def test_profile_shape_and_acceleration():
 
 def test_morris_viscosity_coarse():
     r = poiseuille.run("morris", nz=24, nxy=6, relax_times=6, sample_times=2)
-    assert abs(r.rel_err) < 0.03, r.as_dict()
+    assert abs(r.rel_err) < 0.03, r.to_json()
     assert r.eta_measured_err < 0.01 * r.eta_input
 
 

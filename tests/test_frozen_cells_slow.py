@@ -39,7 +39,7 @@ def k_lbm(cells, spacings):
 
 def check(cells, spacings=(0.32, 0.25)):
     sph = fc.measure(cells, axis="z")
-    assert sph.stationary and sph.leak_plasma_in == 0 and sph.leak_cytoplasm_out == 0, sph.as_dict()
+    assert sph.stationary and sph.leak_plasma_in == 0 and sph.leak_cytoplasm_out == 0, sph.to_json()
     ref = k_lbm(cells, spacings)
     assert abs(sph.k_um2 / ref - 1.0) <= BAR_REL, (sph.k_um2, ref)
 

@@ -3,10 +3,12 @@ tables whose answer is known, including the ones that must come out "does not ag
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pandas as pd
 import pytest
+from artifact_docs import carman_kozeny, percolation_doc, scene_doc
 
 from rbcsed.pipeline import paper_comparison as pc
 from rbcsed.pipeline.config import sweep_points
@@ -33,8 +35,8 @@ def perm_table(pairs):
     return pd.DataFrame(rows)
 
 
-FIT_CLOSE = {"a2_over_kappa0_um2": 0.1, "a2_over_kappa0_err_um2": 0.01, "phim": 0.84, "phim_err": 0.03,
-             "chi2_red": 1.2, "n_points": 6, "phim_at_bound": False}
+FIT_CLOSE = carman_kozeny(a2_over_kappa0_um2=0.1, a2_over_kappa0_err_um2=0.01, phim=0.84, phim_err=0.03, chi2_red=1.2,
+                          n_points=6, dof=4, phim_at_bound=False)
 PHI = [0.15, 0.20, 0.25, 0.30, 0.35, 0.40]
 
 
@@ -62,7 +64,7 @@ def test_a_study_like_the_paper_agrees_everywhere():
 
 def test_finite_size_percolation_everywhere_and_a_bounded_fit_do_not_agree():
     every = dict(zip(PHI, [1.0] * 6))
-    at_bound = dict(FIT_CLOSE, phim=1.0, phim_err=0.2, chi2_red=35.0, phim_at_bound=True)
+    at_bound = dataclasses.replace(FIT_CLOSE, phim=1.0, phim_err=0.2, chi2_red=35.0, phim_at_bound=True)
     perm = perm_table({(0.25, 1): ((0.80, 0.05), (0.60, 0.05))})  # higher, but by 2.8 sigma only
     df = pc.compare(table(every, every, {("equilibrium", 0.25): (0.29, 0.02)}), {2.5: at_bound}, 20.0, perm=perm)
     v = list(df["verdict"])
@@ -95,14 +97,14 @@ def test_report_table_reads_runs_and_box(tmp_path):
         for phi, p in zip(PHI, [0.0, 0.0, 0.2, 1.0, 1.0, 1.0]):
             d = tmp_path / "runs" / f"kind~{kind}" / f"phi~{phi}" / "epsilon_kBT~2.5" / "seed~1"
             (d / "scene").mkdir(parents=True)
-            (d / "scene" / "scene.json").write_text(json.dumps({"derived": {"box_edge_um": 30.0}}))
-            (d / "percolation.json").write_text(json.dumps({"frames": 20, "p_percolating": p, "ci_low": 0,
-                                                            "ci_high": 1, "face_to_face_fraction": 0.3,
-                                                            "face_to_face_fraction_err": 0.01}))
+            (d / "scene" / "scene.json").write_text(json.dumps(scene_doc(box_edge_um=30.0)))
+            (d / "percolation.json").write_text(json.dumps(percolation_doc(
+                frames=20, p_percolating=p, ci_low=0.0, ci_high=1.0, face_to_face_fraction=0.3,
+                face_to_face_fraction_err=0.01)))
             files.append(d / "percolation.json")
     fit = tmp_path / "fits" / "carman_kozeny" / "epsilon_kBT~2.5.json"
     fit.parent.mkdir(parents=True)
-    fit.write_text(json.dumps(FIT_CLOSE))
+    fit.write_text(json.dumps(FIT_CLOSE.to_json()))
     df = paper_comparison_table(files, [fit])
     assert df.iloc[0]["this_study"].startswith("L = 30 um")
     assert df.iloc[1]["verdict"] == "agrees"  # sedimentation onset at 0.30

@@ -76,12 +76,14 @@ def test_terminal_bar_is_redrawn_in_place(tmp_path):
     assert text.count("\n") == 1
 
 
-@pytest.mark.parametrize("resolved, unit", [
-    ({"derived": {"dt_us": 0.04, "time_scales": {"dt_physical_us": 0.2, "run_time_unit_us": 2312.0,
-                                                  "run_time_unit": "tau_membrane"}}}, "tau_membrane"),
-    ({"derived": {"dt_us": 0.04, "time_scales": {"dt_physical_us": 0.04, "run_time_unit_us": 50.0,
-                                                  "run_time_unit": "tau_cell_motion"}}}, "tau_cell_motion"),
+@pytest.mark.parametrize("over, unit", [
+    ({"dt_physical_us": 0.2, "run_time_unit_us": 2312.0, "run_time_unit": "tau_membrane"}, "tau_membrane"),
+    ({"dt_physical_us": 0.04, "run_time_unit_us": 50.0, "run_time_unit": "tau_cell_motion"}, "tau_cell_motion"),
 ])
-def test_reporter_reads_the_scene_time_scales(tmp_path, resolved, unit):
-    prog = Progress.for_scene(resolved, tmp_path / "d.dat", 0, 100, stream=io.StringIO(), tty=False)
-    assert prog.unit_name == unit and prog.dt_physical_us == resolved["derived"]["time_scales"]["dt_physical_us"]
+def test_reporter_reads_the_scene_time_scales(tmp_path, over, unit):
+    from artifact_docs import time_scales
+
+    scales = time_scales(**over)
+    prog = Progress.for_scene(scales, tmp_path / "d.dat", 0, 100, stream=io.StringIO(), tty=False)
+    assert prog.unit_name == unit and prog.dt_physical_us == over["dt_physical_us"]
+    assert prog.unit_us == over["run_time_unit_us"]

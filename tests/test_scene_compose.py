@@ -26,7 +26,7 @@ def packing():
 
 
 def _scene(packing, **over):
-    return compose(SceneSpec.from_dict(BASE).with_overrides(over), packing=packing)
+    return compose(SceneSpec.from_json(BASE).with_overrides(over), packing=packing)
 
 
 def _header_components(text):
@@ -76,7 +76,7 @@ def test_topology_opens_in_mdanalysis_with_cells_as_residues(packing, tmp_path):
 
     scene = _scene(packing)
     resolved = scene.write(tmp_path)
-    assert resolved["topology_atom_style"] == TOPOLOGY_ATOM_STYLE
+    assert resolved.topology_atom_style == TOPOLOGY_ATOM_STYLE
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         u = mda.Universe(str(tmp_path / "topology.data"), format="DATA", atom_style=TOPOLOGY_ATOM_STYLE)

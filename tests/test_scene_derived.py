@@ -47,7 +47,7 @@ def _read_data(path):
 
 @pytest.mark.parametrize("coupling", ["bounceback", "skin"])
 def test_scene_derived_is_the_one_source_of_template_scene_json_and_analysis(packing, tmp_path, coupling):
-    spec = SceneSpec.from_dict(BASE).with_overrides({"fluid": {"coupling": coupling}})
+    spec = SceneSpec.from_json(BASE).with_overrides({"fluid": {"coupling": coupling}})
     scene = compose(spec, packing=packing)
     q = scene.quantities
     assert isinstance(q, SceneDerived)
@@ -55,9 +55,9 @@ def test_scene_derived_is_the_one_source_of_template_scene_json_and_analysis(pac
         q.dt_us = 1.0
     scene.write(tmp_path)
     resolved = load_resolved(tmp_path)
-    derived = resolved["derived"]
+    derived = resolved.derived
     # scene.json holds exactly the dataclass's numbers
-    for key, value in q.to_dict().items():
+    for key, value in q.to_json().items():
         assert derived[key] == value, key
 
     # ... and they are right: independent evaluation from the spec and the written data file
@@ -109,7 +109,7 @@ def test_k_of_a_known_plasma_flux(packing, tmp_path):
     from rbcsed.pipeline.analysis.permeability import permeability_from_series, read_ave_time
     from rbcsed.lammps.run import run_lammps
 
-    scene = compose(SceneSpec.from_dict(BASE), packing=packing)
+    scene = compose(SceneSpec.from_json(BASE), packing=packing)
     q = scene.quantities
     d = tmp_path / "scene"
     scene.write(d)

@@ -35,7 +35,7 @@ KNOWN_CAUSES = {c for _, c, _ in _CAUSES} | {c for c, _ in HALT_CAUSES.values()}
 
 @pytest.mark.parametrize("name", list(EXTREMES))
 def test_extreme_scene_is_stable_at_the_guard_or_fails_fast_with_a_cause(name, tmp_path):
-    spec = SceneSpec.from_dict(BASE).with_overrides(EXTREMES[name])
+    spec = SceneSpec.from_json(BASE).with_overrides(EXTREMES[name])
     scene = compose(spec)
     if name == "phi_0.55":
         r = scene.packing.record
@@ -43,26 +43,26 @@ def test_extreme_scene_is_stable_at_the_guard_or_fails_fast_with_a_cause(name, t
         assert r["phi_achieved"] == pytest.approx(0.55, abs=0.005)
     scene.write(tmp_path)
     rec = run_scene(tmp_path)
-    print(name, rec["status"], rec.get("cause"), rec["dt_us"], rec["dt_limited_by"], rec.get("area_drift_max"),
-          rec.get("volume_drift_max"), rec.get("max_bond_over_lmax"))
-    if rec["healthy"]:
-        assert rec["status"] == "ok" and rec["n_steps"] == 200
-        assert rec["area_drift_max"] < 0.05 and rec["volume_drift_max"] < 0.05
+    print(name, rec.status, rec.cause, rec.dt_us, rec.dt_limited_by, rec.area_drift_max,
+          rec.volume_drift_max, rec.max_bond_over_lmax)
+    if rec.healthy:
+        assert rec.status == "ok" and rec.n_steps == 200
+        assert rec.area_drift_max < 0.05 and rec.volume_drift_max < 0.05
         assert (tmp_path / "traj.dcd").exists()
     else:
-        assert rec["status"] == "failed" and rec["cause"] in KNOWN_CAUSES, rec
-        assert rec["message"] and not (tmp_path / "traj.dcd").exists()
+        assert rec.status == "failed" and rec.cause in KNOWN_CAUSES, rec
+        assert rec.message and not (tmp_path / "traj.dcd").exists()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(EXTREMES))
 def test_extreme_scene_long_run(name, tmp_path):
     """The same scenes over 5000 steps (slow: `make test-slow`)."""
-    spec = SceneSpec.from_dict(BASE).with_overrides(EXTREMES[name]).with_overrides(
+    spec = SceneSpec.from_json(BASE).with_overrides(EXTREMES[name]).with_overrides(
         {"run": {"n_steps": 5000}, "output": {"trajectory_every": 500, "restart_every": 1000}})
     compose(spec).write(tmp_path)
     rec = run_scene(tmp_path)
-    print(name, rec["status"], rec.get("cause"), rec.get("message"), rec["dt_us"], rec.get("area_drift_max"),
-          rec.get("volume_drift_max"), rec.get("max_bond_over_lmax"), rec.get("wall_s"))
-    if not rec["healthy"]:
-        assert rec["status"] == "failed" and rec["cause"] in KNOWN_CAUSES, rec
+    print(name, rec.status, rec.cause, rec.message, rec.dt_us, rec.area_drift_max,
+          rec.volume_drift_max, rec.max_bond_over_lmax, rec.wall_s)
+    if not rec.healthy:
+        assert rec.status == "failed" and rec.cause in KNOWN_CAUSES, rec

@@ -33,7 +33,7 @@ def _cli(*args, **kw):
 def rendered(tmp_path_factory):
     root = tmp_path_factory.mktemp("scene")
     spec_path = root / "spec.yaml"
-    dump_spec(SceneSpec.from_dict(TINY), spec_path)
+    dump_spec(SceneSpec.from_json(TINY), spec_path)
     res = _cli("render", spec_path, "--out", root / "tiny")
     assert res.returncode == 0, res.stderr
     return root / "tiny"
@@ -72,12 +72,12 @@ def test_tiny_scene_runs_healthy_and_check_passes(rendered):
 
 def test_stopped_run_resumes_without_losing_or_repeating_steps(rendered):
     first = run_scene(rendered, stop_after_step=250)
-    assert first["status"] == "incomplete" and not (rendered / "traj.dcd").exists()
+    assert first.status == "incomplete" and not (rendered / "traj.dcd").exists()
     assert _cli("check", rendered).returncode != 0  # an incomplete run is never passed on
     second = run_scene(rendered, resume=True, np=2)  # resumed on 2 MPI ranks: restart files are rank-independent
-    assert second["healthy"], second
-    assert second["timing"]["procs"] == 2
-    assert [s["start_step"] for s in second["segments"]] == [0, 200]  # restarts every 100: the last one at 200
+    assert second.healthy, second
+    assert second.timing["procs"] == 2
+    assert [s["start_step"] for s in second.segments] == [0, 200]  # restarts every 100: the last one at 200
     _assert_complete(rendered)
 
 
@@ -87,7 +87,7 @@ def test_killed_run_resumes_from_its_last_restart(rendered, tmp_path):
     # (1500 steps were once enough; the tiny implicit-solvent scene now runs ~4000 steps/s, so 1500 could end within
     # the 0.3 s below)
     n_steps = 6000
-    spec = SceneSpec.from_dict(TINY).with_overrides({"run": {"n_steps": n_steps}})
+    spec = SceneSpec.from_json(TINY).with_overrides({"run": {"n_steps": n_steps}})
     compose(spec).write(scene)
     proc = subprocess.Popen([sys.executable, "-m", "rbcsed.cli", "scene", "run", str(scene)],
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -107,7 +107,7 @@ def test_killed_run_resumes_from_its_last_restart(rendered, tmp_path):
 
 def test_unstable_run_fails_fast_and_leaves_no_results(rendered, tmp_path):
     bad = tmp_path / "bad"
-    spec = SceneSpec.from_dict(TINY).with_overrides({"run": {"n_steps": 2000}})
+    spec = SceneSpec.from_json(TINY).with_overrides({"run": {"n_steps": 2000}})
     compose(spec).write(bad)
     inp = bad / "in.scene"
     text = inp.read_text()

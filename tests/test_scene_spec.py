@@ -15,7 +15,7 @@ def test_defaults_validate_and_round_trip(tmp_path):
     dump_spec(spec, path)
     again = load_spec(path)
     assert again == spec
-    assert again.to_dict()["attraction"]["epsilon_kBT"] == 2.5  # paper default (Darras et al. 2022, Fig. 3b)
+    assert again.to_json()["attraction"]["epsilon_kBT"] == 2.5  # paper default (Darras et al. 2022, Fig. 3b)
 
 
 @pytest.mark.parametrize("section,key,value,allowed", [
@@ -30,19 +30,19 @@ def test_defaults_validate_and_round_trip(tmp_path):
 ])
 def test_out_of_range_values_name_the_allowed_range(section, key, value, allowed):
     with pytest.raises(ParameterError) as exc:
-        SceneSpec.from_dict({section: {key: value}})
+        SceneSpec.from_json({section: {key: value}})
     assert f"{section}.{key}" in str(exc.value) and allowed in str(exc.value)
 
 
 def test_inconsistent_sections_are_refused():
     with pytest.raises(ParameterError, match="must be false for kind equilibrium"):
-        SceneSpec.from_dict({"kind": "equilibrium", "gravity": {"enabled": True}})
+        SceneSpec.from_json({"kind": "equilibrium", "gravity": {"enabled": True}})
     with pytest.raises(ParameterError, match="must be sdpd or morris"):
-        SceneSpec.from_dict({"kind": "sedimentation", "gravity": {"enabled": True}, "fluid": {"kind": "none"}})
+        SceneSpec.from_json({"kind": "sedimentation", "gravity": {"enabled": True}, "fluid": {"kind": "none"}})
     with pytest.raises(ParameterError, match="multiple of output.trajectory_every"):
-        SceneSpec.from_dict({"output": {"trajectory_every": 300, "restart_every": 1000}})
+        SceneSpec.from_json({"output": {"trajectory_every": 300, "restart_every": 1000}})
     with pytest.raises(ParameterError, match="must be one of"):
-        SceneSpec.from_dict({"box": {"phii": 0.3}})  # a typo never passes silently
+        SceneSpec.from_json({"box": {"phii": 0.3}})  # a typo never passes silently
 
 
 def test_from_workflow_config_applies_sweep_point_and_kind_overrides():

@@ -24,7 +24,7 @@ N_STEPS = 6000  # long enough not to end before the signal (the tiny scene runs 
 @pytest.fixture
 def long_scene(tmp_path):
     scene = tmp_path / "long"
-    compose(SceneSpec.from_dict(TINY).with_overrides({"run": {"n_steps": N_STEPS}})).write(scene)
+    compose(SceneSpec.from_json(TINY).with_overrides({"run": {"n_steps": N_STEPS}})).write(scene)
     return scene
 
 

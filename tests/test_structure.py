@@ -121,17 +121,20 @@ def test_percolation_class_reports_structure_and_displacement(tmp_path):
 
 
 def test_structure_difference_in_standard_errors():
+    from artifact_docs import percolation
+
     from rbcsed.pipeline.analysis.structure import structure_difference
 
-    a = {"mean_contacts": 1.0, "mean_contacts_err": 0.03, "face_to_face_fraction": 0.1,
-         "face_to_face_fraction_err": 0.02}
-    b = {"mean_contacts": 1.5, "mean_contacts_err": 0.04, "face_to_face_fraction": 0.1,
-         "face_to_face_fraction_err": 0.02}
+    nan = float("nan")
+    a = percolation(mean_contacts=1.0, mean_contacts_err=0.03, face_to_face_fraction=0.1,
+                    face_to_face_fraction_err=0.02, weight_average_cluster_size=nan)
+    b = percolation(mean_contacts=1.5, mean_contacts_err=0.04, face_to_face_fraction=0.1,
+                    face_to_face_fraction_err=0.02, weight_average_cluster_size=nan)
     d = structure_difference(a, b)
     assert d["mean_contacts"]["difference"] == pytest.approx(0.5)
     assert d["mean_contacts"]["sigma"] == pytest.approx(0.5 / 0.05)  # errors 0.03 and 0.04 add to 0.05
     assert d["face_to_face_fraction"]["sigma"] == 0.0
-    assert "weight_average_cluster_size" not in d  # absent from both: not compared
+    assert "weight_average_cluster_size" not in d  # not determined in either: not compared
 
 
 def test_percolation_command_writes_structure_columns(tmp_path):

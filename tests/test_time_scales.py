@@ -75,7 +75,7 @@ def _spec(**over) -> SceneSpec:
     base = {"kind": "sedimentation", "box": {"L_um": 12.0, "phi": 0.15}, "cells": {"vertices_per_cell": 100},
             "fluid": {"kind": "morris"}, "gravity": {"enabled": True, "amplification": 500.0},
             "run": {"pack_steps": 200}, "output": {"series_every": 10, "trajectory_every": 50, "restart_every": 100}}
-    return SceneSpec.from_dict(base).with_overrides(over)
+    return SceneSpec.from_json(base).with_overrides(over)
 
 
 def test_run_spec_takes_a_duration_or_a_step_count_not_both():
@@ -83,7 +83,7 @@ def test_run_spec_takes_a_duration_or_a_step_count_not_both():
         _spec(run={"n_steps": 100, "duration_tau": 1.0})
     assert _spec().run.fixed_steps == 1000
     with pytest.raises(ParameterError, match="fluid.time_mapping_S"):
-        SceneSpec.from_dict({"fluid": {"kind": "none", "time_mapping_S": 2.0}})
+        SceneSpec.from_json({"fluid": {"kind": "none", "time_mapping_S": 2.0}})
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +119,7 @@ def test_time_scales_in_the_scene_and_the_step_count_from_the_duration(tiny_scen
 def test_equilibrium_time_scales_count_in_cell_motion_times():
     from rbcsed.pipeline.scene.compose import compose
 
-    spec = SceneSpec.from_dict({"kind": "equilibrium", "box": {"L_um": 12.0, "phi": 0.15},
+    spec = SceneSpec.from_json({"kind": "equilibrium", "box": {"L_um": 12.0, "phi": 0.15},
                                 "cells": {"vertices_per_cell": 100}, "run": {"pack_steps": 200, "duration_tau": 0.01},
                                 "output": {"series_every": 10, "trajectory_every": 50, "restart_every": 100}})
     scene = compose(spec)
@@ -155,7 +155,7 @@ def test_time_mapping_leaves_k_and_the_trajectory_unchanged(tmp_path):
         out = tmp_path / f"S{S:g}"
         compose(_spec(box={"phi": 0.25}, fluid={"time_mapping_S": S}, run={"duration_tau": 0.2})).write(out)
         record = run_scene(out, np=1)
-        assert record["healthy"], record
+        assert record.healthy, record
         meta = json.loads((out / "permeability_meta.json").read_text())
         meta["equilibration_us"] = 0.5 * json.loads((out / "scene.json").read_text())["derived"]["time_scales"][
             "simulated_time_us"]
@@ -201,7 +201,7 @@ def test_the_scene_volume_penalty_lengthens_the_step_and_leaves_k_and_the_trajec
                               run={"duration_tau": 0.6}), packing=packing)
         scene.write(out)
         record = run_scene(out, np=1)
-        assert record["healthy"], record
+        assert record.healthy, record
         derived = json.loads((out / "scene.json").read_text())["derived"]
         meta = json.loads((out / "permeability_meta.json").read_text())
         meta["equilibration_us"] = 0.5 * derived["time_scales"]["simulated_time_us"]
@@ -209,7 +209,7 @@ def test_the_scene_volume_penalty_lengthens_the_step_and_leaves_k_and_the_trajec
         k = permeability_from_run(out / "permeability.dat", out / "permeability_meta.json")
         ids, mol, x = _read_final_dump(sorted((out / "run").glob("final.*.dump"))[-1])
         x = x[np.argsort(ids)][mol[np.argsort(ids)] > 0]
-        results[kv] = (k, x.reshape(-1, 100, 3).mean(axis=1), derived["dt_us"], record["volume_drift_max"])
+        results[kv] = (k, x.reshape(-1, 100, 3).mean(axis=1), derived["dt_us"], record.volume_drift_max)
     (k_stiff, c_stiff, dt_stiff, dv_stiff), (k_soft, c_soft, dt_soft, dv_soft) = results[5.0e4], results[2.5e3]
     assert dt_soft >= 2.0 * dt_stiff, (dt_soft, dt_stiff)
     assert dv_stiff < 1e-3 and dv_soft < 1e-3, (dv_stiff, dv_soft)

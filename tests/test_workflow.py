@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from artifact_docs import carman_kozeny_doc, percolation_doc, permeability_doc
 
 from rbcsed.pipeline.config import load_config, load_yaml, resolve_config
 from rbcsed.core.errors import ParameterError
@@ -183,15 +184,14 @@ def test_percolation_table_pools_seeds_with_wilson_interval(tmp_path):
     from rbcsed.core.stats import binomial_interval
 
     base = tmp_path / "results" / "runs" / "kind~equilibrium" / "phi~0.35" / "epsilon_kBT~2.5"
-    a = _write(base / "seed~1" / "percolation.json", {"frames": 40, "n_independent": 10, "p_percolating": 0.5,
-                                                       "ci_low": 0.2, "ci_high": 0.8,
-                                                       "largest_cluster_fraction_mean": 0.9})
-    b = _write(base / "seed~2" / "percolation.json", {"frames": 60, "n_independent": 30, "p_percolating": 1.0,
-                                                       "ci_low": 0.9, "ci_high": 1.0,
-                                                       "largest_cluster_fraction_mean": 1.0})
+    a = _write(base / "seed~1" / "percolation.json", percolation_doc(
+        frames=40, n_independent=10.0, p_percolating=0.5, ci_low=0.2, ci_high=0.8, largest_cluster_fraction_mean=0.9))
+    b = _write(base / "seed~2" / "percolation.json", percolation_doc(
+        frames=60, n_independent=30.0, p_percolating=1.0, ci_low=0.9, ci_high=1.0, largest_cluster_fraction_mean=1.0))
     single = _write(tmp_path / "results" / "runs" / "kind~sedimentation" / "phi~0.15" / "epsilon_kBT~2.5"
-                    / "seed~1" / "percolation.json", {"frames": 20, "p_percolating": 0.1, "ci_low": 0.03,
-                                                      "ci_high": 0.3, "largest_cluster_fraction_mean": 0.4})
+                    / "seed~1" / "percolation.json", percolation_doc(
+                        frames=20, n_independent=10.0, p_percolating=0.1, ci_low=0.03, ci_high=0.3,
+                        largest_cluster_fraction_mean=0.4))
     df = percolation_table([a, b, single])
     eq = df[df.kind == "equilibrium"].iloc[0]
     p = (0.5 * 40 + 1.0 * 60) / 100  # frame-weighted
@@ -207,12 +207,12 @@ def test_error_vs_runtime_matches_benchmarks_to_observables(tmp_path):
 
     r = tmp_path / "results"
     key = "kind~sedimentation/phi~0.35/epsilon_kBT~2.5/seed~1"
-    perm = _write(r / "runs" / key / "permeability.json", {"k_um2": 0.02, "k_err_um2": 0.002, "wall_s": 90})
+    perm = _write(r / "runs" / key / "permeability.json", permeability_doc(k_um2=0.02, k_err_um2=0.002, wall_s=90.0))
     header = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
     _write(r / "benchmarks" / "scene_run" / f"{key}.tsv", header + "100.5\t0:01:40\t300\t1\t1\t1\t0\t0\t190\t190.0\n")
     _write(r / "benchmarks" / "analyze_permeability" / f"{key}.tsv", header + "2.5\t0:00:02\t100\t1\t1\t1\t0\t0\t90\t2.0\n")
     ck = _write(r / "fits" / "carman_kozeny" / "epsilon_kBT~2.5.json",
-                {"a2_over_kappa0_um2": 1.5, "a2_over_kappa0_err_um2": 0.3, "phim": 0.8, "phim_err": 0.04})
+                carman_kozeny_doc(a2_over_kappa0_um2=1.5, a2_over_kappa0_err_um2=0.3, phim=0.8, phim_err=0.04))
     _write(r / "benchmarks" / "fit_carman_kozeny" / "epsilon_kBT~2.5.tsv", header + "1.0\t0\t50\t1\t1\t1\t0\t0\t9\t0.5\n")
     benches = list((r / "benchmarks").rglob("*.tsv"))
     df = error_vs_runtime_table([perm, ck], benches).set_index("observable")
@@ -232,7 +232,7 @@ def test_esr_prediction_maps_carman_kozeny_onto_gamma(tmp_path):
 
     collapse = load_config(REPO / "config" / "config.yaml")["collapse"]
     ck = _write(tmp_path / "carman_kozeny" / "epsilon_kBT~2.5.json",
-                {"a2_over_kappa0_um2": 16.0 / 0.42, "phim": 0.86})
+                carman_kozeny_doc(a2_over_kappa0_um2=16.0 / 0.42, phim=0.86))
     df = esr_prediction_table([ck], [], {}, collapse, [0.45], 3600.0)
     assert len(df) == 2
     paper = plasma_layer_m(np.array([3600.0]), phi0=0.45, phim=0.86, gamma=0.42, t0_s=0.0)[0] * 1e3
@@ -266,8 +266,8 @@ def test_permeability_figure_and_carman_kozeny_table_from_a_fit(tmp_path):
     pd.DataFrame({"phi": phi, "epsilon_kBT": 2.5, "seed": 1, "k_um2": k, "k_err_um2": 0.05 * k,
                   "reynolds": np.nan, "wall_s": 60.0}).to_csv(table, index=False)
     fit = _write(tmp_path / "carman_kozeny" / "epsilon_kBT~2.5.json",
-                 {"a2_over_kappa0_um2": 2.0, "a2_over_kappa0_err_um2": 0.1, "phim": 0.8, "phim_err": 0.01,
-                  "chi2_red": 0.9})
+                 carman_kozeny_doc(a2_over_kappa0_um2=2.0, a2_over_kappa0_err_um2=0.1, phim=0.8, phim_err=0.01,
+                                   chi2_red=0.9))
     figure_permeability(table, [fit], tmp_path / "k.png")
     assert (tmp_path / "k.png").stat().st_size > 5000
     row = carman_kozeny_table([fit]).iloc[0]

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 from rbcsed.core.errors import ParameterError, check_range
 
@@ -40,17 +39,38 @@ def dump_json(doc) -> str:
 
 
 def contact_cutoff_from_spec(path) -> float:
-    """The contact distance of a scene spec (YAML, or the ``scene.json`` of ``rbcsed scene render``): the range of its
-    attraction (:func:`rbcsed.components.adhesion.contact_distance_um`: ``attraction.cutoff_um`` for the Morse
-    potential, the half-depth gap for ``gauss``)."""
+    """The contact distance of a scene: the range of its attraction
+    (:func:`rbcsed.components.adhesion.contact_distance_um`: ``attraction.cutoff_um`` for the Morse potential, the
+    half-depth gap for ``gauss``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A scene spec YAML (only its ``attraction`` section is read) or, for a ``.json`` file, the scene record
+        ``scene.json`` of ``rbcsed scene render`` (:class:`rbcsed.pipeline.scene.compose.SceneRecord`).
+
+    Returns
+    -------
+    float
+        The contact distance in um.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is unusable or lacks ``attraction.cutoff_um``.
+    """
+    from pathlib import Path
+
     from rbcsed.core.errors import as_float
     from rbcsed.core.inputs import InputError, read_yaml
     from rbcsed.components.adhesion import contact_distance_um
     from rbcsed.pipeline.scene.spec import AttractionSpec
 
-    spec = read_yaml(path, "--spec")  # JSON is YAML
-    if "spec" in spec:  # scene.json of 'rbcsed scene render' nests the spec
-        spec = spec["spec"]
+    if Path(path).suffix == ".json":
+        from rbcsed.pipeline.scene.compose import SceneRecord
+
+        return contact_distance_um(SceneRecord.read(path).spec.attraction)
+    spec = read_yaml(path, "--spec")
     try:
         section = dict(spec["attraction"])
         value = section["cutoff_um"]
@@ -84,17 +104,6 @@ def check_frames(start, stop, step) -> None:
         raise ParameterError("--step", step, "must be >= 1")
     if start is not None and stop is not None and stop <= start:
         raise ParameterError("--stop", stop, f"must be > --start = {start}")
-
-
-_NUMBER = {"type": "number"}
-PERMEABILITY_RESULT_SCHEMA = {
-    "type": "object",
-    "required": ["phi", "k_um2", "k_err_um2"],
-    "properties": {"phi": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
-                   "k_um2": {"type": ["number", "null"]}, "k_err_um2": {"type": ["number", "null"]},
-                   "wall_s": _NUMBER, "gravity_amplification": _NUMBER},
-}
-"""What 'rbcsed analyze permeability --out' writes and 'permeability-table' needs (null: not determined)."""
 
 
 def register(subparsers) -> None:
@@ -188,15 +197,28 @@ def run_snapshot(args) -> int:
 
 
 def run_compare_structure(args) -> int:
+    """``rbcsed analyze compare-structure``: the structure of two runs' percolation records compared, in
+    standard errors (:func:`rbcsed.pipeline.analysis.structure.structure_difference`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
+    from rbcsed.pipeline.analysis.percolation import PercolationRecord
     from rbcsed.pipeline.analysis.structure import structure_difference
 
-    docs = []
-    for path in (args.a, args.b):
-        p = Path(path)
-        if not p.is_file():
-            raise ParameterError("percolation JSON", str(p), "must be an existing file of 'analyze percolation'")
-        docs.append(json.loads(p.read_text()))
-    diff = structure_difference(*docs)
+    diff = structure_difference(PercolationRecord.read(args.a), PercolationRecord.read(args.b))
     if args.json:
         print(dump_json(diff))
     else:
@@ -207,7 +229,25 @@ def run_compare_structure(args) -> int:
 
 
 def run_percolation(args) -> int:
-    from rbcsed.pipeline.analysis.percolation import Percolation
+    """``rbcsed analyze percolation``: the percolation record of a trajectory
+    (:class:`rbcsed.pipeline.analysis.percolation.PercolationRecord`), printed with ``--json``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
+    from rbcsed.pipeline.analysis.percolation import Percolation, PercolationRecord
     from rbcsed.core.inputs import open_trajectory
 
     cutoff = _cutoff(args)
@@ -218,33 +258,7 @@ def run_percolation(args) -> int:
         raise ParameterError("--start", args.start, f"must be < the {len(u.trajectory)} frames of {args.trajectory}")
     perc = Percolation(u, cutoff_um=cutoff, percolation_axes=axes).run(args.start, args.stop, args.step)
     res = perc.results
-    doc = {
-        "frames": res.frames,
-        "p_percolating": res.p_percolating,
-        "ci_low": res.ci_low,
-        "ci_high": res.ci_high,
-        "largest_cluster_fraction_mean": res.get("largest_cluster_fraction_mean", float("nan")),
-        "largest_cluster_fraction_err": res.get("largest_cluster_fraction_err", float("nan")),
-        "n_independent": res.n_independent,
-        "tau_int_frames": res.tau_int_frames,
-        "p_percolating_extent": res.get("p_percolating_extent", float("nan")),
-        "n_disagree": res.get("n_disagree", 0),
-        "cutoff_um": cutoff,
-        "axes": "".join(axes),
-        "mean_contacts": res.mean_contacts_mean,
-        "mean_contacts_err": res.mean_contacts_err,
-        "face_to_face_fraction": res.face_to_face_fraction_mean,
-        "face_to_face_fraction_err": res.face_to_face_fraction_err,
-        "aligned_fraction": res.aligned_fraction_mean,
-        "aligned_fraction_err": res.aligned_fraction_err,
-        "weight_average_cluster_size": res.weight_average_cluster_size,
-        "weight_average_cluster_size_err": res.weight_average_cluster_size_err,
-        "cluster_size_distribution": {str(s + 1): float(v) for s, v in enumerate(res.cluster_size_distribution)
-                                      if v > 0},
-        "rms_displacement_um": res.rms_displacement_um,
-        "n_cells": int(res.centres.shape[1]),
-        "stationarity": res.stationarity,
-    }
+    record = PercolationRecord.from_analysis(perc)
     if args.per_frame:
         import pandas as pd
 
@@ -261,10 +275,10 @@ def run_percolation(args) -> int:
             "cluster_sizes": [_sizes_text(f) for f in res.cluster_size_fractions]})
         df.to_csv(args.per_frame, index=False)
     if args.json:
-        print(dump_json(doc))
+        print(record.dumps())
     else:
-        print(f"p_percolating = {doc['p_percolating']:.3f} [{doc['ci_low']:.3f}, {doc['ci_high']:.3f}] over "
-              f"{doc['frames']} frames ({doc['n_independent']:.1f} independent), cutoff {cutoff:g} um")
+        print(f"p_percolating = {record.p_percolating:.3f} [{record.ci_low:.3f}, {record.ci_high:.3f}] over "
+              f"{record.frames} frames ({record.n_independent:.1f} independent), cutoff {cutoff:g} um")
     return 0
 
 
@@ -280,29 +294,61 @@ def _sizes_text(fractions) -> str:
 
 
 def run_permeability(args) -> int:
+    """``rbcsed analyze permeability``: the permeability record of one run
+    (:class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`), written with ``--out``, printed with
+    ``--json``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.pipeline.analysis.permeability import permeability_from_run
 
     if args.n_blocks is not None and args.n_blocks < 2:
         raise ParameterError("--n-blocks", args.n_blocks, "must be >= 2 (an error needs two blocks)")
-    r = permeability_from_run(args.series, args.metadata, n_blocks=args.n_blocks).as_dict()
+    r = permeability_from_run(args.series, args.metadata, n_blocks=args.n_blocks)
     if args.out:
-        Path(args.out).write_text(dump_json(r) + "\n")
+        r.write(args.out, indent=None)
     if args.json:
-        print(dump_json(r))
+        print(r.dumps())
     else:
-        print(f"k = {r['k_um2']:.4g} +- {r['k_err_um2']:.2g} um^2 at phi = {r['phi']:.3f} "
-              f"({r['sim_time_us']:.3g} us production, {r['wall_s']:.0f} s wall, steady: {r['steady']})")
+        print(f"k = {r.k_um2:.4g} +- {r.k_err_um2:.2g} um^2 at phi = {r.phi:.3f} "
+              f"({r.sim_time_us:.3g} us production, {r.wall_s:.0f} s wall, steady: {r.steady})")
     return 0
 
 
 def run_permeability_table(args) -> int:
-    from rbcsed.pipeline.analysis.permeability import combine_seeds, permeability_table
+    """``rbcsed analyze permeability-table``: k(phi) from per-run permeability records, as CSV.
 
-    from rbcsed.core.inputs import read_json
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
 
-    rows = [read_json(path, "result JSON of 'rbcsed analyze permeability'", schema=PERMEABILITY_RESULT_SCHEMA)
-            for path in args.results]
-    table = permeability_table(rows)
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
+    from rbcsed.pipeline.analysis.permeability import PermeabilityResult, combine_seeds, permeability_table
+
+    table = permeability_table([PermeabilityResult.read(path) for path in args.results])
     if args.combine_seeds:
         table = combine_seeds(table)
     table.to_csv(args.out, index=False)

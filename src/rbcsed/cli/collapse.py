@@ -116,6 +116,24 @@ def _pm(value, err, fmt) -> str:
 
 
 def run_fit(args) -> int:
+    """``rbcsed collapse fit``: fits of ESR recordings; with ``--json`` the collapse fit record
+    (:class:`rbcsed.models.esr_fit.CollapseFitRecord`) of a one-sample file, or ``{sample: record}``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.models import esr_fit
     phi0 = None if args.phi0 is None else as_float("phi0", args.phi0)
     h0 = None if args.h0 is None else as_float("h0", args.h0)
@@ -144,9 +162,8 @@ def run_fit(args) -> int:
         for m in f.messages:
             print(f"rbcsed: note: sample {f.sample}: {m}", file=sys.stderr)
 
-    if args.json:
-        docs = {f.sample: f.to_json_dict() for f in fits}
-        print(json.dumps(docs[fits[0].sample] if len(fits) == 1 else docs))
+    if args.json:  # one recording: its collapse fit record; several: {sample: record}
+        print(fits[0].record().dumps() if len(fits) == 1 else json.dumps({f.sample: f.to_json() for f in fits}))
         return 0
     print(f"{'sample':<16} {'phi0':>6} {'gamma':>22} {'phim':>22} {'t0 (s)':>22} {'rms (mm)':>9}")
     for f in fits:

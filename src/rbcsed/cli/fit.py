@@ -6,25 +6,12 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
+import math
+from dataclasses import replace
 
 from rbcsed.cli.analyze import dump_json
 from rbcsed.core.errors import ParameterError
 
-
-_NUMBER_OR_NULL = {"type": ["number", "null"]}
-CK_FIT_SCHEMA = {
-    "type": "object",
-    "required": ["a2_over_kappa0_um2", "phim"],
-    "properties": {
-        "a2_over_kappa0_um2": {"type": "number", "exclusiveMinimum": 0},
-        "phim": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
-        "a2_over_kappa0_err_um2": _NUMBER_OR_NULL, "phim_err": _NUMBER_OR_NULL, "correlation": _NUMBER_OR_NULL,
-        "gravity_amplification": {"type": "number", "minimum": 1},
-    },
-}
-"""What 'rbcsed fit carman-kozeny --out' writes and 'rbcsed fit esr' needs."""
 
 REFERENCE_SCHEMA = {
     "type": "array",
@@ -62,22 +49,39 @@ def register(subparsers) -> None:
 
 
 def run_carman_kozeny(args) -> int:
+    """``rbcsed fit carman-kozeny``: the Carman-Kozeny fit of a k(phi) table
+    (:class:`rbcsed.models.carman_kozeny.CarmanKozenyFit`), written with ``--out``, printed with ``--json``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.models.carman_kozeny import fit_carman_kozeny, plot_fit, read_table
 
     from rbcsed.core.inputs import read_csv
 
     phi, k, e = read_table(args.table)
     fit = fit_carman_kozeny(phi, k, e)
-    doc = fit.as_dict()
     table = read_csv(args.table, "k(phi) table", optional_numeric=("gravity_amplification",))
     if "gravity_amplification" in table:
-        doc["gravity_amplification"] = float(table["gravity_amplification"].max())
+        fit = replace(fit, gravity_amplification=float(table["gravity_amplification"].max()))
     if args.plot:
         plot_fit(fit, phi, k, e, args.plot)
     if args.out:
-        Path(args.out).write_text(dump_json(doc) + "\n")
+        fit.write(args.out, indent=None)
     if args.json:
-        print(dump_json(doc))
+        print(fit.dumps())
     else:
         print(f"a^2/kappa0 = {fit.a2_over_kappa0_um2:.4g} +- {fit.a2_over_kappa0_err_um2:.2g} um^2, "
               f"phim = {fit.phim:.4f} +- {fit.phim_err:.4f} (correlation {fit.correlation:.2f}), "
@@ -86,6 +90,25 @@ def run_carman_kozeny(args) -> int:
 
 
 def run_esr(args) -> int:
+    """``rbcsed fit esr``: the ESR a Carman-Kozeny fit (read as
+    :class:`rbcsed.models.carman_kozeny.CarmanKozenyFit`) predicts through the collapse model.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
+    from rbcsed.models.carman_kozeny import CarmanKozenyFit
     from rbcsed.models.esr_prediction import predict_esr_table
 
     from rbcsed.core.errors import check_range
@@ -97,18 +120,21 @@ def run_esr(args) -> int:
     check_range("--hours", args.hours, 0.0, None, low_inclusive=False, unit="h")
     if args.gravity_amplification is not None:
         check_range("--gravity-amplification", args.gravity_amplification, 1.0, None)
-    fit = read_json(args.fit, "Carman-Kozeny fit JSON", schema=CK_FIT_SCHEMA)
+    fit = CarmanKozenyFit.read(args.fit)
     cov = None
-    if fit.get("a2_over_kappa0_err_um2") is not None and fit.get("phim_err") is not None:
-        sa, sp, r = fit["a2_over_kappa0_err_um2"], fit["phim_err"], fit.get("correlation") or 0.0
+    if math.isfinite(fit.a2_over_kappa0_err_um2) and math.isfinite(fit.phim_err):
+        sa, sp = fit.a2_over_kappa0_err_um2, fit.phim_err
+        r = fit.correlation if math.isfinite(fit.correlation) else 0.0
         cov = [[sa * sa, r * sa * sp], [r * sa * sp, sp * sp]]
-    amp = args.gravity_amplification if args.gravity_amplification is not None else fit.get(
-        "gravity_amplification", 1.0)
+    if args.gravity_amplification is not None:
+        amp = args.gravity_amplification
+    else:
+        amp = fit.gravity_amplification if fit.gravity_amplification is not None else 1.0
     reference = None
     if args.reference is not None:
         reference = read_json(args.reference, "--reference recording fits", mapping=False,
                               schema=REFERENCE_SCHEMA)
-    rows, note = predict_esr_table(fit["a2_over_kappa0_um2"], fit["phim"], covariance=cov, phi0_values=args.phi0,
+    rows, note = predict_esr_table(fit.a2_over_kappa0_um2, fit.phim, covariance=cov, phi0_values=args.phi0,
                                    t0_s=args.t0, t_s=args.hours * 3600.0, gravity_amplification=amp,
                                    reference=reference)
     if args.out:

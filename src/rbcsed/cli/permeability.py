@@ -1,4 +1,4 @@
-"""``rbcsed permeability``: k/a^2 of fixed sphere arrays (issue 4) and k of frozen cells (issue 13).
+"""``rbcsed permeability``: k/a^2 of fixed sphere arrays and k of frozen cells.
 
     rbcsed permeability sphere-array --lattice sc --phi 0.125 [--resolution N] --json
     -> {"k_over_a2": ..., "k_over_a2_err": ..., "reynolds": ..., "wall_s": ..., ...}
@@ -77,7 +77,7 @@ def run_sphere_array(args) -> int:
         "k_over_a2_err": result.k_over_a2_err,
         "reynolds": result.reynolds,
         "wall_s": result.wall_s,
-        **{k: v for k, v in result.as_dict().items() if k not in ("k_over_a2", "k_over_a2_err", "reynolds", "wall_s")},
+        **{k: v for k, v in result.to_json().items() if k not in ("k_over_a2", "k_over_a2_err", "reynolds", "wall_s")},
     }
     if args.check_linear:
         half = pm.measure(array, reynolds=reynolds, acceleration_scale=0.5, np_ranks=np_ranks)
@@ -105,7 +105,7 @@ def run_frozen_cells(args) -> int:
     cells = fc.read_cells(args.mesh, box)
     result = fc.measure(cells, spacing_um=spacing, axis=axis, reynolds=reynolds, np_ranks=np_ranks)
     keys = ("k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s")
-    d = result.as_dict(series=args.series)
+    d = result.to_json(series=args.series)
     out = {k: d[k] for k in keys} | {k: v for k, v in d.items() if k not in keys}
     if args.json:
         print(json.dumps(out))

@@ -1,4 +1,4 @@
-"""``rbcsed scene spec|render|run|check``: RBC suspension scenes (issue 5).
+"""``rbcsed scene spec|render|run|check``: RBC suspension scenes.
 
     rbcsed scene spec CONFIG.yaml --kind equilibrium|sedimentation --phi P --epsilon-kBT E --seed S --out spec.yaml
     rbcsed scene render SPEC.yaml --out DIR      (data file, input script, MDAnalysis topology, resolved spec JSON)
@@ -84,59 +84,111 @@ def _scene_section(config_path: str) -> dict:
 
 
 def cmd_spec(args) -> int:
+    """``rbcsed scene spec``: the scene spec of one sweep point, written as YAML (and printed as JSON with
+    ``--json``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.pipeline.scene.spec import dump_spec, from_workflow_config
 
     spec = from_workflow_config(_scene_section(args.config), kind=args.kind, phi=args.phi,
                                 epsilon_kBT=args.epsilon_kBT, seed=args.seed)
     dump_spec(spec, args.out)
     if args.json:
-        print(json.dumps(spec.to_dict()))
+        print(json.dumps(spec.to_json()))
     else:
         print(f"wrote {args.out} ({spec.label()})")
     return 0
 
 
 def cmd_render(args) -> int:
+    """``rbcsed scene render``: the scene folder and its record ``scene.json``
+    (:class:`rbcsed.pipeline.scene.compose.SceneRecord`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.core.inputs import read_yaml
     from rbcsed.components.cellshape import cell_template
     from rbcsed.pipeline.scene.compose import compose
     from rbcsed.pipeline.scene.packing import packing_from_scene
     from rbcsed.pipeline.scene.spec import SceneSpec
 
-    spec = SceneSpec.from_dict(read_yaml(args.spec, "scene spec"))
+    spec = SceneSpec.from_json(read_yaml(args.spec, "scene spec"))
     packing = (packing_from_scene(args.start_from, spec, cell_template(spec.cells.vertices_per_cell))
                if args.start_from else None)
-    resolved = compose(spec, packing=packing).write(args.out)
+    record = compose(spec, packing=packing).write(args.out)
     if args.json:
-        print(json.dumps(resolved, default=str))
+        print(record.dumps())
     else:
-        d = resolved["derived"]
+        d = record.derived
         print(f"rendered {args.out}: {d['n_cells']} cells, {d['n_fluid_atoms']} fluid particles, box "
               f"{d['box_edge_um']:.3f} um, phi {d['phi_mesh']:.4f}, dt {d['dt_us']:.4g} us "
-              f"({d['dt_limited_by']}); components: {', '.join(resolved['components'])}")
+              f"({d['dt_limited_by']}); components: {', '.join(record.components)}")
     return 0
 
 
-def _report(record: dict, as_json: bool) -> None:
+def _report(record, as_json: bool) -> None:
+    """Print a health record (:class:`rbcsed.pipeline.scene.health.HealthRecord`): its JSON, or one line."""
     if as_json:
-        print(json.dumps(record, default=str))
+        print(record.dumps())
         return
-    status = record.get("status")
-    if status == "ok":
-        print(f"healthy: {record.get('n_steps')} steps, dt {record.get('dt_us'):.4g} us "
-              f"({record.get('dt_limited_by')}), area drift {record.get('area_drift_max', 0):.3g}, volume drift "
-              f"{record.get('volume_drift_max', 0):.3g}")
+    if record.status == "ok":
+        print(f"healthy: {record.n_steps} steps, dt {record.dt_us:.4g} us ({record.dt_limited_by}), area drift "
+              f"{record.area_drift_max or 0.0:.3g}, volume drift {record.volume_drift_max or 0.0:.3g}")
     else:
-        print(f"{status}: [{record.get('cause')}] {record.get('message')}", file=sys.stderr)
+        print(f"{record.status}: [{record.cause}] {record.message}", file=sys.stderr)
 
 
-def _exit_code(record: dict) -> int:
-    if record.get("healthy"):
+def _exit_code(record) -> int:
+    if record.healthy:
         return 0
-    return EXIT_INCOMPLETE if record.get("status") == "incomplete" else EXIT_FAILED
+    return EXIT_INCOMPLETE if record.status == "incomplete" else EXIT_FAILED
 
 
 def cmd_run(args) -> int:
+    """``rbcsed scene run``: run (or resume) a scene; prints its health record.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        0 healthy, 3 failed, 4 incomplete, 128 + N stopped by signal N.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.core.errors import check_mpi_ranks, check_range
     from rbcsed.pipeline.scene.run import run_scene
 
@@ -149,19 +201,41 @@ def cmd_run(args) -> int:
     record = run_scene(args.dir, np=args.np, launcher=args.launcher, resume=args.resume, timeout_s=args.timeout_s,
                        progress_stream=sys.stderr if args.progress else None)
     _report(record, args.json)
-    if record.get("signal"):
-        return 128 + int(record["signal"])
+    if record.signal:
+        return 128 + int(record.signal)
     return _exit_code(record)
 
 
 def cmd_check(args) -> int:
+    """``rbcsed scene check``: exit 0 only if the scene's ``health.json`` says it is healthy.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        0 healthy, 3 failed or no record, 4 incomplete.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If ``health.json`` is unusable (names the file and the key).
+    """
     from rbcsed.pipeline.scene.health import load_health
 
     if not Path(args.dir).is_dir():
         raise ParameterError("scene directory", args.dir, "must be an existing folder")
     record = load_health(args.dir, strict=True)
     if record is None:
-        record = {"status": "missing", "healthy": False, "cause": "no_health_record",
-                  "message": f"{args.dir}/health.json does not exist (the scene has not run)"}
+        missing = {"status": "missing", "healthy": False, "cause": "no_health_record",
+                   "message": f"{args.dir}/health.json does not exist (the scene has not run)"}
+        if args.json:
+            print(json.dumps(missing))
+        else:
+            print(f"missing: [{missing['cause']}] {missing['message']}", file=sys.stderr)
+        return EXIT_FAILED
     _report(record, args.json)
     return _exit_code(record)

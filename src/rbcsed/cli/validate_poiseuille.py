@@ -1,4 +1,4 @@
-"""``rbcsed validate poiseuille``: the fluid's viscosity from reverse Poiseuille flow (issue 4, validation 1).
+"""``rbcsed validate poiseuille``: the fluid's viscosity from reverse Poiseuille flow .
 
     rbcsed validate poiseuille [--fluid sdpd|morris] --json -> {"eta_measured":, "eta_input":, "rel_err":, ...}
 """
@@ -37,7 +37,7 @@ def run(args) -> int:
         np_ranks=check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe),
     )
     if args.json:
-        print(json.dumps(result.as_dict()))
+        print(json.dumps(result.to_json()))
     else:
         print(f"{kind}: eta = {result.eta_measured:.5g} +- {result.eta_measured_err:.2g} pg/(um us), input "
               f"{result.eta_input:.5g}, error {100 * result.rel_err:+.2f} % ({result.wall_s:.1f} s)")

@@ -73,7 +73,7 @@ def run(args) -> int:
                            **contact)
     points = result["points"]
     if args.json:
-        print(json.dumps([p.as_dict() for p in points]))
+        print(json.dumps([p.to_json() for p in points]))
         return 0
     print(f"RBC stretching, Nv = {mesh.nv}, {args.moduli_set} moduli, {args.protocol} protocol, mu0 = {moduli.shear_modulus_N_per_m:g} N/m, "
           f"wall {result['wall_s']:.1f} s")

@@ -163,7 +163,13 @@ class MeshQuality:
     edge_min_over_mean: float
     edge_max_over_mean: float
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The quality numbers as a dict ready for :func:`json.dump`.
+
+        Returns
+        -------
+        dict
+        """
         return dict(self.__dict__)
 
 
@@ -226,7 +232,7 @@ class CellMesh:
             "euler_characteristic": self.nv - len(e) + len(self.triangles),
             "area_um2": self.area_um2,
             "volume_um3": self.volume_um3,
-            **self.quality().as_dict(),
+            **self.quality().to_json(),
         }
 
     def write(self, out_dir) -> dict:

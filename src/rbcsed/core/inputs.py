@@ -109,7 +109,17 @@ def _refuse_non_finite(p: Path, data: Any, where: list) -> None:
 
 
 def schema_reason(error) -> str:
-    """What a JSON-schema rule allows at the failing place, in words (bounds, choices, type, required keys)."""
+    """What a JSON-schema rule allows at the failing place, in words (bounds, choices, constant, type, keys).
+
+    Parameters
+    ----------
+    error : jsonschema.ValidationError
+
+    Returns
+    -------
+    str
+        E.g. ``must be >= 0``, ``must be one of ok, failed``, ``must be 1``.
+    """
     s = error.schema if isinstance(error.schema, dict) else {}
     v = error.validator
     if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
@@ -125,6 +135,8 @@ def schema_reason(error) -> str:
         return "must be " + " and ".join(parts)
     if v == "enum":
         return "must be one of " + ", ".join(str(x) for x in s["enum"])
+    if v == "const":
+        return f"must be {s['const']!r}"
     if v == "type":
         types = s["type"] if isinstance(s["type"], list) else [s["type"]]
         return "must be of type " + " or ".join(types)
@@ -145,11 +157,23 @@ def schema_reason(error) -> str:
 
 
 def first_schema_error(data: Any, schema: dict):
-    """The first violation of ``schema`` (Draft 7) in key order, or None."""
+    """The first violation of ``schema`` in key order.
+
+    Parameters
+    ----------
+    data : Any
+        A parsed document.
+    schema : dict
+        A JSON Schema, checked by the draft its ``$schema`` names (Draft 7 without one).
+
+    Returns
+    -------
+    jsonschema.ValidationError or None
+    """
     import jsonschema
 
-    errors = sorted(jsonschema.Draft7Validator(schema).iter_errors(data),
-                    key=lambda e: [str(p) for p in e.absolute_path])
+    validator = jsonschema.validators.validator_for(schema, default=jsonschema.Draft7Validator)
+    errors = sorted(validator(schema).iter_errors(data), key=lambda e: [str(p) for p in e.absolute_path])
     return errors[0] if errors else None
 
 

@@ -139,8 +139,34 @@ class HalfDrift:
     n_samples: int
     threshold: float = 2.0
 
-    def as_dict(self, prefix: str = "") -> dict:
-        return {f"{prefix}{k}": v for k, v in self.__dict__.items()}
+    def to_json(self) -> dict:
+        """The fields as a dict ready for :func:`json.dump` (a non-finite number as None).
+
+        Returns
+        -------
+        dict
+            ``{"mean": ..., "first_mean": ..., ..., "threshold": ...}``.
+        """
+        from rbcsed.core.artifact import json_value
+
+        return {k: json_value(v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "HalfDrift":
+        """The inverse of :meth:`to_json` (None -> NaN); the enclosing artifact's schema has checked ``data``.
+
+        Parameters
+        ----------
+        data : dict
+            Every field of the class.
+
+        Returns
+        -------
+        HalfDrift
+        """
+        from rbcsed.core.artifact import fields_from_json
+
+        return cls(**fields_from_json(cls, data))
 
 
 def half_drift(series, threshold: float = 2.0) -> HalfDrift:

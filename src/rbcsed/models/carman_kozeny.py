@@ -16,11 +16,12 @@ do not show a Carman-Kozeny closing of the pores below phi = 1, and phim_err is 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import curve_fit
 
+from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError
 
 
@@ -31,7 +32,16 @@ def carman_kozeny_k_um2(phi, a2_over_kappa0_um2, phim):
 
 
 @dataclass
-class CarmanKozenyFit:
+class CarmanKozenyFit(Artifact):
+    """The Carman-Kozeny fit of one attraction depth, ``fits/carman_kozeny/epsilon_kBT~E.json`` (one dataclass per
+    artifact, :mod:`rbcsed.core.artifact`): A = a^2/kappa0 and phim with their standard errors and correlation, the
+    fit's chi^2 and degrees of freedom, whether phim sits on its bound 1, and the forcing factor of the simulations
+    the k(phi) table came from (``gravity_amplification``, None when the table does not say)."""
+
+    SCHEMA = "carman_kozeny_fit.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "Carman-Kozeny fit"
+
     a2_over_kappa0_um2: float
     a2_over_kappa0_err_um2: float
     phim: float
@@ -42,14 +52,24 @@ class CarmanKozenyFit:
     chi2_red: float
     n_points: int
     phim_at_bound: bool = False
-
-    def as_dict(self) -> dict:
-        return asdict(self)
+    gravity_amplification: float | None = None
 
     def predict(self, phi):
+        """k(phi) of the fitted law (:func:`carman_kozeny_k_um2`), in um^2.
+
+        Parameters
+        ----------
+        phi : float or array_like
+            Volume fractions.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         return carman_kozeny_k_um2(phi, self.a2_over_kappa0_um2, self.phim)
 
     def covariance(self) -> np.ndarray:
+        """The 2 x 2 covariance of (A, phim) from their standard errors and correlation."""
         s = np.array([self.a2_over_kappa0_err_um2, self.phim_err])
         c = np.array([[1.0, self.correlation], [self.correlation, 1.0]])
         return c * np.outer(s, s)

@@ -33,6 +33,7 @@ from scipy.optimize import least_squares
 from rbcsed.models import collapse
 
 from rbcsed.core import units
+from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError, as_float
 
 PARAMETER_NAMES = ("gamma", "phim", "t0")
@@ -319,15 +320,45 @@ class CollapseFit:
                                  gamma=self.estimate["gamma"][0], t0_s=self.estimate["t0"][0], h0_m=self.h0_m,
                                  **self.physics)
 
-    def to_json_dict(self) -> dict:
-        """The keys of the issue's interface, with null for a parameter that is not determined."""
+    def record(self) -> "CollapseFitRecord":
+        """The fit's artifact: the parameters, their errors and the residual (NaN where not determined).
 
-        def num(x):
-            return None if x is None or not math.isfinite(x) else float(x)
+        Returns
+        -------
+        CollapseFitRecord
+        """
+        return CollapseFitRecord(gamma=float(self.gamma), gamma_err=float(self.gamma_err), phim=float(self.phim),
+                                 phim_err=float(self.phim_err), t0_s=float(self.t0_s),
+                                 t0_err_s=float(self.t0_err_s), rms_residual_m=float(self.rms_residual_m))
 
-        return {"gamma": num(self.gamma), "gamma_err": num(self.gamma_err), "phim": num(self.phim),
-                "phim_err": num(self.phim_err), "t0": num(self.t0_s), "t0_err": num(self.t0_err_s),
-                "rms_residual_m": num(self.rms_residual_m)}
+    def to_json(self) -> dict:
+        """``record().to_json()``: the JSON of ``rbcsed collapse fit --json`` (null where not determined).
+
+        Returns
+        -------
+        dict
+        """
+        return self.record().to_json()
+
+
+@dataclass
+class CollapseFitRecord(Artifact):
+    """The fit of one ESR recording, ``fits/esr/<name>.json`` (one dataclass per artifact,
+    :mod:`rbcsed.core.artifact`): gamma = kappa0/R^2, the packing limit phim and the delay ``t0_s`` with their
+    standard errors, and the RMS residual of the heights. A parameter that is not determined (see
+    :class:`CollapseFit`, ``identifiable``) is NaN (``null`` in the JSON)."""
+
+    SCHEMA = "collapse_fit.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "collapse fit"
+
+    gamma: float
+    gamma_err: float
+    phim: float
+    phim_err: float
+    t0_s: float
+    t0_err_s: float
+    rms_residual_m: float
 
 
 def _least_squares(t, h, phys, theta0, bounds, loss, f_scale):

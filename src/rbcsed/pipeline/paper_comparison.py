@@ -119,12 +119,29 @@ def permeability_pairs(perm: pd.DataFrame, attraction_kBT: float) -> list[tuple[
     return pairs
 
 
-def compare(perc: pd.DataFrame, ck_fits: dict[float, dict], box_um: float | None,
+def compare(perc: pd.DataFrame, ck_fits: dict, box_um: float | None,
             attraction_kBT: float = 2.5, perm: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per paper statement (module docstring). ``perc``: the report's percolation table (columns kind,
-    epsilon_kBT, phi, p_percolating, face_to_face_fraction[_err]); ``ck_fits``: the Carman-Kozeny fit per epsilon
-    (rbcsed.models.carman_kozeny.CarmanKozenyFit as a dict); ``box_um``: this study's box edge; ``perm``: the report's
-    permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2), for the joint paper's statement P6."""
+    """One row per paper statement (module docstring).
+
+    Parameters
+    ----------
+    perc : pandas.DataFrame
+        The report's percolation table (columns kind, epsilon_kBT, phi, p_percolating, face_to_face_fraction[_err]).
+    ck_fits : dict
+        ``{epsilon_kBT: rbcsed.models.carman_kozeny.CarmanKozenyFit}``, the Carman-Kozeny fit per attraction depth.
+    box_um : float or None
+        This study's box edge (um), None if unknown.
+    attraction_kBT : float
+        The attraction depth of the paper's statements.
+    perm : pandas.DataFrame, optional
+        The report's permeability table (columns phi, epsilon_kBT, seed, k_um2, k_err_um2), for the joint paper's
+        statement P6.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per statement: statement, paper, this_study, verdict.
+    """
     rows = []
     box = "unknown box" if box_um is None else f"L = {box_um:.3g} um"
     rows.append(_row("Box (finite size)", f"L = {PAPER_BOX_UM:g} um, 200-500 cells",
@@ -166,20 +183,20 @@ def compare(perc: pd.DataFrame, ck_fits: dict[float, dict], box_um: float | None
 
     # P3: the Carman-Kozeny law fits closely.
     fit = ck_fits.get(float(attraction_kBT))
-    if fit:
-        close = fit["chi2_red"] <= CLOSE_CHI2_RED and not fit.get("phim_at_bound", False)
-        bound = " (at its bound phim = 1)" if fit.get("phim_at_bound", False) else ""
+    if fit is not None:
+        close = fit.chi2_red <= CLOSE_CHI2_RED and not fit.phim_at_bound
+        bound = " (at its bound phim = 1)" if fit.phim_at_bound else ""
         rows.append(_row("The Carman-Kozeny law (Eq. 4) fits k(phi) closely (Fig. 3b)", "a close fit",
-                         f"chi2_red = {fit['chi2_red']:.3g} on {fit['n_points']} points; phim = {fit['phim']:.3g}"
-                         f" +- {fit['phim_err']:.2g}{bound}; a2/kappa0 = {fit['a2_over_kappa0_um2']:.3g}"
-                         f" +- {fit['a2_over_kappa0_err_um2']:.2g} um^2",
+                         f"chi2_red = {fit.chi2_red:.3g} on {fit.n_points} points; phim = {fit.phim:.3g}"
+                         f" +- {fit.phim_err:.2g}{bound}; a2/kappa0 = {fit.a2_over_kappa0_um2:.3g}"
+                         f" +- {fit.a2_over_kappa0_err_um2:.2g} um^2",
                          "agrees" if close else "does not agree"))
         # P5: phim of the simulated k against the ESR fits' phim.
-        if not fit.get("phim_at_bound", False):
-            tol = 2.0 * math.hypot(fit["phim_err"], PAPER_PHIM_ERR)
+        if not fit.phim_at_bound:
+            tol = 2.0 * math.hypot(fit.phim_err, PAPER_PHIM_ERR)
             rows.append(_row("phim of Eq. 4 (the ESR fits, Fig. 3a)", f"{PAPER_PHIM} +- {PAPER_PHIM_ERR}",
-                             f"{fit['phim']:.3g} +- {fit['phim_err']:.2g} from k(phi)",
-                             "agrees" if abs(fit["phim"] - PAPER_PHIM) <= tol else "does not agree"))
+                             f"{fit.phim:.3g} +- {fit.phim_err:.2g} from k(phi)",
+                             "agrees" if abs(fit.phim - PAPER_PHIM) <= tol else "does not agree"))
         else:
             rows.append(_row("phim of Eq. 4 (the ESR fits, Fig. 3a)", f"{PAPER_PHIM} +- {PAPER_PHIM_ERR}",
                              "phim at its bound 1: the simulated k(phi) shows no closing of the pores below phi = 1",

@@ -8,7 +8,7 @@ Suppl. S2, and the Carman-Kozeny law of Darras Eq. 4).
 Tables (``results/report/tables/<name>.csv`` and ``.md``):
 
 * ``collapse_curves``   the h(t) curves of the collapse model per phi0: plasma layer after 1 h, 2 h, at the end.
-* ``esr_fits``          gamma, phim, t0 of each ESR recording with standard errors, and its 1-h ESR.
+* ``esr_fits``          gamma, phim, t0_s of each ESR recording with standard errors, and its 1-h ESR.
 * ``percolation``       p(phi) with its 95 % Wilson interval, per kind (equilibrium, sedimentation) and epsilon;
                         contacts per cell, face-to-face fraction, RMS displacement, cluster-size distribution, and
                         the half-window drift of p, contacts, largest cluster and face-to-face fraction (flagged
@@ -22,6 +22,12 @@ Tables (``results/report/tables/<name>.csv`` and ``.md``):
 
 Run folders are named by the sweep's Paramspace keys (``kind~K/phi~P/epsilon_kBT~E/seed~S``); the benchmark file
 of a job is ``benchmarks/<rule>/<key>.tsv``, which is how costs are matched with observables.
+
+The per-run and per-fit JSONs are read through their artifact classes (:mod:`rbcsed.core.artifact`), each field by
+its one name: :class:`rbcsed.pipeline.analysis.percolation.PercolationRecord`,
+:class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`, :class:`rbcsed.pipeline.scene.compose.SceneRecord`,
+:class:`rbcsed.models.carman_kozeny.CarmanKozenyFit` and :class:`rbcsed.models.esr_fit.CollapseFitRecord`. A
+quantity a record does not determine is NaN there, and an empty cell in the tables.
 """
 
 from __future__ import annotations
@@ -42,10 +48,54 @@ NO_SIMULATIONS = "No simulations in this configuration (config key `simulate: fa
 
 # --- small helpers ---------------------------------------------------------------------------------------------
 def read_json(path: str | Path) -> dict:
-    """A JSON artifact of the workflow (:func:`rbcsed.core.inputs.read_json`: missing, empty or truncated refused)."""
+    """A JSON document of the workflow that has no artifact class (the collapse curves, the provenance), read with
+    :func:`rbcsed.core.inputs.read_json` (missing, empty or truncated refused).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+    """
     from rbcsed.core.inputs import read_json as read
 
     return read(path, "JSON input", mapping=False, allow_non_finite=True)
+
+
+def _percolation(path):
+    from rbcsed.pipeline.analysis.percolation import PercolationRecord
+
+    return PercolationRecord.read(path)
+
+
+def _permeability(path):
+    from rbcsed.pipeline.analysis.permeability import PermeabilityResult
+
+    return PermeabilityResult.read(path)
+
+
+def _carman_kozeny(path):
+    from rbcsed.models.carman_kozeny import CarmanKozenyFit
+
+    return CarmanKozenyFit.read(path)
+
+
+def _collapse_fit(path):
+    from rbcsed.models.esr_fit import CollapseFitRecord
+
+    return CollapseFitRecord.read(path)
+
+
+def _scene(path):
+    from rbcsed.pipeline.scene.compose import SceneRecord
+
+    return SceneRecord.read(path)
+
+
+def _finite_or(x: float, default: float) -> float:
+    return x if math.isfinite(x) else default
 
 
 def parse_key(path: str | Path) -> dict[str, str]:
@@ -55,14 +105,6 @@ def parse_key(path: str | Path) -> dict[str, str]:
     if path.suffix in (".json", ".csv", ".tsv", ".yaml", ".log", ".png"):
         path = path.with_suffix("")
     return dict(part.split("~", 1) for part in path.parts if "~" in part)
-
-
-def first(d: dict, *names, default=None):
-    """The value of the first of ``names`` present in ``d`` (tolerates the few spellings of one quantity)."""
-    for name in names:
-        if name in d and d[name] is not None:
-            return d[name]
-    return default
 
 
 def _fmt(x, digits: int = 4) -> str:
@@ -153,32 +195,53 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     return float(dh[0]) * 1e3
 
 
+def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float = 3600.0) -> float:
+    """The ESR of a recording's fit (:func:`esr_1h_mm` with its gamma, phim and t0_s, t0_s = 0 if not determined);
+    NaN when gamma or phim is not determined or the model refuses the parameters (the fit table says why)."""
+    if not (math.isfinite(fit.gamma) and math.isfinite(fit.phim)):
+        return float("nan")
+    try:
+        return esr_1h_mm(phi0=phi0, phim=fit.phim, gamma=fit.gamma, t0_s=_finite_or(fit.t0_s, 0.0),
+                         collapse=collapse, t_s=t_s)
+    except Exception:  # noqa: BLE001 - an unidentifiable fit has no ESR; the fit table says why
+        return float("nan")
+
+
 def esr_fits_table(fit_files: Iterable[str | Path], recordings: dict[str, dict], collapse: dict) -> pd.DataFrame:
-    """One row per recording: the fitted gamma, phim, t0 with standard errors, residual, and the 1-h ESR."""
+    """One row per recording: the fitted gamma, phim, t0_s with standard errors, residual, and the 1-h ESR.
+
+    Parameters
+    ----------
+    fit_files : iterable of str or Path
+        ``fits/esr/<name>.json`` (:class:`rbcsed.models.esr_fit.CollapseFitRecord`), named by the recording.
+    recordings : dict
+        The config's recordings ``{name: {path, phi0, h0_m}}``.
+    collapse : dict
+        The config's collapse-model parameters (``h0_m``, the physics).
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a fit file is not a collapse fit record.
+    """
     rows = []
     for path in fit_files:
         name = Path(path).stem
-        fit = read_json(path)
+        fit = _collapse_fit(path)
         rec = recordings.get(name, {})
         phi0 = rec.get("phi0", float("nan"))
-        row = {"recording": name, "phi0": phi0, "h0_m": rec.get("h0_m", collapse["h0_m"]),
-               "gamma": fit.get("gamma"), "gamma_err": fit.get("gamma_err"),
-               "phim": fit.get("phim"), "phim_err": fit.get("phim_err"),
-               "t0_s": fit.get("t0"), "t0_err_s": fit.get("t0_err"),
-               "rms_residual_mm": _scale(fit.get("rms_residual_m"), 1e3)}
-        try:
-            row["esr_1h_mm"] = esr_1h_mm(phi0=phi0, phim=row["phim"], gamma=row["gamma"], t0_s=row["t0_s"] or 0.0,
-                                         collapse={**collapse, "h0_m": row["h0_m"]})
-        except Exception:  # noqa: BLE001 - an unidentifiable fit has no ESR; the fit table says why
-            row["esr_1h_mm"] = float("nan")
-        rows.append(row)
+        h0_m = rec.get("h0_m", collapse["h0_m"])
+        rows.append({"recording": name, "phi0": phi0, "h0_m": h0_m, "gamma": fit.gamma, "gamma_err": fit.gamma_err,
+                     "phim": fit.phim, "phim_err": fit.phim_err, "t0_s": fit.t0_s, "t0_err_s": fit.t0_err_s,
+                     "rms_residual_mm": fit.rms_residual_m * 1e3,
+                     "esr_1h_mm": _fit_esr_mm(fit, phi0=phi0, collapse={**collapse, "h0_m": h0_m})})
     cols = ["recording", "phi0", "h0_m", "gamma", "gamma_err", "phim", "phim_err", "t0_s", "t0_err_s",
             "rms_residual_mm", "esr_1h_mm"]
     return pd.DataFrame(rows, columns=cols)
-
-
-def _scale(x, factor):
-    return None if x is None else float(x) * factor
 
 
 # --- tables: simulations ---------------------------------------------------------------------------------------
@@ -186,17 +249,16 @@ STATIONARITY = (("p_percolating", "p"), ("mean_contacts", "mean_contacts"),
                 ("largest_cluster_fraction", "largest_cluster_fraction"),
                 ("face_to_face_fraction", "face_to_face_fraction"))
 """(name in the analysis' ``stationarity`` block, column prefix in the percolation table) of each observable whose
-half-window drift the report shows (issue 17, item 4)."""
+half-window drift the report shows."""
 DRIFT_FLAG_SIGMA = 2.0
 
 
-def _drift_fields(res: dict) -> dict:
-    st = res.get("stationarity") or {}
+def _drift_fields(res) -> dict:
     out = {}
     for name, col in STATIONARITY:
-        d = st.get(name) or {}
-        out[f"{col}_drift"] = _num(d.get("drift"))
-        out[f"{col}_drift_err"] = _num(d.get("drift_err"))
+        d = res.stationarity[name]
+        out[f"{col}_drift"] = _num(d.drift)
+        out[f"{col}_drift_err"] = _num(d.drift_err)
     return out
 
 
@@ -232,28 +294,42 @@ def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
     clusters of s cells, ``s:P`` pairs) averaged over seeds. For p, the mean contact number, the largest-cluster
     fraction and the face-to-face fraction: ``<col>_drift`` = second-half mean - first-half mean of the sampling
     window with ``<col>_drift_err`` (rbcsed.core.stats.half_drift), averaged over seeds like the values; ``not_stationary``
-    names every observable whose |drift| exceeds 2 standard errors."""
+    names every observable whose |drift| exceeds 2 standard errors.
+
+    Parameters
+    ----------
+    files : iterable of str or Path
+        ``runs/<key>/percolation.json`` (:class:`rbcsed.pipeline.analysis.percolation.PercolationRecord`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns :data:`PERCOLATION_COLUMNS`, one row per kind, epsilon and phi.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a file is not a percolation record.
+    KeyError
+        If a path lacks a Paramspace key (kind, phi, epsilon_kBT, seed).
+    """
     from rbcsed.core.stats import binomial_interval
 
     runs = []
     for path in files:
         key = parse_key(Path(path).parent)
-        res = read_json(path)
-        frames = float(first(res, "frames", default=0))
-        n_ind = float(first(res, "n_independent", "independent_frames", "n_effective", default=frames))
+        res = _percolation(path)
         runs.append({"kind": key["kind"], "epsilon_kBT": float(key["epsilon_kBT"]), "phi": float(key["phi"]),
-                     "seed": int(key["seed"]), "frames": frames, "n_independent": n_ind,
-                     "p": float(res["p_percolating"]), "ci_low": float(res["ci_low"]),
-                     "ci_high": float(res["ci_high"]),
-                     "largest_cluster_fraction": float(first(res, "largest_cluster_fraction_mean",
-                                                             default=float("nan"))),
-                     "mean_contacts": _num(res.get("mean_contacts")),
-                     "mean_contacts_err": _num(res.get("mean_contacts_err")),
-                     "face_to_face_fraction": _num(res.get("face_to_face_fraction")),
-                     "face_to_face_fraction_err": _num(res.get("face_to_face_fraction_err")),
-                     "rms_displacement_um": _num(res.get("rms_displacement_um")),
-                     "weight_average_cluster_size": _num(res.get("weight_average_cluster_size")),
-                     "csd": res.get("cluster_size_distribution") or {},
+                     "seed": int(key["seed"]), "frames": float(res.frames), "n_independent": float(res.n_independent),
+                     "p": float(res.p_percolating), "ci_low": float(res.ci_low), "ci_high": float(res.ci_high),
+                     "largest_cluster_fraction": float(res.largest_cluster_fraction_mean),
+                     "mean_contacts": _num(res.mean_contacts),
+                     "mean_contacts_err": _num(res.mean_contacts_err),
+                     "face_to_face_fraction": _num(res.face_to_face_fraction),
+                     "face_to_face_fraction_err": _num(res.face_to_face_fraction_err),
+                     "rms_displacement_um": _num(res.rms_displacement_um),
+                     "weight_average_cluster_size": _num(res.weight_average_cluster_size),
+                     "csd": res.cluster_size_distribution,
                      **_drift_fields(res)})
     if not runs:
         return pd.DataFrame(columns=PERCOLATION_COLUMNS)
@@ -341,35 +417,70 @@ TIME_SCALE_COLUMNS = ["kind", "phi", "epsilon_kBT", "seed", "dynamics", "time_ma
 
 
 def time_scales_table(health_files: Iterable[str | Path]) -> pd.DataFrame:
-    """One row per run: its physical time scales and dimensionless numbers (``derived.time_scales`` of the scene's
-    ``scene.json``, rbcsed.pipeline.scene.timescales; docs/scenes.md section 7), read beside each run's health gate
-    ``R/runs/<key>/health_ok.json``. Every time is physical (after the time mapping S)."""
+    """One row per run: its physical time scales and dimensionless numbers.
+
+    The time scales are ``derived.time_scales`` of the scene's ``scene.json``
+    (:class:`rbcsed.pipeline.scene.compose.SceneRecord`, :class:`rbcsed.pipeline.scene.timescales.TimeScales`;
+    docs/scenes.md section 7), read beside each run's health gate ``R/runs/<key>/health_ok.json``. Every time is
+    physical (after the time mapping S).
+
+    Parameters
+    ----------
+    health_files : iterable of str or Path
+        ``R/runs/<key>/health_ok.json`` of every run (its ``scene/scene.json`` is read).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns :data:`TIME_SCALE_COLUMNS`, sorted by kind, epsilon, phi and seed.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a scene.json is not a scene record.
+    """
     rows = []
     for path in health_files:
         path = Path(path)
-        derived = read_json(path.parent / "scene" / "scene.json")["derived"]
+        scene = _scene(path.parent / "scene" / "scene.json")
+        scales = scene.time_scales
         key = parse_key(path)
         row = {"kind": key["kind"], "phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]),
-               "seed": int(key["seed"]), "start": derived["start"]}
-        row.update({k: v for k, v in derived["time_scales"].items() if k in TIME_SCALE_COLUMNS})
+               "seed": int(key["seed"]), "start": scene.derived["start"]}
+        row.update({c: getattr(scales, c) for c in TIME_SCALE_COLUMNS if c not in row})
         rows.append(row)
     df = pd.DataFrame(rows, columns=TIME_SCALE_COLUMNS)
     return df.sort_values(["kind", "epsilon_kBT", "phi", "seed"]).reset_index(drop=True)
 
 
 def permeability_row(path: str | Path) -> dict:
-    """k (um^2) with its error (statistical and drift, rbcsed.pipeline.analysis.permeability) of one sedimentation run's
-    permeability JSON, its drift between the two halves of the production window and whether it is flagged."""
+    """One sedimentation run's k with its errors and drift.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``runs/<key>/permeability.json`` (:class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`).
+
+    Returns
+    -------
+    dict
+        The :data:`PERMEABILITY_COLUMNS`: phi, epsilon and seed of the run's key; k (um^2) with its error
+        (statistical and drift) and its statistical part; the drift between the two halves of the production
+        window with its error and whether it is flagged; the Reynolds number, the run's label
+        ``phi_hydrodynamic`` (NaN if the run has none) and the wall time.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is not a permeability record.
+    """
     key = parse_key(Path(path).parent)
-    res = read_json(path)
+    res = _permeability(path)
     return {"phi": float(key["phi"]), "epsilon_kBT": float(key["epsilon_kBT"]), "seed": int(key["seed"]),
-            "k_um2": float(first(res, "k_um2", "k")), "k_err_um2": float(first(res, "k_err_um2", "k_err")),
-            "k_stat_err_um2": _num(first(res, "k_stat_err_um2", "k_err_um2", "k_err")),
-            "k_drift_um2": _num(res.get("k_drift_um2")), "k_drift_err_um2": _num(res.get("k_drift_err_um2")),
-            "drift_flagged": bool(res.get("drift_flagged", False)),
-            "reynolds": float(first(res, "reynolds", "Re", default=float("nan"))),
-            "phi_hydrodynamic": float(first(res, "phi_hydrodynamic", default=float("nan"))),
-            "wall_s": float(first(res, "wall_s", default=float("nan")))}
+            "k_um2": float(res.k_um2), "k_err_um2": float(res.k_err_um2), "k_stat_err_um2": _num(res.k_stat_err_um2),
+            "k_drift_um2": _num(res.k_drift_um2), "k_drift_err_um2": _num(res.k_drift_err_um2),
+            "drift_flagged": bool(res.drift_flagged), "reynolds": float(res.reynolds),
+            "phi_hydrodynamic": _num(res.labels.get("phi_hydrodynamic")), "wall_s": float(res.wall_s)}
 
 
 PERMEABILITY_COLUMNS = ["phi", "epsilon_kBT", "seed", "k_um2", "k_err_um2", "k_stat_err_um2", "k_drift_um2",
@@ -402,13 +513,30 @@ def ck_input(table: pd.DataFrame, epsilon_kBT: float) -> pd.DataFrame:
 
 
 def carman_kozeny_table(fit_files: Iterable[str | Path]) -> pd.DataFrame:
+    """One row per attraction depth: the Carman-Kozeny fit's a^2/kappa0 and phim with their errors, chi^2 per
+    degree of freedom and whether phim sits on its bound 1.
+
+    Parameters
+    ----------
+    fit_files : iterable of str or Path
+        ``fits/carman_kozeny/epsilon_kBT~E.json`` (:class:`rbcsed.models.carman_kozeny.CarmanKozenyFit`).
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a file is not a Carman-Kozeny fit.
+    """
     cols = ["epsilon_kBT", "a2_over_kappa0_um2", "a2_over_kappa0_err_um2", "phim", "phim_err", "chi2_red",
             "phim_at_bound"]
     rows = []
     for path in fit_files:
-        fit = read_json(path)
-        rows.append({"epsilon_kBT": float(parse_key(path)["epsilon_kBT"]),
-                     **{c: fit.get(c) for c in cols[1:]}})
+        eps = float(parse_key(path)["epsilon_kBT"])
+        fit = _carman_kozeny(path)
+        rows.append({"epsilon_kBT": eps, **{c: getattr(fit, c) for c in cols[1:]}})
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -418,16 +546,38 @@ def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: It
     """The study beside the paper's statements about its simulations (rbcsed.pipeline.paper_comparison): p(phi) from the
     runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, the box
     edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json), and k per run from the
-    sedimentation runs' permeability.json (:func:`permeability_table`)."""
+    sedimentation runs' permeability.json (:func:`permeability_table`).
+
+    Parameters
+    ----------
+    percolation_files : iterable of str or Path
+        The runs' ``percolation.json``.
+    ck_files : iterable of str or Path
+        The Carman-Kozeny fits ``.../carman_kozeny/epsilon_kBT~E.json``.
+    attraction_kBT : float
+        The attraction depth of the paper's statements.
+    permeability_files : iterable of str or Path
+        The sedimentation runs' ``permeability.json``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`rbcsed.pipeline.paper_comparison.compare`.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a file is not the record its name says.
+    """
     from rbcsed.pipeline import paper_comparison
     percolation_files = list(percolation_files)
     perc = percolation_table(percolation_files)
-    fits = {float(parse_key(p)["epsilon_kBT"]): read_json(p) for p in ck_files}
+    fits = {float(parse_key(p)["epsilon_kBT"]): _carman_kozeny(p) for p in ck_files}
     box_um = None
     for path in percolation_files:
         scene = Path(path).parent / "scene" / "scene.json"
         if scene.is_file():
-            box_um = float(read_json(scene)["derived"]["box_edge_um"])
+            box_um = float(_scene(scene).derived["box_edge_um"])
             break
     perm_files = list(permeability_files)
     perm = permeability_table(perm_files) if perm_files else None
@@ -439,7 +589,33 @@ def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable
                          t_s: float = 3600.0) -> pd.DataFrame:
     """The ESR after ``t_s`` that each Carman-Kozeny fit predicts for each phi0 (gamma = r_rbc^2 / (a^2/kappa0),
     Darras Suppl.; no delay t0), beside the collapse model at the configured gamma and phim (the paper's fit of
-    16 samples by default) and the ESR of each fitted recording (with its own t0)."""
+    16 samples by default) and the ESR of each fitted recording (with its own t0_s).
+
+    Parameters
+    ----------
+    ck_files : iterable of str or Path
+        The Carman-Kozeny fits (:class:`rbcsed.models.carman_kozeny.CarmanKozenyFit`).
+    esr_fit_files : iterable of str or Path
+        The recordings' fits (:class:`rbcsed.models.esr_fit.CollapseFitRecord`).
+    recordings : dict
+        The config's recordings ``{name: {path, phi0, h0_m}}``.
+    collapse : dict
+        The config's collapse-model parameters.
+    phi0_values : iterable of float
+        The initial hematocrits to predict.
+    t_s : float
+        The reading time (s).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns source, phi0, gamma, phim, t0_s, esr_mm.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a fit file is not the record it should be.
+    """
     from rbcsed.models.collapse import gamma_from_a2_over_kappa0
 
     rows = []
@@ -449,12 +625,12 @@ def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable
                      "esr_mm": esr_1h_mm(phi0=phi0, phim=collapse["phim"], gamma=collapse["gamma"], t0_s=0.0,
                                          collapse=collapse, t_s=t_s)})
     for path in ck_files:
-        fit = read_json(path)
         eps = float(parse_key(path)["epsilon_kBT"])
-        gamma = float(gamma_from_a2_over_kappa0(fit["a2_over_kappa0_um2"] * 1e-12, r_rbc_m=collapse["r_rbc_m"]))
-        phim = min(float(fit["phim"]), 1.0)
+        fit = _carman_kozeny(path)
+        gamma = float(gamma_from_a2_over_kappa0(fit.a2_over_kappa0_um2 * 1e-12, r_rbc_m=collapse["r_rbc_m"]))
+        phim = min(float(fit.phim), 1.0)
         # A fit whose phim sits on its bound 1 shows no pore closing: it is no Carman-Kozeny law, predict nothing.
-        at_bound = bool(fit.get("phim_at_bound", False))
+        at_bound = bool(fit.phim_at_bound)
         source = f"Carman-Kozeny fit, epsilon = {eps:g} kBT"
         if at_bound:
             source += " (phim at its bound 1: not a Carman-Kozeny dependence, no prediction)"
@@ -464,16 +640,13 @@ def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable
             rows.append({"source": source, "phi0": phi0, "gamma": gamma,
                          "phim": phim, "t0_s": 0.0, "esr_mm": esr})
     for path in esr_fit_files:
-        fit = read_json(path)
+        fit = _collapse_fit(path)
         name = Path(path).stem
         rec = recordings.get(name, {})
-        try:
-            esr = esr_1h_mm(phi0=rec["phi0"], phim=fit["phim"], gamma=fit["gamma"], t0_s=fit.get("t0") or 0.0,
-                            collapse={**collapse, "h0_m": rec.get("h0_m", collapse["h0_m"])}, t_s=t_s)
-        except Exception:  # noqa: BLE001
-            esr = float("nan")
-        rows.append({"source": f"recording {name}", "phi0": rec.get("phi0"), "gamma": fit.get("gamma"),
-                     "phim": fit.get("phim"), "t0_s": fit.get("t0"), "esr_mm": esr})
+        esr = (_fit_esr_mm(fit, phi0=rec["phi0"], collapse={**collapse, "h0_m": rec.get("h0_m", collapse["h0_m"])},
+                           t_s=t_s) if "phi0" in rec else float("nan"))
+        rows.append({"source": f"recording {name}", "phi0": rec.get("phi0"), "gamma": fit.gamma,
+                     "phim": fit.phim, "t0_s": fit.t0_s, "esr_mm": esr})
     return pd.DataFrame(rows, columns=["source", "phi0", "gamma", "phim", "t0_s", "esr_mm"])
 
 
@@ -513,6 +686,20 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
     relative, tests/test_collapse.py) with the time of the curve. Convergence tables (``convergence.csv`` of
     ``rbcsed analyze convergence``): the error of k from the first 1/8, 1/4, 1/2 and all of one run's production,
     against that share of the run's wall time (rbcsed.pipeline.analysis.convergence).
+
+    Parameters
+    ----------
+    observables : iterable of str or Path
+        The workflow's result files: ``percolation.json`` and ``permeability.json`` of the runs, the ESR fits
+        (``.../esr/<name>.json``), the collapse curves (``.../curves/<phi0>.json``), the convergence tables and the
+        Carman-Kozeny fits (``.../carman_kozeny/epsilon_kBT~E.json``), each read through its artifact class.
+    benchmarks : iterable of str or Path
+        Snakemake benchmark files ``.../benchmarks/<rule>/<key>.tsv``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns observable, where, value, stderr, rel_stderr, wall_s, cpu_s.
     """
     bench = _bench_index(benchmarks)
     rows = []
@@ -527,9 +714,9 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
     for path in map(Path, observables):
         if path.name == "percolation.json":
             key = _run_key(path)
-            res = read_json(path)
-            sigma = (float(res["ci_high"]) - float(res["ci_low"])) / (2 * 1.96)
-            add("p_percolating", key, float(res["p_percolating"]), sigma,
+            res = _percolation(path)
+            sigma = (float(res.ci_high) - float(res.ci_low)) / (2 * 1.96)
+            add("p_percolating", key, float(res.p_percolating), sigma,
                 *_wall(bench, ("scene_run", key), ("analyze_percolation", key)))
         elif path.name == "permeability.json":
             key = _run_key(path)
@@ -538,10 +725,11 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
             add("k_um2", key, row["k_um2"], row["k_err_um2"],
                 *_wall(bench, ("scene_run", key), ("analyze_permeability", key)))
         elif path.parent.name == "esr":
-            fit = read_json(path)
+            fit = _collapse_fit(path)
             wall = _wall(bench, ("fit_esr", path.stem))
-            for name, err in (("gamma", "gamma_err"), ("phim", "phim_err"), ("t0", "t0_err")):
-                add(f"{name} (ESR fit)", path.stem, fit.get(name), fit.get(err), *wall)
+            for name, value, err in (("gamma", fit.gamma, fit.gamma_err), ("phim", fit.phim, fit.phim_err),
+                                     ("t0_s", fit.t0_s, fit.t0_err_s)):
+                add(f"{name} (ESR fit)", path.stem, value, err, *wall)
         elif path.parent.name == "curves":
             curve = read_json(path)
             add("dh_end_m (collapse curve)", path.stem, float(curve["dh"][-1]), None,
@@ -554,15 +742,14 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
         elif path.parent.name == "carman_kozeny":
             ck_fits.append(path)  # its cost needs every permeability run of its epsilon: after this loop
     for ck in ck_fits:
-        fit = read_json(ck)
+        fit = _carman_kozeny(ck)
         eps = f"{float(parse_key(ck)['epsilon_kBT']):g}"
         jobs = [("fit_carman_kozeny", ck.stem)]
         for key in sed_runs.get(eps, []):
             jobs += [("scene_run", key), ("analyze_permeability", key)]
         wall = _wall(bench, *jobs)
-        add("a2_over_kappa0_um2 (Carman-Kozeny)", ck.stem, fit.get("a2_over_kappa0_um2"),
-            fit.get("a2_over_kappa0_err_um2"), *wall)
-        add("phim (Carman-Kozeny)", ck.stem, fit.get("phim"), fit.get("phim_err"), *wall)
+        add("a2_over_kappa0_um2 (Carman-Kozeny)", ck.stem, fit.a2_over_kappa0_um2, fit.a2_over_kappa0_err_um2, *wall)
+        add("phim (Carman-Kozeny)", ck.stem, fit.phim, fit.phim_err, *wall)
     return pd.DataFrame(rows, columns=["observable", "where", "value", "stderr", "rel_stderr", "wall_s", "cpu_s"])
 
 
@@ -644,22 +831,37 @@ def carman_kozeny_k_um2(phi, a2_over_kappa0_um2: float, phim: float) -> np.ndarr
 
 
 def figure_permeability(table_csv: str | Path, ck_files: Iterable[str | Path], out: str | Path) -> None:
-    """k(phi) of the sedimentation runs with errors and the Carman-Kozeny fit (Darras Fig. 3b)."""
+    """k(phi) of the sedimentation runs with errors and the Carman-Kozeny fit (Darras Fig. 3b).
+
+    Parameters
+    ----------
+    table_csv : str or Path
+        The report's permeability table.
+    ck_files : iterable of str or Path
+        The Carman-Kozeny fits (:class:`rbcsed.models.carman_kozeny.CarmanKozenyFit`), one per epsilon.
+    out : str or Path
+        The PNG to write.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a fit file is not a Carman-Kozeny fit.
+    """
     plt = _pyplot()
     df = pd.read_csv(table_csv)
     fig, ax = plt.subplots(figsize=(5, 3.6))
     if df.empty:
         _placeholder(ax, NO_SIMULATIONS)
-    fits = {f"{float(parse_key(p)['epsilon_kBT']):g}": read_json(p) for p in ck_files}
+    fits = {f"{float(parse_key(p)['epsilon_kBT']):g}": _carman_kozeny(p) for p in ck_files}
     for eps, g in df.groupby("epsilon_kBT"):
         line = ax.errorbar(g["phi"], g["k_um2"], yerr=g["k_err_um2"], fmt="o", capsize=3,
                            label=f"simulation, epsilon = {eps:g} kBT")
         fit = fits.get(f"{float(eps):g}")
-        if fit:
-            phi = np.linspace(0.8 * g["phi"].min(), min(1.1 * g["phi"].max(), fit["phim"] * 0.999), 200)
-            ax.plot(phi, carman_kozeny_k_um2(phi, fit["a2_over_kappa0_um2"], fit["phim"]),
+        if fit is not None:
+            phi = np.linspace(0.8 * g["phi"].min(), min(1.1 * g["phi"].max(), fit.phim * 0.999), 200)
+            ax.plot(phi, carman_kozeny_k_um2(phi, fit.a2_over_kappa0_um2, fit.phim),
                     color=line[0].get_color(),
-                    label=f"Carman-Kozeny: a2/kappa0 = {fit['a2_over_kappa0_um2']:.3g} um^2, phim = {fit['phim']:.3g}")
+                    label=f"Carman-Kozeny: a2/kappa0 = {fit.a2_over_kappa0_um2:.3g} um^2, phim = {fit.phim:.3g}")
     if not df.empty:
         ax.set(xlabel="hematocrit phi", ylabel="permeability k (um^2)", yscale="log")
         ax.legend(fontsize=7)
@@ -670,7 +872,26 @@ def figure_permeability(table_csv: str | Path, ck_files: Iterable[str | Path], o
 def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *, h0_m: float,
                            recordings: dict[str, dict] | None = None,
                            fit_files: Iterable[str | Path] = ()) -> None:
-    """Relative height reduction dh/h0 against time for each phi0 (Darras Fig. 2), with recordings if any."""
+    """Relative height reduction dh/h0 against time for each phi0 (Darras Fig. 2), with recordings if any.
+
+    Parameters
+    ----------
+    curve_files : iterable of str or Path
+        The collapse curves ``.../curves/phi0~P.json`` (``t``, ``h``, ``dh``).
+    out : str or Path
+        The PNG to write.
+    h0_m : float
+        The fill height of the curves (m).
+    recordings : dict, optional
+        The config's recordings ``{name: {path, phi0, h0_m}}``.
+    fit_files : iterable of str or Path
+        The recordings' fits (:class:`rbcsed.models.esr_fit.CollapseFitRecord`), named by the recording.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a fit file is not a collapse fit record.
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for path in sorted(curve_files, key=lambda p: float(parse_key(p)["phi0"])):
@@ -686,12 +907,12 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
         rec_h0 = rec.get("h0_m", h0_m)
         points = ax.plot(data[0] / 3600.0, (rec_h0 - data[1]) / rec_h0, "o", ms=2.5, alpha=0.6,
                          label=f"recording {name}")
-        fit = read_json(path)
-        if fit.get("gamma") and fit.get("phim"):
+        fit = _collapse_fit(path)
+        if math.isfinite(fit.gamma) and math.isfinite(fit.phim) and fit.gamma and fit.phim:
             from rbcsed.models.collapse import plasma_layer_m
 
             t = np.linspace(0.0, float(np.max(data[0])), 300)
-            dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit["phim"], gamma=fit["gamma"], t0_s=fit.get("t0") or 0.0,
+            dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit.phim, gamma=fit.gamma, t0_s=_finite_or(fit.t0_s, 0.0),
                                 h0_m=rec_h0)
             ax.plot(t / 3600.0, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
     ax.set(xlabel="time t (h)", ylabel="plasma layer dh / h0")

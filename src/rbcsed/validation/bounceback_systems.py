@@ -331,7 +331,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         wd = Path(workdir) if workdir else Path(tmp)
         scene_dir = wd / "scene"
         resolved = scene.write(scene_dir)
-        derived = resolved["derived"]
+        derived = resolved.derived
         text = (scene_dir / "in.scene").read_text()
         fix_line = "rbc/bounceback vertices moving"
         if fix_line not in text:
@@ -388,7 +388,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
             rows = [ln.split() for ln in bb.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
             if rows:
                 tallies = np.array([float(v) for v in rows[-1][1:4]])
-        scene_check = health.get("leakage") or {}
+        scene_check = health.leakage or {}
         finals = sorted((scene_dir / "run").glob("final.*.dump"))
         if not scene_check and finals:  # a failed run still wrote its last frame: the same check on it
             scene_check = leakage_record(read_final_dump(finals[-1], derived["box_edge_um"]), triangles, derived,
@@ -399,14 +399,14 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         particles=int(derived["n_fluid_atoms"]), n_cells=int(derived["n_cells"]),
         phi=float(derived.get("phi_achieved") or spec.box.phi), box_um=float(derived["box_edge_um"]),
         dt_us=float(derived["dt_us"]), collisions=float(tallies[0]), rescues=float(tallies[1]),
-        unresolved=float(tallies[2]), status=str(health.get("status")), scene_check=dict(scene_check), wall_s=wall)
+        unresolved=float(tallies[2]), status=str(health.status), scene_check=dict(scene_check), wall_s=wall)
 
 
 def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000, check_every: int = 5000,
                       seed: int = 1):
     """The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
     x 500) with ``fluid.coupling: bounceback`` in a box of ``L_um``, a fixed step count and few outputs: the scene
-    of the long leakage check (benchmarks/leakage_long.py, issue 13 item 5.3)."""
+    of the long leakage check (benchmarks/leakage_long.py)."""
     from rbcsed.pipeline.config import load_config
     from rbcsed.pipeline.scene.spec import from_workflow_config
 

@@ -1,4 +1,4 @@
-"""Permeability of any frozen configuration of cells (issue 13, item 4): ``rbcsed permeability frozen-cells``.
+"""Permeability of any frozen configuration of cells: ``rbcsed permeability frozen-cells``.
 
 Input: closed triangulated cell surfaces (OBJ or PLY, um, one connected component per cell) in a periodic box
 L_x x L_y x L_z. Vertices outside [0, L) are wrapped; a cell may cross the periodic boundary (each cell is made
@@ -459,7 +459,18 @@ class FrozenCellsResult:
     k_series_um2: list = field(repr=False, default_factory=list)
     times_us: list = field(repr=False, default_factory=list)
 
-    def as_dict(self, series: bool = False) -> dict:
+    def to_json(self, series: bool = False) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Parameters
+        ----------
+        series : bool
+            Also the k series and its times.
+
+        Returns
+        -------
+        dict
+        """
         d = dict(self.__dict__)
         if not series:
             d.pop("k_series_um2")
@@ -733,24 +744,41 @@ def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
 def scene_last_frame(scene_dir) -> FrozenCells:
     """The cells of a scene's last trajectory frame (``traj.dcd`` with ``topology.data``, ``scene.json``): the
     membrane vertices of each cell (molecule) with the scene's template triangles (``cells.vertices_per_cell`` of
-    the spec, :func:`rbcsed.components.mesh.biconcave_mesh`, the mesh the scene was composed from)."""
+    the spec, :func:`rbcsed.components.mesh.biconcave_mesh`, the mesh the scene was composed from).
+
+    Parameters
+    ----------
+    scene_dir : str or Path
+        A scene folder that has run (its ``scene.json`` is read as
+        :class:`rbcsed.pipeline.scene.compose.SceneRecord`).
+
+    Returns
+    -------
+    FrozenCells
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If a file is missing or unusable, or the trajectory does not hold whole cells.
+    """
     from rbcsed.pipeline.analysis.universe import open_scene
-    from rbcsed.core.inputs import existing_file, read_json
+    from rbcsed.pipeline.scene.compose import SceneRecord
+    from rbcsed.core.inputs import existing_file
     from rbcsed.components.cellshape import cell_template
 
     d = Path(scene_dir)
-    spec = read_json(existing_file(d / "scene.json", "scene.json of the scene"), "scene.json")
+    record = SceneRecord.read(existing_file(d / "scene.json", "scene.json of the scene"))
     traj = existing_file(d / "traj.dcd", "trajectory of the scene")
-    topo = existing_file(d / spec.get("files", {}).get("topology", "topology.data"), "topology of the scene")
-    u = open_scene(topo, traj, atom_style=spec.get("topology_atom_style", "id resid type x y z"))
+    topo = existing_file(d / record.files["topology"], "topology of the scene")
+    u = open_scene(topo, traj, atom_style=record.topology_atom_style)
     u.trajectory[-1]
     x = np.asarray(u.atoms.positions, dtype=float)
     mol = np.asarray(u.atoms.resids)
-    box = np.asarray(u.dimensions[:3], dtype=float)  # float32 in the DCD: the scene's own box edge when given
-    edge = spec.get("derived", {}).get("box_edge_um")
-    if edge is not None and np.allclose(box, edge, rtol=1e-5):
-        box = np.full(3, float(edge))
-    nv = int(spec["spec"]["cells"]["vertices_per_cell"])
+    box = np.asarray(u.dimensions[:3], dtype=float)  # float32 in the DCD: the scene's own box edge
+    edge = float(record.derived["box_edge_um"])
+    if np.allclose(box, edge, rtol=1e-5):
+        box = np.full(3, edge)
+    nv = int(record.spec.cells.vertices_per_cell)
     if len(x) % nv:
         raise ParameterError("scene", str(d), f"trajectory holds {len(x)} vertices, not a multiple of {nv} per cell")
     tri = cell_template(nv).triangles

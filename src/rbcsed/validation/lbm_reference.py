@@ -1,4 +1,4 @@
-"""Exact-Stokes reference for frozen geometries: lattice Boltzmann with lbmpy (issue 13, item 5.2).
+"""Exact-Stokes reference for frozen geometries: lattice Boltzmann with lbmpy.
 
 This is a *reference*, not a pipeline stage: lbmpy (Bauer et al. 2021, Comput. Phys. Commun. 259:107613; waLBerla
 group, FAU Erlangen-Nuernberg) is in the test extra only (``pip install -e '.[test]'``) and imported lazily.
@@ -111,7 +111,13 @@ class LBMResult:
     wall_s: float
     mlups: float
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         d = dict(self.__dict__)
         d["shape"] = list(self.shape)
         return d

@@ -87,7 +87,13 @@ class PoiseuilleResult:
     def rel_err(self) -> float:
         return (self.eta_measured - self.eta_input) / self.eta_input
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "eta_measured": self.eta_measured,
             "eta_measured_err": self.eta_measured_err,

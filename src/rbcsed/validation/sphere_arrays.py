@@ -274,7 +274,13 @@ class AgainstReference:
     def rel_err(self) -> float:
         return self.k_over_a2 / self.k_over_a2_reference - 1.0
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         d = asdict(self)
         d["rel_err"] = self.rel_err
         return d

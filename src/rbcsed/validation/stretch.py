@@ -199,7 +199,13 @@ class StretchPoint:
         """True if the residual force two-norm is below the tolerance the point was computed with."""
         return bool(self.force_norm_pN < self.force_tol_pN)
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         return {"force_pN": self.force_pN, "d_axial_um": self.d_axial_um, "d_transverse_um": self.d_transverse_um}
 
 

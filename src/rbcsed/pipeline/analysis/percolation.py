@@ -39,6 +39,8 @@ with scipy's sparse graph routines.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.analysis.results import ResultsGroup
@@ -49,6 +51,8 @@ from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.pipeline.analysis.structure import (cluster_size_fractions, rms_displacement_series_um,
                                        weight_average_cluster_size)
 from rbcsed.core.stats import binomial_interval, block_average, half_drift, integrated_autocorrelation_time, mean_stderr
+from rbcsed.core.artifact import Artifact
+from rbcsed.core.stats import HalfDrift
 
 AXES = ("x", "y", "z")
 
@@ -676,7 +680,105 @@ def structure_summary(mean_contacts, face_to_face, aligned, size_fractions, cent
 
 
 def stationarity(series: dict, threshold: float = 2.0) -> dict:
-    """{name: {mean, first_mean, second_mean, drift, drift_err, drift_sigma, flagged, n_samples}} of each per-frame
-    series: the difference between the second and the first half of the sampling window with its standard error
-    (:func:`rbcsed.core.stats.half_drift`; flagged when |drift| > ``threshold`` standard errors)."""
-    return {name: half_drift(x, threshold).as_dict() for name, x in series.items()}
+    """The half-window drift of each per-frame series: the difference between the second and the first half of the
+    sampling window with its standard error (:func:`rbcsed.core.stats.half_drift`; flagged when |drift| >
+    ``threshold`` standard errors).
+
+    Parameters
+    ----------
+    series : dict
+        ``{name: per-frame values}``.
+    threshold : float
+        The flag's bar in standard errors.
+
+    Returns
+    -------
+    dict
+        ``{name: HalfDrift.to_json()}``: mean, first_mean, second_mean, drift, drift_err, drift_sigma, flagged,
+        n_samples, threshold (a number that is not finite as None).
+    """
+    return {name: half_drift(x, threshold).to_json() for name, x in series.items()}
+
+
+# --- the artifact ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class PercolationRecord(Artifact):
+    """``percolation.json``: what one run's percolation analysis (:class:`Percolation`) concludes, the input of the
+    report's percolation table (one dataclass per artifact, :mod:`rbcsed.core.artifact`).
+
+    Numbers not determined (no frame with contacts, too few frames for an error) are NaN (``null`` in the JSON).
+    ``cluster_size_distribution`` maps a cluster size s ("1", "2", ...) to P(s), the fraction of cells in clusters
+    of s cells averaged over frames (sizes with P = 0 left out); ``stationarity`` maps each observable of
+    :data:`STATIONARITY_OBSERVABLES` to the half-window drift of its per-frame series (:func:`stationarity`)."""
+
+    SCHEMA = "percolation.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "percolation record"
+
+    frames: int
+    p_percolating: float
+    ci_low: float
+    ci_high: float
+    largest_cluster_fraction_mean: float
+    largest_cluster_fraction_err: float
+    n_independent: float
+    tau_int_frames: float
+    p_percolating_extent: float
+    n_disagree: int
+    cutoff_um: float
+    axes: str
+    mean_contacts: float
+    mean_contacts_err: float
+    face_to_face_fraction: float
+    face_to_face_fraction_err: float
+    aligned_fraction: float
+    aligned_fraction_err: float
+    weight_average_cluster_size: float
+    weight_average_cluster_size_err: float
+    cluster_size_distribution: dict
+    rms_displacement_um: float
+    n_cells: int
+    stationarity: dict
+
+    @classmethod
+    def from_analysis(cls, perc: "Percolation") -> "PercolationRecord":
+        """The record of a finished analysis.
+
+        Parameters
+        ----------
+        perc : Percolation
+            An analysis after ``run()``.
+
+        Returns
+        -------
+        PercolationRecord
+            Its run averages, errors, structure and stationarity.
+        """
+        res = perc.results
+        nan = float("nan")
+        return cls(
+            frames=int(res.frames), p_percolating=float(res.p_percolating), ci_low=float(res.ci_low),
+            ci_high=float(res.ci_high),
+            largest_cluster_fraction_mean=float(res.get("largest_cluster_fraction_mean", nan)),
+            largest_cluster_fraction_err=float(res.get("largest_cluster_fraction_err", nan)),
+            n_independent=float(res.n_independent), tau_int_frames=float(res.tau_int_frames),
+            p_percolating_extent=float(res.get("p_percolating_extent", nan)), n_disagree=int(res.get("n_disagree", 0)),
+            cutoff_um=float(perc.cutoff_um), axes="".join(perc.percolation_axes),
+            mean_contacts=float(res.mean_contacts_mean), mean_contacts_err=float(res.mean_contacts_err),
+            face_to_face_fraction=float(res.face_to_face_fraction_mean),
+            face_to_face_fraction_err=float(res.face_to_face_fraction_err),
+            aligned_fraction=float(res.aligned_fraction_mean), aligned_fraction_err=float(res.aligned_fraction_err),
+            weight_average_cluster_size=float(res.weight_average_cluster_size),
+            weight_average_cluster_size_err=float(res.weight_average_cluster_size_err),
+            cluster_size_distribution={str(s + 1): float(v) for s, v in enumerate(res.cluster_size_distribution)
+                                       if v > 0},
+            rms_displacement_um=float(res.rms_displacement_um), n_cells=int(res.centres.shape[1]),
+            stationarity={name: HalfDrift.from_json(d) for name, d in res.stationarity.items()})
+
+    @classmethod
+    def _fields_from_json(cls, data: dict) -> dict:
+        kwargs = super()._fields_from_json(data)
+        kwargs["stationarity"] = {name: HalfDrift.from_json(d) for name, d in data["stationarity"].items()}
+        return kwargs

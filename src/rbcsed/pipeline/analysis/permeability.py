@@ -10,8 +10,8 @@ with ``U`` the superficial velocity of the plasma relative to the cells (its vol
 cells are pushed down and the plasma up with equal and opposite total forces F; the body force on the plasma per
 unit plasma volume plays the role of G (paper Eq. 2), G = F / V_plasma (:mod:`rbcsed.pipeline.scene.derived`). A scene
 measures U from the plasma's actual volume flux, U = sum_i (m_i / rho_i)(v_i,z - v_cells,z) / V_box (column
-``v_usup_z``, issue 13), so k needs no volume fraction. For fixed spheres in pressure-driven flow this is Zick &
-Homsy's convention k/a^2 = 2/(9 phi K) of the fluid issue.
+``v_usup_z``), so k needs no volume fraction. For fixed spheres in pressure-driven flow this is Zick &
+Homsy's convention k/a^2 = 2/(9 phi K).
 
 Input format (what a sedimentation scene writes; documented in docs/analysis.md)
 -------------------------------------------------------------------------------
@@ -39,11 +39,12 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
+from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.stats import block_average, drift_systematic_error
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY
@@ -51,12 +52,12 @@ from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY
 VREL_COLUMN = "v_vrel_z"
 FBODY_COLUMN = "v_fbody_z"
 SUPERFICIAL_COLUMN = "v_usup_z"
-"""Optional (issue 13): U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's
+"""Optional: U = sum_plasma (m/rho)(v_z - v_cells,z) / V, the superficial velocity from the plasma's
 actual volume flux. With it k = U eta / G (:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`), which does not need phi."""
 STEP_COLUMN = "TimeStep"
 DEFAULT_EQUILIBRATION_FRACTION = 0.2
 DRIFT_FLAG_SIGMA = 2.0
-"""A value whose half-window drift exceeds this many standard errors is flagged in the report (issue 17)."""
+"""A value whose half-window drift exceeds this many standard errors is flagged in the report."""
 RBC_EQUIVALENT_RADIUS_UM = 2.82
 """Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung): the length of the particle Reynolds number."""
 
@@ -89,14 +90,23 @@ def superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us=No
 
 
 @dataclass
-class PermeabilityResult:
-    """k of one run with its error and what it cost.
+class PermeabilityResult(Artifact):
+    """``permeability.json``: k of one run with its error and what it cost (one dataclass per artifact,
+    :mod:`rbcsed.core.artifact`).
 
     ``k_err_um2`` = sqrt(k_stat_err^2 + k_sys_err^2): the block-averaged standard error of the mean
     (``k_stat_err_um2``, Flyvbjerg & Petersen 1989) and the systematic error of a drifting window
     (``k_sys_err_um2`` = :func:`rbcsed.core.stats.drift_systematic_error` of the half-window drift ``k_drift_um2`` =
     <k>_second half - <k>_first half, whose standard error is ``k_drift_err_um2``). ``drift_flagged``: |drift| >
-    2 drift errors (issue 17); ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error)."""
+    2 drift errors; ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error).
+
+    In the JSON the run's ``labels`` (the scalar metadata that is not an input of k: ``kind``, ``seed``,
+    ``epsilon_kBT``, ``phi_hydrodynamic``, ...) follow the fields at the top level, as table columns do; every
+    field is required, every other key is a label."""
+
+    SCHEMA = "permeability.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "permeability record"
 
     phi: float
     k_um2: float
@@ -117,11 +127,18 @@ class PermeabilityResult:
     reynolds: float = float("nan")
     labels: dict = field(default_factory=dict)
 
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        labels = d.pop("labels")
-        d.update({k: v for k, v in labels.items() if k not in d})
-        return d
+    def _fields_to_json(self) -> dict:
+        doc = super()._fields_to_json()
+        labels = doc.pop("labels")
+        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
+        return doc
+
+    @classmethod
+    def _fields_from_json(cls, data: dict) -> dict:
+        names = {f.name for f in fields(cls)} - {"labels"}
+        kwargs = super()._fields_from_json({**data, "labels": None})
+        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
+        return kwargs
 
 
 _NUMBER = {"type": "number"}
@@ -164,7 +181,7 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.components.fluid). Re << 1: the Stokes regime Darcy's law assumes.
 
     k = U eta / G (:func:`rbcsed.validation.sphere_arrays.darcy_k_um2`) with U the series ``superficial_um_per_us`` (the
-    plasma's actual volume flux, issue 13) if given, else (1 - phi) v_rel."""
+    plasma's actual volume flux) if given, else (1 - phi) v_rel."""
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -265,11 +282,31 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
 
 
 def permeability_table(results):
-    """k(phi) across runs as a pandas DataFrame sorted by phi; first columns ``phi,k_um2,k_err_um2`` (the input of
-    ``rbcsed fit carman-kozeny``), then the rest of each result. ``results``: PermeabilityResult or dicts."""
+    """k(phi) across runs as a table sorted by phi.
+
+    Parameters
+    ----------
+    results : iterable of PermeabilityResult
+        One record per run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        First the columns ``phi,k_um2,k_err_um2`` (the input of ``rbcsed fit carman-kozeny``), then every other
+        field and label of the records (their ``to_json()`` keys but ``schema_version``).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If there is no record.
+    """
     import pandas as pd
 
-    rows = [r.as_dict() if isinstance(r, PermeabilityResult) else dict(r) for r in results]
+    rows = []
+    for r in results:
+        row = r.to_json()
+        del row["schema_version"]
+        rows.append(row)
     if not rows:
         raise ParameterError("runs", 0, "must be at least one")
     df = pd.DataFrame(rows)

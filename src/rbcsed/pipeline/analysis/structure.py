@@ -1,5 +1,5 @@
 """Structural observables of a cell suspension, frame by frame: contacts per cell, face-to-face (rouleau) order,
-cluster sizes, and how far the cells moved (issue 17, items 4 and 6).
+cluster sizes, and how far the cells moved.
 
 Definitions (docs/analysis.md, "Structure")
 -------------------------------------------
@@ -143,25 +143,42 @@ def rms_displacement_series_um(centres, boxes_um, weights=None) -> np.ndarray:
 COMPARED = (("mean_contacts", "mean_contacts_err"), ("face_to_face_fraction", "face_to_face_fraction_err"),
             ("weight_average_cluster_size", "weight_average_cluster_size_err"),
             ("largest_cluster_fraction_mean", "largest_cluster_fraction_err"))
-"""(value, error) keys of a percolation JSON compared by :func:`structure_difference` (issue 17, item 6: contacts,
-face-to-face fraction and the cluster-size distribution, the latter by its weight average S_w and its largest
-cluster)."""
+"""(value, error) fields of a percolation record compared by :func:`structure_difference`: contacts, face-to-face
+fraction and the cluster-size distribution, the latter by its weight average S_w and its largest cluster."""
 
 
-def structure_difference(a: dict, b: dict) -> dict:
-    """{observable: {a, a_err, b, b_err, difference, difference_err, sigma}} between two runs' percolation JSONs
-    (``rbcsed analyze percolation --json``): difference = b - a, its error sqrt(err_a^2 + err_b^2) (independent
-    runs), sigma = |difference| / error (inf when both errors are zero and the values differ)."""
+def structure_difference(a, b) -> dict:
+    """The difference of two runs' structure, in standard errors.
+
+    difference = b - a, its error sqrt(err_a^2 + err_b^2) (independent runs), sigma = |difference| / error (inf
+    when both errors are zero and the values differ). An observable not determined in either run (NaN) is left
+    out; an error not determined counts as zero.
+
+    Parameters
+    ----------
+    a, b : rbcsed.pipeline.analysis.percolation.PercolationRecord
+        The two runs' percolation records (``rbcsed analyze percolation --json``).
+
+    Returns
+    -------
+    dict
+        ``{observable: {a, a_err, b, b_err, difference, difference_err, sigma}}`` for the fields of
+        :data:`COMPARED`.
+    """
     import math
+
+    def err_of(record, name):
+        e = float(getattr(record, name))
+        return e if math.isfinite(e) else 0.0
 
     out = {}
     for key, err_key in COMPARED:
-        va, vb = a.get(key), b.get(key)
-        if va is None or vb is None:
+        va, vb = float(getattr(a, key)), float(getattr(b, key))
+        if not (math.isfinite(va) and math.isfinite(vb)):
             continue
-        ea, eb = float(a.get(err_key) or 0.0), float(b.get(err_key) or 0.0)
-        diff, err = float(vb) - float(va), math.hypot(ea, eb)
+        ea, eb = err_of(a, err_key), err_of(b, err_key)
+        diff, err = vb - va, math.hypot(ea, eb)
         sigma = abs(diff) / err if err > 0 else (0.0 if diff == 0 else math.inf)
-        out[key] = {"a": float(va), "a_err": ea, "b": float(vb), "b_err": eb, "difference": diff,
+        out[key] = {"a": va, "a_err": ea, "b": vb, "b_err": eb, "difference": diff,
                     "difference_err": err, "sigma": sigma}
     return out

@@ -5,10 +5,10 @@ A scene is a set of components (ARCHITECTURE.md, "Scenes hold only what they nee
 =============  =====================================================  ==========================================
 component      present when                                           LAMMPS block (``lammps_inputs/blocks``)
 =============  =====================================================  ==========================================
-membrane       always (the cells)                                     ``membrane.lmp.j2`` (issue 3)
+membrane       always (the cells)                                     ``membrane.lmp.j2``
 contact        >= 2 cells (WCA between vertices of different cells)   ``contact.lmp.j2``
-fluid          ``fluid.kind`` sdpd | morris                           ``fluid.lmp.j2`` (issue 4)
-coupling       with fluid (fluid-membrane no-slip, impermeability)    ``coupling.lmp.j2`` (issue 4)
+fluid          ``fluid.kind`` sdpd | morris                           ``fluid.lmp.j2``
+coupling       with fluid (fluid-membrane no-slip, impermeability)    ``coupling.lmp.j2``
 attraction     ``attraction.epsilon_kBT`` > 0                         ``attraction.lmp.j2``
 gravity        kind sedimentation (``gravity.enabled``)               ``gravity.lmp.j2`` -> ``driving.lmp.j2``
 thermostat     ``fluid.kind`` none (implicit solvent)                 ``thermostat.lmp.j2``
@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core import units
+from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.datafile import LammpsData
 from rbcsed.lammps.env import plugin_path
@@ -66,7 +67,7 @@ barrier of 33 kBT."""
 CONTACT_SIGMA_PER_EDGE = 0.75
 """Default WCA diameter of the cell-cell contact in mean edge lengths. A vertex passing through a triangle of edge
 l comes within l / sqrt(3) of its corners, so every triangle is a barrier if 2^(1/6) sigma > l_max / sqrt(3);
-the meshes of issue 3 have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (0.75 with a 10 % margin)."""
+the cell meshes have l_max <= 1.32 mean edge, i.e. sigma >= 0.68 mean edge (0.75 with a 10 % margin)."""
 
 THERMALISE_DAMP_US = 50.0
 """Damping time of the thermalisation stage of an implicit-solvent run (lammps_inputs/scene.lmp.j2). Measured on the
@@ -136,7 +137,7 @@ class Scene:
     coeffs: object = None
     """The membrane coefficients (rbcsed.components.membrane.MembraneCoefficients): writes the per-triangle rest areas."""
     derived: dict = field(default_factory=dict)
-    """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_dict``) and the counts,
+    """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_json``) and the counts,
     time scales and component parameters."""
     quantities: SceneDerived | None = None
     """The scene's derived quantities (phi, plasma volume, drive, G, timestep), computed once
@@ -145,8 +146,29 @@ class Scene:
     def input_text(self) -> str:
         return render("scene.lmp.j2", **self.params)
 
-    def write(self, out_dir: str | Path) -> dict:
-        """Write the data file, input script, topology and the resolved spec JSON into ``out_dir``."""
+    def record(self) -> "SceneRecord":
+        """The scene's record, what ``scene.json`` holds.
+
+        Returns
+        -------
+        SceneRecord
+        """
+        return SceneRecord(spec=self.spec, components=list(self.components), derived=self.derived,
+                           packing=self.packing.record, files=dict(FILES), topology_atom_style=TOPOLOGY_ATOM_STYLE)
+
+    def write(self, out_dir: str | Path) -> "SceneRecord":
+        """Write the data file, input script, topology and the scene record ``scene.json`` into ``out_dir``.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The scene folder (created if missing).
+
+        Returns
+        -------
+        SceneRecord
+            What ``scene.json`` holds.
+        """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         self.data.write(out / FILES["data"])
@@ -154,18 +176,66 @@ class Scene:
         self.topology.write(out / FILES["topology"])
         _atomic_write(out / FILES["input"], self.input_text())
         _atomic_write(out / FILES["packing"], json.dumps(self.packing.record, indent=2) + "\n")
-        resolved = {"spec": self.spec.to_dict(), "components": self.components, "derived": self.derived,
-                    "packing": self.packing.record, "files": FILES, "topology_atom_style": TOPOLOGY_ATOM_STYLE}
-        _atomic_write(out / FILES["spec"], json.dumps(resolved, indent=2, default=_json_default) + "\n")
-        return resolved
+        record = self.record()
+        record.write(out / FILES["spec"], indent=2)
+        return record
 
 
-def _json_default(obj):
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(type(obj))
+@dataclass
+class SceneRecord(Artifact):
+    """``scene.json``: the record of a rendered scene (one dataclass per artifact, :mod:`rbcsed.core.artifact`).
+
+    ``spec`` is the scene's validated spec; ``components`` the components it holds (module docstring);
+    ``derived`` everything computed from the spec once: the :class:`rbcsed.pipeline.scene.derived.SceneDerived`
+    quantities, the counts, ``n_steps``, the ``time_scales`` (:class:`rbcsed.pipeline.scene.timescales.TimeScales`,
+    also as :attr:`time_scales`), ``start`` (``packing`` or ``scene``: the end of a finished scene) and the
+    component parameters; ``packing`` the packing's record; ``files`` the scene folder's file names;
+    ``topology_atom_style`` the MDAnalysis ``atom_style`` of the topology."""
+
+    SCHEMA = "scene.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "scene record"
+
+    spec: SceneSpec
+    components: list
+    derived: dict
+    packing: dict
+    files: dict
+    topology_atom_style: str
+
+    @property
+    def time_scales(self) -> TimeScales:
+        """The scene's time scales (``derived.time_scales``)."""
+        return TimeScales.from_json(self.derived["time_scales"])
+
+    @classmethod
+    def from_json(cls, data, *, source="JSON document") -> "SceneRecord":
+        """Build the record from a parsed ``scene.json`` (schema-checked, then the spec validated).
+
+        Parameters
+        ----------
+        data : dict
+            The document.
+        source : str or Path
+            Where it came from, named in an error.
+
+        Returns
+        -------
+        SceneRecord
+
+        Raises
+        ------
+        rbcsed.core.inputs.InputError
+            If the document breaks the schema or its spec is not a valid scene spec (names the key).
+        """
+        from rbcsed.core.inputs import InputError
+
+        cls.validate(data, source=source)
+        try:
+            spec = SceneSpec.from_json(data["spec"])
+        except ParameterError as exc:
+            raise InputError(source, f"key spec.{exc.name}", exc.allowed, exc.value, show_value=True) from None
+        return cls(**{**cls._fields_from_json(data), "spec": spec})
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -177,7 +247,7 @@ def _atomic_write(path: Path, text: str) -> None:
 # --- physics of the components --------------------------------------------------------------------------------------
 def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
     """The spec's published moduli set (``cells.moduli_set``, default economides2021: the set validated against the
-    Mills et al. 2004 stretching data, issue 3) scaled by its rigidity factors, with the scene's volume penalty
+    Mills et al. 2004 stretching data) scaled by its rigidity factors, with the scene's volume penalty
     (``cells.volume_modulus_Pa``), at the scene temperature."""
     base = published_moduli(spec.cells.moduli_set, temperature_K=spec.temperature_K,
                             volume_modulus_Pa=spec.cells.volume_modulus_Pa)
@@ -228,7 +298,7 @@ def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
 # --- timestep ------------------------------------------------------------------------------------------------------
 def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration_um_per_us2: float,
                       force_cell: float, mesh, coeffs, vertex_mass: float):
-    """The fluid's parameters (:func:`rbcsed.components.fluid.plasma`, issue 4), or None for an implicit solvent.
+    """The fluid's parameters (:func:`rbcsed.components.fluid.plasma`), or None for an implicit solvent.
 
     ``spacing_um`` is the lattice constant of the box (:func:`rbcsed.pipeline.scene.derived.lattice_spacing_um`), so that the
     particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma particles'
@@ -309,7 +379,7 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
 
 
 def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
-    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`, issue 4) between the plasma and
+    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`) between the plasma and
     cytoplasm types and the membrane type, or None without fluid."""
     if fluid is None:
         return None
@@ -323,8 +393,8 @@ def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
 
 def choose_timestep(spec: SceneSpec, mesh, coeffs, vertex_mass: float, fluid,
                     coupling=None) -> tuple[float, str, dict]:
-    """(dt_us, what limits it, every limit): the smallest of the membrane guard (issue 3), the fluid's Morris limits
-    (issue 4), the fluid-membrane friction's stability limit (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling``
+    """(dt_us, what limits it, every limit): the smallest of the membrane guard, the fluid's Morris limits,
+    the fluid-membrane friction's stability limit (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling``
     defaults to :func:`plasma_coupling`) and, in implicit solvent, 0.1 x the Langevin damping time. A user
     ``run.dt_us`` above it is refused."""
     limits = {"membrane_guard": membrane_timestep_guard_us(mesh, coeffs, vertex_mass)}
@@ -378,7 +448,25 @@ def lattice_exclusion_um(spacing_um: float, coupling) -> float:
 
 
 def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
-    """Build the scene of ``spec`` (packs the cells unless ``packing`` is given)."""
+    """Build the scene of ``spec``.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (validated here).
+    packing : Packing, optional
+        The cells to start from; packed from the spec if not given.
+
+    Returns
+    -------
+    Scene
+        Everything its folder holds; :meth:`Scene.write` writes it, ``scene.json`` as a :class:`SceneRecord`.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the spec cannot make a scene (a timestep above its guard, no plasma to carry the drive, ...).
+    """
     spec.validate()
     mesh = cell_template(spec.cells.vertices_per_cell)
     edge = mean_edge_um(mesh)
@@ -458,7 +546,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     start = packing.record.get("start", "packing")  # "scene": the end of a finished scene (--start-from)
     params = _template_params(spec, components, coeffs, contact, attraction, fluid, derived, types, coupling,
                               scales.n_steps, start=start)
-    record = derived.to_dict()
+    record = derived.to_json()
     record.update({
         "n_membrane_atoms": int(len(x_mem)),
         "n_fluid_atoms": int(n_fluid),
@@ -467,7 +555,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "mean_edge_um": edge,
         "n_steps": scales.n_steps,
         "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
-        "time_scales": scales.to_dict(),
+        "time_scales": scales.to_json(),
         "start": start,
         "contact": contact,
         "attraction": attraction if "attraction" in components else None,
@@ -600,6 +688,6 @@ def _template_params(spec, components, coeffs, contact, attraction, fluid, deriv
             "drift": 0.1,
             "every": every.series_every,
         },
-        "derived": derived.to_dict(),
+        "derived": derived.to_json(),
         "has": {c: c in has for c in ALL_COMPONENTS},
     }

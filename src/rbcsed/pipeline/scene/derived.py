@@ -1,4 +1,4 @@
-"""The derived quantities of a scene, computed once (issue 13, item 3).
+"""The derived quantities of a scene, computed once.
 
 :func:`rbcsed.pipeline.scene.compose.compose` builds one :class:`SceneDerived` per scene, and everything downstream reads it:
 the input template (``lammps_inputs/scene.lmp.j2`` and its blocks: the drive's acceleration, the pressure gradient
@@ -95,8 +95,14 @@ class SceneDerived:
 
         return drive_pressure_gradient(self.drive_force_total_micro, self.plasma_volume_um3)
 
-    def to_dict(self) -> dict:
-        """The keys written to ``scene.json`` under ``derived`` (every field and derived number, SI-free names)."""
+    def to_json(self) -> dict:
+        """The keys written to ``scene.json`` under ``derived`` (every field and derived number, SI-free names).
+
+        Returns
+        -------
+        dict
+            Ready for :func:`json.dump`.
+        """
         return {
             "box_edge_um": self.box_edge_um,
             "box_volume_um3": self.box_volume_um3,

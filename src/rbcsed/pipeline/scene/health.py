@@ -1,6 +1,6 @@
 """The health record of a scene run: is what it produced a result, or a failure to be thrown away?
 
-Every run writes ``health.json`` (atomically, last), with
+Every run writes ``health.json`` (atomically, last), a :class:`HealthRecord`, with
 
 - ``status``: ``ok`` | ``failed`` | ``incomplete`` (stopped before the last step without an error: resume it);
 - ``cause`` and ``message`` when not ok: a LAMMPS error diagnosed by :func:`rbcsed.lammps.run.diagnose` (lost
@@ -12,18 +12,21 @@ Every run writes ``health.json`` (atomically, last), with
   ``leakage`` (fluid scenes, via :mod:`rbcsed.components.coupling`); ``energy_drift_rel``; ``dt_us`` and ``dt_limited_by``;
 - ``healthy``: True only when status is ok and every bar below is met.
 
+A measurement a run did not reach (it failed before its end) is ``null``.
+
 Bars: area and volume within ``DRIFT_BAR`` (5 %) of the rest values for every cell; normalised leakage
-<= ``LEAKAGE_BAR`` (0.5 % of the near-membrane fluid per viscous time, issue 4); no NaN.
+<= ``LEAKAGE_BAR`` (0.5 % of the near-membrane fluid per viscous time); no NaN.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import re
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+
+from rbcsed.core.artifact import Artifact
 
 DRIFT_BAR = 0.05
 LEAKAGE_BAR = 0.005
@@ -92,60 +95,148 @@ def energy_drift(etotal: np.ndarray) -> float:
     return (last - first) / scale
 
 
-def assess(record: dict) -> dict:
-    """Set ``healthy`` (and cause/message when a bar is missed) on a record of a finished run."""
-    if record.get("status") != "ok":
-        record["healthy"] = False
-        return record
+@dataclass
+class HealthRecord(Artifact):
+    """``health.json``: the health record of a scene run (module docstring; one dataclass per artifact,
+    :mod:`rbcsed.core.artifact`). ``scene`` is the run's spec (as in ``scene.json``), ``segments`` the restartable
+    segments it ran in, ``timing`` the LAMMPS timing breakdown of the last one; ``signal`` the signal that stopped
+    an interrupted run. Fields after ``signal`` are the measurements of a run that reached its last step (None
+    otherwise)."""
+
+    SCHEMA = "health.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "health record"
+
+    status: str
+    healthy: bool = False
+    cause: str | None = None
+    message: str | None = None
+    scene: dict = field(default_factory=dict)
+    components: list = field(default_factory=list)
+    n_steps: int = 0
+    dt_us: float = float("nan")
+    dt_limited_by: str = ""
+    dt_limits_us: dict = field(default_factory=dict)
+    segments: list = field(default_factory=list)
+    wall_s: float | None = None
+    timing: dict | None = None
+    signal: int | None = None
+    nan_or_lost_atoms: bool | None = None
+    max_bond_length_um: float | None = None
+    max_bond_extension: float | None = None
+    max_bond_over_lmax: float | None = None
+    area_drift_max: float | None = None
+    volume_drift_max: float | None = None
+    energy_drift_rel: float | None = None
+    membrane_temperature_K_last: float | None = None
+    steps_recorded: int | None = None
+    area_drift_per_cell: list | None = None
+    volume_drift_per_cell: list | None = None
+    leakage: dict | None = None
+
+
+def assess(record: HealthRecord) -> HealthRecord:
+    """Decide whether a finished run is healthy.
+
+    Parameters
+    ----------
+    record : HealthRecord
+        The record of a run that ended.
+
+    Returns
+    -------
+    HealthRecord
+        A copy with ``healthy`` set and, when a bar is missed, ``status`` failed with its ``cause`` and
+        ``message``; a record whose status is not ok is returned unhealthy as it is.
+    """
+    if record.status != "ok":
+        return replace(record, healthy=False)
     problems = []
-    if record.get("nan_or_lost_atoms"):
+    if record.nan_or_lost_atoms:
         problems.append(("nan", "NaN in the diagnostics"))
-    if record.get("area_drift_max", 0.0) > DRIFT_BAR:
-        problems.append(("area_drift", f"a cell's area drifted by {record['area_drift_max']:.3g} > {DRIFT_BAR}"))
-    if record.get("volume_drift_max", 0.0) > DRIFT_BAR:
-        problems.append(("volume_drift",
-                         f"a cell's volume drifted by {record['volume_drift_max']:.3g} > {DRIFT_BAR}"))
-    leak = (record.get("leakage") or {}).get("normalised")
+    if record.area_drift_max is not None and record.area_drift_max > DRIFT_BAR:
+        problems.append(("area_drift", f"a cell's area drifted by {record.area_drift_max:.3g} > {DRIFT_BAR}"))
+    if record.volume_drift_max is not None and record.volume_drift_max > DRIFT_BAR:
+        problems.append(("volume_drift", f"a cell's volume drifted by {record.volume_drift_max:.3g} > {DRIFT_BAR}"))
+    leak = record.leakage["normalised"] if record.leakage else None
     if leak is not None and leak > LEAKAGE_BAR:
         problems.append(("leakage", f"normalised leakage {leak:.3g} > {LEAKAGE_BAR} (fluid crossed membranes)"))
     if problems:
-        record["status"] = "failed"
-        record["cause"], record["message"] = problems[0][0], "; ".join(p[1] for p in problems)
-    record["healthy"] = not problems
-    return record
+        return replace(record, status="failed", healthy=False, cause=problems[0][0],
+                       message="; ".join(p[1] for p in problems))
+    return replace(record, healthy=True)
 
 
-def health_from_outputs(scene_dir: Path, resolved: dict, diagnostics: np.ndarray, final_dump: Path | None,
-                        mesh_triangles: np.ndarray, base: dict) -> dict:
-    """Fill the health record of a run that reached its last step (``base`` holds status/timestep fields)."""
-    rec = dict(base)
-    derived = resolved["derived"]
+def health_from_outputs(scene_dir: Path, scene, diagnostics: np.ndarray, final_dump: Path | None,
+                        mesh_triangles: np.ndarray, base: HealthRecord) -> HealthRecord:
+    """The health record of a run that reached its last step.
+
+    Parameters
+    ----------
+    scene_dir : Path
+        The scene folder.
+    scene : rbcsed.pipeline.scene.compose.SceneRecord
+        Its ``scene.json``.
+    diagnostics : numpy.ndarray
+        The joined diagnostics series (columns :data:`DIAGNOSTIC_COLUMNS`).
+    final_dump : Path or None
+        The last frame (``write_dump`` of the last segment), if written.
+    mesh_triangles : numpy.ndarray
+        The triangles of the cell template.
+    base : HealthRecord
+        The record so far (status, timestep, segments, timing).
+
+    Returns
+    -------
+    HealthRecord
+        ``base`` with the measurements, assessed (:func:`assess`).
+    """
+    derived = scene.derived
+    measured = {}
     if diagnostics.size:
         col = {name: diagnostics[:, i] for i, name in enumerate(DIAGNOSTIC_COLUMNS[:diagnostics.shape[1]])}
-        rec["nan_or_lost_atoms"] = bool(not np.all(np.isfinite(diagnostics)))
-        rec["max_bond_length_um"] = float(np.nanmax(col["bond_max_um"]))
-        rec["max_bond_extension"] = rec["max_bond_length_um"] / derived["mean_edge_um"]
-        rec["max_bond_over_lmax"] = rec["max_bond_length_um"] / derived["max_bond_length_um"]
-        rec["area_drift_max"] = float(np.nanmax(col["area_dev_max"]))
-        rec["volume_drift_max"] = float(np.nanmax(col["volume_dev_max"]))
-        rec["energy_drift_rel"] = energy_drift(col["etotal"])
-        rec["membrane_temperature_K_last"] = float(col["membrane_temp"][-1])
-        rec["steps_recorded"] = int(len(diagnostics))
+        measured["nan_or_lost_atoms"] = bool(not np.all(np.isfinite(diagnostics)))
+        measured["max_bond_length_um"] = float(np.nanmax(col["bond_max_um"]))
+        measured["max_bond_extension"] = measured["max_bond_length_um"] / derived["mean_edge_um"]
+        measured["max_bond_over_lmax"] = measured["max_bond_length_um"] / derived["max_bond_length_um"]
+        measured["area_drift_max"] = float(np.nanmax(col["area_dev_max"]))
+        measured["volume_drift_max"] = float(np.nanmax(col["volume_dev_max"]))
+        measured["energy_drift_rel"] = energy_drift(col["etotal"])
+        measured["membrane_temperature_K_last"] = float(col["membrane_temp"][-1])
+        measured["steps_recorded"] = int(len(diagnostics))
     if final_dump is not None and final_dump.exists():
         atoms = read_final_dump(final_dump, derived["box_edge_um"])
         n_cells, nv = derived["n_cells"], derived["n_membrane_atoms"] // derived["n_cells"]
         mem = atoms["type"] == derived["types"]["membrane"]
         area, vol = cell_area_volume(atoms["x"][mem], mesh_triangles, n_cells, nv)
-        rec["area_drift_per_cell"] = (area / derived["cell_area_um2"] - 1.0).tolist()
-        rec["volume_drift_per_cell"] = (vol / derived["cell_volume_um3"] - 1.0).tolist()
+        measured["area_drift_per_cell"] = (area / derived["cell_area_um2"] - 1.0).tolist()
+        measured["volume_drift_per_cell"] = (vol / derived["cell_volume_um3"] - 1.0).tolist()
         if derived["n_fluid_atoms"]:
-            rec["leakage"] = leakage_record(atoms, mesh_triangles, derived, resolved)
-    return assess(rec)
+            measured["leakage"] = leakage_record(atoms, mesh_triangles, derived, scene)
+    return assess(replace(base, **measured))
 
 
-def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved: dict) -> dict:
-    """Fluid that crossed a membrane during the run: fluid types mark the side at the start (rbcsed.pipeline.scene.compose.atom_types);
-    the final side comes from the winding-number test of :mod:`rbcsed.components.coupling`."""
+def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved) -> dict:
+    """Fluid that crossed a membrane during the run: fluid types mark the side at the start
+    (rbcsed.pipeline.scene.compose.atom_types); the final side comes from the winding-number test of
+    :mod:`rbcsed.components.coupling`.
+
+    Parameters
+    ----------
+    atoms : dict
+        The last frame (:func:`read_final_dump`).
+    triangles : numpy.ndarray
+        The cell template's triangles.
+    derived : dict
+        ``derived`` of the scene's ``scene.json``.
+    resolved : rbcsed.pipeline.scene.compose.SceneRecord
+        The scene record (unused beyond ``derived``).
+
+    Returns
+    -------
+    dict
+        ``health.json``'s ``leakage``: crossings each way, fluid counts, times and ``normalised`` against ``bar``.
+    """
     from rbcsed.components.coupling import count_near_membranes, inside_any_cell, normalised_leakage, viscous_time_us
 
     L = derived["box_edge_um"]
@@ -177,41 +268,46 @@ def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved: 
     }
 
 
-def write_health(path: Path, record: dict) -> None:
-    """Write the record atomically (temporary name, then rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2, default=_default) + "\n")
-    tmp.replace(path)
+def write_health(path: Path, record: HealthRecord) -> None:
+    """Write the record atomically (temporary name, then rename).
+
+    Parameters
+    ----------
+    path : Path
+        ``health.json`` of the scene.
+    record : HealthRecord
+    """
+    record.write(path, indent=2)
 
 
-def _default(obj):
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    raise TypeError(type(obj))
+def load_health(scene_dir: str | Path, *, strict: bool = False) -> HealthRecord | None:
+    """``health.json`` of a scene.
 
+    Parameters
+    ----------
+    scene_dir : str or Path
+        The scene folder.
+    strict : bool
+        Refuse an unusable record instead of ignoring it.
 
-HEALTH_SCHEMA = {
-    "type": "object",
-    "required": ["status", "healthy"],
-    "properties": {"status": {"enum": ["ok", "failed", "incomplete"]}, "healthy": {"type": "boolean"},
-                   "cause": {"type": ["string", "null"]}, "message": {"type": ["string", "null"]}},
-}
-"""The keys of a health record that ``rbcsed scene check`` relies on."""
+    Returns
+    -------
+    HealthRecord or None
+        The record, or None if there is none (or, without ``strict``, if it is empty, truncated or malformed: a
+        run rewrites it).
 
-
-def load_health(scene_dir: str | Path, *, strict: bool = False) -> dict | None:
-    """``health.json`` of a scene, or None if there is none. With ``strict`` an empty, truncated or malformed
-    record is an :class:`rbcsed.core.inputs.InputError`; without, it counts as no record (a run rewrites it)."""
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        With ``strict``, if the record is unusable (names the file and the key).
+    """
     from rbcsed.core.errors import ParameterError
-    from rbcsed.core.inputs import read_json
 
     p = Path(scene_dir) / "health.json"
     if not p.exists():
         return None
     try:
-        return read_json(p, "health record", schema=HEALTH_SCHEMA, allow_non_finite=True)
+        return HealthRecord.read(p)
     except ParameterError:
         if strict:
             raise

@@ -12,7 +12,7 @@ Method (random sequential addition, then compression, the rigid-body version of 
    sigma between vertices of different cells. Shrinking the box by L0/L is the same as growing the cells from L/L0
    of their size to full size in a box of edge L. Rigid cells jam near phi ~ 0.5 / (1 + A sigma / 2V)
    (:func:`rigid_phi_max`); up to there the rigid run goes all the way, beyond it a second run with deformable
-   membranes (the membrane model of issue 3, implicit solvent) compresses the rest of the way.
+   membranes (the membrane model of rbcsed.components.membrane, implicit solvent) compresses the rest of the way.
 4. The result is checked: the minimum vertex-vertex distance between different cells (the membrane-membrane
    distance, recorded) must be >= sigma/2, and no vertex may lie inside another cell (winding number,
    :mod:`rbcsed.components.coupling`). The achieved phi is the sum of the cells' enclosed volumes over L^3.
@@ -173,7 +173,7 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
     starting from single cells or from rouleaux (``initial_structure``, :data:`INITIAL_STRUCTURES`).
 
     Above :func:`rigid_phi_max` the rigid compression stops there and a second preparatory run compresses the box to
-    the target with deformable membranes (:func:`_compress_deformable`, membrane model of issue 3 with ``moduli``),
+    the target with deformable membranes (:func:`_compress_deformable`, the membrane model with ``moduli``),
     so that the cells flatten against each other as real RBCs do at high hematocrit.
     """
     t0 = time.perf_counter()
@@ -375,7 +375,7 @@ run {relax_steps}
 
 def _compress_deformable(x: np.ndarray, mesh: CellMesh, L_from: float, L_to: float, sigma: float, seed: int,
                          compress_steps: int, relax_steps: int, moduli, temperature_K: float) -> np.ndarray:
-    """Compress deformable cells (membrane model of issue 3, implicit solvent with a Langevin thermostat, WCA
+    """Compress deformable cells (the membrane model, implicit solvent with a Langevin thermostat, WCA
     contact between cells) from box ``L_from`` to ``L_to`` in LAMMPS units micro; return unwrapped positions."""
     from rbcsed.core import units
     from rbcsed.lammps.datafile import LammpsData
@@ -464,23 +464,43 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     """The cells of the last frame of a finished scene (``final.K.dump`` of its last segment) as a :class:`Packing`:
     the start of a scene that continues it, e.g. a sedimentation scene from the end of the equilibrium one.
 
-    Refuses a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
-    :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field)."""
-    import json
+    Parameters
+    ----------
+    scene_dir : str or Path
+        A scene folder that has run: its ``scene.json`` (:class:`rbcsed.pipeline.scene.compose.SceneRecord`),
+        ``health.json`` (:class:`rbcsed.pipeline.scene.health.HealthRecord`) and ``run/final.K.dump``.
+    spec : rbcsed.pipeline.scene.spec.SceneSpec
+        The spec of the scene that continues it.
+    template : CellMesh
+        The cell template of both.
 
+    Returns
+    -------
+    Packing
+        The cells, with the packing record of the finished scene updated (``start: scene``).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        For a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
+        :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field); an
+        :class:`rbcsed.core.inputs.InputError` for an unusable record.
+    """
     from rbcsed.core.errors import ParameterError
+    from rbcsed.pipeline.scene.compose import SceneRecord
+    from rbcsed.pipeline.scene.health import HealthRecord
 
     scene_dir = Path(scene_dir)
     health_path, spec_path = scene_dir / "health.json", scene_dir / "scene.json"
     if not spec_path.is_file() or not health_path.is_file():
         raise ParameterError("--start-from", str(scene_dir), "must be a scene folder that has run (scene.json and "
                                                             "health.json)")
-    health = json.loads(health_path.read_text())
-    if not health.get("healthy"):
+    health = HealthRecord.read(health_path)
+    if not health.healthy:
         raise ParameterError("--start-from", str(scene_dir), f"must be a healthy finished scene (health.json "
-                                                            f"status {health.get('status')!r})")
-    resolved = json.loads(spec_path.read_text())
-    theirs, ours = resolved["spec"], spec.to_dict()
+                                                            f"status {health.status!r})")
+    resolved = SceneRecord.read(spec_path)
+    theirs, ours = resolved.spec.to_json(), spec.to_json()
     for key in ("seed", "temperature_K"):
         if theirs[key] != ours[key]:
             raise ParameterError(f"--start-from {key}", theirs[key], f"must equal this scene's {ours[key]}")
@@ -493,7 +513,7 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     if not dumps:
         raise ParameterError("--start-from", str(scene_dir), "must hold run/final.K.dump (the last frame)")
     ids, mol, x = _read_final_dump(dumps[-1])
-    derived = resolved["derived"]
+    derived = resolved.derived
     L = float(derived["box_edge_um"])
     n_cells, nv = int(derived["n_cells"]), template.nv
     mem = mol > 0
@@ -503,7 +523,7 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     positions = x[mem][np.argsort(ids[mem])]
     packing = Packing(positions, n_cells, L, template)
     volumes = cell_volumes_um3(packing)
-    record = dict(resolved.get("packing", {}))
+    record = dict(resolved.packing)
     record.update({
         "start": "scene", "start_from": str(scene_dir.resolve()), "start_frame": str(dumps[-1].name),
         "phi_achieved": float(volumes.sum() / L**3), "min_membrane_distance_um": min_membrane_distance_um(packing),

@@ -87,12 +87,29 @@ class Progress:
         self._t0 = self.clock()
 
     @classmethod
-    def for_scene(cls, resolved: dict, series_path: Path, start_step: int, n_steps: int, **kw) -> "Progress":
-        """The reporter for a scene's ``scene.json`` record (``resolved``)."""
-        ts = resolved["derived"].get("time_scales") or {}
-        dt_phys = float(ts.get("dt_physical_us") or resolved["derived"]["dt_us"])
-        unit_us = float(ts.get("run_time_unit_us") or ts.get("tau_membrane_us") or 0.0)
-        return cls(series_path, n_steps, start_step, dt_phys, unit_us, ts.get("run_time_unit", "tau"), **kw)
+    def for_scene(cls, time_scales, series_path: Path, start_step: int, n_steps: int, **kw) -> "Progress":
+        """The reporter for a scene.
+
+        Parameters
+        ----------
+        time_scales : rbcsed.pipeline.scene.timescales.TimeScales
+            The scene's time scales (``SceneRecord.time_scales`` of its ``scene.json``): the physical timestep
+            and the time unit of the run.
+        series_path : Path
+            The diagnostics series LAMMPS writes (its last step is the progress).
+        start_step : int
+            The step the segment starts from.
+        n_steps : int
+            The step the segment runs to.
+        **kw
+            Passed on to the constructor (``stream``, ``tty``, ``clock``).
+
+        Returns
+        -------
+        Progress
+        """
+        return cls(series_path, n_steps, start_step, float(time_scales.dt_physical_us),
+                   float(time_scales.run_time_unit_us), time_scales.run_time_unit, **kw)
 
     def line(self, step: int, now: float) -> str:
         """The progress text at ``step`` (wall clock ``now``)."""

@@ -16,7 +16,7 @@ name and renamed; ``health.json`` is written last. A failed run (LAMMPS error, a
 missed) writes ``health.json`` with ``status: failed`` and its cause, removes any result file, and leaves the
 partial work files in ``run/`` with a ``run/FAILED`` marker: nothing downstream can mistake them for results.
 
-Supervision (issue 15): while a run is alive the scene folder is locked (``fcntl.flock`` on ``run.lock``, held by
+Supervision: while a run is alive the scene folder is locked (``fcntl.flock`` on ``run.lock``, held by
 rbcsed and inherited by LAMMPS, so it lasts as long as either lives): a second ``rbcsed scene run`` or ``--resume``
 of the same folder is refused. LAMMPS is stopped with rbcsed (SIGINT, SIGTERM, SIGHUP, or rbcsed's death: see
 :mod:`rbcsed.lammps.run`); the record is then ``incomplete`` (with the ``signal``) and ``--resume`` continues.
@@ -31,6 +31,7 @@ import os
 import shutil
 import subprocess
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +40,7 @@ from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.lammps.run import Interrupted, diagnose, run_lammps
 from rbcsed.pipeline.scene import health as H
 from rbcsed.pipeline.scene.progress import Progress
-from rbcsed.pipeline.scene.compose import FILES, TOPOLOGY_ATOM_STYLE
+from rbcsed.pipeline.scene.compose import FILES, TOPOLOGY_ATOM_STYLE, SceneRecord
 
 RESULT_FILES = ("traj.dcd", "diagnostics.dat", "permeability.dat", "permeability_meta.json")
 RUN_DIR = "run"
@@ -66,33 +67,28 @@ def scene_lock(scene_dir: Path):
         os.close(fd)  # releases the lock unless LAMMPS still holds it (then it ends with LAMMPS)
 
 
-def load_resolved(scene_dir: Path) -> dict:
-    from rbcsed.core.inputs import read_json
+def load_resolved(scene_dir: Path) -> SceneRecord:
+    """The scene record ``scene.json`` of a rendered scene.
 
-    p = scene_dir / FILES["spec"]
+    Parameters
+    ----------
+    scene_dir : Path
+        The scene folder (``rbcsed scene render``).
+
+    Returns
+    -------
+    SceneRecord
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the folder holds no ``scene.json``, or (an :class:`rbcsed.core.inputs.InputError`) if it is unusable.
+    """
+    p = Path(scene_dir) / FILES["spec"]
     if not p.exists():
         raise ParameterError("scene directory", str(scene_dir), f"must hold {FILES['spec']} (run `rbcsed scene "
                                                                 "render` first)")
-    return read_json(p, "rendered scene record", schema=RESOLVED_SCHEMA, allow_non_finite=True)
-
-
-_INT = {"type": "integer", "minimum": 1}
-RESOLVED_SCHEMA = {
-    "type": "object",
-    "required": ["spec", "derived", "components"],
-    "properties": {
-        "spec": {"type": "object", "required": ["run", "output", "cells"],
-                 "properties": {"output": {"type": "object", "required": ["trajectory_every"],
-                                           "properties": {"trajectory_every": _INT}}}},
-        "derived": {"type": "object", "required": ["dt_us", "dt_limited_by", "dt_limits_us", "n_steps", "time_scales",
-                                                   "phi_mesh", "phi_hydrodynamic", "plasma_volume_um3",
-                                                   "pressure_gradient_micro", "plasma_acceleration_um_per_us2"],
-                    "properties": {"n_steps": _INT, "time_scales": {"type": "object",
-                                                                   "required": ["dt_physical_us", "time_mapping_S"]}}},
-        "components": {"type": "array"},
-    },
-}
-"""The keys of ``scene.json`` (written by ``rbcsed scene render``) that a run needs."""
+    return SceneRecord.read(p)
 
 
 def restart_step(path: Path) -> int | None:
@@ -135,13 +131,34 @@ def _clear_results(scene_dir: Path) -> None:
 
 def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", resume: bool = False,
               timeout_s: float | None = None, stop_after_step: int | None = None,
-              progress_stream=None) -> dict:
-    """Run (or resume) the scene in ``scene_dir``; return its health record (also in ``health.json``).
+              progress_stream=None) -> H.HealthRecord:
+    """Run (or resume) the scene in ``scene_dir``.
 
-    ``stop_after_step`` ends the segment early at that step (as a kill would, but cleanly): the record is then
-    ``incomplete`` and ``resume=True`` continues. Raises nothing for a failed simulation: the record says why.
-    With ``progress_stream`` (e.g. ``sys.stderr``) the steps done, the simulated physical time and an ETA are
-    reported there while LAMMPS runs (:mod:`rbcsed.pipeline.scene.progress`).
+    Raises nothing for a failed simulation: the record says why.
+
+    Parameters
+    ----------
+    scene_dir : str or Path
+        A rendered scene folder.
+    np : int
+        MPI ranks.
+    launcher : str
+        ``mpirun`` or ``srun``.
+    resume : bool
+        Continue from the newest readable restart file (a finished healthy run is returned as it is).
+    timeout_s : float, optional
+        Stop LAMMPS after this wall time; the record is then ``incomplete``.
+    stop_after_step : int, optional
+        End the segment early at that step (as a kill would, but cleanly): the record is then ``incomplete`` and
+        ``resume=True`` continues.
+    progress_stream : file, optional
+        Where the steps done, the simulated physical time and an ETA are reported while LAMMPS runs (e.g.
+        ``sys.stderr``; :mod:`rbcsed.pipeline.scene.progress`).
+
+    Returns
+    -------
+    rbcsed.pipeline.scene.health.HealthRecord
+        The run's health record, also written to ``health.json``.
     """
     scene_dir = Path(scene_dir).resolve()
     resolved = load_resolved(scene_dir)
@@ -150,12 +167,12 @@ def run_scene(scene_dir: str | Path, *, np: int = 1, launcher: str = "mpirun", r
                            stop_after_step=stop_after_step, lock_fd=lock_fd, progress_stream=progress_stream)
 
 
-def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeout_s, stop_after_step,
-                lock_fd, progress_stream=None) -> dict:
-    n_steps = int(resolved["derived"]["n_steps"])
+def _run_locked(scene_dir: Path, resolved: SceneRecord, *, np, launcher, resume, timeout_s, stop_after_step,
+                lock_fd, progress_stream=None) -> H.HealthRecord:
+    n_steps = int(resolved.derived["n_steps"])
     run_dir = scene_dir / RUN_DIR
     previous = H.load_health(scene_dir)
-    if resume and previous and previous.get("status") == "ok":
+    if resume and previous and previous.status == "ok":
         return previous
     _clear_results(scene_dir)
     if not resume and run_dir.exists():
@@ -177,11 +194,11 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
                      "np": np, "launcher": launcher})
     _write_json(run_dir / "segments.json", segments)
 
-    derived = resolved["derived"]
-    base = {"status": "ok", "scene": resolved["spec"], "dt_us": derived["dt_us"],
-            "dt_limited_by": derived["dt_limited_by"], "dt_limits_us": derived["dt_limits_us"],
-            "components": resolved["components"], "segments": segments, "n_steps": n_steps}
-    progress = (Progress.for_scene(resolved, run_dir / f"diagnostics.{seg}.dat", start_step,
+    derived = resolved.derived
+    base = H.HealthRecord(status="ok", scene=resolved.spec.to_json(), components=list(resolved.components),
+                          n_steps=n_steps, dt_us=derived["dt_us"], dt_limited_by=derived["dt_limited_by"],
+                          dt_limits_us=derived["dt_limits_us"], segments=segments)
+    progress = (Progress.for_scene(resolved.time_scales, run_dir / f"diagnostics.{seg}.dat", start_step,
                                    int(variables.get("n_steps", n_steps)), stream=progress_stream)
                 if progress_stream is not None else None)
     t0 = time.perf_counter()
@@ -192,7 +209,7 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
     except subprocess.TimeoutExpired:
         return _incomplete(scene_dir, base, f"stopped after the wall-time limit of {timeout_s:g} s")
     except Interrupted as exc:
-        base["signal"] = exc.signum
+        base.signal = exc.signum
         return _incomplete(scene_dir, base, f"LAMMPS stopped: rbcsed was {exc}")
     except OSError as exc:  # the launcher or the binary could not start
         return _fail(scene_dir, base, "launch", f"LAMMPS could not be started: {exc}")
@@ -202,8 +219,8 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
     segments[-1]["wall_s"] = time.perf_counter() - t0
     segments[-1]["timing"] = result.timing
     _write_json(run_dir / "segments.json", segments)
-    base["wall_s"] = sum(s.get("wall_s", 0.0) for s in segments)
-    base["timing"] = result.timing
+    base.wall_s = sum(s.get("wall_s", 0.0) for s in segments)
+    base.timing = result.timing
     log_text = result.log_text() + "\n" + result.output
     if result.returncode != 0:
         cause, msg = diagnose(log_text)
@@ -217,63 +234,78 @@ def _run_locked(scene_dir: Path, resolved: dict, *, np, launcher, resume, timeou
 
     try:
         diagnostics = _join_series(run_dir, "diagnostics", segments, scene_dir / "diagnostics.dat")
-        if "gravity" in resolved["components"]:
+        if "gravity" in resolved.components:
             _join_series(run_dir, "permeability", segments, scene_dir / "permeability.dat")
-            _write_json(scene_dir / "permeability_meta.json", permeability_metadata(resolved, base["wall_s"]))
-        _join_dcd(scene_dir, run_dir, segments, int(resolved["spec"]["output"]["trajectory_every"]), n_steps)
+            _write_json(scene_dir / "permeability_meta.json", permeability_metadata(resolved, base.wall_s))
+        _join_dcd(scene_dir, run_dir, segments, int(resolved.spec.output.trajectory_every), n_steps)
     except SimulationFailed as exc:
         return _fail(scene_dir, base, exc.cause, str(exc))
     from rbcsed.components.cellshape import cell_template
 
-    mesh = cell_template(int(resolved["spec"]["cells"]["vertices_per_cell"]))
+    mesh = cell_template(int(resolved.spec.cells.vertices_per_cell))
     record = H.health_from_outputs(scene_dir, resolved, diagnostics, run_dir / f"final.{seg}.dump",
                                    mesh.triangles, base)
-    if not record["healthy"]:
-        return _fail(scene_dir, record, record.get("cause", "unhealthy"), record.get("message", ""))
+    if not record.healthy:
+        return _fail(scene_dir, record, record.cause or "unhealthy", record.message or "")
     H.write_health(scene_dir / "health.json", record)
     return record
 
 
-def permeability_metadata(resolved: dict, wall_s: float) -> dict:
-    """Run metadata that :mod:`rbcsed.pipeline.analysis.permeability` reads beside ``permeability.dat``: phi, the driving
-    pressure gradient G and the plasma volume as the scene's :class:`rbcsed.pipeline.scene.derived.SceneDerived` holds them
-    (``scene.json`` ``derived.*``), nothing recomputed."""
-    spec, d = resolved["spec"], resolved["derived"]
+def permeability_metadata(resolved: SceneRecord, wall_s: float) -> dict:
+    """Run metadata that :mod:`rbcsed.pipeline.analysis.permeability` reads beside ``permeability.dat``: phi, the
+    driving pressure gradient G and the plasma volume as the scene's
+    :class:`rbcsed.pipeline.scene.derived.SceneDerived` holds them (``scene.json`` ``derived.*``), nothing
+    recomputed.
+
+    Parameters
+    ----------
+    resolved : SceneRecord
+        The scene's ``scene.json``.
+    wall_s : float
+        Wall time of the whole run (s).
+
+    Returns
+    -------
+    dict
+        The metadata document (``permeability_meta.json``).
+    """
+    spec, d = resolved.spec, resolved.derived
+    ts = resolved.time_scales
     return {
         "phi": d["phi_mesh"],
         # the simulated (time-mapped) viscosity goes with the simulated velocities of permeability.dat, so that
         # k = U eta_sim / G is the physical k; times are physical (dt x S)
         "viscosity_mPa_s": d["viscosity_simulated_mPa_s"],
-        "dt_us": d["time_scales"]["dt_physical_us"],
-        "time_mapping_S": d["time_scales"]["time_mapping_S"],
+        "dt_us": ts.dt_physical_us,
+        "time_mapping_S": ts.time_mapping_S,
         "wall_s": wall_s,
         "body_force_density_micro": d["pressure_gradient_micro"],
-        "gravity_amplification": spec["gravity"]["amplification"],
-        "kind": spec["kind"],
-        "seed": spec["seed"],
-        "epsilon_kBT": spec["attraction"]["epsilon_kBT"],
-        "fluid": spec["fluid"]["kind"],
-        "coupling": spec["fluid"]["coupling"],
+        "gravity_amplification": spec.gravity.amplification,
+        "kind": spec.kind,
+        "seed": spec.seed,
+        "epsilon_kBT": spec.attraction.epsilon_kBT,
+        "fluid": spec.fluid.kind,
+        "coupling": spec.fluid.coupling,
         "n_cells": d["n_cells"],
         "box_edge_um": d["box_edge_um"],
-        "vertices_per_cell": spec["cells"]["vertices_per_cell"],
+        "vertices_per_cell": spec.cells.vertices_per_cell,
         "phi_hydrodynamic": d["phi_hydrodynamic"],
         "plasma_volume_um3": d["plasma_volume_um3"],
     }
 
 
-def _incomplete(scene_dir: Path, record: dict, why: str) -> dict:
+def _incomplete(scene_dir: Path, record: H.HealthRecord, why: str) -> H.HealthRecord:
     """A run that stopped without an error before its last step: not a result, but resumable."""
-    record = dict(record, status="incomplete", healthy=False, cause="stopped",
-                  message=f"{why}: resume with `rbcsed scene run DIR --resume`")
+    record = replace(record, status="incomplete", healthy=False, cause="stopped",
+                     message=f"{why}: resume with `rbcsed scene run DIR --resume`")
     H.write_health(scene_dir / "health.json", record)
     return record
 
 
-def _fail(scene_dir: Path, record: dict, cause: str, message: str) -> dict:
+def _fail(scene_dir: Path, record: H.HealthRecord, cause: str, message: str) -> H.HealthRecord:
     """Mark the run failed: no result files, ``run/FAILED``, ``health.json`` naming the cause."""
     _clear_results(scene_dir)
-    record = dict(record, status="failed", healthy=False, cause=cause, message=message)
+    record = replace(record, status="failed", healthy=False, cause=cause, message=message)
     (scene_dir / RUN_DIR / "FAILED").write_text(f"{cause}: {message}\n")
     H.write_health(scene_dir / "health.json", record)
     return record

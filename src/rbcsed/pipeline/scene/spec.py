@@ -4,7 +4,7 @@ One spec is one point of the paper's sweeps (Darras et al. 2022, PRL 128:088101,
 2022, PRE 105:024610): a periodic cubic box of edge ``L`` holding deformable RBCs at hematocrit ``phi``, with or
 without an explicit plasma, with or without inter-cell attraction, in equilibrium or sedimenting under gravity.
 
-Every field carries its unit in its name. Every value is checked when the spec is built (``SceneSpec.from_dict``,
+Every field carries its unit in its name. Every value is checked when the spec is built (``SceneSpec.from_json``,
 ``SceneSpec.validate``): an out-of-range value raises :class:`rbcsed.core.errors.ParameterError` naming the allowed range,
 before anything expensive runs. YAML in and out (``load_spec``, ``dump_spec``) round-trips exactly.
 
@@ -42,12 +42,12 @@ FLUID_KINDS = ("sdpd", "morris", "none")
 
 PHI_MIN = 0.05
 PHI_MAX = 0.55
-"""Hematocrits the packing reaches (issue 5: 0.05-0.55). Above ~0.6 deformable cells no longer fit without
+"""Hematocrits the packing reaches: 0.05-0.55. Above ~0.6 deformable cells no longer fit without
 flattening (the gel's final compaction phi_m = 0.86 of the paper is reached only by sedimentation)."""
 
 VERTICES_MIN = 100
 VERTICES_MAX = 5000
-"""Membrane resolutions the mesh generator (issue 3) offers: ~100 (coarsest) to >= 3000."""
+"""Membrane resolutions the mesh generator offers: ~100 (coarsest) to >= 3000."""
 
 EPSILON_MAX_KBT = 20.0
 """Deeper attraction than ~10-20 kBT per vertex pair glues cells irreversibly (outside the paper's sweep 0-10)."""
@@ -84,10 +84,10 @@ class BoxSpec:
 
 @dataclass
 class CellSpec:
-    """The RBC membranes: mesh resolution and rigidity relative to the physiological moduli (issue 3).
+    """The RBC membranes: mesh resolution and rigidity relative to the physiological moduli.
 
     ``moduli_set`` names the published membrane parameters (rbcsed.components.membrane.PUBLISHED_MODULI; default
-    ``economides2021``, the set validated against Mills et al. 2004 in issue 3; ``fedosov2010`` for F-BJ's).
+    ``economides2021``, the set validated against Mills et al. 2004; ``fedosov2010`` for F-BJ's).
     ``shear_modulus_scale`` multiplies mu0 (and the WLC spring constants), ``bending_rigidity_scale`` multiplies kc;
     a "rigidity sweep" (joint paper) scales both. ``volume_modulus_Pa`` is the penalty kv that holds each cell's
     volume (F-BJ Eq. 5; default rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa: stiff enough to hold the volume to
@@ -125,7 +125,7 @@ class FluidSpec:
     speed, the fastest decorrelation of the cell positions the membrane's timestep allows
     (:mod:`rbcsed.pipeline.scene.timescales`; docs/scenes.md "Time scales"). ``spacing_um`` is the fluid particle spacing.
     ``coupling``: the fluid-membrane coupling, ``bounceback`` (the default: the plugin's fix rbc/bounceback on the
-    membrane triangles, the fluid reaches the membrane; issue 13) or ``skin`` (WCA skin + friction, the no-slip
+    membrane triangles, the fluid reaches the membrane) or ``skin`` (WCA skin + friction, the no-slip
     surface ~0.8 um outside the vertices); rbcsed.components.fluid.coupling_parameters, docs/fluid.md.
 
     ``time_mapping_S`` (explicit fluid only): the plasma and cytoplasm viscosities are divided by S in the
@@ -211,7 +211,7 @@ class GravitySpec:
 
     Force per cell F = amplification x drho g V_cell (paper: drho = 80 kg/m^3, g = 9.81 m/s^2). The real force
     (~0.07 pN per cell) is buried in thermal noise over simulation times, so it is amplified *explicitly* by
-    ``amplification``, which must keep the flow in the linear (Stokes) regime (issue 4 checks the Reynolds number).
+    ``amplification``, which must keep the flow in the linear (Stokes) regime (a Reynolds number well below 1).
     """
 
     enabled: bool = False
@@ -340,13 +340,36 @@ class SceneSpec:
                                  f"{2.0 * self.attraction.cutoff_um + 8.0:g} um")
         return self
 
-    # --- dict / YAML ---------------------------------------------------------------------------------------------
-    def to_dict(self) -> dict:
+    # --- JSON / YAML ---------------------------------------------------------------------------------------------
+    def to_json(self) -> dict:
+        """The spec as nested dicts ready for :func:`json.dump` (and :func:`yaml.safe_dump`).
+
+        Returns
+        -------
+        dict
+            Every section and field.
+        """
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "SceneSpec":
-        """Build and validate a spec from nested dicts; unknown keys are refused (typos must not pass silently)."""
+    def from_json(cls, data: dict) -> "SceneSpec":
+        """Build and validate a spec from nested dicts (a parsed JSON or YAML document).
+
+        Parameters
+        ----------
+        data : dict
+            Sections and fields; a missing one takes its default.
+
+        Returns
+        -------
+        SceneSpec
+            The validated spec.
+
+        Raises
+        ------
+        rbcsed.core.errors.ParameterError
+            If a key is unknown (typos must not pass silently), a value has the wrong type or is out of range.
+        """
         if not isinstance(data, dict):
             raise ParameterError("scene spec", type(data).__name__, "must be a mapping")
         top = {f.name for f in dataclasses.fields(cls)}
@@ -367,7 +390,7 @@ class SceneSpec:
 
     def with_overrides(self, overrides: dict) -> "SceneSpec":
         """A new spec: this one with the nested ``overrides`` merged in, validated."""
-        return SceneSpec.from_dict(_deep_merge(self.to_dict(), overrides))
+        return SceneSpec.from_json(_deep_merge(self.to_json(), overrides))
 
     # --- derived quantities --------------------------------------------------------------------------------------
     @property
@@ -387,7 +410,7 @@ class SceneSpec:
 
 def _refuse_wrong_types(where: str, section_cls, values: dict) -> None:
     """A number given as a string (``phi: '0.15'``) or as a boolean is refused, naming the field: checks convert
-    but the spec would keep the raw value (issue 15)."""
+    but the spec would keep the raw value."""
     types = {f.name: str(f.type) for f in dataclasses.fields(section_cls)}
     for name, value in values.items():
         declared = types.get(name, "")
@@ -419,12 +442,12 @@ def load_spec(path: str | Path) -> SceneSpec:
         data = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:
         raise ParameterError("scene spec file", str(path), f"must be valid YAML ({exc})") from None
-    return SceneSpec.from_dict(data or {})
+    return SceneSpec.from_json(data or {})
 
 
 def dump_spec(spec: SceneSpec, path: str | Path | None = None) -> str:
     """The spec as YAML text (written atomically to ``path`` if given)."""
-    text = yaml.safe_dump(spec.to_dict(), sort_keys=False)
+    text = yaml.safe_dump(spec.to_json(), sort_keys=False)
     if path is not None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -475,7 +498,7 @@ def from_workflow_config(
     })
     if kind == "sedimentation" and merged.get("fluid", {}).get("kind", "none") == "none":
         merged = _deep_merge(merged, {"fluid": {"kind": "morris"}})
-    return SceneSpec.from_dict(merged)
+    return SceneSpec.from_json(merged)
 
 
 def cell_count(phi: float, L_um: float, cell_volume_um3: float) -> int:

@@ -193,8 +193,33 @@ class TimeScales:
     """A cell's (amplified) weight over the largest face-to-face attraction force between two cells (None without
     attraction)."""
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    def to_json(self) -> dict:
+        """The time scales as a dict ready for :func:`json.dump` (``derived.time_scales`` of ``scene.json``).
+
+        Returns
+        -------
+        dict
+        """
+        from rbcsed.core.artifact import json_value
+
+        return json_value(asdict(self))
+
+    @classmethod
+    def from_json(cls, data: dict) -> "TimeScales":
+        """The inverse of :meth:`to_json` (checked by the scene record's schema).
+
+        Parameters
+        ----------
+        data : dict
+            Every field.
+
+        Returns
+        -------
+        TimeScales
+        """
+        from rbcsed.core.artifact import fields_from_json
+
+        return cls(**fields_from_json(cls, data))
 
 
 def check_time_mapping(S: float, *, tau_membrane_us: float, tau_momentum_us: float, tau_viscous_us: float,
