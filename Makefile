@@ -38,6 +38,9 @@ $(PLUGIN): $(PLUGIN_SRC) $(PLUGIN_HDR) $(STAMP)
 run: setup
 	$(VENV)/bin/snakemake --cores $(CORES) --workflow-profile workflow/profiles/default
 	$(VENV)/bin/snakemake --workflow-profile workflow/profiles/default --report results/report/report.html
+	@# the demo's tables against the stored ones (tests/data/demo_tables): a report, not a gate (a changed config
+	@# changes them on purpose)
+	-@$(VENV)/bin/rbcsed report compare-tables results/report/tables
 
 test: setup
 	$(VENV)/bin/pytest -q

@@ -25,9 +25,9 @@ from __future__ import annotations
 import json
 import time
 
-from rbcsed.pipeline.config import load_config
 from rbcsed.components import adhesion
 from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.pipeline.config import load_config
 from rbcsed.pipeline.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
 from rbcsed.pipeline.scene.spec import AttractionSpec
 

@@ -40,6 +40,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from rbcsed.models import collapse
+
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
 RTOLS = [10.0 ** -k for k in range(3, 14)]
 BAR_CLOSED_ERR, BAR_ODE_ERR, BAR_SPEEDUP = 1e-10, 1e-8, 50.0
@@ -93,7 +94,7 @@ def mp_reference(t_s, p: collapse.CollapseParameters, dps=50):
         for t in t_s:
             target = f_h0 - big_g * pm ** 3 * (mp.mpf(t) - mp.mpf(p.t0_s)) / mp.mpf(p.gamma)
 
-            def res(z):
+            def res(z, target=target):
                 return f(h_inf + dh_max / (1 + mp.exp(z))) - target
 
             a, b = mp.mpf(-100), mp.mpf(100)
@@ -163,12 +164,13 @@ def run_case(name, params):
     def sample_closed(repeats):
         """Re-time every closed-form variant (best single call); their minima are kept over the whole case."""
         for label in CLOSED_FORMS:
-            closed[label] = min(closed[label], best_time(lambda: solve_closed(label, t, params).height_m, repeats)[0])
+            closed[label] = min(closed[label], best_time(lambda label=label: solve_closed(label, t, params).height_m,
+                                                          repeats)[0])
 
     faults = {}
     for label in CLOSED_FORMS:  # minor page faults per call (memory given back and taken again)
         before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        closed[label] = best_time(lambda: solve_closed(label, t, params).height_m, 20)[0]
+        closed[label] = best_time(lambda label=label: solve_closed(label, t, params).height_m, 20)[0]
         faults[label] = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 20
     sub = slice(0, None, 20)
     h_ref, dh_ref = mp_reference(t[sub], params)
@@ -200,7 +202,7 @@ def run_case(name, params):
             wall = once
             if once < 0.5:
                 for _ in range(ODE_REPEATS):
-                    wall = min(wall, best_time(lambda: run_ode(method, rtol, params, t, rhs, jac), 1)[0])
+                    wall = min(wall, best_time(lambda m=method, r=rtol: run_ode(m, r, params, t, rhs, jac), 1)[0])
                     sample_closed(3)
             err_h = float(np.max(np.abs(y - h_cf) / h_cf))
             err_dh = float(np.max(np.abs((params.h0_m - y) - dh_cf) / dh_cf))

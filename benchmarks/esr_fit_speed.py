@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.models import esr_fit
+
 N_SAMPLES = 16
 BAR_S = 2.0
 

@@ -22,8 +22,8 @@ import json
 import os
 from dataclasses import asdict
 
-from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage
 from rbcsed.pipeline.scene.compose import compose
+from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage
 
 
 def main(argv=None) -> int:

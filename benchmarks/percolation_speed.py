@@ -18,9 +18,9 @@ from MDAnalysis.lib.distances import self_capped_distance
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from rbcsed.cli.analyze import DEFAULT_CONTACT_CUTOFF_UM
 from rbcsed.core.geometry import wrap
 from rbcsed.pipeline.analysis.percolation import wrapping
-from rbcsed.cli.analyze import DEFAULT_CONTACT_CUTOFF_UM
 
 L_UM = 50.0
 N_CELLS, N_VERTICES = 500, 500
@@ -86,8 +86,8 @@ def main():
     doc = {"n_cells": N_CELLS, "n_vertices_per_cell": N_VERTICES, "box_um": L_UM,
            "load_average_1min": os.getloadavg()[0]}
     for name, cutoff in (("default", DEFAULT_CONTACT_CUTOFF_UM), ("small", 0.5)):
-        w, c, r = timed(lambda: wrapping(pts, ids, (L_UM,) * 3, cutoff), 3)
-        bw, bc, (bn, bsize) = timed(lambda: baseline(pts, ids, cutoff), 1)
+        w, c, r = timed(lambda c=cutoff: wrapping(pts, ids, (L_UM,) * 3, c), 3)
+        bw, bc, (bn, bsize) = timed(lambda c=cutoff: baseline(pts, ids, c), 1)
         assert (bn, bsize) == (r["n_clusters"], r["largest_cluster_cells"]), "the two methods disagree"
         doc[name] = {"cutoff_um": cutoff, "wall_s": round(w, 4), "cpu_s": round(c, 4),
                      "baseline_wall_s": round(bw, 3), "baseline_cpu_s": round(bc, 3),

@@ -46,7 +46,7 @@ def summarise(runs: list[dict]) -> list[dict]:
         n = len(ratio)
         inv = 1.0 / ratio
         drag_mean = 1.0 / float(inv.mean())
-        sem = lambda x: float(np.std(x, ddof=1) / np.sqrt(n)) if n > 1 else float("nan")  # noqa: E731
+        sem = lambda x, n=n: float(np.std(x, ddof=1) / np.sqrt(n)) if n > 1 else float("nan")  # noqa: E731
         sel = [r for r in runs if r["phi_target"] == phi]
         out.append({"phi": phi, "k_over_a2_drag_mean": drag_mean * van_der_hoef_k_over_a2(phi),
                     "van_der_hoef": van_der_hoef_k_over_a2(phi), "rel_err": drag_mean - 1.0,

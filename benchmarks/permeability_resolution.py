@@ -13,6 +13,7 @@ import sys
 import time
 
 from rbcsed.validation import sphere_arrays as pm
+
 PHIS = (0.064, 0.125, 0.216, 0.343)
 BAR = 0.05
 

@@ -6,7 +6,7 @@
 #   snakemake --cores 2 --config preset=study      # the paper's results on one machine (115 min measured)
 #   snakemake --cores 2 --config preset=paper -n   # show the paper study
 #   snakemake --config preset=tiny                 # the tiny test study
-# Check a configuration without running anything: rbcsed report config config/config.yaml [--preset paper]
+# Check a configuration without running anything: rbcsed config check config/config.yaml [--preset paper]
 
 preset: demo
 

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
+from rbcsed.components import adhesion
+from rbcsed.components.cellshape import cell_template, mean_edge_um
 from rbcsed.core import units
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.env import import_lammps
-from rbcsed.components import adhesion
-from rbcsed.components.cellshape import cell_template, mean_edge_um
 from rbcsed.pipeline.scene.compose import CONTACT_EPSILON_KBT, CONTACT_SIGMA_PER_EDGE
 from rbcsed.pipeline.scene.spec import AttractionSpec
 
@@ -127,11 +127,12 @@ def test_bad_gauss_parameters_are_refused_by_name(field, value):
 def test_the_analysis_reads_the_contact_distance_of_the_spec(tmp_path):
     import json
 
+    from artifact_docs import scene_doc
     from rbcsed.cli.analyze import contact_cutoff_from_spec
     from rbcsed.pipeline.scene.spec import SceneSpec
 
     spec = SceneSpec().with_overrides({"attraction": {"potential": "gauss", "cutoff_um": 2.4}})
-    (tmp_path / "scene.json").write_text(json.dumps({"spec": spec.to_dict()}))
+    (tmp_path / "scene.json").write_text(json.dumps(scene_doc(spec)))
     assert contact_cutoff_from_spec(tmp_path / "scene.json") == adhesion.contact_distance_um(GAUSS)
-    (tmp_path / "morse.json").write_text(json.dumps({"spec": SceneSpec().to_dict()}))
+    (tmp_path / "morse.json").write_text(json.dumps(scene_doc(SceneSpec())))
     assert contact_cutoff_from_spec(tmp_path / "morse.json") == 1.2

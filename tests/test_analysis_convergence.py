@@ -9,8 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.pipeline.analysis.convergence import (as_table, error_vs_time_from_runs, error_vs_time_from_series,
-                                         plot_error_vs_time, scaling_exponent)
+from rbcsed.pipeline.analysis.convergence import (
+    as_table,
+    error_vs_time_from_runs,
+    error_vs_time_from_series,
+    plot_error_vs_time,
+    scaling_exponent,
+)
 from rbcsed.pipeline.analysis.permeability import write_ave_time
 
 

@@ -10,11 +10,17 @@ import json
 import numpy as np
 import pytest
 
+from rbcsed.core.errors import ParameterError
 from rbcsed.core.inputs import read_ave_time
 from rbcsed.models.darcy import darcy_permeability_um2
-from rbcsed.pipeline.analysis.permeability import (combine_seeds, permeability_from_run, permeability_from_series,
-                                          permeability_table, superficial_velocity_um_per_us, write_ave_time)
-from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.analysis.permeability import (
+    combine_seeds,
+    permeability_from_run,
+    permeability_from_series,
+    permeability_table,
+    superficial_velocity_um_per_us,
+    write_ave_time,
+)
 
 PHI, ETA, G, V_INF = 0.3, 1.2, 2.0e-3, 5.0e-4  # mPa s, pg/(um^2 us^2), um/us
 K_TRUE = (1 - PHI) * V_INF * ETA / G  # 0.21 um^2
@@ -79,7 +85,7 @@ def test_reynolds_number_of_the_flow_through_the_cells(tmp_path):
     r = permeability_from_run(series, meta)
     v_mean = V_INF * np.mean(1 - np.exp(-np.arange(1500, 6000) * 0.1 / 20.0))  # production part of the series
     assert r.reynolds == pytest.approx(1.0205 * (1 - PHI) * v_mean * 2 * 2.82 / ETA, rel=1e-12)
-    assert r.as_dict()["reynolds"] == r.reynolds < 0.01  # carried into the run JSON; Stokes regime
+    assert r.to_json()["reynolds"] == r.reynolds < 0.01  # carried into the run record; Stokes regime
     series, meta = run_files(tmp_path, rel_noise=0.0, density_kg_per_m3=2041.0)
     assert permeability_from_run(series, meta).reynolds == pytest.approx(2 * r.reynolds, rel=1e-12)
 

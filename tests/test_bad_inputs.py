@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from artifact_docs import carman_kozeny_doc, health_doc, permeability_doc, scene_doc
 from rbcsed.cli import main
 from rbcsed.core.errors import available_cores
 
@@ -32,7 +33,13 @@ def _series(rows):
 
 GOOD_ROWS = [(10 * i, 0.01 + 0.001 * np.sin(i), 0.5) for i in range(200)]
 GOOD_META = {"phi": 0.3, "viscosity_mPa_s": 1.2, "dt_us": 0.05, "wall_s": 10.0}
-HEALTH_OK = {"status": "ok", "healthy": True, "n_steps": 10, "dt_us": 0.01, "dt_limited_by": "membrane_guard"}
+HEALTH_OK = health_doc()
+FIT_GOOD = carman_kozeny_doc(a2_over_kappa0_um2=2.0, phim=0.86, a2_over_kappa0_err_um2=0.1, phim_err=0.01)
+RES_GOOD = permeability_doc(phi=0.3, k_um2=1.0, k_err_um2=0.1)
+
+
+def _without(doc: dict, key: str) -> dict:
+    return {k: v for k, v in doc.items() if k != key}
 SPEC = {"kind": "equilibrium", "seed": 1, "box": {"L_um": 13.0, "phi": 0.15}, "run": {"n_steps": 100}}
 
 
@@ -62,15 +69,17 @@ FILES = {
     "ck_phi_one.csv": GOOD_CK.replace("0.5,0.08", "1.2,0.08"),
     "ck_two_rows.csv": "phi,k_um2,k_err_um2\n0.2,3,0.1\n0.4,0.3,0.02\n",
     "ck_amp_text.csv": "phi,k_um2,k_err_um2,gravity_amplification\n0.2,3,0.1,x\n0.3,1,0.05,1\n0.4,0.3,0.02,1\n",
-    # Carman-Kozeny fit JSON (input of fit esr)
-    "fit_good.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 0.86, "a2_over_kappa0_err_um2": 0.1, "phim_err": 0.01}),
-    "fit_truncated.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 0.86})[:-9],
+    # Carman-Kozeny fit JSON (input of fit predict-esr)
+    "fit_good.json": _j(FIT_GOOD),
+    "fit_truncated.json": _j(FIT_GOOD)[:-9],
     "fit_list.json": "[1, 2]",
-    "fit_no_phim.json": _j({"a2_over_kappa0_um2": 2.0}),
-    "fit_phim_str.json": _j({"a2_over_kappa0_um2": 2.0, "phim": "0.86"}),
-    "fit_phim_nan.json": '{"a2_over_kappa0_um2": 2.0, "phim": NaN}',
-    "fit_neg_a2.json": _j({"a2_over_kappa0_um2": -2.0, "phim": 0.86}),
-    "fit_phim_big.json": _j({"a2_over_kappa0_um2": 2.0, "phim": 1.5}),
+    "fit_no_phim.json": _j(_without(FIT_GOOD, "phim")),
+    "fit_phim_str.json": _j({**FIT_GOOD, "phim": "0.86"}),
+    "fit_phim_nan.json": _j(FIT_GOOD).replace('"phim": 0.86', '"phim": NaN'),
+    "fit_neg_a2.json": _j({**FIT_GOOD, "a2_over_kappa0_um2": -2.0}),
+    "fit_phim_big.json": _j({**FIT_GOOD, "phim": 1.5}),
+    "fit_misspelled.json": _j({**_without(FIT_GOOD, "phim_err"), "phim_error": 0.01}),
+    "fit_old_version.json": _j({**FIT_GOOD, "schema_version": 0}),
     "ref_mapping.json": _j({"phi0": 0.45, "gamma": 0.4, "phim": 0.86}),
     "ref_no_gamma.json": _j([{"phi0": 0.45, "phim": 0.86}]),
     # permeability series and metadata
@@ -96,8 +105,8 @@ FILES = {
     "meta_wall_inf.json": _j(GOOD_META).replace("10.0", "Infinity"),
     "meta_list.json": "[]",
     # per-run permeability results (input of permeability-table)
-    "res_no_k.json": _j({"phi": 0.3, "k_err_um2": 0.1}),
-    "res_phi_str.json": _j({"phi": "0.3", "k_um2": 1.0, "k_err_um2": 0.1}),
+    "res_no_k.json": _j(_without(RES_GOOD, "k_um2")),
+    "res_phi_str.json": _j({**RES_GOOD, "phi": "0.3"}),
     # per-frame percolation CSV (input of convergence --p)
     "frames_good.csv": "frame,percolating\n" + "".join(f"{i},{i % 2}\n" for i in range(40)),
     "frames_no_col.csv": "frame,wraps\n" + "".join(f"{i},1\n" for i in range(40)),
@@ -138,20 +147,13 @@ FILES = {
     # scene folders (scene run / scene check): a folder with these files
     "scene_no_json/": None,
     "scene_trunc/scene.json": '{"spec": {"run": {"n_steps": 10',
-    "scene_no_spec/scene.json": _j({"derived": {}, "components": []}),
-    "scene_steps_str/scene.json": _j({"spec": {"run": {"n_steps": None}, "output": {"trajectory_every": 5},
-                                               "cells": {}},
-                                      "derived": {"dt_us": 0.1, "dt_limited_by": "x", "dt_limits_us": {},
-                                                  "n_steps": "10", "time_scales": {"dt_physical_us": 0.1,
-                                                                                   "time_mapping_S": 1.0},
-                                                  "phi_mesh": 0.1, "phi_hydrodynamic": None,
-                                                  "plasma_volume_um3": None, "pressure_gradient_micro": 0.0,
-                                                  "plasma_acceleration_um_per_us2": 0.0},
-                                      "components": []}),
+    "scene_no_spec/scene.json": _j(_without(scene_doc(), "spec")),
+    "scene_steps_str/scene.json": _j(scene_doc(n_steps="10")),
+    "scene_bad_spec/scene.json": _j({**scene_doc(), "spec": {**scene_doc()["spec"], "kind": "flowing"}}),
     "health_empty/health.json": "",
     "health_trunc/health.json": _j(HEALTH_OK)[:25],
     "health_list/health.json": "[]",
-    "health_no_healthy/health.json": _j({"status": "ok"}),
+    "health_no_healthy/health.json": _j(_without(HEALTH_OK, "healthy")),
     "health_bad_status/health.json": _j({**HEALTH_OK, "status": "great"}),
     "health_healthy_str/health.json": _j({**HEALTH_OK, "healthy": "yes"}),
     # mesh --out targets
@@ -183,26 +185,28 @@ CASES = [
     ("fit carman-kozeny {d}/ck_phi_one.csv", "phi"),
     ("fit carman-kozeny {d}/ck_amp_text.csv", "column gravity_amplification line 2"),
     ("fit carman-kozeny {d}/ck_good.csv --out {d}/no/such/dir/fit.json", "No such file or directory"),
-    # --- fit esr ------------------------------------------------------------------------------------------------
-    ("fit esr {d}/nope.json", "nope.json: Carman-Kozeny fit JSON does not exist"),
-    ("fit esr {d}/empty.txt", "is empty"),
-    ("fit esr {d}/fit_truncated.json", "not valid JSON"),
-    ("fit esr {d}/fit_list.json", "must hold a mapping"),
-    ("fit esr {d}/fit_no_phim.json", "key phim is missing"),
-    ("fit esr {d}/fit_phim_str.json", "key phim = '0.86'"),
-    ("fit esr {d}/fit_phim_nan.json", "key phim = nan"),
-    ("fit esr {d}/fit_neg_a2.json", "key a2_over_kappa0_um2 = -2.0"),
-    ("fit esr {d}/fit_phim_big.json", "key phim = 1.5"),
-    ("fit esr {d}/fit_good.json --phi0 1.5", "--phi0 = 1.5"),
-    ("fit esr {d}/fit_good.json --phi0 nan", "--phi0"),
-    ("fit esr {d}/fit_good.json --hours 0", "--hours = 0.0"),
-    ("fit esr {d}/fit_good.json --hours inf", "--hours"),
-    ("fit esr {d}/fit_good.json --t0 -5", "--t0 = -5.0"),
-    ("fit esr {d}/fit_good.json --gravity-amplification 0", "--gravity-amplification"),
-    ("fit esr {d}/fit_good.json --phi0 abc", "argument --phi0"),
-    ("fit esr {d}/fit_good.json --reference {d}/nope.json", "nope.json: --reference recording fits does not"),
-    ("fit esr {d}/fit_good.json --reference {d}/ref_mapping.json", "must be of type array"),
-    ("fit esr {d}/fit_good.json --reference {d}/ref_no_gamma.json", "key [0].gamma is missing"),
+    # --- fit predict-esr ------------------------------------------------------------------------------------------------
+    ("fit predict-esr {d}/nope.json", "nope.json: Carman-Kozeny fit does not exist"),
+    ("fit predict-esr {d}/empty.txt", "is empty"),
+    ("fit predict-esr {d}/fit_truncated.json", "not valid JSON"),
+    ("fit predict-esr {d}/fit_list.json", "must hold a mapping"),
+    ("fit predict-esr {d}/fit_no_phim.json", "key phim is missing"),
+    ("fit predict-esr {d}/fit_phim_str.json", "key phim = '0.86'"),
+    ("fit predict-esr {d}/fit_phim_nan.json", "key phim = nan"),
+    ("fit predict-esr {d}/fit_neg_a2.json", "key a2_over_kappa0_um2 = -2.0"),
+    ("fit predict-esr {d}/fit_phim_big.json", "key phim = 1.5"),
+    ("fit predict-esr {d}/fit_misspelled.json", "fit_misspelled.json: key phim_err is missing"),
+    ("fit predict-esr {d}/fit_old_version.json", "key schema_version = 0 is not allowed: must be 1"),
+    ("fit predict-esr {d}/fit_good.json --phi0 1.5", "--phi0 = 1.5"),
+    ("fit predict-esr {d}/fit_good.json --phi0 nan", "--phi0"),
+    ("fit predict-esr {d}/fit_good.json --hours 0", "--hours = 0.0"),
+    ("fit predict-esr {d}/fit_good.json --hours inf", "--hours"),
+    ("fit predict-esr {d}/fit_good.json --t0 -5", "--t0 = -5.0"),
+    ("fit predict-esr {d}/fit_good.json --gravity-amplification 0", "--gravity-amplification"),
+    ("fit predict-esr {d}/fit_good.json --phi0 abc", "argument --phi0"),
+    ("fit predict-esr {d}/fit_good.json --reference {d}/nope.json", "nope.json: --reference recording fits does not"),
+    ("fit predict-esr {d}/fit_good.json --reference {d}/ref_mapping.json", "must be of type array"),
+    ("fit predict-esr {d}/fit_good.json --reference {d}/ref_no_gamma.json", "key [0].gamma is missing"),
     # --- analyze percolation ---------------------------------------------------------------------------------
     ("analyze percolation {d}/nope.data {traj}", "nope.data: topology does not exist"),
     ("analyze percolation {top} {d}/nope.dcd", "nope.dcd: trajectory does not exist"),
@@ -260,7 +264,7 @@ CASES = [
     ("analyze permeability {d}/series_good.dat {d}/meta_good.json --n-blocks x", "argument --n-blocks"),
     ("analyze permeability {d}/series_good.dat {d}/meta_good.json --out {d}/no/dir/r.json", "No such file"),
     # --- analyze permeability-table / convergence ------------------------------------------------------------
-    ("analyze permeability-table {d}/nope.json --out {d}/t.csv", "nope.json: result JSON"),
+    ("analyze permeability-table {d}/nope.json --out {d}/t.csv", "nope.json: permeability record does not exist"),
     ("analyze permeability-table {d}/empty.txt --out {d}/t.csv", "is empty"),
     ("analyze permeability-table {d}/res_no_k.json --out {d}/t.csv", "key k_um2 is missing"),
     ("analyze permeability-table {d}/res_phi_str.json --out {d}/t.csv", "key phi = '0.3'"),
@@ -375,6 +379,7 @@ CASES = [
     ("scene run {d}/scene_trunc", "scene.json: is not valid JSON"),
     ("scene run {d}/scene_no_spec", "key spec is missing"),
     ("scene run {d}/scene_steps_str", "key derived.n_steps = '10'"),
+    ("scene run {d}/scene_bad_spec", "scene.json: key spec.kind = 'flowing' is not allowed"),
     ("scene run {d}/scene_no_json --launcher ssh", "argument --launcher"),
     # --- scene check -----------------------------------------------------------------------------------------
     ("scene check {d}/nope", "scene directory = '{d}/nope'"),
@@ -384,27 +389,30 @@ CASES = [
     ("scene check {d}/health_no_healthy", "key healthy is missing"),
     ("scene check {d}/health_bad_status", "key status = 'great'"),
     ("scene check {d}/health_healthy_str", "key healthy = 'yes'"),
-    # --- report config and helpers ---------------------------------------------------------------------------
-    ("report config {d}/a_dir", "config file is a directory"),
-    ("report config {d}/cfg_list.yaml", "must hold a mapping"),
-    ("report config {d}/cfg_bad_yaml.yaml", "is not valid YAML"),
-    ("report config {d}/nope.yaml", "nope.yaml: config file does not exist"),
-    ("report config --preset huge", "config key preset = 'huge'"),
-    ("report master-curve --collapse {{}} --phi-min 0.5 --phi-max 0.2 --out {d}/m.csv", "--phi-max = 0.2"),
-    ("report master-curve --collapse {{}} --phi-min 0.1 --phi-max 0.5 --n 1 --out {d}/m.csv", "--n = 1"),
-    ("report master-curve --collapse {{ --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "--collapse"),
-    ("report ck-input {d}/ck_nonnum.csv --epsilon-kBT 2.5 --out {d}/c.csv", "column epsilon_kBT"),
-    ("report ck-input {d}/nope.csv --epsilon-kBT 2.5 --out {d}/c.csv", "nope.csv: k(phi) table does not exist"),
-    ("report write-yaml '{{' --out {d}/w.yaml", "document"),
-    ("report master-curve --collapse '{{}}' --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "key 'phim' is missing"),
-    ("report master-curve --collapse [] --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "--collapse = '[]'"),
-    ("report table percolation {d}/nope.json --csv {d}/x.csv --md {d}/x.md", "nope.json: JSON input does not exist"),
-    ("report table percolation {d}/empty.txt --csv {d}/x.csv --md {d}/x.md", "empty.txt: JSON input is empty"),
+    # --- config check and helpers ---------------------------------------------------------------------------
+    ("config check {d}/a_dir", "config file is a directory"),
+    ("config check {d}/cfg_list.yaml", "must hold a mapping"),
+    ("config check {d}/cfg_bad_yaml.yaml", "is not valid YAML"),
+    ("config check {d}/nope.yaml", "nope.yaml: config file does not exist"),
+    ("config check --preset huge", "config key preset = 'huge'"),
+    ("collapse master-curve --collapse {{}} --phi-min 0.5 --phi-max 0.2 --out {d}/m.csv", "--phi-max = 0.2"),
+    ("collapse master-curve --collapse {{}} --phi-min 0.1 --phi-max 0.5 --n 1 --out {d}/m.csv", "--n = 1"),
+    ("collapse master-curve --collapse {{ --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "--collapse"),
+    ("fit ck-input {d}/ck_nonnum.csv --epsilon-kBT 2.5 --out {d}/c.csv", "column epsilon_kBT"),
+    ("fit ck-input {d}/nope.csv --epsilon-kBT 2.5 --out {d}/c.csv", "nope.csv: k(phi) table does not exist"),
+    ("config write-yaml '{{' --out {d}/w.yaml", "document"),
+    ("collapse master-curve --collapse '{{}}' --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "key 'phim' is missing"),
+    ("collapse master-curve --collapse [] --phi-min 0.1 --phi-max 0.5 --out {d}/m.csv", "--collapse = '[]'"),
+    ("report table percolation {d}/nope.json --csv {d}/x.csv --md {d}/x.md",
+     "nope.json: percolation record does not exist"),
+    ("report table percolation {d}/empty.txt --csv {d}/x.csv --md {d}/x.md", "empty.txt: percolation record is empty"),
     ("report table percolation {d}/fit_truncated.json --csv {d}/x.csv --md {d}/x.md", "is not valid JSON"),
-    ("report table percolation {d}/fit_good.json --csv {d}/x.csv --md {d}/x.md", "key 'kind' is missing"),
-    ("report table permeability {d}/fit_list.json --csv {d}/x.csv --md {d}/x.md", "inputs of `rbcsed report table`"),
+    ("report table percolation {d}/fit_good.json --csv {d}/x.csv --md {d}/x.md",
+     "fit_good.json: key frames is missing"),
+    ("report table permeability {d}/fit_list.json --csv {d}/x.csv --md {d}/x.md", "must hold a mapping"),
     ("report table carman_kozeny {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md", "key 'epsilon_kBT'"),
-    ("report table esr_fits {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md", "inputs of `rbcsed report table`"),
+    ("report table esr_fits {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md",
+     "meta_good.json: key schema_version is missing"),
     ("report figure percolation {d}/nope.csv --out {d}/x.png", "nope.csv: No such file"),
     ("report figure percolation {d}/ck_good.csv --out {d}/x.png", "key 'kind' is missing"),
     ("report figure master_curve {d}/frames_good.csv --out {d}/x.png", "key 'phi' is missing"),
@@ -413,7 +421,7 @@ CASES = [
     ("report provenance --attach {d}/nope.json --out {d}/p.json", "nope.json: --attach file does not exist"),
     ("report provenance --attach {d}/fit_truncated.json --out {d}/p.json", "is not valid YAML"),
     ("report provenance --config-json '{{' --out {d}/p.json", "--config-json"),
-    # --- validate / permeability sphere-array (checked before any LAMMPS run) ---------------------------------
+    # --- validate / validate sphere-array (checked before any LAMMPS run) ---------------------------------
     ("validate stretch --np 100000", "--np = 100000"),
     ("validate stretch --np 0", "--np = 0"),
     ("validate stretch --forces -1", "force_pN = -1.0"),
@@ -426,13 +434,13 @@ CASES = [
     ("validate poiseuille --spacing 0", "spacing = '0'"),
     ("validate poiseuille --peak-velocity nan", "peak-velocity = 'nan'"),
     ("validate poiseuille --fluid water", "water"),
-    ("permeability sphere-array --np 100000", "--np = '100000'"),
-    ("permeability sphere-array --phi 0.9", "phi = '0.9'"),
-    ("permeability sphere-array --phi abc", "phi = 'abc'"),
-    ("permeability sphere-array --resolution 2", "resolution = '2'"),
-    ("permeability sphere-array --reynolds 0", "reynolds = '0'"),
-    ("permeability sphere-array --lattice hex", "hex"),
-    ("permeability sphere-array --lattice random --phi 0.2 --spheres 0", "spheres = '0'"),
+    ("validate sphere-array --np 100000", "--np = '100000'"),
+    ("validate sphere-array --phi 0.9", "phi = '0.9'"),
+    ("validate sphere-array --phi abc", "phi = 'abc'"),
+    ("validate sphere-array --resolution 2", "resolution = '2'"),
+    ("validate sphere-array --reynolds 0", "reynolds = '0'"),
+    ("validate sphere-array --lattice hex", "hex"),
+    ("validate sphere-array --lattice random --phi 0.2 --spheres 0", "spheres = '0'"),
 ]
 
 
@@ -501,10 +509,10 @@ def test_bad_input_is_refused_with_one_line(files, capsys, command, needle):
 
 def test_the_table_is_large_and_covers_every_command():
     commands = {" ".join(c.split()[:2]) for c, _ in CASES}
-    for cmd in ("fit carman-kozeny", "fit esr", "analyze percolation", "analyze permeability",
+    for cmd in ("fit carman-kozeny", "fit predict-esr", "analyze percolation", "analyze permeability",
                 "analyze permeability-table", "analyze convergence", "collapse curve", "collapse fit",
-                "collapse synth", "scene spec", "scene render", "scene run", "scene check", "report config",
-                "validate stretch", "validate poiseuille", "permeability sphere-array"):
+                "collapse synth", "scene spec", "scene render", "scene run", "scene check", "config check",
+                "validate stretch", "validate poiseuille", "validate sphere-array"):
         assert cmd in commands, cmd
     assert "mesh --nv" in commands
     assert len(CASES) >= 200
@@ -514,7 +522,7 @@ def test_good_inputs_of_the_table_are_accepted(files, capsys):
     """The good files the bad cases are variants of pass, so each refusal is about the one thing changed."""
     f = files
     assert run_cli(["fit", "carman-kozeny", f"{f['d']}/ck_good.csv", "--json"], capsys)[0] == 0
-    assert run_cli(["fit", "esr", f"{f['d']}/fit_good.json", "--json"], capsys)[0] == 0
+    assert run_cli(["fit", "predict-esr", f"{f['d']}/fit_good.json", "--json"], capsys)[0] == 0
     assert run_cli(["analyze", "percolation", f["top"], f["traj"], "--json"], capsys)[0] == 0
     assert run_cli(["analyze", "permeability", f"{f['d']}/series_good.dat", f"{f['d']}/meta_good.json", "--json"],
                    capsys)[0] == 0
@@ -527,8 +535,8 @@ def test_good_inputs_of_the_table_are_accepted(files, capsys):
     assert code == 0 and json.loads(out)["box"]["L_um"] == 13.0
     h = Path(f["d"]) / "health_ok"
     h.mkdir(exist_ok=True)
-    (h / "health.json").write_text(json.dumps({**HEALTH_OK, "energy_drift_rel": float("nan")}))
-    assert run_cli(["scene", "check", str(h)], capsys)[0] == 0  # NaN in a record's measurements is allowed
+    (h / "health.json").write_text(json.dumps({**HEALTH_OK, "energy_drift_rel": None}))
+    assert run_cli(["scene", "check", str(h)], capsys)[0] == 0  # a measurement not determined (null) is allowed
 
 
 def test_mesh_out_refusal_keeps_the_existing_files(files, capsys):

@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-from rbcsed.models.carman_kozeny import carman_kozeny_k_um2, fit_carman_kozeny, plot_fit, read_table
 from rbcsed.core.errors import ParameterError
+from rbcsed.models.carman_kozeny import carman_kozeny_k_um2, fit_carman_kozeny, plot_fit, read_table
 
 PHI = np.array([0.15, 0.2, 0.25, 0.3, 0.35, 0.4])
 

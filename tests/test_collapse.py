@@ -13,8 +13,8 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from rbcsed.models import collapse
 from rbcsed.core.errors import ParameterError
+from rbcsed.models import collapse
 
 PHIM = [0.5, 0.86, 0.999999, 1.0]
 PHI0 = [1e-3, 0.05, 0.25, 0.45, 0.7, "phim-1e-6"]
@@ -31,7 +31,7 @@ def matrix_cases():
             yield phi0, phim, gamma, t0
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def reference(t_s: tuple, phi0, phim, gamma, t0_s, h0=0.04, drho=80.0, eta=1.2e-3, g=9.81, r=4e-6, dps=50):
     """(h, dh) at the times t_s from the raw Suppl. Eq. S2 (S3 if phim == 1) at ``dps`` digits."""
     with mp.workdps(dps):
@@ -56,7 +56,7 @@ def reference(t_s: tuple, phi0, phim, gamma, t0_s, h0=0.04, drho=80.0, eta=1.2e-
                 continue
             target = f_h0 - big_g * pm ** 3 * elapsed / ga  # Suppl. S1
 
-            def residual(z):  # > 0 while dh is below the root; dh = dh_max / (1 + e^-z), h - h_inf = dh_max/(1+e^z)
+            def residual(z, target=target):  # > 0 while dh is below the root; dh = dh_max / (1 + e^-z), h - h_inf = dh_max/(1+e^z)
                 return f(h_inf + dh_max / (1 + mp.exp(z))) - target
 
             a, b = mp.mpf(-100), mp.mpf(100)

@@ -69,13 +69,14 @@ def test_amplified_forcing_is_said_and_bad_phim_reported():
 
 
 def test_cli_fit_esr(tmp_path, capsys):
+    from artifact_docs import carman_kozeny_doc
     from rbcsed.cli import main
 
     fit = tmp_path / "fit.json"
-    fit.write_text(json.dumps({"a2_over_kappa0_um2": A_PAPER_UM2, "a2_over_kappa0_err_um2": 3.0, "phim": 0.86,
-                               "phim_err": 0.02, "correlation": -0.5, "gravity_amplification": 1e4}))
+    fit.write_text(json.dumps(carman_kozeny_doc(a2_over_kappa0_um2=A_PAPER_UM2, a2_over_kappa0_err_um2=3.0, phim=0.86,
+                                                phim_err=0.02, correlation=-0.5, gravity_amplification=1e4)))
     out = tmp_path / "esr.csv"
-    assert main(["fit", "esr", str(fit), "--out", str(out), "--json"]) == 0
+    assert main(["fit", "predict-esr", str(fit), "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["rows"]) == 4 and "amplified" in doc["note"]
     assert doc["rows"][2]["esr_sim_mm"] == pytest.approx(doc["rows"][2]["esr_ref_mm"])
@@ -83,8 +84,8 @@ def test_cli_fit_esr(tmp_path, capsys):
 
 
 def test_reference_from_recording_fits():
-    from rbcsed.models.esr_prediction import reference_from_fits
     from rbcsed.models.esr_fit import fit_recording, synthetic_recording
+    from rbcsed.models.esr_prediction import reference_from_fits
 
     t_s, h_m = synthetic_recording(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0)  # the paper's values, noisy
     fit = fit_recording(t_s, h_m, phi0=0.45)

@@ -9,7 +9,6 @@ import math
 
 import pytest
 
-from rbcsed.core.errors import ParameterError
 from rbcsed.components.fluid import (
     artificial_sound_speed_um_per_us,
     kinematic_viscosity_um2_per_us,
@@ -17,6 +16,7 @@ from rbcsed.components.fluid import (
     thermal_velocity_um_per_us,
     timestep_limits_us,
 )
+from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.render import render
 
 

@@ -7,9 +7,14 @@ import math
 
 import pytest
 
+from rbcsed.components.fluid import (
+    SLIP_LENGTH_PER_SPACING,
+    coupling_parameters,
+    dpd_tangential_friction_integral_um3,
+    lucy_kernel_gradient_over_r,
+    plasma,
+)
 from rbcsed.core.errors import ParameterError
-from rbcsed.components.fluid import (SLIP_LENGTH_PER_SPACING, coupling_parameters, dpd_tangential_friction_integral_um3,
-                          lucy_kernel_gradient_over_r, plasma)
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
 from rbcsed.plugin import ensure_plugin
@@ -167,8 +172,11 @@ def test_plugin_noslip_equals_lj_cut_plus_dpd_tstat(tmp_path, nprocs, part):
 def test_coupling_friction_timestep_limit():
     """rbcsed.components.fluid.coupling_friction_rates_per_us against the closed forms of its two integrals, and the scene's
     timestep taking that limit (the demo scene blew up at step 116 at the membrane guard 0.050 us without it)."""
-    from rbcsed.components.fluid import (COUPLING_STABILITY_FRACTION, coupling_friction_rates_per_us,
-                              coupling_timestep_limit_us)
+    from rbcsed.components.fluid import (
+        COUPLING_STABILITY_FRACTION,
+        coupling_friction_rates_per_us,
+        coupling_timestep_limit_us,
+    )
 
     f = plasma("morris", max_velocity_um_per_us=0.01)
     edge, m_v = 1.0, 0.6
@@ -193,13 +201,17 @@ def test_coupling_friction_timestep_limit():
 
 
 def test_scene_timestep_respects_the_coupling_limit():
-    from rbcsed.pipeline.scene.compose import choose_timestep
-    from rbcsed.pipeline.scene.spec import SceneSpec
-    from rbcsed.components.membrane import membrane_coefficients
     from rbcsed.components.cellshape import cell_template
-    from rbcsed.pipeline.scene.compose import CELL_DENSITY_PG_PER_UM3, membrane_moduli, plasma_parameters
+    from rbcsed.components.membrane import membrane_coefficients
+    from rbcsed.pipeline.scene.compose import (
+        CELL_DENSITY_PG_PER_UM3,
+        choose_timestep,
+        membrane_moduli,
+        plasma_parameters,
+    )
+    from rbcsed.pipeline.scene.spec import SceneSpec
 
-    spec = SceneSpec.from_dict({"kind": "sedimentation", "box": {"L_um": 20.0, "phi": 0.3},
+    spec = SceneSpec.from_json({"kind": "sedimentation", "box": {"L_um": 20.0, "phi": 0.3},
                                 "cells": {"vertices_per_cell": 162}, "fluid": {"kind": "morris"},
                                 "gravity": {"enabled": True, "amplification": 500.0}})
     mesh = cell_template(162)

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from rbcsed.validation import poiseuille
+
+
 def test_profile_shape_and_acceleration():
     L = 20.0
     z = np.array([0.0, 5.0, 10.0, 15.0, 20.0])
@@ -24,7 +26,7 @@ def test_profile_shape_and_acceleration():
 
 def test_morris_viscosity_coarse():
     r = poiseuille.run("morris", nz=24, nxy=6, relax_times=6, sample_times=2)
-    assert abs(r.rel_err) < 0.03, r.as_dict()
+    assert abs(r.rel_err) < 0.03, r.to_json()
     assert r.eta_measured_err < 0.01 * r.eta_input
 
 

@@ -19,10 +19,10 @@ import shlex
 import numpy as np
 import pytest
 
-from rbcsed.validation import frozen_cells as fc
 from rbcsed.cli import main
-from rbcsed.core.errors import ParameterError
 from rbcsed.components.cellshape import cell_template
+from rbcsed.core.errors import ParameterError
+from rbcsed.validation import frozen_cells as fc
 
 
 @pytest.fixture(scope="module")

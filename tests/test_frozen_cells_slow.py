@@ -22,6 +22,7 @@ import pytest
 
 from rbcsed.validation import frozen_cells as fc
 from rbcsed.validation import lbm_reference as lb
+
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
@@ -39,7 +40,7 @@ def k_lbm(cells, spacings):
 
 def check(cells, spacings=(0.32, 0.25)):
     sph = fc.measure(cells, axis="z")
-    assert sph.stationary and sph.leak_plasma_in == 0 and sph.leak_cytoplasm_out == 0, sph.as_dict()
+    assert sph.stationary and sph.leak_plasma_in == 0 and sph.leak_cytoplasm_out == 0, sph.to_json()
     ref = k_lbm(cells, spacings)
     assert abs(sph.k_um2 / ref - 1.0) <= BAR_REL, (sph.k_um2, ref)
 

@@ -13,8 +13,17 @@ import pytest
 import trimesh
 
 from rbcsed.core.errors import ParameterError
-from rbcsed.core.geometry import (PeriodicBox, image_flags, image_shift, inside_any_cell, inside_closed_surface,
-                                  minimum_image, unwrap, winding_number, wrap)
+from rbcsed.core.geometry import (
+    PeriodicBox,
+    image_flags,
+    image_shift,
+    inside_any_cell,
+    inside_closed_surface,
+    minimum_image,
+    unwrap,
+    winding_number,
+    wrap,
+)
 
 EDGES = (3.0, 4.5, 7.25)  # a non-cubic box (um)
 IMAGES = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=float)

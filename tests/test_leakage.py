@@ -29,7 +29,7 @@ def icosphere(subdivisions: int = 2):
     for _ in range(subdivisions):
         cache, new_faces = {}, []
 
-        def mid(i, j):
+        def mid(i, j, cache=cache):
             key = (min(i, j), max(i, j))
             if key not in cache:
                 m = verts[i] + verts[j]

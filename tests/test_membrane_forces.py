@@ -8,7 +8,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rbcsed.lammps.env import import_lammps
 from rbcsed.components.membrane import (
     MembraneModuli,
     area_volume_energy,
@@ -17,6 +16,7 @@ from rbcsed.components.membrane import (
     wlcpow_energy,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.lammps.env import import_lammps
 from rbcsed.validation.stretch import write_cell_input
 
 TERMS = ("bond", "bending", "area_global", "area_local", "volume")

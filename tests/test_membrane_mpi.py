@@ -7,9 +7,9 @@ import re
 import numpy as np
 import pytest
 
-from rbcsed.lammps.run import run_lammps
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
 
 BODY = """atom_modify sort 0 0.0

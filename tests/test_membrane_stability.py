@@ -9,8 +9,6 @@ import re
 import numpy as np
 import pytest
 
-from rbcsed.core.errors import ParameterError, SimulationFailed
-from rbcsed.lammps.run import run_lammps
 from rbcsed.components.membrane import (
     MembraneModuli,
     check_timestep,
@@ -19,6 +17,8 @@ from rbcsed.components.membrane import (
     membrane_timestep_guard_us,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.errors import ParameterError, SimulationFailed
+from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import diameters_um, read_dump_positions, shape_rmsd_um, write_cell_input
 
 MASS_PG = 0.2

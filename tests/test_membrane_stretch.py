@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 
 from rbcsed.cli import main
-from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.components.membrane import MembraneModuli
 from rbcsed.components.mesh import biconcave_mesh, enclosed_volume, surface_area
+from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.validation.stretch import (
     MIN_FORCE_TOL_PN,
     contact_patches,
-    minimization_stats,
     mills_2004,
     mills_interpolated,
+    minimization_stats,
     oblate_reference_um,
     projected_extents_um,
     published_moduli,

@@ -6,13 +6,12 @@ sqrt(3) gammaC / 4 with gammaC = gammaT / 3.
 
 import math
 
-import numpy as np
 import pytest
 
-from rbcsed.core.errors import ParameterError
-from rbcsed.lammps.run import run_lammps
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients, membrane_timestep_guard_us, viscous_gammas
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.errors import ParameterError
+from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
 from test_membrane_stability import thermo_rows  # the thermo-table parser of the sibling test module
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rbcsed.cli import main
-from rbcsed.core.errors import ParameterError
 from rbcsed.components.mesh import biconcave_mesh, dihedrals, edges_of, enclosed_volume, fibonacci_sphere, surface_area
+from rbcsed.core.errors import ParameterError
 
 AREA_UM2 = 134.1
 VOLUME_UM3 = 94.1

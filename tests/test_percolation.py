@@ -9,8 +9,8 @@ one cell merge when the box is doubled along that axis; Stauffer & Aharony, "Int
 import numpy as np
 import pytest
 
-from rbcsed.pipeline.analysis.percolation import wrapping
 from rbcsed.core.errors import ParameterError
+from rbcsed.pipeline.analysis.percolation import wrapping
 
 
 def chain(n, spacing, direction, start=(0.5, 0.5, 0.5)):

@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from rbcsed.validation import sphere_arrays as pm
 from rbcsed.core.errors import ParameterError
 from rbcsed.models.darcy import darcy_permeability_um2, drive_pressure_gradient
+from rbcsed.validation import sphere_arrays as pm
 
 
 def test_darcy_convention_uniform_drive():

@@ -15,8 +15,10 @@ import numpy as np
 import pytest
 
 from rbcsed.validation import sphere_arrays as pm
+
+
 def test_sc_array_coarse_within_5_percent_of_zick_homsy_via_cli():
-    out = subprocess.run([sys.executable, "-m", "rbcsed.cli", "permeability", "sphere-array", "--lattice", "sc",
+    out = subprocess.run([sys.executable, "-m", "rbcsed.cli", "validate", "sphere-array", "--lattice", "sc",
                           "--phi", "0.125", "--resolution", "16", "--json"], capture_output=True, text=True, check=True)
     d = json.loads(out.stdout)
     assert {"k_over_a2", "k_over_a2_err", "reynolds", "wall_s"} <= set(d)

@@ -8,10 +8,10 @@ import warnings
 import numpy as np
 import pytest
 
+from rbcsed.components.cellshape import cell_template, mean_edge_um
 from rbcsed.core.errors import ParameterError
 from rbcsed.pipeline.scene.compose import TOPOLOGY_ATOM_STYLE, compose
 from rbcsed.pipeline.scene.packing import pack
-from rbcsed.components.cellshape import cell_template, mean_edge_um
 from rbcsed.pipeline.scene.spec import SceneSpec
 
 BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, "seed": 3,
@@ -26,7 +26,7 @@ def packing():
 
 
 def _scene(packing, **over):
-    return compose(SceneSpec.from_dict(BASE).with_overrides(over), packing=packing)
+    return compose(SceneSpec.from_json(BASE).with_overrides(over), packing=packing)
 
 
 def _header_components(text):
@@ -76,7 +76,7 @@ def test_topology_opens_in_mdanalysis_with_cells_as_residues(packing, tmp_path):
 
     scene = _scene(packing)
     resolved = scene.write(tmp_path)
-    assert resolved["topology_atom_style"] == TOPOLOGY_ATOM_STYLE
+    assert resolved.topology_atom_style == TOPOLOGY_ATOM_STYLE
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         u = mda.Universe(str(tmp_path / "topology.data"), format="DATA", atom_style=TOPOLOGY_ATOM_STYLE)

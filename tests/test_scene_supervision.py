@@ -15,7 +15,6 @@ from rbcsed.cli import main
 from rbcsed.lammps.run import descendants
 from rbcsed.pipeline.scene.compose import compose
 from rbcsed.pipeline.scene.spec import SceneSpec
-
 from test_scene_run import TINY, _assert_complete
 
 N_STEPS = 6000  # long enough not to end before the signal (the tiny scene runs a few thousand steps per second)
@@ -24,7 +23,7 @@ N_STEPS = 6000  # long enough not to end before the signal (the tiny scene runs 
 @pytest.fixture
 def long_scene(tmp_path):
     scene = tmp_path / "long"
-    compose(SceneSpec.from_dict(TINY).with_overrides({"run": {"n_steps": N_STEPS}})).write(scene)
+    compose(SceneSpec.from_json(TINY).with_overrides({"run": {"n_steps": N_STEPS}})).write(scene)
     return scene
 
 

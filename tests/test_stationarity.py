@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
+from rbcsed.core.stats import drift_systematic_error, half_drift, mean_stderr
 from rbcsed.pipeline.analysis.percolation import Percolation
 from rbcsed.pipeline.analysis.universe import open_scene, write_scene
-from rbcsed.core.stats import drift_systematic_error, half_drift, mean_stderr
 
 
 def ar1(n, a, sigma, seed):

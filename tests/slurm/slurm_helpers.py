@@ -18,8 +18,6 @@ from pathlib import Path
 
 import pytest
 
-from rbcsed.lammps.env import REPO_ROOT
-
 HERE = Path(__file__).resolve().parent
 FIXTURE = HERE / "fixture"
 FLUID_JOB = FIXTURE / "fluid_job.py"

@@ -8,7 +8,6 @@ import os
 import time
 
 import pytest
-
 from slurm_helpers import ACCOUNT, PARTITION, run, sacct_state, sbatch_wait
 
 pytestmark = pytest.mark.slurm

@@ -9,7 +9,6 @@ import sys
 import time
 
 import pytest
-
 from slurm_helpers import (
     FLUID_JOB,
     kill_group,

@@ -13,10 +13,10 @@ import math
 import sys
 
 import pytest
+from slurm_helpers import FLUID_JOB, HERE, read_json, run, sacct_state, sbatch_wait
 
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.run import launcher_command
-from slurm_helpers import FLUID_JOB, HERE, read_json, run, sacct_state, sbatch_wait
 
 FLUID_INPUT = HERE / "fluid_box.lmp"
 OBSERVABLES = ("u_mode_um_per_us", "ke_pg_um2_per_us2", "rho_std_pg_per_um3")

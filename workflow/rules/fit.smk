@@ -42,7 +42,7 @@ rule master_curve:
         phi_max=COLLAPSE["master_curve"]["phi_max"],
         n=COLLAPSE["master_curve"]["n_points"],
     shell:
-        "rbcsed report master-curve --collapse {params.collapse:q} --phi-min {params.phi_min}"
+        "rbcsed collapse master-curve --collapse {params.collapse:q} --phi-min {params.phi_min}"
         " --phi-max {params.phi_max} --n {params.n} --out {output} > {log} 2>&1"
 
 
@@ -84,7 +84,7 @@ rule carman_kozeny_input:
     conda:
         "../envs/rbcsed.yaml"
     shell:
-        "rbcsed report ck-input {input} --epsilon-kBT {wildcards.epsilon_kBT} --out {output} > {log} 2>&1"
+        "rbcsed fit ck-input {input} --epsilon-kBT {wildcards.epsilon_kBT} --out {output} > {log} 2>&1"
 
 
 rule fit_carman_kozeny:

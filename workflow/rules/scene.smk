@@ -16,7 +16,7 @@ rule scene_config:
     params:
         section=json.dumps({"scene": CFG["scene"]}, sort_keys=True),
     shell:
-        "rbcsed report write-yaml {params.section:q} --out {output} > {log} 2>&1"
+        "rbcsed config write-yaml {params.section:q} --out {output} > {log} 2>&1"
 
 
 rule scene_spec:

@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "permeability",
     "mesh",
     "scene",
+    "config",
     "report",
     "collapse",
     "analyze",

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.cli.report import checked, json_arg
 from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, as_float, check_range
 
@@ -82,7 +83,27 @@ def register(subparsers) -> None:
     s.add_argument("--outliers", default="0", help="number of outliers of +-3 mm")
     s.add_argument("--seed", default="0")
     s.set_defaults(func=run_synth)
+    m = sub.add_parser("master-curve", help="interface velocity against phi (Darras Eq. 5, Fig. 3a) as CSV")
+    m.add_argument("--collapse", required=True, help="collapse-model parameters as JSON (phim, gamma, ...)")
+    m.add_argument("--phi-min", type=float, required=True)
+    m.add_argument("--phi-max", type=float, required=True)
+    m.add_argument("--n", type=int, default=200)
+    m.add_argument("--out", required=True)
+    m.set_defaults(func=checked(run_master_curve, "collapse master-curve"))
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def run_master_curve(args) -> int:
+    from rbcsed.core.errors import check_range
+    from rbcsed.pipeline.provenance import write_text_atomic
+    from rbcsed.pipeline.report import master_curve_frame
+
+    check_range("--phi-min", args.phi_min, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
+    check_range("--phi-max", args.phi_max, args.phi_min, 1.0, low_inclusive=False, high_inclusive=False)
+    n = int(check_range("--n", args.n, 2, 10**6))
+    df = master_curve_frame(json_arg("--collapse", args.collapse), args.phi_min, args.phi_max, n)
+    write_text_atomic(args.out, df.to_csv(index=False))
+    return 0
 
 
 def run_curve(args) -> int:
@@ -116,6 +137,24 @@ def _pm(value, err, fmt) -> str:
 
 
 def run_fit(args) -> int:
+    """``rbcsed collapse fit``: fits of ESR recordings; with ``--json`` the collapse fit record
+    (:class:`rbcsed.models.esr_fit.CollapseFitRecord`) of a one-sample file, or ``{sample: record}``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        A bad option or input file (the CLI prints it as one line, exit code 2).
+    """
     from rbcsed.models import esr_fit
     phi0 = None if args.phi0 is None else as_float("phi0", args.phi0)
     h0 = None if args.h0 is None else as_float("h0", args.h0)
@@ -144,9 +183,8 @@ def run_fit(args) -> int:
         for m in f.messages:
             print(f"rbcsed: note: sample {f.sample}: {m}", file=sys.stderr)
 
-    if args.json:
-        docs = {f.sample: f.to_json_dict() for f in fits}
-        print(json.dumps(docs[fits[0].sample] if len(fits) == 1 else docs))
+    if args.json:  # one recording: its collapse fit record; several: {sample: record}
+        print(fits[0].record().dumps() if len(fits) == 1 else json.dumps({f.sample: f.to_json() for f in fits}))
         return 0
     print(f"{'sample':<16} {'phi0':>6} {'gamma':>22} {'phim':>22} {'t0 (s)':>22} {'rms (mm)':>9}")
     for f in fits:

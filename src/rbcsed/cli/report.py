@@ -1,24 +1,23 @@
-"""``rbcsed report ...``: the workflow's aggregation commands (tables, figures, provenance) and config checks.
+"""``rbcsed report ...``: the workflow's aggregation commands (tables, figures, provenance, the stored-table check).
 
 The Snakemake rules of ``workflow/rules/`` call these; each reads files and writes files atomically.
 
-    rbcsed report config [CONFIG.yaml] [--preset P] [--json]      resolve + validate a workflow config
-    rbcsed report write-yaml JSON --out FILE                      a JSON document as YAML (scene section)
     rbcsed report provenance [--config-json JSON] [--attach F] --out FILE
-    rbcsed report master-curve --collapse JSON --phi-min --phi-max --n --out CSV
-    rbcsed report ck-input PERMEABILITY.csv --epsilon-kBT E --out CSV
     rbcsed report table NAME INPUT... --csv CSV --md MD [options]
     rbcsed report figure NAME INPUT... --out PNG [options]
     rbcsed report index --tables MD... --figures PNG... [--snapshots PNG...] --provenance JSON --out README.md
+    rbcsed report compare-tables TABLES_DIR [--stored DIR] [--rtol R] [--strict]   the demo's stored tables reproduced?
 """
 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from rbcsed.core.errors import ParameterError
+
+STORED_DEMO_TABLES = Path(__file__).resolve().parents[3] / "tests" / "data" / "demo_tables"
+"""The demo's report tables stored in the checkout (tests/data/demo_tables/README.md says where they come from)."""
 
 TABLES = ("collapse_curves", "esr_fits", "percolation", "permeability", "carman_kozeny", "esr_prediction",
           "error_vs_runtime", "time_scales", "paper_comparison")
@@ -80,76 +79,25 @@ NOTES = {
 }
 
 
-def _json_arg(name: str, text: str):
+def json_arg(name: str, text: str):
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ParameterError(name, text[:60], f"must be a JSON document ({exc})") from None
 
 
-def _cmd_config(args) -> int:
-    from rbcsed.pipeline.config import DEFAULT_CONFIG_PATH, load_config
-
-    overrides = {"preset": args.preset} if args.preset else {}
-    cfg = load_config(args.config or DEFAULT_CONFIG_PATH, overrides=overrides, base_dir=Path.cwd())
-    if args.json:
-        print(json.dumps(cfg, sort_keys=True))
-    else:
-        import yaml
-
-        print(yaml.safe_dump(cfg, sort_keys=False), end="")
-        print(f"# config OK: preset {cfg['preset']}, simulate {cfg['simulate']}", file=sys.stderr)
-    return 0
-
-
-def _cmd_write_yaml(args) -> int:
-    import yaml
-
-    from rbcsed.pipeline.provenance import write_text_atomic
-
-    write_text_atomic(args.out, yaml.safe_dump(_json_arg("document", args.document), sort_keys=False))
-    return 0
-
-
 def _cmd_provenance(args) -> int:
     from rbcsed.pipeline.provenance import collect, write_json_atomic
 
-    config = _json_arg("--config-json", args.config_json) if args.config_json else None
+    config = json_arg("--config-json", args.config_json) if args.config_json else None
     write_json_atomic(args.out, collect(config=config, attach=args.attach or []))
-    return 0
-
-
-def _cmd_master_curve(args) -> int:
-    from rbcsed.pipeline.provenance import write_text_atomic
-    from rbcsed.pipeline.report import master_curve_frame
-
-    from rbcsed.core.errors import check_range
-
-    check_range("--phi-min", args.phi_min, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
-    check_range("--phi-max", args.phi_max, args.phi_min, 1.0, low_inclusive=False, high_inclusive=False)
-    n = int(check_range("--n", args.n, 2, 10**6))
-    df = master_curve_frame(_json_arg("--collapse", args.collapse), args.phi_min, args.phi_max, n)
-    write_text_atomic(args.out, df.to_csv(index=False))
-    return 0
-
-
-def _cmd_ck_input(args) -> int:
-    import pandas as pd
-
-    from rbcsed.pipeline.provenance import write_text_atomic
-    from rbcsed.pipeline.report import ck_input
-
-    from rbcsed.core.inputs import read_csv
-
-    table = read_csv(args.table, "k(phi) table", numeric=("phi", "k_um2", "k_err_um2", "epsilon_kBT"), min_rows=0)
-    write_text_atomic(args.out, ck_input(table, args.epsilon_kBT).to_csv(index=False))
     return 0
 
 
 def _options(args) -> dict:
     return {
-        "collapse": _json_arg("--collapse", args.collapse) if args.collapse else {},
-        "recordings": _json_arg("--recordings", args.recordings) if args.recordings else {},
+        "collapse": json_arg("--collapse", args.collapse) if args.collapse else {},
+        "recordings": json_arg("--recordings", args.recordings) if args.recordings else {},
     }
 
 
@@ -171,7 +119,7 @@ def _cmd_table(args) -> int:
     name = args.name
     inputs = args.inputs
     if name == "collapse_curves":
-        t0 = _json_arg("--t0-by-phi0", args.t0_by_phi0 or "{}")
+        t0 = json_arg("--t0-by-phi0", args.t0_by_phi0 or "{}")
         df = report.collapse_curves_table(inputs, t0, opt["collapse"])
     elif name == "esr_fits":
         df = report.esr_fits_table(inputs, opt["recordings"], opt["collapse"])
@@ -239,7 +187,25 @@ def _cmd_index(args) -> int:
     return 0
 
 
-def _checked(func):
+def _cmd_compare_tables(args) -> int:
+    from rbcsed.pipeline.table_check import DEFAULT_RTOL, compare_folders
+
+    stored = Path(args.stored) if args.stored else STORED_DEMO_TABLES
+    rtol = DEFAULT_RTOL if args.rtol is None else float(args.rtol)
+    if not stored.is_dir():
+        raise ParameterError("--stored", str(stored), "must be a folder of stored tables (*.csv)")
+    diffs = compare_folders(Path(args.tables), stored, rtol)
+    if not diffs:
+        print(f"the tables in {args.tables} reproduce the stored ones in {stored} (rtol {rtol:g}, wall and CPU "
+              "time not compared)")
+        return 0
+    print(f"{len(diffs)} difference(s) from the stored tables in {stored} (rtol {rtol:g}):")
+    for d in diffs[:40]:
+        print(f"  {d}")
+    return 1 if args.strict else 0
+
+
+def checked(func, command: str = "report"):
     """A report command whose inputs lack a key or hold the wrong kind of document: one line naming the key and the
     inputs (the workflow writes these files; a hand-made or foreign one gets this instead of a traceback)."""
 
@@ -252,7 +218,8 @@ def _checked(func):
             if not files:  # master-curve: the parameters come as --collapse JSON
                 raise ParameterError("--collapse", getattr(args, "collapse", None),
                                      f"must be the collapse-model parameters of the config ({what})") from None
-            raise ParameterError(f"inputs of `rbcsed report {args.report_command}`", ", ".join(files)[:200],
+            label = f"report {args.report_command}" if command == "report" else command
+            raise ParameterError(f"inputs of `rbcsed {label}`", ", ".join(files)[:200],
                                  f"must be files the workflow wrote ({what})") from None
 
     return run
@@ -263,39 +230,14 @@ def _one_line(exc) -> str:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("report", help="workflow aggregation: tables, figures, provenance, config check")
+    p = subparsers.add_parser("report", help="workflow aggregation: tables, figures, provenance, stored-table check")
     sub = p.add_subparsers(dest="report_command", metavar="REPORT_COMMAND")
-
-    c = sub.add_parser("config", help="resolve and validate a workflow config (preset applied, defaults filled)")
-    c.add_argument("config", nargs="?", help="config YAML (default: the repository's config/config.yaml)")
-    c.add_argument("--preset", help="preset to apply instead of the file's `preset:`")
-    c.add_argument("--json", action="store_true", help="print the resolved config as one JSON document")
-    c.set_defaults(func=_cmd_config)
-
-    c = sub.add_parser("write-yaml", help="write a JSON document as YAML, atomically")
-    c.add_argument("document")
-    c.add_argument("--out", required=True)
-    c.set_defaults(func=_cmd_write_yaml)
 
     c = sub.add_parser("provenance", help="record config, package versions and the LAMMPS version")
     c.add_argument("--config-json", help="the resolved configuration as JSON")
     c.add_argument("--attach", action="append", help="a JSON/YAML file to embed (repeatable)")
     c.add_argument("--out", required=True)
     c.set_defaults(func=_cmd_provenance)
-
-    c = sub.add_parser("master-curve", help="interface velocity against phi (Darras Eq. 5, Fig. 3a) as CSV")
-    c.add_argument("--collapse", required=True, help="collapse-model parameters as JSON (phim, gamma, ...)")
-    c.add_argument("--phi-min", type=float, required=True)
-    c.add_argument("--phi-max", type=float, required=True)
-    c.add_argument("--n", type=int, default=200)
-    c.add_argument("--out", required=True)
-    c.set_defaults(func=_checked(_cmd_master_curve))
-
-    c = sub.add_parser("ck-input", help="the rows of one epsilon of the k(phi) table, for rbcsed fit carman-kozeny")
-    c.add_argument("table")
-    c.add_argument("--epsilon-kBT", dest="epsilon_kBT", type=float, required=True)
-    c.add_argument("--out", required=True)
-    c.set_defaults(func=_checked(_cmd_ck_input))
 
     c = sub.add_parser("table", help="aggregate per-run/per-fit JSONs into a CSV + Markdown table")
     c.add_argument("name", choices=TABLES)
@@ -308,7 +250,7 @@ def register(subparsers) -> None:
     c.add_argument("--phi0", type=float, nargs="*", help="initial hematocrits of the ESR prediction")
     c.add_argument("--t-s", dest="t_s", type=float, default=3600.0, help="ESR reading time (s)")
     c.add_argument("--simulate", action="store_true", help="the simulation branch is on (for the empty-table note)")
-    c.set_defaults(func=_checked(_cmd_table))
+    c.set_defaults(func=checked(_cmd_table))
 
     c = sub.add_parser("figure", help="draw one report figure as PNG")
     c.add_argument("name", choices=FIGURES)
@@ -316,7 +258,7 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True)
     c.add_argument("--collapse")
     c.add_argument("--recordings")
-    c.set_defaults(func=_checked(_cmd_figure))
+    c.set_defaults(func=checked(_cmd_figure))
 
     c = sub.add_parser("index", help="write results/report/README.md from the tables, figures and provenance")
     c.add_argument("--tables", nargs="+", required=True)
@@ -324,4 +266,11 @@ def register(subparsers) -> None:
     c.add_argument("--snapshots", nargs="*", default=[], help="pictures of the scenes' last frames")
     c.add_argument("--provenance", required=True)
     c.add_argument("--out", required=True)
-    c.set_defaults(func=_checked(_cmd_index))
+    c.set_defaults(func=checked(_cmd_index))
+
+    c = sub.add_parser("compare-tables", help="do a results folder's tables reproduce the stored demo tables?")
+    c.add_argument("tables", help="a results folder's report/tables")
+    c.add_argument("--stored", default=None, help="folder of stored tables (default: tests/data/demo_tables)")
+    c.add_argument("--rtol", default=None, help="relative tolerance of a number (default 1e-6)")
+    c.add_argument("--strict", action="store_true", help="exit 1 if a table differs (default: report only)")
+    c.set_defaults(func=_cmd_compare_tables)

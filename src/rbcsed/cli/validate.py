@@ -11,6 +11,7 @@ VALIDATION_MODULES = [
     # e.g. "validate_stretch" (RBC optical tweezers), "validate_poiseuille" (fluid viscosity)
     "validate_stretch",
     "validate_poiseuille",
+    "validate_sphere_array",
 ]
 
 

@@ -45,14 +45,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rbcsed.core.errors import check_range
-    from rbcsed.components.mesh import biconcave_mesh
-    from rbcsed.plugin import ensure_plugin
     from dataclasses import replace
 
+    from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.errors import check_mpi_ranks, check_range
+    from rbcsed.plugin import ensure_plugin
     from rbcsed.validation.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
-
-    from rbcsed.core.errors import check_mpi_ranks
 
     check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     for f in args.forces:
@@ -73,7 +71,7 @@ def run(args) -> int:
                            **contact)
     points = result["points"]
     if args.json:
-        print(json.dumps([p.as_dict() for p in points]))
+        print(json.dumps([p.to_json() for p in points]))
         return 0
     print(f"RBC stretching, Nv = {mesh.nv}, {args.moduli_set} moduli, {args.protocol} protocol, mu0 = {moduli.shear_modulus_N_per_m:g} N/m, "
           f"wall {result['wall_s']:.1f} s")

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rbcsed.core import units
+
 POTENTIALS = ("morse", "gauss")
 
 GAUSS_ADHESION_KBT_PER_UM2_PER_EPSILON_KBT = 1.291

@@ -7,7 +7,9 @@ centred on its vertex centroid, symmetry axis z.
 from __future__ import annotations
 
 import functools
+
 import numpy as np
+
 
 @functools.lru_cache(maxsize=8)
 def cell_template(vertices_per_cell: int):

@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.constants import BODY_TEMPERATURE_K, PAPER_ETA_PA_S
+from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY, PA_S_TO_MICRO_VISCOSITY, kbt_micro
 
 FLUID_KINDS = ("sdpd", "morris")

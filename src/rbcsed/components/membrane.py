@@ -45,11 +45,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from rbcsed.components.mesh import CellMesh, triangle_areas
 from rbcsed.core import units
+from rbcsed.core.constants import BODY_TEMPERATURE_K
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.lammps.datafile import Topology
-from rbcsed.components.mesh import CellMesh, edges_of, triangle_areas
-from rbcsed.core.constants import BODY_TEMPERATURE_K
 
 # --- physiological defaults ----------------------------------------------------------------------------------------
 DEFAULT_SHEAR_MODULUS_N_PER_M = 6.3e-6
@@ -103,7 +103,7 @@ class MembraneModuli:
         if self.spontaneous_angle_rad is not None:
             check_range("spontaneous_angle_rad", self.spontaneous_angle_rad, -0.5 * math.pi, 0.5 * math.pi)
 
-    def scaled(self, **factors) -> "MembraneModuli":
+    def scaled(self, **factors) -> MembraneModuli:
         """A copy with some moduli multiplied, e.g. ``scaled(shear_modulus_N_per_m=10)``.
 
         Parameters
@@ -166,7 +166,7 @@ stretching curve stays within 10 % of Mills 2004 (docs/membrane.md), the scenes'
 the health limit (docs/scenes.md section 6)."""
 
 
-def published_moduli(name: str, **changes) -> "MembraneModuli":
+def published_moduli(name: str, **changes) -> MembraneModuli:
     """The :data:`PUBLISHED_MODULI` set ``name`` as :class:`MembraneModuli`.
 
     Parameters

@@ -234,7 +234,7 @@ def dihedrals(tri: np.ndarray) -> np.ndarray:
         If an edge belongs to one triangle only (the mesh is not closed and consistently oriented).
     """
     directed = {}
-    for t, (i, j, k) in enumerate(tri):
+    for i, j, k in tri:
         for a, b, c in ((i, j, k), (j, k, i), (k, i, j)):
             directed[(a, b)] = c
     out = []
@@ -284,8 +284,13 @@ class MeshQuality:
     edge_min_over_mean: float
     edge_max_over_mean: float
 
-    def as_dict(self) -> dict:
-        """The fields as a dict (JSON-ready)."""
+    def to_json(self) -> dict:
+        """The quality numbers as a dict ready for :func:`json.dump`.
+
+        Returns
+        -------
+        dict
+        """
         return dict(self.__dict__)
 
 
@@ -371,7 +376,7 @@ class CellMesh:
             "euler_characteristic": self.nv - len(e) + len(self.triangles),
             "area_um2": self.area_um2,
             "volume_um3": self.volume_um3,
-            **self.quality().as_dict(),
+            **self.quality().to_json(),
         }
 
     def write(self, out_dir) -> dict:

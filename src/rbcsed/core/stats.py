@@ -211,19 +211,34 @@ class HalfDrift:
     n_samples: int
     threshold: float = 2.0
 
-    def as_dict(self, prefix: str = "") -> dict:
-        """The fields as a dict.
-
-        Parameters
-        ----------
-        prefix : str, default ""
-            Put before every key (e.g. ``"velocity_"``).
+    def to_json(self) -> dict:
+        """The fields as a dict ready for :func:`json.dump` (a non-finite number as None).
 
         Returns
         -------
         dict
+            ``{"mean": ..., "first_mean": ..., ..., "threshold": ...}``.
         """
-        return {f"{prefix}{k}": v for k, v in self.__dict__.items()}
+        from rbcsed.core.artifact import json_value
+
+        return {k: json_value(v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> HalfDrift:
+        """The inverse of :meth:`to_json` (None -> NaN); the enclosing artifact's schema has checked ``data``.
+
+        Parameters
+        ----------
+        data : dict
+            Every field of the class.
+
+        Returns
+        -------
+        HalfDrift
+        """
+        from rbcsed.core.artifact import fields_from_json
+
+        return cls(**fields_from_json(cls, data))
 
 
 def half_drift(series, threshold: float = 2.0) -> HalfDrift:

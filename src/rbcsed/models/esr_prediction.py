@@ -27,10 +27,9 @@ import math
 
 import numpy as np
 
-from rbcsed.models import collapse
-
 from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError, check_range
+from rbcsed.models import collapse
 
 UM2_TO_M2 = 1e-12
 ONE_HOUR_S = 3600.0

@@ -13,7 +13,7 @@ invalid config stops before any job. When the simulation branch is on, every swe
 time too.
 
 Snakemake's own ``validate()`` would do the schema part, but its messages print the whole schema; this module is
-what the Snakefile calls (``workflow/rules/common.smk``) and what ``rbcsed report config`` uses.
+what the Snakefile calls (``workflow/rules/common.smk``) and what ``rbcsed config check`` uses.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
-import yaml
 
 from rbcsed.core.errors import ParameterError
 from rbcsed.core.inputs import schema_reason

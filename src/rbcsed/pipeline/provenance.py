@@ -220,7 +220,7 @@ def collect(config: dict | None = None, attach: list[str | Path] = (), with_lamm
         (:class:`rbcsed.core.inputs.InputError`) an attached file is missing, empty or not valid YAML/JSON.
     """
     record: dict[str, Any] = {
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "host": platform.node(),
         "platform": platform.platform(),
         "python": sys.version.split()[0],

@@ -27,10 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core.errors import check_range
 from rbcsed.components.fluid import plasma
+from rbcsed.core.errors import check_range
 from rbcsed.lammps.datafile import LammpsData, Topology
 from rbcsed.lammps.run import run_lammps
+from rbcsed.pipeline.scene import layout
 from rbcsed.plugin import ensure_plugin
 
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
@@ -96,8 +97,8 @@ def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int =
         If ``box_um`` < 4 ``spacing_um``, ``radius_um`` is outside [2 ``spacing_um``, 0.45 ``box_um``], or
         ``spacing_um`` is not > 0.
     """
-    from rbcsed.validation.coupling_shells import membrane_sphere
     from rbcsed.core.geometry import inside_closed_surface
+    from rbcsed.validation.coupling_shells import membrane_sphere
 
     box_um = check_range("box_um", box_um, 4.0 * spacing_um, None, unit="um")
     radius_um = check_range("radius_um", radius_um, 2.0 * spacing_um, 0.45 * box_um, unit="um")
@@ -442,8 +443,8 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
     """
     import time
 
-    from rbcsed.core.errors import ParameterError
     from rbcsed.components.cellshape import cell_template
+    from rbcsed.core.errors import ParameterError
     from rbcsed.pipeline.scene.compose import compose
     from rbcsed.pipeline.scene.health import leakage_record, read_final_dump
     from rbcsed.pipeline.scene.run import run_scene
@@ -461,8 +462,8 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         wd = Path(workdir) if workdir else Path(tmp)
         scene_dir = wd / "scene"
         resolved = scene.write(scene_dir)
-        derived = resolved["derived"]
-        text = (scene_dir / "in.scene").read_text()
+        derived = resolved.derived
+        text = (scene_dir / layout.RENDERED["input"]).read_text()
         fix_line = "rbc/bounceback vertices moving"
         if fix_line not in text:
             raise RuntimeError("the scene input has no fix rbc/bounceback line to check")
@@ -494,7 +495,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
             t_equiv = scene.params["fluid"]["particle_mass_pg"] * kick**2 / kbt_micro(1.0)
             extra = f"velocity        fluid create {t_equiv!r} 4711 dist gaussian\n" + extra
         text = text.replace(run_line + "\n", extra + run_line + "\n", 1)
-        (scene_dir / "in.scene").write_text(text)
+        (scene_dir / layout.RENDERED["input"]).write_text(text)
         t0 = time.perf_counter()
         health = run_scene(scene_dir, np=np_ranks, timeout_s=timeout_s)
         wall = time.perf_counter() - t0
@@ -518,7 +519,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
             rows = [ln.split() for ln in bb.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
             if rows:
                 tallies = np.array([float(v) for v in rows[-1][1:4]])
-        scene_check = health.get("leakage") or {}
+        scene_check = health.leakage or {}
         finals = sorted((scene_dir / "run").glob("final.*.dump"))
         if not scene_check and finals:  # a failed run still wrote its last frame: the same check on it
             scene_check = leakage_record(read_final_dump(finals[-1], derived["box_edge_um"]), triangles, derived,
@@ -529,7 +530,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         particles=int(derived["n_fluid_atoms"]), n_cells=int(derived["n_cells"]),
         phi=float(derived.get("phi_achieved") or spec.box.phi), box_um=float(derived["box_edge_um"]),
         dt_us=float(derived["dt_us"]), collisions=float(tallies[0]), rescues=float(tallies[1]),
-        unresolved=float(tallies[2]), status=str(health.get("status")), scene_check=dict(scene_check), wall_s=wall)
+        unresolved=float(tallies[2]), status=str(health.status), scene_check=dict(scene_check), wall_s=wall)
 
 
 def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000, check_every: int = 5000,

@@ -46,17 +46,21 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
-from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
+from rbcsed.core.stats import block_average
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
 from rbcsed.models.darcy import darcy_permeability_um2
-from rbcsed.validation.sphere_arrays import (AgainstReference, lattice_sites, particle_reynolds_number,
-                                             relaxation_time_us)
 from rbcsed.plugin import ensure_plugin
-from rbcsed.core.stats import block_average
+from rbcsed.validation.sphere_arrays import (
+    AgainstReference,
+    lattice_sites,
+    particle_reynolds_number,
+    relaxation_time_us,
+)
 from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3

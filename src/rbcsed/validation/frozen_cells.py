@@ -51,6 +51,7 @@ import numpy as np
 
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
+from rbcsed.pipeline.scene import layout
 
 AXES = ("x", "y", "z")
 MESH_SUFFIXES = (".obj", ".ply")
@@ -368,7 +369,7 @@ def find_intersections(cells: FrozenCells, max_report: int = 1) -> list[tuple[in
     x, tri, cid = cells.all_vertices()
     box = cells.box_um
     edges_list = []
-    for i, (v, t) in enumerate(cells.cells):
+    for _v, t in cells.cells:
         e, _ = mesh_edges(t)
         edges_list.append(e)
     off = np.cumsum([0] + [len(v) for v, _ in cells.cells])[:-1]
@@ -530,7 +531,8 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
         m = trimesh.load(str(p), file_type=p.suffix.lower()[1:], force="mesh", process=False, maintain_order=True)
     except Exception as exc:  # noqa: BLE001 (any parser failure is one line naming the file)
         raise ParameterError("MESH", str(p), f"must be a readable {p.suffix[1:].upper()} triangle mesh "
-                                             f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})")
+                                             f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") \
+            from None
     v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=float)
     f = np.asarray(getattr(m, "faces", np.zeros((0, 3))), dtype=np.int64)
     if len(v) == 0 or len(f) == 0:
@@ -691,13 +693,13 @@ class FrozenCellsResult:
     k_series_um2: list = field(repr=False, default_factory=list)
     times_us: list = field(repr=False, default_factory=list)
 
-    def as_dict(self, series: bool = False) -> dict:
-        """The result as a plain dict, e.g. for JSON.
+    def to_json(self, series: bool = False) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
 
         Parameters
         ----------
-        series : bool, default False
-            Keep the sampled series ``k_series_um2`` and ``times_us``; False leaves them out.
+        series : bool
+            Also the k series and its times.
 
         Returns
         -------
@@ -793,8 +795,13 @@ def prepare(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
         If ``axis``, ``reynolds``, ``spacing_um`` (:func:`lattice_counts`), ``dt_cap_us``, ``relax_times`` or
         ``sample_times`` is refused, phi_mesh >= 0.9, or the fluid or coupling parameters are refused.
     """
-    from rbcsed.components.fluid import (BOUNCEBACK_LATTICE_GAP_PER_SPACING, MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS,
-                              coupling_friction_rates_per_us, coupling_parameters, plasma)
+    from rbcsed.components.fluid import (
+        BOUNCEBACK_LATTICE_GAP_PER_SPACING,
+        MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS,
+        coupling_friction_rates_per_us,
+        coupling_parameters,
+        plasma,
+    )
     from rbcsed.validation.sphere_arrays import run_length_us
 
     axis = check_axis(axis)
@@ -982,11 +989,11 @@ def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
         If the flux series is missing or malformed (:func:`rbcsed.core.inputs.read_ave_time`).
     """
     from rbcsed.core.inputs import read_ave_time
+    from rbcsed.core.stats import block_average, half_drift
+    from rbcsed.lammps.run import run_lammps
     from rbcsed.models.darcy import darcy_permeability_um2, darcy_superficial_velocity_um_per_us
     from rbcsed.validation.coupling_shells import _last_thermo_value, read_dump
     from rbcsed.validation.sphere_arrays import settle_time_us
-    from rbcsed.lammps.run import run_lammps
-    from rbcsed.core.stats import block_average, half_drift
 
     t0 = time.perf_counter()
     plan = prepare(cells, spacing_um=spacing_um, axis=axis, reynolds=reynolds, relax_times=relax_times,
@@ -1156,49 +1163,43 @@ def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
 
 
 def scene_last_frame(scene_dir) -> FrozenCells:
-    """The cells of a scene's last trajectory frame (``traj.dcd`` with ``topology.data``, ``scene.json``).
-
-    The membrane vertices of each cell (molecule) with the scene's template triangles (``cells.vertices_per_cell`` of
+    """The cells of a scene's last trajectory frame (``traj.dcd`` with ``topology.data``, ``scene.json``): the
+    membrane vertices of each cell (molecule) with the scene's template triangles (``cells.vertices_per_cell`` of
     the spec, :func:`rbcsed.components.mesh.biconcave_mesh`, the mesh the scene was composed from).
-
-    The box is the frame's (float32 in the DCD), replaced by the scene's own box edge when they agree to 1e-5.
 
     Parameters
     ----------
-    scene_dir : str or pathlib.Path
-        The scene folder.
+    scene_dir : str or Path
+        A scene folder that has run (its ``scene.json`` is read as
+        :class:`rbcsed.pipeline.scene.compose.SceneRecord`).
 
     Returns
     -------
     FrozenCells
-        The checked cells of the last frame.
 
     Raises
     ------
-    InputError
-        If ``scene.json``, ``traj.dcd`` or the topology file is missing, unreadable or empty, or ``scene.json`` is
-        not valid JSON.
-    ParameterError
-        If the trajectory's atom count is not a multiple of the vertices per cell, or :func:`check_cells` refuses
-        the cells.
+    rbcsed.core.errors.ParameterError
+        If a file is missing or unusable, or the trajectory does not hold whole cells.
     """
-    from rbcsed.pipeline.analysis.universe import open_scene
-    from rbcsed.core.inputs import existing_file, read_json
     from rbcsed.components.cellshape import cell_template
+    from rbcsed.core.inputs import existing_file
+    from rbcsed.pipeline.analysis.universe import open_scene
+    from rbcsed.pipeline.scene.compose import SceneRecord
 
     d = Path(scene_dir)
-    spec = read_json(existing_file(d / "scene.json", "scene.json of the scene"), "scene.json")
-    traj = existing_file(d / "traj.dcd", "trajectory of the scene")
-    topo = existing_file(d / spec.get("files", {}).get("topology", "topology.data"), "topology of the scene")
-    u = open_scene(topo, traj, atom_style=spec.get("topology_atom_style", "id resid type x y z"))
+    record = SceneRecord.read(existing_file(d / layout.RENDERED["spec"], "scene.json of the scene"))
+    traj = existing_file(d / layout.RESULTS["trajectory"], "trajectory of the scene")
+    topo = existing_file(d / record.files["topology"], "topology of the scene")
+    u = open_scene(topo, traj, atom_style=record.topology_atom_style)
     u.trajectory[-1]
     x = np.asarray(u.atoms.positions, dtype=float)
     mol = np.asarray(u.atoms.resids)
-    box = np.asarray(u.dimensions[:3], dtype=float)  # float32 in the DCD: the scene's own box edge when given
-    edge = spec.get("derived", {}).get("box_edge_um")
-    if edge is not None and np.allclose(box, edge, rtol=1e-5):
-        box = np.full(3, float(edge))
-    nv = int(spec["spec"]["cells"]["vertices_per_cell"])
+    box = np.asarray(u.dimensions[:3], dtype=float)  # float32 in the DCD: the scene's own box edge
+    edge = float(record.derived["box_edge_um"])
+    if np.allclose(box, edge, rtol=1e-5):
+        box = np.full(3, edge)
+    nv = int(record.spec.cells.vertices_per_cell)
     if len(x) % nv:
         raise ParameterError("scene", str(d), f"trajectory holds {len(x)} vertices, not a multiple of {nv} per cell")
     tri = cell_template(nv).triangles

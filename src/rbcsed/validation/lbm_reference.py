@@ -143,8 +143,8 @@ class LBMResult:
     wall_s: float
     mlups: float
 
-    def as_dict(self) -> dict:
-        """The result as a plain dict (``shape`` as a list), e.g. for JSON.
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
 
         Returns
         -------

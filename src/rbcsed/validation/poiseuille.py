@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import wrap
-from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
+from rbcsed.core.stats import block_average
 from rbcsed.lammps.render import write_input
 from rbcsed.lammps.run import run_lammps
-from rbcsed.core.stats import block_average
 
 
 def profile_shape(z_um, box_length_um: float):
@@ -149,7 +149,13 @@ class PoiseuilleResult:
     def rel_err(self) -> float:
         return (self.eta_measured - self.eta_input) / self.eta_input
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "eta_measured": self.eta_measured,
             "eta_measured_err": self.eta_measured_err,

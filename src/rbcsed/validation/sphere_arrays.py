@@ -50,13 +50,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
-from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
+from rbcsed.core.stats import block_average
 from rbcsed.lammps.render import write_input
 from rbcsed.lammps.run import run_lammps
-from rbcsed.core.stats import block_average
 from rbcsed.models.darcy import darcy_permeability_um2, darcy_superficial_velocity_um_per_us, drive_pressure_gradient
 from rbcsed.validation.stokes_flow import reference_k_over_a2
 
@@ -427,8 +427,8 @@ class AgainstReference:
     def rel_err(self) -> float:
         return self.k_over_a2 / self.k_over_a2_reference - 1.0
 
-    def as_dict(self) -> dict:
-        """The record as a plain dict, with ``rel_err`` added.
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
 
         Returns
         -------

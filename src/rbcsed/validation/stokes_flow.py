@@ -22,7 +22,6 @@ from __future__ import annotations
 import functools
 import math
 from importlib.resources import files
-from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator

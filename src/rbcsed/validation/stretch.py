@@ -36,11 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core import units
-from rbcsed.core.errors import ParameterError, SimulationFailed, check_range
-from rbcsed.lammps.datafile import LammpsData
-from rbcsed.lammps.render import render
-from rbcsed.lammps.run import run_lammps
 from rbcsed.components.membrane import (  # noqa: F401  (PUBLISHED_MODULI, published_moduli: re-exported)
     PUBLISHED_MODULI,
     MembraneCoefficients,
@@ -52,6 +47,11 @@ from rbcsed.components.membrane import (  # noqa: F401  (PUBLISHED_MODULI, publi
     published_moduli,
 )
 from rbcsed.components.mesh import CellMesh, biconcave_mesh, enclosed_volume, surface_area
+from rbcsed.core import units
+from rbcsed.core.errors import ParameterError, SimulationFailed, check_range
+from rbcsed.lammps.datafile import LammpsData
+from rbcsed.lammps.render import render
+from rbcsed.lammps.run import run_lammps
 
 PATCH_FRACTION = 0.02
 """eps of Fedosov 2010: the fraction of vertices that carry the force at each end."""
@@ -343,7 +343,13 @@ class StretchPoint:
         """True if the residual force two-norm is below the tolerance the point was computed with."""
         return bool(self.force_norm_pN < self.force_tol_pN)
 
-    def as_dict(self) -> dict:
+    def to_json(self) -> dict:
+        """The result as a dict ready for :func:`json.dump` (the one serialiser name of the package).
+
+        Returns
+        -------
+        dict
+        """
         return {"force_pN": self.force_pN, "d_axial_um": self.d_axial_um, "d_transverse_um": self.d_transverse_um}
 
 

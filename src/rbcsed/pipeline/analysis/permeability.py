@@ -37,18 +37,17 @@ k is in um^2 (micro units: (pg/(um us)) (um/us) / (pg/(um^2 us^2)) = um^2).
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from rbcsed.core.artifact import Artifact
+from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.inputs import read_ave_time
 from rbcsed.core.stats import block_average, drift_systematic_error
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY
-from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 from rbcsed.models.darcy import darcy_permeability_um2
 
 VREL_COLUMN = "v_vrel_z"
@@ -82,14 +81,23 @@ def superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us=No
 
 
 @dataclass
-class PermeabilityResult:
-    """k of one run with its error and what it cost.
+class PermeabilityResult(Artifact):
+    """``permeability.json``: k of one run with its error and what it cost (one dataclass per artifact,
+    :mod:`rbcsed.core.artifact`).
 
     ``k_err_um2`` = sqrt(k_stat_err^2 + k_sys_err^2): the block-averaged standard error of the mean
     (``k_stat_err_um2``, Flyvbjerg & Petersen 1989) and the systematic error of a drifting window
     (``k_sys_err_um2`` = :func:`rbcsed.core.stats.drift_systematic_error` of the half-window drift ``k_drift_um2`` =
     <k>_second half - <k>_first half, whose standard error is ``k_drift_err_um2``). ``drift_flagged``: |drift| >
-    2 drift errors; ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error)."""
+    2 drift errors; ``steady``: |drift| <= 3 drift errors (``drift_sigma`` = |drift| / drift error).
+
+    In the JSON the run's ``labels`` (the scalar metadata that is not an input of k: ``kind``, ``seed``,
+    ``epsilon_kBT``, ``phi_hydrodynamic``, ...) follow the fields at the top level, as table columns do; every
+    field is required, every other key is a label."""
+
+    SCHEMA = "permeability.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "permeability record"
 
     phi: float
     k_um2: float
@@ -110,11 +118,18 @@ class PermeabilityResult:
     reynolds: float = float("nan")
     labels: dict = field(default_factory=dict)
 
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        labels = d.pop("labels")
-        d.update({k: v for k, v in labels.items() if k not in d})
-        return d
+    def _fields_to_json(self) -> dict:
+        doc = super()._fields_to_json()
+        labels = doc.pop("labels")
+        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
+        return doc
+
+    @classmethod
+    def _fields_from_json(cls, data: dict) -> dict:
+        names = {f.name for f in fields(cls)} - {"labels"}
+        kwargs = super()._fields_from_json({**data, "labels": None})
+        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
+        return kwargs
 
 
 _NUMBER = {"type": "number"}
@@ -256,11 +271,31 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
 
 
 def permeability_table(results):
-    """k(phi) across runs as a pandas DataFrame sorted by phi; first columns ``phi,k_um2,k_err_um2`` (the input of
-    ``rbcsed fit carman-kozeny``), then the rest of each result. ``results``: PermeabilityResult or dicts."""
+    """k(phi) across runs as a table sorted by phi.
+
+    Parameters
+    ----------
+    results : iterable of PermeabilityResult
+        One record per run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        First the columns ``phi,k_um2,k_err_um2`` (the input of ``rbcsed fit carman-kozeny``), then every other
+        field and label of the records (their ``to_json()`` keys but ``schema_version``).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If there is no record.
+    """
     import pandas as pd
 
-    rows = [r.as_dict() if isinstance(r, PermeabilityResult) else dict(r) for r in results]
+    rows = []
+    for r in results:
+        row = r.to_json()
+        del row["schema_version"]
+        rows.append(row)
     if not rows:
         raise ParameterError("runs", 0, "must be at least one")
     df = pd.DataFrame(rows)

@@ -34,11 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core import units
-from rbcsed.core.errors import ParameterError
-from rbcsed.lammps.datafile import LammpsData
-from rbcsed.lammps.env import plugin_path
-from rbcsed.lammps.render import render
+from rbcsed.components import adhesion
+from rbcsed.components.cellshape import cell_template, mean_edge_um
 from rbcsed.components.membrane import (
     MembraneModuli,
     cell_topology,
@@ -47,14 +44,19 @@ from rbcsed.components.membrane import (
     membrane_timestep_guard_us,
     published_moduli,
 )
-from rbcsed.components.cellshape import cell_template, mean_edge_um
+from rbcsed.core import units
+from rbcsed.core.artifact import Artifact
+from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
+from rbcsed.core.errors import ParameterError
+from rbcsed.lammps.datafile import LammpsData
+from rbcsed.lammps.env import plugin_path
+from rbcsed.lammps.render import render
+from rbcsed.pipeline.scene import layout
+from rbcsed.pipeline.scene import timescales as T
 from rbcsed.pipeline.scene.derived import SceneDerived, lattice_spacing_um
 from rbcsed.pipeline.scene.packing import Packing, pack
-from rbcsed.components import adhesion
-from rbcsed.pipeline.scene import timescales as T
 from rbcsed.pipeline.scene.spec import SceneSpec
 from rbcsed.pipeline.scene.timescales import TimeScales
-from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 
 CELL_DENSITY_PG_PER_UM3 = 1.1
 """RBC density ~1.10 g/cm^3 (plasma 1.0205 + drho 80 kg/m^3, reference notes): vertex mass = rho V_cell / Nv."""
@@ -112,14 +114,8 @@ def atom_types(with_fluid: bool) -> dict:
         return {"membrane": 3, "fluid_out": FLUID_OUT_TYPE, "fluid_in": FLUID_IN_TYPE, "n_types": 3}
     return {"membrane": 1, "fluid_out": None, "fluid_in": None, "n_types": 1}
 
-FILES = {
-    "data": "scene.data",
-    "input": "in.scene",
-    "topology": "topology.data",
-    "spec": "scene.json",
-    "packing": "packing.json",
-    "local_area": "local_area.txt",
-}
+FILES = layout.RENDERED
+"""The files a rendered scene folder holds, by role (named once, in :mod:`rbcsed.pipeline.scene.layout`)."""
 TOPOLOGY_ATOM_STYLE = "id resid type x y z"
 """MDAnalysis ``atom_style`` of ``topology.data``: ``Universe("topology.data", "traj.dcd", format="DATA",
 atom_style=TOPOLOGY_ATOM_STYLE)``; residues are cells (resid = LAMMPS molecule ID = cell ID)."""
@@ -138,7 +134,7 @@ class Scene:
     coeffs: object = None
     """The membrane coefficients (rbcsed.components.membrane.MembraneCoefficients): writes the per-triangle rest areas."""
     derived: dict = field(default_factory=dict)
-    """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_dict``) and the counts,
+    """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_json``) and the counts,
     time scales and component parameters."""
     quantities: SceneDerived | None = None
     """The scene's derived quantities (phi, plasma volume, drive, G, timestep), computed once
@@ -147,8 +143,29 @@ class Scene:
     def input_text(self) -> str:
         return render("scene.lmp.j2", **self.params)
 
-    def write(self, out_dir: str | Path) -> dict:
-        """Write the data file, input script, topology and the resolved spec JSON into ``out_dir``."""
+    def record(self) -> SceneRecord:
+        """The scene's record, what ``scene.json`` holds.
+
+        Returns
+        -------
+        SceneRecord
+        """
+        return SceneRecord(spec=self.spec, components=list(self.components), derived=self.derived,
+                           packing=self.packing.record, files=dict(FILES), topology_atom_style=TOPOLOGY_ATOM_STYLE)
+
+    def write(self, out_dir: str | Path) -> SceneRecord:
+        """Write the data file, input script, topology and the scene record ``scene.json`` into ``out_dir``.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The scene folder (created if missing).
+
+        Returns
+        -------
+        SceneRecord
+            What ``scene.json`` holds.
+        """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         self.data.write(out / FILES["data"])
@@ -156,18 +173,66 @@ class Scene:
         self.topology.write(out / FILES["topology"])
         _atomic_write(out / FILES["input"], self.input_text())
         _atomic_write(out / FILES["packing"], json.dumps(self.packing.record, indent=2) + "\n")
-        resolved = {"spec": self.spec.to_dict(), "components": self.components, "derived": self.derived,
-                    "packing": self.packing.record, "files": FILES, "topology_atom_style": TOPOLOGY_ATOM_STYLE}
-        _atomic_write(out / FILES["spec"], json.dumps(resolved, indent=2, default=_json_default) + "\n")
-        return resolved
+        record = self.record()
+        record.write(out / FILES["spec"], indent=2)
+        return record
 
 
-def _json_default(obj):
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(type(obj))
+@dataclass
+class SceneRecord(Artifact):
+    """``scene.json``: the record of a rendered scene (one dataclass per artifact, :mod:`rbcsed.core.artifact`).
+
+    ``spec`` is the scene's validated spec; ``components`` the components it holds (module docstring);
+    ``derived`` everything computed from the spec once: the :class:`rbcsed.pipeline.scene.derived.SceneDerived`
+    quantities, the counts, ``n_steps``, the ``time_scales`` (:class:`rbcsed.pipeline.scene.timescales.TimeScales`,
+    also as :attr:`time_scales`), ``start`` (``packing`` or ``scene``: the end of a finished scene) and the
+    component parameters; ``packing`` the packing's record; ``files`` the scene folder's file names;
+    ``topology_atom_style`` the MDAnalysis ``atom_style`` of the topology."""
+
+    SCHEMA = "scene.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "scene record"
+
+    spec: SceneSpec
+    components: list
+    derived: dict
+    packing: dict
+    files: dict
+    topology_atom_style: str
+
+    @property
+    def time_scales(self) -> TimeScales:
+        """The scene's time scales (``derived.time_scales``)."""
+        return TimeScales.from_json(self.derived["time_scales"])
+
+    @classmethod
+    def from_json(cls, data, *, source="JSON document") -> SceneRecord:
+        """Build the record from a parsed ``scene.json`` (schema-checked, then the spec validated).
+
+        Parameters
+        ----------
+        data : dict
+            The document.
+        source : str or Path
+            Where it came from, named in an error.
+
+        Returns
+        -------
+        SceneRecord
+
+        Raises
+        ------
+        rbcsed.core.inputs.InputError
+            If the document breaks the schema or its spec is not a valid scene spec (names the key).
+        """
+        from rbcsed.core.inputs import InputError
+
+        cls.validate(data, source=source)
+        try:
+            spec = SceneSpec.from_json(data["spec"])
+        except ParameterError as exc:
+            raise InputError(source, f"key spec.{exc.name}", exc.allowed, exc.value, show_value=True) from None
+        return cls(**{**cls._fields_from_json(data), "spec": spec})
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -380,7 +445,25 @@ def lattice_exclusion_um(spacing_um: float, coupling) -> float:
 
 
 def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
-    """Build the scene of ``spec`` (packs the cells unless ``packing`` is given)."""
+    """Build the scene of ``spec``.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (validated here).
+    packing : Packing, optional
+        The cells to start from; packed from the spec if not given.
+
+    Returns
+    -------
+    Scene
+        Everything its folder holds; :meth:`Scene.write` writes it, ``scene.json`` as a :class:`SceneRecord`.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the spec cannot make a scene (a timestep above its guard, no plasma to carry the drive, ...).
+    """
     spec.validate()
     mesh = cell_template(spec.cells.vertices_per_cell)
     edge = mean_edge_um(mesh)
@@ -460,7 +543,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
     start = packing.record.get("start", "packing")  # "scene": the end of a finished scene (--start-from)
     params = _template_params(spec, components, coeffs, contact, attraction, fluid, derived, types, coupling,
                               scales.n_steps, start=start)
-    record = derived.to_dict()
+    record = derived.to_json()
     record.update({
         "n_membrane_atoms": int(len(x_mem)),
         "n_fluid_atoms": int(n_fluid),
@@ -469,7 +552,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "mean_edge_um": edge,
         "n_steps": scales.n_steps,
         "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
-        "time_scales": scales.to_dict(),
+        "time_scales": scales.to_json(),
         "start": start,
         "contact": contact,
         "attraction": attraction if "attraction" in components else None,
@@ -603,6 +686,6 @@ def _template_params(spec, components, coeffs, contact, attraction, fluid, deriv
             "drift": 0.1,
             "every": every.series_every,
         },
-        "derived": derived.to_dict(),
+        "derived": derived.to_json(),
         "has": {c: c in has for c in ALL_COMPONENTS},
     }

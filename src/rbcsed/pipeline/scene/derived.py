@@ -95,8 +95,14 @@ class SceneDerived:
 
         return drive_pressure_gradient(self.drive_force_total_micro, self.plasma_volume_um3)
 
-    def to_dict(self) -> dict:
-        """The keys written to ``scene.json`` under ``derived`` (every field and derived number, SI-free names)."""
+    def to_json(self) -> dict:
+        """The keys written to ``scene.json`` under ``derived`` (every field and derived number, SI-free names).
+
+        Returns
+        -------
+        dict
+            Ready for :func:`json.dump`.
+        """
         return {
             "box_edge_um": self.box_edge_um,
             "box_volume_um3": self.box_volume_um3,

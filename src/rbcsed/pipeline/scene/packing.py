@@ -35,11 +35,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from rbcsed.components.mesh import CellMesh
+from rbcsed.core.constants import BODY_TEMPERATURE_K
 from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.core.geometry import PeriodicBox, image_flags, inside_closed_surface, minimum_image, unwrap
-from rbcsed.components.mesh import CellMesh
+from rbcsed.pipeline.scene import layout
 from rbcsed.pipeline.scene.spec import box_edge_for, cell_count
-from rbcsed.core.constants import BODY_TEMPERATURE_K
 
 CONTACT_EPSILON_KBT = 50.0
 """WCA strength between cells in the deformable compression (the scenes' value, rbcsed.pipeline.scene.compose)."""
@@ -635,11 +636,16 @@ def _compress_deformable(x: np.ndarray, mesh: CellMesh, L_from: float, L_to: flo
                          compress_steps: int, relax_steps: int, moduli, temperature_K: float) -> np.ndarray:
     """Compress deformable cells (the membrane model, implicit solvent with a Langevin thermostat, WCA
     contact between cells) from box ``L_from`` to ``L_to`` in LAMMPS units micro; return unwrapped positions."""
+    from rbcsed.components.membrane import (
+        MembraneModuli,
+        cell_topology,
+        membrane_block,
+        membrane_coefficients,
+        membrane_timestep_guard_us,
+    )
     from rbcsed.core import units
     from rbcsed.lammps.datafile import LammpsData
     from rbcsed.lammps.env import import_lammps, plugin_path
-    from rbcsed.components.membrane import (MembraneModuli, cell_topology, membrane_block, membrane_coefficients,
-                                 membrane_timestep_guard_us)
 
     nv = mesh.nv
     n_cells = len(x) // nv
@@ -722,47 +728,43 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     """The cells of the last frame of a finished scene (``final.K.dump`` of its last segment) as a :class:`Packing`:
     the start of a scene that continues it, e.g. a sedimentation scene from the end of the equilibrium one.
 
-    Refuses a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
-    :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field).
-
     Parameters
     ----------
-    scene_dir : str or pathlib.Path
-        The finished scene's folder (``scene.json``, ``health.json``, ``run/final.K.dump``).
+    scene_dir : str or Path
+        A scene folder that has run: its ``scene.json`` (:class:`rbcsed.pipeline.scene.compose.SceneRecord`),
+        ``health.json`` (:class:`rbcsed.pipeline.scene.health.HealthRecord`) and ``run/final.K.dump``.
     spec : rbcsed.pipeline.scene.spec.SceneSpec
-        The spec of the scene that starts from it (its ``to_dict()`` is compared with the earlier scene's spec).
+        The spec of the scene that continues it.
     template : CellMesh
-        The rest-shape cell of both scenes.
+        The cell template of both.
 
     Returns
     -------
     Packing
-        The membrane vertices of the last frame (unwrapped, um) in the box of ``scene.json``, with ``record``: the
-        earlier scene's packing record updated with the start (folder, frame), the achieved phi, the minimum
-        membrane distance (um), overlapping vertices and the largest cell-volume deviation.
+        The cells, with the packing record of the finished scene updated (``start: scene``).
 
     Raises
     ------
-    ParameterError
-        If ``scene.json`` or ``health.json`` is missing, the scene is not healthy, the seed, the temperature or a
-        field of :data:`START_MATCH_SECTIONS` differs, there is no ``run/final.K.dump``, or the dump does not hold
-        n_cells x nv membrane vertices.
+    rbcsed.core.errors.ParameterError
+        For a scene that is not finished and healthy, or whose spec differs from ``spec`` in any of
+        :data:`START_MATCH_SECTIONS`, the seed or the temperature (naming the first differing field); an
+        :class:`rbcsed.core.inputs.InputError` for an unusable record.
     """
-    import json
-
     from rbcsed.core.errors import ParameterError
+    from rbcsed.pipeline.scene.compose import SceneRecord
+    from rbcsed.pipeline.scene.health import HealthRecord
 
     scene_dir = Path(scene_dir)
-    health_path, spec_path = scene_dir / "health.json", scene_dir / "scene.json"
+    health_path, spec_path = scene_dir / layout.HEALTH, scene_dir / layout.RENDERED["spec"]
     if not spec_path.is_file() or not health_path.is_file():
         raise ParameterError("--start-from", str(scene_dir), "must be a scene folder that has run (scene.json and "
                                                             "health.json)")
-    health = json.loads(health_path.read_text())
-    if not health.get("healthy"):
+    health = HealthRecord.read(health_path)
+    if not health.healthy:
         raise ParameterError("--start-from", str(scene_dir), f"must be a healthy finished scene (health.json "
-                                                            f"status {health.get('status')!r})")
-    resolved = json.loads(spec_path.read_text())
-    theirs, ours = resolved["spec"], spec.to_dict()
+                                                            f"status {health.status!r})")
+    resolved = SceneRecord.read(spec_path)
+    theirs, ours = resolved.spec.to_json(), spec.to_json()
     for key in ("seed", "temperature_K"):
         if theirs[key] != ours[key]:
             raise ParameterError(f"--start-from {key}", theirs[key], f"must equal this scene's {ours[key]}")
@@ -775,7 +777,7 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     if not dumps:
         raise ParameterError("--start-from", str(scene_dir), "must hold run/final.K.dump (the last frame)")
     ids, mol, x = _read_final_dump(dumps[-1])
-    derived = resolved["derived"]
+    derived = resolved.derived
     L = float(derived["box_edge_um"])
     n_cells, nv = int(derived["n_cells"]), template.nv
     mem = mol > 0
@@ -785,7 +787,7 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
     positions = x[mem][np.argsort(ids[mem])]
     packing = Packing(positions, n_cells, L, template)
     volumes = cell_volumes_um3(packing)
-    record = dict(resolved.get("packing", {}))
+    record = dict(resolved.packing)
     record.update({
         "start": "scene", "start_from": str(scene_dir.resolve()), "start_frame": str(dumps[-1].name),
         "phi_achieved": float(volumes.sum() / L**3), "min_membrane_distance_um": min_membrane_distance_um(packing),

@@ -16,9 +16,10 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import TextIO
 
 LOG_EVERY_S = 30.0
 """Seconds between progress lines when the output is not a terminal."""
@@ -101,40 +102,29 @@ class Progress:
         self._t0 = self.clock()
 
     @classmethod
-    def for_scene(cls, resolved: dict, series_path: Path, start_step: int, n_steps: int, **kw) -> "Progress":
-        """The reporter for a scene's ``scene.json`` record (``resolved``).
-
-        The physical step and the run-time unit come from ``derived.time_scales`` (``dt_physical_us``,
-        ``run_time_unit_us`` or else ``tau_membrane_us``, ``run_time_unit``); without them, ``derived.dt_us``, no unit
-        (times in us) and the unit name ``tau``.
+    def for_scene(cls, time_scales, series_path: Path, start_step: int, n_steps: int, **kw) -> Progress:
+        """The reporter for a scene.
 
         Parameters
         ----------
-        resolved : dict
-            The resolved scene record (``scene.json``).
-        series_path : pathlib.Path
-            The segment's diagnostics file (``run/diagnostics.K.dat``) whose last step is reported.
+        time_scales : rbcsed.pipeline.scene.timescales.TimeScales
+            The scene's time scales (``SceneRecord.time_scales`` of its ``scene.json``): the physical timestep
+            and the time unit of the run.
+        series_path : Path
+            The diagnostics series LAMMPS writes (its last step is the progress).
         start_step : int
             The step the segment starts from.
         n_steps : int
-            The total step count of the run.
+            The step the segment runs to.
         **kw
-            Further :class:`Progress` fields (``stream``, ``tty``, ``clock``).
+            Passed on to the constructor (``stream``, ``tty``, ``clock``).
 
         Returns
         -------
         Progress
-            The reporter.
-
-        Raises
-        ------
-        KeyError
-            ``resolved`` has no ``derived`` section, or neither ``time_scales.dt_physical_us`` nor ``derived.dt_us``.
         """
-        ts = resolved["derived"].get("time_scales") or {}
-        dt_phys = float(ts.get("dt_physical_us") or resolved["derived"]["dt_us"])
-        unit_us = float(ts.get("run_time_unit_us") or ts.get("tau_membrane_us") or 0.0)
-        return cls(series_path, n_steps, start_step, dt_phys, unit_us, ts.get("run_time_unit", "tau"), **kw)
+        return cls(series_path, n_steps, start_step, float(time_scales.dt_physical_us),
+                   float(time_scales.run_time_unit_us), time_scales.run_time_unit, **kw)
 
     def line(self, step: int, now: float) -> str:
         """The progress text at ``step`` (wall clock ``now``).

@@ -4,7 +4,7 @@ One spec is one point of the paper's sweeps (Darras et al. 2022, PRL 128:088101,
 2022, PRE 105:024610): a periodic cubic box of edge ``L`` holding deformable RBCs at hematocrit ``phi``, with or
 without an explicit plasma, with or without inter-cell attraction, in equilibrium or sedimenting under gravity.
 
-Every field carries its unit in its name. Every value is checked when the spec is built (``SceneSpec.from_dict``,
+Every field carries its unit in its name. Every value is checked when the spec is built (``SceneSpec.from_json``,
 ``SceneSpec.validate``): an out-of-range value raises :class:`rbcsed.core.errors.ParameterError` naming the allowed
 range, before anything expensive runs. YAML in and out (``load_spec``, ``dump_spec``) round-trips exactly.
 
@@ -33,7 +33,6 @@ from typing import Any
 
 import yaml
 
-from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.components.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET, SCENE_VOLUME_MODULUS_PA
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
@@ -42,6 +41,7 @@ from rbcsed.core.constants import (
     PAPER_ETA_PA_S,
     PAPER_G_M_PER_S2,
 )
+from rbcsed.core.errors import ParameterError, check_range
 
 KINDS = ("equilibrium", "sedimentation")
 FLUID_KINDS = ("sdpd", "morris", "none")
@@ -329,7 +329,7 @@ class SceneSpec:
     run: RunSpec = field(default_factory=RunSpec)
     output: OutputSpec = field(default_factory=OutputSpec)
 
-    def validate(self) -> "SceneSpec":
+    def validate(self) -> SceneSpec:
         """Check every field and the consistency between sections; return self."""
         _choice("kind", self.kind, KINDS)
         self.seed = _int_range("seed", self.seed, 1, 2**31 - 1)
@@ -349,12 +349,19 @@ class SceneSpec:
                                  f"{2.0 * self.attraction.cutoff_um + 8.0:g} um")
         return self
 
-    # --- dict / YAML ---------------------------------------------------------------------------------------------
-    def to_dict(self) -> dict:
+    # --- JSON / YAML ---------------------------------------------------------------------------------------------
+    def to_json(self) -> dict:
+        """The spec as nested dicts ready for :func:`json.dump` (and :func:`yaml.safe_dump`).
+
+        Returns
+        -------
+        dict
+            Every section and field.
+        """
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "SceneSpec":
+    def from_json(cls, data: dict) -> SceneSpec:
         """Build and validate a spec from nested dicts; unknown keys are refused (typos must not pass silently).
 
         Parameters
@@ -393,7 +400,7 @@ class SceneSpec:
         _refuse_wrong_types("", cls, {k: v for k, v in data.items() if k not in _SECTIONS})
         return cls(**kwargs).validate()
 
-    def with_overrides(self, overrides: dict) -> "SceneSpec":
+    def with_overrides(self, overrides: dict) -> SceneSpec:
         """A new spec: this one with the nested ``overrides`` merged in, validated.
 
         Parameters
@@ -409,9 +416,9 @@ class SceneSpec:
         Raises
         ------
         ParameterError
-            The merged spec is refused by :meth:`from_dict`.
+            The merged spec is refused by :meth:`from_json`.
         """
-        return SceneSpec.from_dict(_deep_merge(self.to_dict(), overrides))
+        return SceneSpec.from_json(_deep_merge(self.to_json(), overrides))
 
     # --- derived quantities --------------------------------------------------------------------------------------
     @property
@@ -473,7 +480,7 @@ def load_spec(path: str | Path) -> SceneSpec:
     Raises
     ------
     ParameterError
-        The file is not valid YAML, or its content is refused by :meth:`SceneSpec.from_dict`.
+        The file is not valid YAML, or its content is refused by :meth:`SceneSpec.from_json`.
     OSError
         The file cannot be read.
     """
@@ -481,7 +488,7 @@ def load_spec(path: str | Path) -> SceneSpec:
         data = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:
         raise ParameterError("scene spec file", str(path), f"must be valid YAML ({exc})") from None
-    return SceneSpec.from_dict(data or {})
+    return SceneSpec.from_json(data or {})
 
 
 def dump_spec(spec: SceneSpec, path: str | Path | None = None) -> str:
@@ -500,7 +507,7 @@ def dump_spec(spec: SceneSpec, path: str | Path | None = None) -> str:
     str
         The YAML text, keys in field order.
     """
-    text = yaml.safe_dump(spec.to_dict(), sort_keys=False)
+    text = yaml.safe_dump(spec.to_json(), sort_keys=False)
     if path is not None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -548,7 +555,7 @@ def from_workflow_config(
     ------
     ParameterError
         ``kind`` is not a known kind; the section, ``by_kind``, a ``by_kind`` entry or one of their sections is not
-        a mapping; ``by_kind`` names an unknown kind; or the merged spec is refused by :meth:`SceneSpec.from_dict`.
+        a mapping; ``by_kind`` names an unknown kind; or the merged spec is refused by :meth:`SceneSpec.from_json`.
     """
     if not isinstance(config_scene_section, (dict, type(None))):
         raise ParameterError("scene", config_scene_section, "must be a mapping of sections")
@@ -576,7 +583,7 @@ def from_workflow_config(
     })
     if kind == "sedimentation" and merged.get("fluid", {}).get("kind", "none") == "none":
         merged = _deep_merge(merged, {"fluid": {"kind": "morris"}})
-    return SceneSpec.from_dict(merged)
+    return SceneSpec.from_json(merged)
 
 
 def cell_count(phi: float, L_um: float, cell_volume_um3: float) -> int:

@@ -48,8 +48,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rbcsed.core import units
-from rbcsed.core.errors import ParameterError
 from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
+from rbcsed.core.errors import ParameterError
 
 CELL_MOTION_DISTANCE_UM = 1.0
 """The distance of ``tau_cell_motion_us``: 1 um, the range of the inter-cell attraction (cutoff 1.2 um)."""
@@ -356,8 +356,33 @@ class TimeScales:
     """A cell's (amplified) weight over the largest face-to-face attraction force between two cells (None without
     attraction)."""
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    def to_json(self) -> dict:
+        """The time scales as a dict ready for :func:`json.dump` (``derived.time_scales`` of ``scene.json``).
+
+        Returns
+        -------
+        dict
+        """
+        from rbcsed.core.artifact import json_value
+
+        return json_value(asdict(self))
+
+    @classmethod
+    def from_json(cls, data: dict) -> TimeScales:
+        """The inverse of :meth:`to_json` (checked by the scene record's schema).
+
+        Parameters
+        ----------
+        data : dict
+            Every field.
+
+        Returns
+        -------
+        TimeScales
+        """
+        from rbcsed.core.artifact import fields_from_json
+
+        return cls(**fields_from_json(cls, data))
 
 
 def check_time_mapping(S: float, *, tau_membrane_us: float, tau_momentum_us: float, tau_viscous_us: float,
