@@ -26,7 +26,22 @@ from rbcsed.core.errors import ParameterError
 
 
 def carman_kozeny_k_um2(phi, a2_over_kappa0_um2, phim):
-    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras et al. 2022, Eq. 4), in the unit of a2_over_kappa0."""
+    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras et al. 2022, Eq. 4), in the unit of a2_over_kappa0.
+
+    Parameters
+    ----------
+    phi : float or array_like
+        Volume fractions (hematocrits).
+    a2_over_kappa0_um2 : float
+        The amplitude A = a^2/kappa0 (um^2; the result has its unit).
+    phim : float
+        The maximal packing at which the flow stops.
+
+    Returns
+    -------
+    numpy.ndarray
+        k(phi), elementwise, in the unit of ``a2_over_kappa0_um2``.
+    """
     phi = np.asarray(phi, dtype=float)
     return a2_over_kappa0_um2 * (phim - phi) ** 3 / phi**2
 
@@ -104,7 +119,32 @@ def _best_amplitude(phi, k, w, phim):
 
 
 def fit_carman_kozeny(phi, k_um2, k_err_um2) -> CarmanKozenyFit:
-    """Weighted least-squares fit of :func:`carman_kozeny_k_um2` to k(phi) +- k_err (module docstring)."""
+    """Weighted least-squares fit of :func:`carman_kozeny_k_um2` to k(phi) +- k_err (module docstring).
+
+    Parameters
+    ----------
+    phi : array_like
+        Volume fractions, each in (0, 1); at least 3 distinct values.
+    k_um2 : array_like
+        Permeabilities (um^2), finite and > 0, not all equal; one per ``phi``.
+    k_err_um2 : array_like
+        Their standard errors (um^2), finite and > 0 (the weights 1/k_err^2); one per ``phi``.
+
+    Returns
+    -------
+    CarmanKozenyFit
+        A and phim with their standard errors and correlation, chi^2, the degrees of freedom (points - 2), chi^2
+        per degree of freedom, the number of points and whether phim sits on its bound 1;
+        ``gravity_amplification`` is left None.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the three arrays differ in length, hold fewer than 3 points or fewer than 3 distinct hematocrits, a phi
+        lies outside (0, 1), a k or k_err is not finite or not > 0, or every k is equal (degenerate fit).
+    RuntimeError
+        If the bounded least-squares refinement does not converge (:func:`scipy.optimize.curve_fit`).
+    """
     phi, k, e = _check_data(phi, k_um2, k_err_um2)
     w = 1.0 / e**2
     pm_low = float(phi.max()) + 1e-6
@@ -126,8 +166,27 @@ def fit_carman_kozeny(phi, k_um2, k_err_um2) -> CarmanKozenyFit:
 
 
 def read_table(path):
-    """The k(phi) table (CSV with columns ``phi,k_um2,k_err_um2``, others ignored) as three arrays
-    (:func:`rbcsed.core.inputs.read_csv`: missing columns, non-numbers, empty cells and NaN/inf are refused)."""
+    """The k(phi) table (CSV with columns ``phi,k_um2,k_err_um2``, others ignored) as three arrays.
+
+    The file is read by :func:`rbcsed.core.inputs.read_csv`: missing columns, non-numbers, empty cells and NaN/inf
+    are refused (also in an optional ``gravity_amplification`` column, which is checked but not returned).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(phi, k_um2, k_err_um2)`` as float arrays, in file order.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is missing or unusable, lacks one of the three columns, or a numeric column holds a
+        non-number, an empty cell or NaN/inf.
+    """
     from rbcsed.core.inputs import read_csv
 
     df = read_csv(path, "k(phi) table", numeric=("phi", "k_um2", "k_err_um2"),
@@ -136,8 +195,26 @@ def read_table(path):
 
 
 def plot_fit(fit: CarmanKozenyFit, phi, k_um2, k_err_um2, path, title="Carman-Kozeny fit of k(phi)") -> None:
-    """Two panels: the data with error bars and the fitted curve (log k, as Fig. 3b), and the normalised residuals
-    (k - fit)/k_err against phi."""
+    """Plot a Carman-Kozeny fit over its data and write the figure.
+
+    Two panels: the data with error bars and the fitted curve (log k, as Fig. 3b), and the normalised residuals
+    (k - fit)/k_err against phi.
+
+    Parameters
+    ----------
+    fit : CarmanKozenyFit
+        The fit to draw (its curve is drawn for phi < phim only).
+    phi : array_like
+        The data's volume fractions.
+    k_um2 : array_like
+        The data's permeabilities (um^2).
+    k_err_um2 : array_like
+        Their standard errors (um^2).
+    path : str or os.PathLike
+        The image file to write (its folder must exist).
+    title : str, default "Carman-Kozeny fit of k(phi)"
+        Title of the upper panel.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

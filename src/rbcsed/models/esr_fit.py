@@ -98,6 +98,29 @@ def read_recordings(path, *, phi0=None, h0_m=None) -> list[Recording]:
     value, otherwise the whole file is one sample named after the file); optional per-sample ``phi0`` and
     ``h0_m`` / ``h0_mm`` columns. ``phi0`` / ``h0_m`` given here apply to every sample and may not be combined
     with the columns. Rows with a missing time or height are dropped.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    phi0 : float, optional
+        The initial hematocrit of every sample (0 < phi0 < 1); default None, the ``phi0`` column.
+    h0_m : float, optional
+        The fill height of every sample (m); default None, the ``h0_m`` / ``h0_mm`` column, else the paper's
+        ``constants.PAPER_H0_M`` (40 mm).
+
+    Returns
+    -------
+    list of Recording
+        One recording per sample, in file order, in SI units (times in s, heights in m).
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is missing or not a CSV table, or a numeric column holds a non-number or an infinite value.
+    rbcsed.core.errors.ParameterError
+        If there is not exactly one time and one height column, ``phi0`` or ``h0`` is given both here and as a
+        column, a sample has no phi0, or a per-sample phi0 or h0 is not constant within its sample.
     """
 
     from rbcsed.core.inputs import read_csv
@@ -132,7 +155,32 @@ def read_recordings(path, *, phi0=None, h0_m=None) -> list[Recording]:
 
 
 def check_recording(t_s, h_m, *, phi0, h0_m):
-    """Validate one recording (raises ParameterError) and return it sorted by time as float arrays."""
+    """Validate one recording (raises ParameterError) and return it sorted by time as float arrays.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Times since the tube was filled (s), finite and >= 0, spanning a time interval.
+    h_m : array_like
+        Interface heights (m), one per time, in (0, 2 h0].
+    phi0 : float
+        The initial hematocrit, 0 < phi0 < 1.
+    h0_m : float
+        The fill height (m), > 0.
+
+    Returns
+    -------
+    tuple
+        ``(t, h, phi0, h0)``: times and heights as float arrays sorted by time (stable), phi0 and h0 as floats.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If times and heights differ in number, there are fewer than ``MIN_POINTS`` points, a value is not finite,
+        a time is negative, phi0 or h0 is out of range, a height lies outside (0, 2 h0], the times span no
+        interval, every height is equal, or the heights rise significantly with time (trend > 3 standard errors;
+        a growing plasma layer belongs in a ``dh_m`` or ``dh_mm`` column).
+    """
     t = np.asarray(t_s, dtype=float).ravel()
     h = np.asarray(h_m, dtype=float).ravel()
     if t.shape != h.shape:
@@ -169,11 +217,55 @@ def check_recording(t_s, h_m, *, phi0, h0_m):
     return t[order], h[order], phi0_f, h0_f
 
 
-def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=1200.0, h0_m=constants.PAPER_H0_M,
-                        noise_m=2e-4, t_start_s=0.0, t_end_s=6 * 3600.0, dt_s=120.0, n_outliers=0,
-                        outlier_m=3e-3, seed=0, **physics):
-    """A recording made from the model (Suppl. Eq. S1-S4) plus Gaussian noise of ``noise_m`` (and optional
-    outliers of +-``outlier_m``), sampled every ``dt_s`` from ``t_start_s`` to ``t_end_s``. Returns (t_s, h_m)."""
+def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=1200.0,
+                        h0_m=constants.PAPER_H0_M, noise_m=2e-4, t_start_s=0.0, t_end_s=6 * 3600.0, dt_s=120.0,
+                        n_outliers=0, outlier_m=3e-3, seed=0, **physics):
+    """A recording made from the model (Suppl. Eq. S1-S4) plus Gaussian noise.
+
+    Gaussian noise of ``noise_m`` (and optional outliers of +-``outlier_m``), sampled every ``dt_s`` from
+    ``t_start_s`` to ``t_end_s``. Returns (t_s, h_m).
+
+    Parameters
+    ----------
+    phi0 : float, default 0.45
+        The initial hematocrit.
+    phim : float, default ``constants.PAPER_PHIM``
+        The packing limit (the paper's 0.86).
+    gamma : float, default ``constants.PAPER_GAMMA``
+        gamma = kappa0/R^2 (the paper's 0.42).
+    t0_s : float, default 1200.0
+        The delay before the collapse (s).
+    h0_m : float, default ``constants.PAPER_H0_M``
+        The fill height (m; the paper's 40 mm).
+    noise_m : float, default 2e-4
+        Standard deviation of the Gaussian noise on the heights (m).
+    t_start_s : float, default 0.0
+        The first time (s).
+    t_end_s : float, default 6 * 3600.0
+        The last time (s; 6 h), included.
+    dt_s : float, default 120.0
+        The sampling interval (s).
+    n_outliers : int, default 0
+        Number of points shifted by +-``outlier_m`` (random sign), between 0 and the number of points.
+    outlier_m : float, default 3e-3
+        The outliers' shift (m).
+    seed : int, default 0
+        Seed of the random generator (noise, outlier positions and signs).
+    **physics
+        Further keyword arguments of :func:`rbcsed.models.collapse.height_m` (``drho_kg_per_m3``, ``eta_Pa_s``,
+        ``g_m_per_s2``, ``r_rbc_m``).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(t_s, h_m)``: the times (s) and the noisy heights (m).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If a model parameter is out of range (:func:`rbcsed.models.collapse.height_m`) or ``n_outliers`` is outside
+        [0, number of points].
+    """
     rng = np.random.default_rng(seed)
     t = np.arange(t_start_s, t_end_s + 0.5 * dt_s, dt_s)
     h = collapse.height_m(t, phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m, **physics)
@@ -235,8 +327,23 @@ def _jacobian(t, state: collapse.CollapseState, p: collapse.CollapseParameters) 
 
 
 def noise_scale_m(t, h) -> float:
-    """Robust noise standard deviation: each point against the chord of its neighbours, normalised so that for
-    white noise sigma of (h_i - chord_i) is sigma sqrt(1 + a^2 + b^2) (a, b the chord's weights); 1.4826 MAD."""
+    """Robust noise standard deviation: each point against the chord of its neighbours.
+
+    Normalised so that for white noise sigma of (h_i - chord_i) is sigma sqrt(1 + a^2 + b^2) (a, b the chord's
+    weights); 1.4826 MAD.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times (s), sorted.
+    h : numpy.ndarray
+        Heights (m), one per time.
+
+    Returns
+    -------
+    float
+        The noise standard deviation of the heights (m); 0 for fewer than 3 points.
+    """
     if t.size < 3:
         return 0.0
     t_l, t_m, t_r = t[:-2], t[1:-1], t[2:]
@@ -313,7 +420,24 @@ class CollapseFit:
         return all(self.identifiable.values())
 
     def model_height_m(self, t_s) -> np.ndarray:
-        """h(t) of the fitted model (raw estimates, even for an undetermined parameter)."""
+        """h(t) of the fitted model (raw estimates, even for an undetermined parameter).
+
+        Parameters
+        ----------
+        t_s : array_like
+            Times since the tube was filled (s).
+
+        Returns
+        -------
+        numpy.ndarray
+            The heights (m), shaped like ``t_s``.
+
+        Raises
+        ------
+        rbcsed.core.errors.ParameterError
+            If a time is not finite or a raw estimate is outside the model's range
+            (:func:`rbcsed.models.collapse.height_m`).
+        """
         return collapse.height_m(t_s, phi0=self.phi0, phim=self.estimate["phim"][0],
                                  gamma=self.estimate["gamma"][0], t0_s=self.estimate["t0"][0], h0_m=self.h0_m,
                                  **self.physics)
@@ -406,13 +530,55 @@ def _covariance(jac, residuals, scales):
 
 
 def fit_recording(t_s, h_m, *, phi0, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
-                  eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M,
-                  loss="soft_l1", bootstrap=0, seed=0, sample="") -> CollapseFit:
+                  eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                  r_rbc_m=constants.PAPER_R_RBC_M, loss="soft_l1", bootstrap=0, seed=0, sample="") -> CollapseFit:
     """Fit gamma, phim and t0 of the collapse model (Darras Eq. 5 through Suppl. Eqs. S1-S4) to h(t).
 
-    ``t_s`` times (s since filling), ``h_m`` interface heights (m); ``loss`` the robust loss of the first stage
-    (``linear`` disables it); ``bootstrap`` the number of residual-bootstrap refits (0: none).
     See the module docstring for the procedure and the identifiability rules.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Times (s since filling).
+    h_m : array_like
+        Interface heights (m), one per time (:func:`check_recording`).
+    phi0 : float
+        The initial hematocrit, 0 < phi0 < 1.
+    h0_m : float, default ``constants.PAPER_H0_M``
+        The fill height (m; the paper's 40 mm).
+    drho_kg_per_m3 : float, default ``constants.PAPER_DRHO_KG_PER_M3``
+        RBC - plasma density difference (kg/m^3; the paper's 80 kg/m^3).
+    eta_Pa_s : float, default ``constants.PAPER_ETA_PA_S``
+        Plasma viscosity (Pa s; the paper's 1.2 mPa s).
+    g_m_per_s2 : float, default ``constants.PAPER_G_M_PER_S2``
+        Gravitational acceleration (m/s^2; 9.81).
+    r_rbc_m : float, default ``constants.PAPER_R_RBC_M``
+        RBC disk radius (m; the paper's 4 um).
+    loss : str, default "soft_l1"
+        The robust loss of the first stage (a loss of :func:`scipy.optimize.least_squares`; ``linear`` disables
+        it and the outlier rejection).
+    bootstrap : int, default 0
+        The number of residual-bootstrap refits (0: none).
+    seed : int, default 0
+        Seed of the bootstrap's random generator.
+    sample : str, default ""
+        The sample's name, carried into the result.
+
+    Returns
+    -------
+    CollapseFit
+        The estimates with their standard errors (NaN where not determined), the residuals, outliers, noise scale,
+        covariance, identifiability flags with their messages and, with ``bootstrap``, the 95 % percentile
+        intervals.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the recording is refused (:func:`check_recording`), a physical parameter is out of range
+        (:func:`rbcsed.models.collapse.validate_parameters`), or fewer than ``MIN_POINTS`` points lie within
+        ``OUTLIER_THRESHOLD_SIGMA`` robust standard deviations of the robust fit.
+    ValueError
+        If ``loss`` is not a loss :func:`scipy.optimize.least_squares` knows.
     """
     t, h, phi0_f, h0_f = check_recording(t_s, h_m, phi0=phi0, h0_m=h0_m)
     physics = dict(drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)
@@ -557,7 +723,25 @@ def _bootstrap(t, h, residuals, phys, theta, bounds, n_boot, seed):
 
 
 def fit_recordings(recordings: list[Recording], **kwargs) -> list[CollapseFit]:
-    """Fit every recording (see :func:`fit_recording`; keyword arguments are passed on)."""
+    """Fit every recording (see :func:`fit_recording`; keyword arguments are passed on).
+
+    Parameters
+    ----------
+    recordings : list of Recording
+        The recordings (:func:`read_recordings`); each brings its times, heights, phi0, h0 and sample name.
+    **kwargs
+        Further keyword arguments of :func:`fit_recording` (the physics, ``loss``, ``bootstrap``, ``seed``).
+
+    Returns
+    -------
+    list of CollapseFit
+        One fit per recording, in order.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If :func:`fit_recording` refuses a recording or a parameter.
+    """
     return [fit_recording(r.t_s, r.h_m, phi0=r.phi0, h0_m=r.h0_m, sample=r.sample, **kwargs) for r in recordings]
 
 
@@ -565,7 +749,20 @@ def fit_recordings(recordings: list[Recording], **kwargs) -> list[CollapseFit]:
 
 
 def fit_table(fits: list[CollapseFit]):
-    """One row per sample: phi0, h0, the estimates with their errors (NaN if not determined), rms, flags."""
+    """One row per sample: phi0, h0, the estimates with their errors (NaN if not determined), rms, flags.
+
+    Parameters
+    ----------
+    fits : list of CollapseFit
+        The fits (:func:`fit_recording`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``sample``, ``phi0``, ``h0_m``, ``gamma``, ``gamma_err``, ``phim``, ``phim_err``, ``t0_s``,
+        ``t0_err_s``, ``rms_residual_m``, ``n_points``, ``n_outliers``, ``messages`` (joined by "; ") and, for a
+        fit with a bootstrap, ``<name>_boot_lo`` and ``<name>_boot_hi``.
+    """
     import pandas as pd
 
     rows = []
@@ -582,10 +779,31 @@ def fit_table(fits: list[CollapseFit]):
 
 
 def measured_velocities(t_s, h_m, phi0, h0_m, min_drop_m=0.0):
-    """The paper's Fig. 3a points: the average velocity between two measurements, dh/dt, at the volume fraction
-    phi = phi0 h0 / h of their mean height. Consecutive points are merged until the height has changed by at
-    least ``min_drop_m`` (e.g. 10 noise standard deviations), so that noise does not swamp the velocity.
-    Returns (phi, v_m_per_s)."""
+    """The paper's Fig. 3a points: the average velocity between two measurements, dh/dt.
+
+    Each velocity is placed at the volume fraction phi = phi0 h0 / h of the two measurements' mean height.
+    Consecutive points are merged until the height has changed by at least ``min_drop_m`` (e.g. 10 noise standard
+    deviations), so that noise does not swamp the velocity. Returns (phi, v_m_per_s).
+
+    Parameters
+    ----------
+    t_s : array_like
+        Times (s), in recording order.
+    h_m : array_like
+        Interface heights (m), one per time.
+    phi0 : float
+        The initial hematocrit.
+    h0_m : float
+        The fill height (m).
+    min_drop_m : float, default 0.0
+        The smallest height change (m) between the two ends of a velocity.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(phi, v_m_per_s)``: the volume fractions and the velocities dh/dt (m/s, negative for a sinking
+        interface).
+    """
     t, h = np.asarray(t_s, float), np.asarray(h_m, float)
     phi, v = [], []
     i = 0
@@ -607,7 +825,20 @@ def _pyplot():
 
 
 def plot_fit(fit: CollapseFit, path) -> Path:
-    """Data and fitted h(t) (with h_inf and t0 marked) over the residuals, for one sample."""
+    """Data and fitted h(t) (with h_inf and t0 marked) over the residuals, for one sample.
+
+    Parameters
+    ----------
+    fit : CollapseFit
+        The fit (:func:`fit_recording`), drawn with its raw estimates.
+    path : str or os.PathLike
+        The image file to write (its folder is created if missing).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _pyplot()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -637,8 +868,24 @@ def plot_fit(fit: CollapseFit, path) -> Path:
 
 
 def plot_master_curve(fits: list[CollapseFit], path) -> Path:
-    """All samples' measured interface velocities against phi (Fig. 3a) with Eq. 5 at the mean fitted gamma and
-    phim over the samples that determine them."""
+    """All samples' measured interface velocities against phi (Fig. 3a) with Eq. 5.
+
+    Eq. 5 is drawn at the mean fitted gamma and phim over the samples that determine them (none drawn if no
+    sample determines both).
+
+    Parameters
+    ----------
+    fits : list of CollapseFit
+        The fits (:func:`fit_recording`); each sample's inliers give its velocities (:func:`measured_velocities`,
+        merged over 5 noise standard deviations).
+    path : str or os.PathLike
+        The image file to write (its folder is created if missing).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _pyplot()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,8 +2,8 @@
 
 Everything here reads files that earlier workflow stages wrote and writes files atomically (temporary file +
 rename), so a killed job never leaves a half-written table. No physics is computed here beyond evaluating the
-models of other modules at fitted parameters (the collapse model of :mod:`rbcsed.models.collapse`, Darras et al. Eq. 5 and
-Suppl. S2, and the Carman-Kozeny law of Darras Eq. 4).
+models of other modules at fitted parameters (the collapse model of :mod:`rbcsed.models.collapse`, Darras et al.
+Eq. 5 and Suppl. S2, and the Carman-Kozeny law of Darras Eq. 4).
 
 Tables (``results/report/tables/<name>.csv`` and ``.md``):
 
@@ -99,8 +99,21 @@ def _finite_or(x: float, default: float) -> float:
 
 
 def parse_key(path: str | Path) -> dict[str, str]:
-    """The ``name~value`` parts of a path (Paramspace keys): ``.../kind~equilibrium/phi~0.15/...`` ->
-    ``{"kind": "equilibrium", "phi": "0.15", ...}`` (a file extension .json/.csv/.tsv is dropped first)."""
+    """The ``name~value`` parts of a path (Paramspace keys).
+
+    ``.../kind~equilibrium/phi~0.15/...`` -> ``{"kind": "equilibrium", "phi": "0.15", ...}`` (a file extension
+    .json/.csv/.tsv is dropped first; also .yaml, .log and .png).
+
+    Parameters
+    ----------
+    path : str or Path
+        A path whose folders (or file name) hold ``name~value`` parts.
+
+    Returns
+    -------
+    dict of str to str
+        ``{name: value}`` in path order, values as strings.
+    """
     path = Path(path)
     if path.suffix in (".json", ".csv", ".tsv", ".yaml", ".log", ".png"):
         path = path.with_suffix("")
@@ -120,7 +133,20 @@ def _fmt(x, digits: int = 4) -> str:
 
 
 def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
-    """A GitHub-flavoured Markdown table of ``df`` (numbers to ``digits`` significant digits)."""
+    """A GitHub-flavoured Markdown table of ``df`` (numbers to ``digits`` significant digits).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The table; NaN and None cells are left empty, booleans written yes/no.
+    digits : int, default 4
+        Significant digits of the floats.
+
+    Returns
+    -------
+    str
+        The header, the separator line and one line per row, each ending with a newline.
+    """
     if df.empty:
         return "| " + " | ".join(map(str, df.columns)) + " |\n|" + "---|" * len(df.columns) + "\n"
     lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
@@ -131,8 +157,30 @@ def markdown_table(df: pd.DataFrame, digits: int = 4) -> str:
 
 def write_table(df: pd.DataFrame, csv_path: str | Path, md_path: str | Path, *, title: str, note: str = "",
                 md_df: pd.DataFrame | None = None) -> None:
-    """The table as CSV (full precision) and as Markdown (title, note, rounded numbers; ``md_df`` if given, a
-    display version of the same rows); both atomic."""
+    """The table as CSV (full precision) and as Markdown (title, note, rounded numbers); both atomic.
+
+    The Markdown shows ``md_df`` if given, a display version of the same rows.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The table (written to the CSV; an empty one gives "(no rows)" in the Markdown).
+    csv_path : str or Path
+        The CSV file to write.
+    md_path : str or Path
+        The Markdown file to write.
+    title : str
+        The Markdown heading (``## title``).
+    note : str, default ""
+        A paragraph under the heading; none if empty.
+    md_df : pandas.DataFrame, optional
+        The rows as the Markdown shows them; default None, ``df``.
+
+    Raises
+    ------
+    OSError
+        If a file cannot be written.
+    """
     write_text_atomic(csv_path, df.to_csv(index=False))
     text = f"## {title}\n\n"
     if note:
@@ -143,7 +191,25 @@ def write_table(df: pd.DataFrame, csv_path: str | Path, md_path: str | Path, *, 
 
 
 def read_benchmark(path: str | Path) -> dict:
-    """Wall time ``s``, ``cpu_time`` (s) and ``max_rss`` (MB) of a Snakemake benchmark file (last repeat)."""
+    """Wall time ``s``, ``cpu_time`` (s) and ``max_rss`` (MB) of a Snakemake benchmark file (last repeat).
+
+    Parameters
+    ----------
+    path : str or Path
+        The benchmark file (tab-separated, a header line).
+
+    Returns
+    -------
+    dict
+        ``wall_s``, ``cpu_s`` and ``max_rss_mb``; NaN for a column that is missing or not a number.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    IndexError
+        If the file has no data row.
+    """
     df = pd.read_csv(path, sep="\t")
     row = df.iloc[-1]
 
@@ -159,7 +225,30 @@ def read_benchmark(path: str | Path) -> dict:
 # --- tables: collapse model ------------------------------------------------------------------------------------
 def collapse_curves_table(curve_files: Iterable[str | Path], t0_by_phi0: dict[str, float],
                           collapse: dict) -> pd.DataFrame:
-    """One row per phi0: t0, the plasma layer dh after 1 h and 2 h (interpolated on the curve) and at the end."""
+    """One row per phi0: t0, the plasma layer dh after 1 h and 2 h (interpolated on the curve) and at the end.
+
+    Parameters
+    ----------
+    curve_files : iterable of str or Path
+        The collapse curves ``.../curves/phi0~P.json`` (``t`` in s, ``dh`` in m).
+    t0_by_phi0 : dict of str to float
+        The delay t0 (s) of each phi0, keyed by the phi0 of the file name; NaN for a phi0 it lacks.
+    collapse : dict
+        The config's collapse-model parameters (``phim``, ``gamma``, ``h0_m``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns phi0, t0_s, phim, gamma, dh_1h_mm, dh_2h_mm (NaN outside the curve's times), t_end_s, dh_end_mm
+        and dh_final_mm (h0 (1 - phi0 / phim)), sorted by phi0.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a curve file is missing, empty or not JSON.
+    KeyError
+        If a file name has no ``phi0~`` part or a curve lacks ``t`` or ``dh``.
+    """
     rows = []
     for path in curve_files:
         phi0 = parse_key(path)["phi0"]
@@ -186,7 +275,34 @@ def _interp_or_nan(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
 
 
 def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict, t_s: float = 3600.0) -> float:
-    """The ESR reading: the plasma layer dh(t) after ``t_s`` (1 h) in mm, from the collapse model (Darras Eq. 5)."""
+    """The ESR reading: the plasma layer dh(t) after ``t_s`` (1 h) in mm, from the collapse model (Darras Eq. 5).
+
+    Parameters
+    ----------
+    phi0 : float
+        The initial hematocrit.
+    phim : float
+        The packing limit.
+    gamma : float
+        gamma = kappa0/R^2.
+    t0_s : float
+        The delay before the collapse (s).
+    collapse : dict
+        The config's collapse-model parameters: ``h0_m`` (m), ``drho_kg_per_m3``, ``eta_Pa_s``, ``g_m_per_s2``,
+        ``r_rbc_m`` (SI units).
+    t_s : float, default 3600.0
+        The reading time (s).
+
+    Returns
+    -------
+    float
+        dh(t_s) in mm.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If a parameter is outside the model's range (:func:`rbcsed.models.collapse.plasma_layer_m`).
+    """
     from rbcsed.models.collapse import plasma_layer_m
 
     dh = plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=collapse["h0_m"],
@@ -288,13 +404,13 @@ def percolation_table(files: Iterable[str | Path]) -> pd.DataFrame:
 
     Several seeds are pooled: p frame-weighted with a Wilson interval on the pooled number of independent frames (a
     single run keeps the analysis' own interval); ``mean_contacts`` (cells in contact per cell) and
-    ``face_to_face_fraction`` (the rouleau order parameter, rbcsed.pipeline.analysis.structure) averaged over seeds with
-    errors sqrt(sum err^2) / n; ``rms_displacement_um`` (each cell's centroid, first against last frame, relative
-    to the box centre of mass) as the RMS over seeds; ``cluster_size_distribution`` P(s) (fraction of cells in
-    clusters of s cells, ``s:P`` pairs) averaged over seeds. For p, the mean contact number, the largest-cluster
-    fraction and the face-to-face fraction: ``<col>_drift`` = second-half mean - first-half mean of the sampling
-    window with ``<col>_drift_err`` (rbcsed.core.stats.half_drift), averaged over seeds like the values; ``not_stationary``
-    names every observable whose |drift| exceeds 2 standard errors.
+    ``face_to_face_fraction`` (the rouleau order parameter, rbcsed.pipeline.analysis.structure) averaged over seeds
+    with errors sqrt(sum err^2) / n; ``rms_displacement_um`` (each cell's centroid, first against last frame,
+    relative to the box centre of mass) as the RMS over seeds; ``cluster_size_distribution`` P(s) (fraction of
+    cells in clusters of s cells, ``s:P`` pairs) averaged over seeds. For p, the mean contact number, the
+    largest-cluster fraction and the face-to-face fraction: ``<col>_drift`` = second-half mean - first-half mean of
+    the sampling window with ``<col>_drift_err`` (rbcsed.core.stats.half_drift), averaged over seeds like the
+    values; ``not_stationary`` names every observable whose |drift| exceeds 2 standard errors.
 
     Parameters
     ----------
@@ -379,7 +495,22 @@ def _value_err(v, e, digits=3) -> str:
 
 
 def drift_cell(drift, err, threshold: float = DRIFT_FLAG_SIGMA) -> str:
-    """Markdown of a drift: ``+0.012 ± 0.004`` and, when |drift| > threshold x err, a bold **DRIFT** flag."""
+    """Markdown of a drift: ``+0.012 ± 0.004`` and, when |drift| > threshold x err, a bold **DRIFT** flag.
+
+    Parameters
+    ----------
+    drift : float or None
+        The half-window drift (None or NaN: not determined).
+    err : float or None
+        Its standard error (None or NaN: the drift is shown without one and not flagged).
+    threshold : float, default ``DRIFT_FLAG_SIGMA``
+        The flag's bar in standard errors (2).
+
+    Returns
+    -------
+    str
+        The cell's text; empty when the drift is not determined.
+    """
     drift, err = _clean_zero(_num(drift)), _clean_zero(_num(err))
     if not math.isfinite(drift):
         return ""
@@ -388,8 +519,23 @@ def drift_cell(drift, err, threshold: float = DRIFT_FLAG_SIGMA) -> str:
 
 
 def percolation_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
-    """The percolation table as the report shows it: each value with its error and, beside it, the drift between
-    the two halves of the sampling window (flagged in bold when larger than 2 standard errors)."""
+    """The percolation table as the report shows it.
+
+    Each value with its error and, beside it, the drift between the two halves of the sampling window (flagged in
+    bold when larger than 2 standard errors).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The percolation table (:func:`percolation_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per row of ``df``, its cells as text: kind, epsilon, phi, seeds, frames, p with its 95 %
+        interval, the contacts per cell, largest-cluster and face-to-face fractions each with its drift, the RMS
+        displacement and the cluster sizes.
+    """
     rows = []
     for r in df.to_dict(orient="records"):
         rows.append({
@@ -488,14 +634,47 @@ PERMEABILITY_COLUMNS = ["phi", "epsilon_kBT", "seed", "k_um2", "k_err_um2", "k_s
 
 
 def permeability_table(files: Iterable[str | Path]) -> pd.DataFrame:
+    """k(phi) of the sedimentation runs, one row per run (:func:`permeability_row`).
+
+    Parameters
+    ----------
+    files : iterable of str or Path
+        ``runs/<key>/permeability.json`` (:class:`rbcsed.pipeline.analysis.permeability.PermeabilityResult`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns :data:`PERMEABILITY_COLUMNS`, sorted by epsilon, phi and seed.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a file is not a permeability record.
+    KeyError
+        If a path lacks a Paramspace key (phi, epsilon_kBT, seed).
+    """
     rows = [permeability_row(p) for p in files]
     return pd.DataFrame(rows, columns=PERMEABILITY_COLUMNS).sort_values(["epsilon_kBT", "phi", "seed"]).reset_index(
         drop=True)
 
 
 def permeability_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
-    """The k table as the report shows it: k ± its error (which includes the drift), the statistical part, and the
-    drift beside it (flagged in bold when larger than 2 standard errors)."""
+    """The k table as the report shows it.
+
+    k ± its error (which includes the drift), the statistical part, and the drift beside it (flagged in bold when
+    larger than 2 standard errors).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The permeability table (:func:`permeability_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: phi, epsilon, seed, k with its error, the statistical error and the drift as text, the
+        Reynolds number, phi_hydrodynamic and the wall time.
+    """
     rows = []
     for r in df.to_dict(orient="records"):
         rows.append({"phi": r["phi"], "epsilon_kBT": r["epsilon_kBT"], "seed": r["seed"],
@@ -507,7 +686,20 @@ def permeability_markdown_frame(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def ck_input(table: pd.DataFrame, epsilon_kBT: float) -> pd.DataFrame:
-    """The rows of one attraction depth in the columns of `rbcsed fit carman-kozeny` (phi, k_um2, k_err_um2)."""
+    """The rows of one attraction depth in the columns of `rbcsed fit carman-kozeny` (phi, k_um2, k_err_um2).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The permeability table (:func:`permeability_table`), with an ``epsilon_kBT`` column.
+    epsilon_kBT : float
+        The attraction depth (kBT), matched with :func:`numpy.isclose`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns phi, k_um2, k_err_um2 of the matching rows, re-indexed from 0.
+    """
     sel = table[np.isclose(table["epsilon_kBT"].astype(float), float(epsilon_kBT))]
     return sel[["phi", "k_um2", "k_err_um2"]].reset_index(drop=True)
 
@@ -764,7 +956,20 @@ def _pyplot():
 
 
 def save_figure(fig, path: str | Path) -> None:
-    """Save atomically (temporary file in the same folder, then rename) and close."""
+    """Save atomically (temporary file in the same folder, then rename) and close.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (saved at 120 dpi, tight bounding box, without software or date metadata).
+    path : str or Path
+        The file to write; its folder is created if missing, its suffix sets the format.
+
+    Raises
+    ------
+    OSError
+        If the folder or the file cannot be written.
+    """
     import os
 
     path = Path(path)
@@ -782,7 +987,15 @@ def _placeholder(ax, text: str) -> None:
 
 
 def figure_percolation(table_csv: str | Path, out: str | Path) -> None:
-    """p(phi) with its 95 % interval, equilibrium and sedimentation (Darras Fig. 1e)."""
+    """p(phi) with its 95 % interval, equilibrium and sedimentation (Darras Fig. 1e).
+
+    Parameters
+    ----------
+    table_csv : str or Path
+        The report's percolation table (CSV of :func:`percolation_table`); an empty one gives a placeholder.
+    out : str or Path
+        The PNG to write.
+    """
     plt = _pyplot()
     df = pd.read_csv(table_csv)
     fig, ax = plt.subplots(figsize=(5, 3.6))
@@ -801,8 +1014,17 @@ def figure_percolation(table_csv: str | Path, out: str | Path) -> None:
 
 
 def figure_structure(table_csv: str | Path, out: str | Path) -> None:
-    """The structure against phi: contacts per cell and the face-to-face (rouleau) fraction, per kind and epsilon,
-    with their standard errors (the percolation table; rbcsed.pipeline.analysis.structure)."""
+    """The structure against phi: contacts per cell and the face-to-face (rouleau) fraction, per kind and epsilon.
+
+    Both with their standard errors (the percolation table; rbcsed.pipeline.analysis.structure).
+
+    Parameters
+    ----------
+    table_csv : str or Path
+        The report's percolation table (CSV of :func:`percolation_table`); an empty one gives a placeholder.
+    out : str or Path
+        The PNG to write.
+    """
     plt = _pyplot()
     df = pd.read_csv(table_csv)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
@@ -825,8 +1047,24 @@ def figure_structure(table_csv: str | Path, out: str | Path) -> None:
 
 
 def carman_kozeny_k_um2(phi, a2_over_kappa0_um2: float, phim: float) -> np.ndarray:
-    """k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4, :func:`rbcsed.models.carman_kozeny.carman_kozeny_k_um2`),
-    zero beyond phim."""
+    """k = (a^2/kappa0) (phim - phi)^3 / phi^2, zero beyond phim.
+
+    Darras Eq. 4, :func:`rbcsed.models.carman_kozeny.carman_kozeny_k_um2`.
+
+    Parameters
+    ----------
+    phi : float or array_like
+        Volume fractions.
+    a2_over_kappa0_um2 : float
+        The amplitude a^2/kappa0 (um^2).
+    phim : float
+        The maximal packing.
+
+    Returns
+    -------
+    numpy.ndarray
+        k (um^2), 0 where phi >= phim.
+    """
     from rbcsed.models.carman_kozeny import carman_kozeny_k_um2 as k_um2
 
     phi = np.asarray(phi, float)
@@ -934,7 +1172,31 @@ def _read_recording(rec: dict):
 
 
 def master_curve_frame(collapse: dict, phi_min: float, phi_max: float, n: int) -> pd.DataFrame:
-    """|dh/dt| against phi from rbcsed.models.collapse.interface_velocity_m_per_s (Darras Eq. 5, Fig. 3a)."""
+    """|dh/dt| against phi from rbcsed.models.collapse.interface_velocity_m_per_s (Darras Eq. 5, Fig. 3a).
+
+    Parameters
+    ----------
+    collapse : dict
+        The config's collapse-model parameters: ``phim``, ``gamma``, ``drho_kg_per_m3``, ``eta_Pa_s``,
+        ``g_m_per_s2``, ``r_rbc_m`` (SI units).
+    phi_min : float
+        The smallest phi.
+    phi_max : float
+        The largest phi.
+    n : int
+        The number of points, evenly spaced.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns phi, dh_dt_m_per_s (m/s, <= 0) and speed_mm_per_h (|dh/dt| in mm/h).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If a parameter or a phi is outside the model's range
+        (:func:`rbcsed.models.collapse.interface_velocity_m_per_s`).
+    """
     from rbcsed.models.collapse import interface_velocity_m_per_s
 
     phi = np.linspace(phi_min, phi_max, n)
@@ -946,7 +1208,27 @@ def master_curve_frame(collapse: dict, phi_min: float, phi_max: float, n: int) -
 
 def figure_master_curve(master_csv: str | Path, out: str | Path, *, recordings: dict[str, dict] | None = None,
                         fit_files: Iterable[str | Path] = ()) -> None:
-    """Interface speed against the local hematocrit phi = phi0 h0 / h (Darras Fig. 3a), with recordings if any."""
+    """Interface speed against the local hematocrit phi = phi0 h0 / h (Darras Fig. 3a), with recordings if any.
+
+    Parameters
+    ----------
+    master_csv : str or Path
+        The master curve (CSV of :func:`master_curve_frame`).
+    out : str or Path
+        The PNG to write.
+    recordings : dict, optional
+        The config's recordings ``{name: {path, phi0, h0_m}}``.
+    fit_files : iterable of str or Path
+        The recordings' fits, named by the recording: their names select the recordings drawn (the fits
+        themselves are not read).
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a recording's file is unusable (:func:`rbcsed.models.esr_fit.read_recordings`).
+    rbcsed.core.errors.ParameterError
+        If a recording's columns or phi0 / h0 are refused.
+    """
     plt = _pyplot()
     df = pd.read_csv(master_csv)
     fig, ax = plt.subplots(figsize=(5, 3.6))
@@ -969,7 +1251,16 @@ def figure_master_curve(master_csv: str | Path, out: str | Path, *, recordings: 
 
 
 def figure_error_vs_runtime(table_csv: str | Path, out: str | Path) -> None:
-    """Relative standard error of each observable against the wall time spent on it (log-log)."""
+    """Relative standard error of each observable against the wall time spent on it (log-log).
+
+    Parameters
+    ----------
+    table_csv : str or Path
+        The error-against-run-time table (CSV of :func:`error_vs_runtime_table`); rows without a finite relative
+        error and wall time are left out.
+    out : str or Path
+        The PNG to write.
+    """
     plt = _pyplot()
     df = pd.read_csv(table_csv)
     df = df[np.isfinite(pd.to_numeric(df["rel_stderr"], errors="coerce"))
@@ -995,8 +1286,33 @@ def figure_error_vs_runtime(table_csv: str | Path, out: str | Path) -> None:
 # --- the index -------------------------------------------------------------------------------------------------
 def write_index(out: str | Path, *, tables_md: Iterable[str | Path], figures: Iterable[str | Path],
                 provenance: str | Path, snapshots: Iterable[str | Path] = ()) -> None:
-    """results/report/README.md: what ran (preset, software), every table inline, every figure linked, and the
-    picture of each scene's last frame (``snapshots``, files named ``.../snapshots/<run key>.png``)."""
+    """results/report/README.md: what ran (preset, software), every table inline, every figure linked.
+
+    Also the picture of each scene's last frame (``snapshots``, files named ``.../snapshots/<run key>.png``).
+
+    Parameters
+    ----------
+    out : str or Path
+        The index to write (``results/report/README.md``); figures and tables are linked relative to its folder.
+    tables_md : iterable of str or Path
+        The tables' Markdown files (:func:`write_table`), under the index's folder; each is inlined, with a link to
+        its CSV beside it.
+    figures : iterable of str or Path
+        The figures, under the index's folder.
+    provenance : str or Path
+        The workflow's ``provenance.json`` (config, LAMMPS, packages, git, host, creation time).
+    snapshots : iterable of str or Path, default ()
+        The pictures of the scenes' last frames, labelled by their Paramspace keys.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the provenance file is missing, empty or not JSON.
+    ValueError
+        If a figure or table is not under the index's folder.
+    OSError
+        If a table cannot be read or the index cannot be written.
+    """
     out = Path(out)
     prov = read_json(provenance)
     cfg = prov.get("config", {})

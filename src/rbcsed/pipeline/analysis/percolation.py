@@ -33,8 +33,8 @@ many intra-cell pairs are never built; the surviving pairs are reduced at once t
 their image shifts (entry pairs are bounded by their bounding boxes first; a cell pair leaves the search at its first
 confirmed vertex pair). Each cell is first made whole: minimum image to its first vertex, or, for a cell spanning
 half the box or more (large cells in small boxes), unwrapping along the minimum spanning tree of its vertices; a
-cell must stay farther than the cutoff from its own periodic image. Clusters, loop shifts and extents are then computed on the contact graph of cells
-with scipy's sparse graph routines.
+cell must stay farther than the cutoff from its own periodic image. Clusters, loop shifts and extents are then
+computed on the contact graph of cells with scipy's sparse graph routines.
 """
 
 from __future__ import annotations
@@ -78,8 +78,23 @@ voxel; measured optimum 1.5-2.5 on 500 RBCs x 500 vertices)."""
 
 
 def box_lengths(box) -> np.ndarray:
-    """Edge lengths (3,) of an orthorhombic periodic box given as (Lx, Ly, Lz) or MDAnalysis dimensions
-    (Lx, Ly, Lz, alpha, beta, gamma) with all angles 90 degrees."""
+    """Edge lengths (3,) of an orthorhombic periodic box.
+
+    Parameters
+    ----------
+    box : array_like
+        (Lx, Ly, Lz), or MDAnalysis dimensions (Lx, Ly, Lz, alpha, beta, gamma) with all angles 90 degrees.
+
+    Returns
+    -------
+    numpy.ndarray
+        (Lx, Ly, Lz) as floats, shape (3,).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If an angle is not 90 degrees, or the box is not 3 (or 6) values with 3 finite, positive edges.
+    """
     b = np.asarray(box, dtype=float).ravel()
     if b.size == 6:
         if not np.allclose(b[3:], 90.0):
@@ -188,7 +203,8 @@ def _half_shell_offsets() -> np.ndarray:
 
 
 def _shift_code(s: np.ndarray) -> np.ndarray:
-    return ((s[:, 0] + _SHIFT_OFFSET) * _SHIFT_BASE + (s[:, 1] + _SHIFT_OFFSET)) * _SHIFT_BASE + (s[:, 2] + _SHIFT_OFFSET)
+    return (((s[:, 0] + _SHIFT_OFFSET) * _SHIFT_BASE + (s[:, 1] + _SHIFT_OFFSET)) * _SHIFT_BASE
+            + (s[:, 2] + _SHIFT_OFFSET))
 
 
 def _contact_key(a, b, s, n_cells):
@@ -371,9 +387,32 @@ def _contacts_kdtree(x, cell, n, n_cells, L, cutoff):
 
 
 def cell_contacts(x, cell, n, n_cells, L, cutoff):
-    """Unique cell-cell contacts ``(A, B, s)`` with A < B: the image of cell B shifted by ``s L`` (cells in their
-    whole frames ``u = x + n L``) has a vertex closer than ``cutoff`` to a vertex of cell A. ``x`` must be wrapped
-    into the box. Returns int arrays of shapes (m,), (m,), (m, 3)."""
+    """Unique cell-cell contacts ``(A, B, s)`` with A < B.
+
+    The image of cell B shifted by ``s L`` (cells in their whole frames ``u = x + n L``) has a vertex closer than
+    ``cutoff`` to a vertex of cell A. A periodic cell list is used when every box edge is at least four cutoffs,
+    a periodic KD-tree otherwise.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Vertex positions (N, 3), wrapped into the box.
+    cell : numpy.ndarray
+        The cell index 0..C-1 of each vertex (N,), int.
+    n : numpy.ndarray
+        Integer image counts per vertex and axis (N, 3) that make each cell whole (``u = x + n L``).
+    n_cells : int
+        The number of cells C.
+    L : numpy.ndarray
+        The box edges (3,), same length unit as ``x``.
+    cutoff : float
+        The contact distance, same length unit.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A, B, s)``: int arrays of shapes (m,), (m,), (m, 3).
+    """
     if np.all(L >= 4 * cutoff):
         return _contacts_grid(x, cell, n, n_cells, L, cutoff)
     return _contacts_kdtree(x, cell, n, n_cells, L, cutoff)
@@ -448,19 +487,40 @@ def _size_rank(sizes: np.ndarray) -> np.ndarray:
 def wrapping(points, cell_ids, box, cutoff, percolation_axes=("x", "y")) -> dict:
     """Clusters of cells in contact and whether the largest one wraps the periodic box (see the module docstring).
 
-    Parameters: ``points`` (N, 3) positions (wrapped or not), ``cell_ids`` (N,) a cell label per point, ``box`` the
-    orthorhombic box (3 edges, or MDAnalysis dimensions), ``cutoff`` the contact distance (same length unit),
-    ``percolation_axes`` the axes along which the largest cluster must wrap to count as percolating (paper: x and y).
+    Parameters
+    ----------
+    points : array_like
+        Positions (N, 3), N >= 1, wrapped or not; finite.
+    cell_ids : array_like
+        A cell label per point (N,).
+    box : array_like
+        The orthorhombic box: 3 edges, or MDAnalysis dimensions (:func:`box_lengths`).
+    cutoff : float
+        The contact distance (same length unit as ``points``), in (0, L_min / 2).
+    percolation_axes : sequence of str, default ("x", "y")
+        The axes along which the largest cluster must wrap to count as percolating (paper: x and y).
 
-    Returns a dict with ``"wraps"`` ({"x","y","z"} bools, largest cluster), ``"largest_cluster_cells"``,
-    ``"n_clusters"``, plus ``"n_cells"``, ``"largest_cluster_fraction"``, ``"percolating"`` (wraps along every
-    percolation axis), ``"wraps_strict"``, ``"wrap_dimension"``, ``"extent"`` (per axis, same unit as ``points``, the
-    paper's doubled-system cluster size), ``"extent_over_L"``, ``"extent_percolates"``, ``"percolating_extent"``,
-    ``"criteria_disagree"``, ``"n_contacts"``, ``"cluster_sizes"`` (descending), and the structure of
-    :func:`rbcsed.pipeline.analysis.structure.contact_structure`: ``"mean_contacts"`` (distinct contacting cells per cell),
-    ``"n_contact_pairs"``, ``"face_to_face_fraction"``, ``"aligned_fraction"``, with ``"cell_cluster"`` (C,
-    each cell's cluster by size rank: 0 the largest, ties by lowest cell index), ``"centres"`` (C, 3, each
-    cell's centroid, whole cell) and ``"axes"`` (C, 3, its symmetry axis) in the order of the sorted cell labels.
+    Returns
+    -------
+    dict
+        ``"wraps"`` ({"x","y","z"} bools, largest cluster), ``"largest_cluster_cells"``, ``"n_clusters"``, plus
+        ``"n_cells"``, ``"largest_cluster_fraction"``, ``"percolating"`` (wraps along every percolation axis),
+        ``"wraps_strict"``, ``"wrap_dimension"``, ``"extent"`` (per axis, same unit as ``points``, the paper's
+        doubled-system cluster size), ``"extent_over_L"``, ``"extent_percolates"``, ``"percolating_extent"``,
+        ``"criteria_disagree"``, ``"n_contacts"``, ``"cluster_sizes"`` (descending), and the structure of
+        :func:`rbcsed.pipeline.analysis.structure.contact_structure`: ``"mean_contacts"`` (distinct contacting cells
+        per cell), ``"n_contact_pairs"``, ``"face_to_face_fraction"``, ``"aligned_fraction"``, with
+        ``"cell_cluster"`` (C, each cell's cluster by size rank: 0 the largest, ties by lowest cell index),
+        ``"centres"`` (C, 3, each cell's centroid, whole cell) and ``"axes"`` (C, 3, its symmetry axis) in the order
+        of the sorted cell labels.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If ``points`` is not a finite (N, 3) array with N >= 1, ``cell_ids`` does not give one label per point,
+        the box is not orthorhombic with positive edges, ``cutoff`` is outside (0, L_min / 2), a percolation axis
+        is not x, y or z, or a cell cannot be made whole or reaches to within ``cutoff`` of its own periodic
+        image.
     """
     x = np.asarray(points, dtype=float)
     if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] == 0:
@@ -636,9 +696,30 @@ def percolation_summary(percolating, percolating_extent=None, largest_fraction=N
 
     n_independent = n / (2 tau_int) with tau_int the integrated autocorrelation time of the 0/1 series (Sokal 1997);
     successes are scaled alike, so p itself is the plain frame fraction (Wilson 1927, via
-    :func:`rbcsed.core.stats.binomial_interval`). A constant series (all frames percolating, or none) has no measurable
-    autocorrelation (tau_int = 0.5): its interval then counts every frame as independent. The error of the mean
-    largest-cluster fraction is block-averaged from 16 frames on, the plain standard error of the mean below."""
+    :func:`rbcsed.core.stats.binomial_interval`). A constant series (all frames percolating, or none) has no
+    measurable autocorrelation (tau_int = 0.5): its interval then counts every frame as independent. The error of
+    the mean largest-cluster fraction is block-averaged from 16 frames on, the plain standard error of the mean
+    below.
+
+    Parameters
+    ----------
+    percolating : array_like of bool
+        Per frame: does the largest cluster percolate (wrap along every percolation axis)?
+    percolating_extent : array_like of bool, optional
+        Per frame: does it percolate by the paper's extent criterion? Default None: not summarised.
+    largest_fraction : array_like of float, optional
+        Per frame: the largest cluster's fraction of the cells. Default None: not summarised.
+    confidence : float, default 0.95
+        Two-sided confidence level of the Wilson interval.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``p_percolating``, ``ci_low``, ``ci_high``, ``tau_int_frames``, ``n_independent`` (without
+        frames: p and tau_int NaN, the interval [0, 1], no independent frame) and, when there are frames and the
+        optional series are given, ``p_percolating_extent`` and ``largest_cluster_fraction_mean`` with
+        ``largest_cluster_fraction_err`` (NaN for a single frame).
+    """
     ind = np.asarray(percolating, dtype=float)
     n = ind.size
     out = {"frames": int(n)}
@@ -663,11 +744,44 @@ def percolation_summary(percolating, percolating_extent=None, largest_fraction=N
 
 
 def structure_summary(mean_contacts, face_to_face, aligned, size_fractions, centres, boxes_um, weights=None) -> dict:
-    """Run averages of the structural observables (:mod:`rbcsed.pipeline.analysis.structure`): ``mean_contacts_mean`` and
-    ``face_to_face_fraction_mean``/``aligned_fraction_mean`` (frames without contacts left out) with standard
-    errors (:func:`rbcsed.core.stats.mean_stderr`), ``cluster_size_distribution`` (P(s) averaged over frames, s = 1..C),
-    ``weight_average_cluster_size`` with its error, and ``rms_displacement_um`` (first to last frame; the series
-    from the first frame is ``rms_displacement_um_t``)."""
+    """Run averages of the structural observables (:mod:`rbcsed.pipeline.analysis.structure`).
+
+    ``mean_contacts_mean`` and ``face_to_face_fraction_mean``/``aligned_fraction_mean`` (frames without contacts
+    left out) with standard errors (:func:`rbcsed.core.stats.mean_stderr`), ``cluster_size_distribution`` (P(s)
+    averaged over frames, s = 1..C), ``weight_average_cluster_size`` with its error, and ``rms_displacement_um``
+    (first to last frame; the series from the first frame is ``rms_displacement_um_t``).
+
+    Parameters
+    ----------
+    mean_contacts : array_like
+        Per frame: distinct contacting cells per cell (NaN in a frame without contacts).
+    face_to_face : array_like
+        Per frame: the face-to-face fraction of the contacts (NaN without contacts).
+    aligned : array_like
+        Per frame: the aligned fraction of the contacts (NaN without contacts).
+    size_fractions : array_like
+        Per frame: P(s), s = 0..C, shape (frames, C + 1)
+        (:func:`rbcsed.pipeline.analysis.structure.cluster_size_fractions`).
+    centres : array_like
+        Cell centroids (frames, C, 3), um.
+    boxes_um : array_like
+        Box edges (frames, 3) or (3,), um.
+    weights : array_like, optional
+        Weight of each cell in the centre of mass of the RMS displacement (e.g. vertex counts); default equal.
+
+    Returns
+    -------
+    dict
+        ``<name>_mean`` and ``<name>_err`` for ``mean_contacts``, ``face_to_face_fraction`` and
+        ``aligned_fraction`` (NaN mean when no frame has contacts); when there are frames,
+        ``cluster_size_distribution`` (C,), ``weight_average_cluster_size`` and its ``_err``; and
+        ``rms_displacement_um_t`` (frames,) with its last value ``rms_displacement_um`` (um; NaN without frames).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If ``centres`` is not a (frames, cells, 3) array.
+    """
     out = {}
     for name, series in (("mean_contacts", mean_contacts), ("face_to_face_fraction", face_to_face),
                          ("aligned_fraction", aligned)):

@@ -62,8 +62,27 @@ DRIFT_FLAG_SIGMA = 2.0
 
 
 def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeability series") -> None:
-    """Write columns in the ``fix ave/time`` layout :func:`rbcsed.core.inputs.read_ave_time` reads (for tests and
-    converters)."""
+    """Write columns in the ``fix ave/time`` layout :func:`rbcsed.core.inputs.read_ave_time` reads.
+
+    For tests and converters: a title comment line, a comment line naming the columns, then one row per sample (the
+    first column written as an integer, the step number; the others with 10 significant digits).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write (overwritten).
+    columns : dict of str to numpy.ndarray
+        ``{column name: values}``, in file order, all of one length; the first is the step column.
+    title : str, default "permeability series"
+        Named in the first comment line.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written.
+    ValueError
+        If the columns differ in length.
+    """
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     with open(path, "w") as f:
@@ -73,8 +92,24 @@ def write_ave_time(path, columns: dict[str, np.ndarray], title: str = "permeabil
 
 
 def superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us=None):
-    """U: the measured volume flux ``superficial_um_per_us`` (``v_usup_z``) if given, else (1 - phi) v_rel (a fluid
-    filling the volume fraction 1 - phi); elementwise."""
+    """U: the measured volume flux ``superficial_um_per_us`` (``v_usup_z``) if given, else (1 - phi) v_rel.
+
+    The fallback is the superficial velocity of a fluid filling the volume fraction 1 - phi; elementwise.
+
+    Parameters
+    ----------
+    vrel_um_per_us : array_like
+        v_rel = <v_fluid,z> - <v_cells,z> (um/us), used only without ``superficial_um_per_us``.
+    phi : float
+        The volume fraction of the cells.
+    superficial_um_per_us : array_like, optional
+        The measured superficial velocity (um/us); default None, use (1 - phi) v_rel.
+
+    Returns
+    -------
+    numpy.ndarray
+        U (um/us), as floats.
+    """
     if superficial_um_per_us is not None:
         return np.asarray(superficial_um_per_us, dtype=float)
     return (1.0 - phi) * np.asarray(vrel_um_per_us, dtype=float)
@@ -151,6 +186,25 @@ METADATA_SCHEMA = {
 
 
 def load_metadata(path) -> dict:
+    """The run metadata JSON beside ``permeability.dat``, checked against :data:`METADATA_SCHEMA`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The metadata file (``permeability_meta.json``).
+
+    Returns
+    -------
+    dict
+        The document without the keys of :data:`METADATA_SCHEMA` whose value is null (as if absent: the defaults
+        apply); labels are kept as they are.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is missing, empty or not JSON, holds NaN or Infinity, or breaks the schema (a required key
+        missing, a value of the wrong type or out of range).
+    """
     from rbcsed.core.inputs import read_json
 
     meta = read_json(path, "run metadata", schema=METADATA_SCHEMA)
@@ -161,18 +215,68 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
                              wall_s, equilibration_us=None, gravity_amplification=1.0, labels=None,
                              n_blocks=None, density_kg_per_m3=None,
                              superficial_um_per_us=None) -> PermeabilityResult:
-    """k of one run from its series (see the module docstring); samples before ``equilibration_us`` are dropped
-    (default: the first 20 %). ``steady`` is False when the means of the two halves of the production part differ
-    by more than 3 combined standard errors (``drift_sigma`` says by how many), ``drift_flagged`` when by more than
-    2; the error ``k_err_um2`` includes the drift (see :class:`PermeabilityResult`).
+    """k of one run from its series (see the module docstring).
+
+    Samples before ``equilibration_us`` are dropped (default: the first 20 %). ``steady`` is False when the means of
+    the two halves of the production part differ by more than 3 combined standard errors (``drift_sigma`` says by
+    how many), ``drift_flagged`` when by more than 2; the error ``k_err_um2`` includes the drift (see
+    :class:`PermeabilityResult`).
 
     ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U the
-    superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition
-    of van der Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.validation.sphere_arrays);
-    rho defaults to the plasma's 1020.5 kg/m^3 (rbcsed.components.fluid). Re << 1: the Stokes regime Darcy's law assumes.
+    superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition of van der
+    Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.validation.sphere_arrays); rho
+    defaults to the plasma's 1020.5 kg/m^3 (rbcsed.components.fluid). Re << 1: the Stokes regime Darcy's law
+    assumes.
 
     k = U eta / G (:func:`rbcsed.models.darcy.darcy_permeability_um2`) with U the series ``superficial_um_per_us``
-    (the plasma's actual volume flux) if given, else (1 - phi) v_rel."""
+    (the plasma's actual volume flux) if given, else (1 - phi) v_rel.
+
+    Parameters
+    ----------
+    step : array_like
+        The step numbers (``TimeStep``), increasing from sample to sample; at least 2.
+    vrel_um_per_us : array_like
+        v_rel = <v_fluid,z> - <v_cells,z> per sample (um/us), finite.
+    body_force_density_micro : float or array_like
+        G, the body force per unit plasma volume (pg/(um^2 us^2) = 1e9 Pa/m), one value or one per sample; finite
+        and > 0.
+    phi : float
+        The mesh hematocrit, in (0, 1) (the table's phi).
+    viscosity_mPa_s : float
+        The plasma viscosity eta (mPa s = pg/(um us)), > 0.
+    dt_us : float
+        The timestep (us), > 0.
+    wall_s : float
+        The wall time of the whole run (s), >= 0.
+    equilibration_us : float, optional
+        Samples earlier than this (us after the first) are dropped, >= 0; default None, the first 20 % of the
+        series.
+    gravity_amplification : float, default 1.0
+        The scene's explicit forcing factor, carried into the result.
+    labels : dict, optional
+        Labels carried into the result (``seed``, ``epsilon_kBT``, ``kind``, ...); default none.
+    n_blocks : int, optional
+        Number of blocks of the block average, in [2, production samples]; default None, the automatic plateau
+        search (:func:`rbcsed.core.stats.block_average`).
+    density_kg_per_m3 : float, optional
+        The plasma density rho of the Reynolds number (kg/m^3), > 0; default None, the plasma's 1020.5 kg/m^3.
+    superficial_um_per_us : array_like, optional
+        The measured superficial velocity U per sample (``v_usup_z``, um/us), finite; default None, U = (1 - phi)
+        v_rel.
+
+    Returns
+    -------
+    PermeabilityResult
+        k (um^2) with its statistical, drift and total errors, the sample and block counts, the production time and
+        the equilibration (us), the drift test, the Reynolds number and the labels.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If phi, the viscosity, dt_us, wall_s, equilibration_us, n_blocks or the density is out of range, the steps
+        do not increase (or there are fewer than 2), a series holds a non-finite value, G is not > 0, or fewer than
+        16 samples remain after the equilibration.
+    """
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
     eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
@@ -225,8 +329,32 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
 
 
 def production_series(series_path, metadata_path):
-    """(time_us, k_t) of the production part of a run and its metadata: the per-sample k series that
-    :func:`permeability_from_run` averages (used by the error-against-run-time analysis)."""
+    """(time_us, k_t) of the production part of a run and its metadata.
+
+    The per-sample k series that :func:`permeability_from_run` averages (used by the error-against-run-time
+    analysis).
+
+    Parameters
+    ----------
+    series_path : str or os.PathLike
+        The run's ``fix ave/time`` file (``permeability.dat``).
+    metadata_path : str or os.PathLike
+        Its metadata JSON (:func:`load_metadata`).
+
+    Returns
+    -------
+    tuple
+        ``(t_us, k_t, meta)``: the production samples' times (us since the first sample) and k (um^2), and the
+        metadata.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the series or the metadata file is unusable (:func:`rbcsed.core.inputs.read_ave_time`,
+        :func:`load_metadata`).
+    rbcsed.core.errors.ParameterError
+        If the series lacks the ``TimeStep`` or ``v_vrel_z`` column, or G is neither a column nor in the metadata.
+    """
     cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
     meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
@@ -257,7 +385,31 @@ _META_KEYS = {"phi", "viscosity_mPa_s", "dt_us", "wall_s", "equilibration_us", "
 
 
 def permeability_from_run(series_path, metadata_path, n_blocks=None) -> PermeabilityResult:
-    """k of one sedimentation run from its ``fix ave/time`` file and metadata JSON (module docstring)."""
+    """k of one sedimentation run from its ``fix ave/time`` file and metadata JSON (module docstring).
+
+    Parameters
+    ----------
+    series_path : str or os.PathLike
+        The run's ``fix ave/time`` file (``permeability.dat``).
+    metadata_path : str or os.PathLike
+        Its metadata JSON (:func:`load_metadata`); its scalar keys that are not inputs of k become the labels.
+    n_blocks : int, optional
+        Number of blocks of the block average; default None, the automatic search
+        (:func:`permeability_from_series`).
+
+    Returns
+    -------
+    PermeabilityResult
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the series or the metadata file is unusable (:func:`rbcsed.core.inputs.read_ave_time`,
+        :func:`load_metadata`).
+    rbcsed.core.errors.ParameterError
+        If the series lacks the ``TimeStep`` or ``v_vrel_z`` column, G is neither a column nor in the metadata, or
+        :func:`permeability_from_series` refuses the data.
+    """
     cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
     meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
@@ -305,9 +457,29 @@ def permeability_table(results):
 
 
 def combine_seeds(table):
-    """One row per phi: inverse-variance weighted mean of k over runs (seeds) at that phi, its error, and the
-    runs' total wall time. If the runs scatter more than their errors say (chi2/dof > 1), the error is inflated
-    by sqrt(chi2/dof) (Particle Data Group scale factor)."""
+    """One row per phi: inverse-variance weighted mean of k over runs (seeds) at that phi, its error, and the runs'
+    total wall time.
+
+    If the runs scatter more than their errors say (chi2/dof > 1), the error is inflated by sqrt(chi2/dof)
+    (Particle Data Group scale factor).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Columns ``phi``, ``k_um2``, ``k_err_um2`` and optionally ``wall_s`` and ``gravity_amplification``
+        (:func:`permeability_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``phi``, ``k_um2``, ``k_err_um2``, ``n_runs`` and, if in ``table``, ``wall_s`` (the sum) and
+        ``gravity_amplification`` (the largest), sorted by phi.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If an error ``k_err_um2`` is not > 0.
+    """
     import pandas as pd
 
     out = []

@@ -83,8 +83,24 @@ THERMALISE_DAMPING_TIMES = 4.0
 
 
 def thermalisation(dt_us: float, n_steps: int, series_every: int) -> dict:
-    """The thermalisation stage of an implicit-solvent run: THERMALISE_DAMPING_TIMES damping times (at most a tenth of
-    the run), a whole number of sampling intervals."""
+    """The thermalisation stage of an implicit-solvent run.
+
+    THERMALISE_DAMPING_TIMES damping times (at most a tenth of the run), a whole number of sampling intervals.
+
+    Parameters
+    ----------
+    dt_us : float
+        The timestep (us).
+    n_steps : int
+        The run's step count.
+    series_every : int
+        Steps between samples of the series; the stage lasts a multiple of it, at least one.
+
+    Returns
+    -------
+    dict
+        ``damp_us`` (:data:`THERMALISE_DAMP_US`) and ``steps`` (int).
+    """
     steps = min(THERMALISE_DAMPING_TIMES * THERMALISE_DAMP_US / dt_us, 0.1 * n_steps)
     steps = max(series_every, int(round(steps / series_every)) * series_every)
     return {"damp_us": THERMALISE_DAMP_US, "steps": int(steps)}
@@ -107,9 +123,23 @@ FLUID_IN_TYPE = 2
 
 
 def atom_types(with_fluid: bool) -> dict:
-    """LAMMPS atom types: without fluid the vertices are type 1; with fluid the plasma outside the cells is 1, the
-    cytoplasm inside them 2 and the vertices 3 (fluid types first: pair_coeff needs I <= J, and the coupling block
-    writes ``pair_coeff FLUID MEMBRANE``)."""
+    """The LAMMPS atom types of a scene, with or without fluid.
+
+    Without fluid the vertices are type 1; with fluid the plasma outside the cells is 1, the cytoplasm inside them 2
+    and the vertices 3 (fluid types first: pair_coeff needs I <= J, and the coupling block writes ``pair_coeff FLUID
+    MEMBRANE``).
+
+    Parameters
+    ----------
+    with_fluid : bool
+        Whether the scene holds an explicit fluid.
+
+    Returns
+    -------
+    dict
+        ``membrane``, ``fluid_out`` (plasma), ``fluid_in`` (cytoplasm) and ``n_types``; the fluid types are None
+        without fluid.
+    """
     if with_fluid:
         return {"membrane": 3, "fluid_out": FLUID_OUT_TYPE, "fluid_in": FLUID_IN_TYPE, "n_types": 3}
     return {"membrane": 1, "fluid_out": None, "fluid_in": None, "n_types": 1}
@@ -132,7 +162,8 @@ class Scene:
     topology: LammpsData
     params: dict
     coeffs: object = None
-    """The membrane coefficients (rbcsed.components.membrane.MembraneCoefficients): writes the per-triangle rest areas."""
+    """The membrane coefficients (rbcsed.components.membrane.MembraneCoefficients): writes the per-triangle rest
+    areas."""
     derived: dict = field(default_factory=dict)
     """What ``scene.json`` holds under ``derived``: :attr:`quantities` (``SceneDerived.to_json``) and the counts,
     time scales and component parameters."""
@@ -243,9 +274,26 @@ def _atomic_write(path: Path, text: str) -> None:
 
 # --- physics of the components --------------------------------------------------------------------------------------
 def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
-    """The spec's published moduli set (``cells.moduli_set``, default economides2021: the set validated against the
-    Mills et al. 2004 stretching data) scaled by its rigidity factors, with the scene's volume penalty
-    (``cells.volume_modulus_Pa``), at the scene temperature."""
+    """The spec's published moduli set scaled by its rigidity factors, with the scene's volume penalty.
+
+    The set is ``cells.moduli_set`` (default economides2021: the set validated against the Mills et al. 2004
+    stretching data), scaled by its rigidity factors, with the scene's volume penalty (``cells.volume_modulus_Pa``),
+    at the scene temperature.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec.
+
+    Returns
+    -------
+    MembraneModuli
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the moduli set is unknown or a scaled modulus leaves its allowed range.
+    """
     base = published_moduli(spec.cells.moduli_set, temperature_K=spec.temperature_K,
                             volume_modulus_Pa=spec.cells.volume_modulus_Pa)
     return base.scaled(shear_modulus_N_per_m=spec.cells.shear_modulus_scale,
@@ -253,13 +301,46 @@ def membrane_moduli(spec: SceneSpec) -> MembraneModuli:
 
 
 def attraction_parameters(spec: SceneSpec, mesh) -> dict:
-    """The attraction's coefficients (kBT and LAMMPS micro units) for either potential
-    (:func:`rbcsed.components.adhesion.attraction_parameters`; morse: D0 = epsilon kBT, alpha = 1 / width)."""
+    """The attraction's coefficients (kBT and LAMMPS micro units) for either potential.
+
+    See :func:`rbcsed.components.adhesion.attraction_parameters`; morse: D0 = epsilon kBT, alpha = 1 / width.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (its ``attraction`` and temperature).
+    mesh : rbcsed.components.mesh.CellMesh
+        The cell template (its vertex density sets the gauss amplitudes).
+
+    Returns
+    -------
+    dict
+        The coefficients of :func:`rbcsed.components.adhesion.attraction_parameters`.
+
+    Raises
+    ------
+    ValueError
+        Gauss only: the pair potential has no attractive minimum.
+    """
     return adhesion.attraction_parameters(spec.attraction, mesh, spec.temperature_K)
 
 
 def contact_parameters(spec: SceneSpec, edge_um: float) -> dict:
-    """WCA cell-cell contact: sigma = contact_sigma_um or 0.75 x mean edge; cutoff 2^(1/6) sigma."""
+    """WCA cell-cell contact: sigma = contact_sigma_um or 0.75 x mean edge; cutoff 2^(1/6) sigma.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``cells.contact_sigma_um``, the temperature).
+    edge_um : float
+        The mean edge of the cell mesh (um).
+
+    Returns
+    -------
+    dict
+        ``sigma_um`` and ``cutoff_um`` (um), ``epsilon_kBT`` (:data:`CONTACT_EPSILON_KBT`) and ``epsilon_micro``
+        (pg um^2/us^2).
+    """
     sigma = spec.cells.contact_sigma_um or CONTACT_SIGMA_PER_EDGE * edge_um
     return {
         "sigma_um": sigma,
@@ -270,21 +351,73 @@ def contact_parameters(spec: SceneSpec, edge_um: float) -> dict:
 
 
 def gravity_force_per_cell_micro(spec: SceneSpec, cell_volume_um3: float) -> float:
-    """F = amplification drho g V_cell in micro force units (nN): drho kg/m^3 -> pg/um^3 (x 1e-3), g m/s^2 ->
-    um/us^2 (x 1e-6). Paper values give 0.074 pN for V = 94 um^3 (Darras et al. 2022, Eq. 2)."""
+    """F = amplification drho g V_cell in micro force units (nN).
+
+    drho kg/m^3 -> pg/um^3 (x 1e-3), g m/s^2 -> um/us^2 (x 1e-6). Paper values give 0.074 pN for V = 94 um^3
+    (Darras et al. 2022, Eq. 2).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (its ``gravity``: amplification, drho, g; used whether gravity is enabled or not).
+    cell_volume_um3 : float
+        The volume of one cell (um^3).
+
+    Returns
+    -------
+    float
+        The gravity force on one cell (nN).
+    """
     g = spec.gravity
     return g.amplification * g.drho_kg_per_m3 * units.KG_PER_M3_TO_MICRO_DENSITY * g.g_m_per_s2 * 1e-6 * cell_volume_um3
 
 
-def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float, radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """Stokes settling velocity F / (6 pi eta a) of one cell (:func:`rbcsed.pipeline.scene.timescales.stokes_velocity_um_per_us`)."""
+def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
+                              radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
+    """Stokes settling velocity F / (6 pi eta a) of one cell.
+
+    See :func:`rbcsed.pipeline.scene.timescales.stokes_velocity_um_per_us`.
+
+    Parameters
+    ----------
+    force_micro : float
+        The force F on the cell (nN).
+    viscosity_mPa_s : float
+        The viscosity eta (mPa s).
+    radius_um : float, default ``RBC_EQUIVALENT_RADIUS_UM``
+        The radius a of the sphere (um; default the sphere of an RBC's volume).
+
+    Returns
+    -------
+    float
+        The velocity (um/us = m/s).
+    """
     return T.stokes_velocity_um_per_us(force_micro, viscosity_mPa_s, radius_um)
 
 
 def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
-    """Ca = eta v_Stokes / mu0 of one cell settling under the (amplified) gravity: viscous stress over membrane
-    shear modulus. Ca << 1: cells keep their shape (the real sedimentation, Ca ~ 1e-4); Ca ~ 1: strongly deformed.
-    mu0 of the spec's moduli set (:func:`membrane_moduli`); v in um/us = m/s."""
+    """Ca = eta v_Stokes / mu0 of one cell settling under the (amplified) gravity.
+
+    Viscous stress over membrane shear modulus. Ca << 1: cells keep their shape (the real sedimentation, Ca ~
+    1e-4); Ca ~ 1: strongly deformed. mu0 of the spec's moduli set (:func:`membrane_moduli`); v in um/us = m/s.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (the physical plasma viscosity, the moduli set).
+    force_cell_micro : float
+        The gravity force on one cell (nN); 0 without gravity.
+
+    Returns
+    -------
+    float
+        The capillary number; 0 without a force.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the spec's moduli cannot be built (:func:`membrane_moduli`).
+    """
     if not force_cell_micro:
         return 0.0
     v_m_per_s = stokes_velocity_um_per_us(force_cell_micro, spec.fluid.viscosity_mPa_s)
@@ -297,13 +430,44 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
                       force_cell: float, mesh, coeffs, vertex_mass: float):
     """The fluid's parameters (:func:`rbcsed.components.fluid.plasma`), or None for an implicit solvent.
 
-    ``spacing_um`` is the lattice constant of the box (:func:`rbcsed.pipeline.scene.derived.lattice_spacing_um`), so that the
-    particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma particles'
-    body acceleration (:attr:`rbcsed.pipeline.scene.derived.SceneDerived.plasma_acceleration_um_per_us2`). The fluid is
-    simulated with the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound speed must keep
-    the Mach number <= 0.1 for the largest flow velocity of the simulation, estimated as twice the Stokes velocity
-    of one free cell under the (amplified) gravity ``force_cell`` at that viscosity (a gel sediments slower), and at
-    least 1e-3 um/us."""
+    ``spacing_um`` is the lattice constant of the box (:func:`rbcsed.pipeline.scene.derived.lattice_spacing_um`), so
+    that the particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma
+    particles' body acceleration
+    (:attr:`rbcsed.pipeline.scene.derived.SceneDerived.plasma_acceleration_um_per_us2`). The fluid is simulated with
+    the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound speed must keep the Mach number
+    <= 0.1 for the largest flow velocity of the simulation, estimated as twice the Stokes velocity of one free cell
+    under the (amplified) gravity ``force_cell`` at that viscosity (a gel sediments slower), and at least 1e-3
+    um/us.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``fluid``, temperature, seed).
+    L : float
+        The box edge (um), the flow's length scale.
+    spacing_um : float
+        The fluid lattice constant a (um).
+    acceleration_um_per_us2 : float
+        The plasma particles' body acceleration (um/us^2).
+    force_cell : float
+        The gravity force on one cell (nN), for the velocity estimate.
+    mesh : rbcsed.components.mesh.CellMesh
+        The cell template.
+    coeffs : rbcsed.components.membrane.MembraneCoefficients
+        The membrane coefficients.
+    vertex_mass : float
+        The mass of a membrane vertex (pg); with ``mesh`` and ``coeffs`` it sets the membrane timestep guard.
+
+    Returns
+    -------
+    rbcsed.components.fluid.FluidParameters or None
+        The fluid, run on the plugin's pair style (``plugin_pair``); None for ``fluid.kind`` none.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If :func:`rbcsed.components.fluid.plasma` refuses the parameters.
+    """
     if spec.fluid.kind == "none":
         return None
     from rbcsed.components.fluid import plasma
@@ -320,16 +484,60 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
 
 
 def simulated_viscosity_mPa_s(spec: SceneSpec) -> float:
-    """The plasma (and cytoplasm) viscosity the simulation uses: the physical one over the time mapping S
-    (:mod:`rbcsed.pipeline.scene.timescales`)."""
+    """The plasma (and cytoplasm) viscosity the simulation uses: the physical one over the time mapping S.
+
+    See :mod:`rbcsed.pipeline.scene.timescales`.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``fluid.viscosity_mPa_s``, ``fluid.time_mapping_S``).
+
+    Returns
+    -------
+    float
+        eta / S (mPa s).
+    """
     return spec.fluid.viscosity_mPa_s / spec.fluid.time_mapping_S
 
 
 def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: float, dt_us: float, fluid,
                       contact: dict, attraction: dict | None) -> TimeScales:
-    """The scene's :class:`~rbcsed.pipeline.scene.timescales.TimeScales`: tau_membrane of the spec's moduli and plasma,
-    settling, momentum and viscous times, the run's step count from ``run.duration_tau`` (or ``run.n_steps``), and
-    the dimensionless numbers. Refuses a time mapping S beyond its guards (``fluid.time_mapping_S``)."""
+    """The scene's :class:`~rbcsed.pipeline.scene.timescales.TimeScales`.
+
+    tau_membrane of the spec's moduli and plasma, settling, momentum and viscous times, the run's step count from
+    ``run.duration_tau`` (or ``run.n_steps``), and the dimensionless numbers. Refuses a time mapping S beyond its
+    guards (``fluid.time_mapping_S``).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec.
+    mesh : rbcsed.components.mesh.CellMesh
+        The cell template (its diameter and vertex count).
+    vertex_mass : float
+        The mass of a membrane vertex (pg).
+    force_cell : float
+        The gravity force on one cell (nN); 0 without gravity.
+    dt_us : float
+        The simulated timestep (us); the physical one is S dt_us.
+    fluid : rbcsed.components.fluid.FluidParameters or None
+        The fluid; None for an implicit solvent (Langevin dynamics).
+    contact : dict
+        The contact's parameters (:func:`contact_parameters`).
+    attraction : dict or None
+        The attraction's parameters (:func:`attraction_parameters`), or None if the scene has no attraction.
+
+    Returns
+    -------
+    TimeScales
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If the time mapping S exceeds its guards (:func:`rbcsed.pipeline.scene.timescales.check_time_mapping`), or
+        the moduli cannot be built (:func:`membrane_moduli`).
+    """
     S = spec.fluid.time_mapping_S
     eta = spec.fluid.viscosity_mPa_s
     cell_mass = vertex_mass * mesh.nv
@@ -376,8 +584,28 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
 
 
 def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
-    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`) between the plasma and
-    cytoplasm types and the membrane type, or None without fluid."""
+    """The scene's fluid-membrane coupling (:func:`rbcsed.components.fluid.coupling_parameters`), or None.
+
+    The coupling acts between the plasma and cytoplasm types and the membrane type; None without fluid.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``fluid.coupling``, seed).
+    fluid : rbcsed.components.fluid.FluidParameters or None
+        The fluid (:func:`plasma_parameters`).
+    edge_um : float
+        The mean edge of the cell mesh (um).
+
+    Returns
+    -------
+    rbcsed.components.fluid.CouplingParameters or None
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If :func:`rbcsed.components.fluid.coupling_parameters` refuses the coupling.
+    """
     if fluid is None:
         return None
     from rbcsed.components.fluid import coupling_parameters
@@ -390,10 +618,38 @@ def plasma_coupling(spec: SceneSpec, fluid, edge_um: float):
 
 def choose_timestep(spec: SceneSpec, mesh, coeffs, vertex_mass: float, fluid,
                     coupling=None) -> tuple[float, str, dict]:
-    """(dt_us, what limits it, every limit): the smallest of the membrane guard, the fluid's Morris limits, the
-    fluid-membrane friction's stability limit (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling``
-    defaults to :func:`plasma_coupling`) and, in implicit solvent, 0.1 x the Langevin damping time. A user
-    ``run.dt_us`` above it is refused."""
+    """(dt_us, what limits it, every limit): the smallest limit of the scene's timestep.
+
+    The smallest of the membrane guard, the fluid's Morris limits, the fluid-membrane friction's stability limit
+    (rbcsed.components.fluid.coupling_timestep_limit_us; ``coupling`` defaults to :func:`plasma_coupling`) and, in
+    implicit solvent, 0.1 x the Langevin damping time. A user ``run.dt_us`` above it is refused.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``run.dt_us``, ``fluid.langevin_damp_us``).
+    mesh : rbcsed.components.mesh.CellMesh
+        The cell template.
+    coeffs : rbcsed.components.membrane.MembraneCoefficients
+        The membrane coefficients.
+    vertex_mass : float
+        The mass of a membrane vertex (pg).
+    fluid : rbcsed.components.fluid.FluidParameters or None
+        The fluid; None for an implicit solvent.
+    coupling : rbcsed.components.fluid.CouplingParameters, optional
+        The fluid-membrane coupling; default None, :func:`plasma_coupling`.
+
+    Returns
+    -------
+    tuple
+        ``(dt_us, limited_by, limits)``: the timestep (us), the name of the limit that sets it (``"user (below
+        every limit)"`` for a user ``run.dt_us``) and ``{name: limit (us)}``.
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If ``run.dt_us`` exceeds the smallest limit, or the coupling cannot be built.
+    """
     limits = {"membrane_guard": membrane_timestep_guard_us(mesh, coeffs, vertex_mass)}
     if fluid is not None:
         from rbcsed.components.fluid import coupling_timestep_limit_us
@@ -418,8 +674,23 @@ def choose_timestep(spec: SceneSpec, mesh, coeffs, vertex_mass: float, fluid,
 
 # --- composition ----------------------------------------------------------------------------------------------------
 def components_of(spec: SceneSpec, n_cells: int) -> list:
-    """The components a scene holds, in input order (module table). Contact and attraction act between cells, so
-    a single cell has neither."""
+    """The components a scene holds, in input order (module table).
+
+    Contact and attraction act between cells, so a single cell has neither.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``components_wanted``).
+    n_cells : int
+        The number of cells.
+
+    Returns
+    -------
+    list of str
+        Component names of :data:`ALL_COMPONENTS`, always starting with ``membrane`` and ending with ``outputs``,
+        ``restart``.
+    """
     want = spec.components_wanted
     components = ["membrane"]
     if n_cells >= 2:
@@ -436,9 +707,24 @@ def components_of(spec: SceneSpec, n_cells: int) -> list:
 
 
 def lattice_exclusion_um(spacing_um: float, coupling) -> float:
-    """Radius around the membranes left empty of fluid sites: with the skin coupling max(0.5 dx,
-    ``FLUID_EXCLUSION_PER_SIGMA`` sigma) from every vertex (no site inside the WCA core); with the bounce-back
-    coupling the coupling's ``fluid_exclusion_um`` (0.35 dx) from vertices, triangle centroids and edge midpoints."""
+    """Radius around the membranes left empty of fluid sites.
+
+    With the skin coupling max(0.5 dx, ``FLUID_EXCLUSION_PER_SIGMA`` sigma) from every vertex (no site inside the
+    WCA core); with the bounce-back coupling the coupling's ``fluid_exclusion_um`` (0.35 dx) from vertices, triangle
+    centroids and edge midpoints.
+
+    Parameters
+    ----------
+    spacing_um : float
+        The fluid lattice constant dx (um).
+    coupling : rbcsed.components.fluid.CouplingParameters
+        The fluid-membrane coupling (its ``bounceback_group``, ``fluid_exclusion_um``, ``wca_sigma_um``).
+
+    Returns
+    -------
+    float
+        The exclusion radius (um).
+    """
     if coupling.bounceback_group:
         return coupling.fluid_exclusion_um
     return max(0.5 * spacing_um, FLUID_EXCLUSION_PER_SIGMA * coupling.wca_sigma_um)
@@ -569,12 +855,30 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
 
 def fluid_lattice(packing: Packing, spacing_um: float, exclusion_um: float,
                   faces: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Fluid particles on a simple cubic lattice of ``spacing_um`` filling the periodic box (the lattice constant
-    is adjusted so that an integer number of sites fits), minus the sites within ``exclusion_um`` of a membrane
-    vertex (with ``faces``, also of a triangle centroid or edge midpoint: for an edge l, every site closer than
-    ~sqrt(exclusion^2 - (0.29 l)^2) to a triangle goes, which the bounce-back coupling needs because the start-up
-    minimisation moves the membranes without bouncing the fluid). Returns (positions, inside), ``inside`` marking
-    the sites inside a cell (cytoplasm)."""
+    """Fluid particles on a simple cubic lattice of ``spacing_um`` filling the periodic box, minus the membranes.
+
+    The lattice constant is adjusted so that an integer number of sites fits; the sites within ``exclusion_um`` of
+    a membrane vertex are removed (with ``faces``, also of a triangle centroid or edge midpoint: for an edge l,
+    every site closer than ~sqrt(exclusion^2 - (0.29 l)^2) to a triangle goes, which the bounce-back coupling needs
+    because the start-up minimisation moves the membranes without bouncing the fluid). Returns (positions, inside),
+    ``inside`` marking the sites inside a cell (cytoplasm).
+
+    Parameters
+    ----------
+    packing : Packing
+        The cells (box, template mesh, vertex positions).
+    spacing_um : float
+        The requested lattice spacing (um).
+    exclusion_um : float
+        The radius around the membrane points left empty (um; :func:`lattice_exclusion_um`).
+    faces : bool, default False
+        Also exclude around triangle centroids and edge midpoints (bounce-back coupling).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(positions, inside)``: the sites (n, 3) in um and, per site, whether it lies inside a cell (bool).
+    """
     from scipy.spatial import cKDTree
 
     from rbcsed.core.geometry import inside_any_cell

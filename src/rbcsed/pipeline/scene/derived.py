@@ -1,10 +1,11 @@
 """The derived quantities of a scene, computed once.
 
-:func:`rbcsed.pipeline.scene.compose.compose` builds one :class:`SceneDerived` per scene, and everything downstream reads it:
-the input template (``lammps_inputs/scene.lmp.j2`` and its blocks: the drive's acceleration, the pressure gradient
-column of ``permeability.dat``, the timestep), ``scene.json`` (``derived.*``), the permeability metadata beside a
-run (:func:`rbcsed.pipeline.scene.run.permeability_metadata`, read by :mod:`rbcsed.pipeline.analysis.permeability`) and the report.
-Nothing else computes a scene's phi, plasma volume, drive or pressure gradient.
+:func:`rbcsed.pipeline.scene.compose.compose` builds one :class:`SceneDerived` per scene, and everything downstream
+reads it: the input template (``lammps_inputs/scene.lmp.j2`` and its blocks: the drive's acceleration, the pressure
+gradient column of ``permeability.dat``, the timestep), ``scene.json`` (``derived.*``), the permeability metadata
+beside a run (:func:`rbcsed.pipeline.scene.run.permeability_metadata`, read by
+:mod:`rbcsed.pipeline.analysis.permeability`) and the report. Nothing else computes a scene's phi, plasma volume,
+drive or pressure gradient.
 
 Definitions (LAMMPS units micro: um, us, pg; force pg um/us^2 = nN):
 
@@ -126,8 +127,29 @@ class SceneDerived:
 
 
 def plasma_acceleration_um_per_us2(force_total_micro: float, n_plasma: int, particle_mass_pg: float) -> float:
-    """a = F / (N_plasma m): the acceleration that gives the plasma the total force F (um/us^2). A scene without a
-    plasma particle cannot carry the drive: refused (rbcsed.core.errors.ParameterError)."""
+    """a = F / (N_plasma m): the acceleration that gives the plasma the total force F (um/us^2).
+
+    A scene without a plasma particle cannot carry the drive: refused (rbcsed.core.errors.ParameterError).
+
+    Parameters
+    ----------
+    force_total_micro : float
+        The total force F on the plasma, N_cells F_cell (micro force units, pg um/us^2 = nN).
+    n_plasma : int
+        N_plasma, the number of plasma particles (fluid outside every cell).
+    particle_mass_pg : float
+        The mass m of one fluid particle (pg).
+
+    Returns
+    -------
+    float
+        The body acceleration of every plasma particle (um/us^2).
+
+    Raises
+    ------
+    rbcsed.core.errors.ParameterError
+        If ``n_plasma`` < 1 (box too full of cells or fluid spacing too coarse).
+    """
     from rbcsed.core.errors import ParameterError
 
     if n_plasma < 1:
@@ -137,7 +159,21 @@ def plasma_acceleration_um_per_us2(force_total_micro: float, n_plasma: int, part
 
 
 def lattice_spacing_um(box_edge_um: float, spacing_um: float) -> float:
-    """The fluid lattice constant of a periodic box: L / n with n = round(L / spacing_um) (at least 1), so that an
-    integer number of sites fits (rbcsed.pipeline.scene.compose.fluid_lattice)."""
+    """The fluid lattice constant of a periodic box: L / n with n = round(L / spacing_um) (at least 1).
+
+    An integer number of sites fits along the box edge (rbcsed.pipeline.scene.compose.fluid_lattice).
+
+    Parameters
+    ----------
+    box_edge_um : float
+        The box edge L (um).
+    spacing_um : float
+        The requested fluid spacing (um).
+
+    Returns
+    -------
+    float
+        The lattice constant a = L / n (um).
+    """
     n = max(1, int(round(box_edge_um / spacing_um)))
     return box_edge_um / n

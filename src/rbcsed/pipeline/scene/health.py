@@ -9,7 +9,8 @@ Every run writes ``health.json`` (atomically, last), a :class:`HealthRecord`, wi
 - ``nan_or_lost_atoms``; ``max_bond_length_um`` and ``max_bond_extension`` (over the rest length of the mean
   edge) and ``max_bond_over_lmax``; ``area_drift_max`` / ``volume_drift_max`` (worst cell over the run, from
   ``fix rbc/areavolume``) and ``area_drift_per_cell`` / ``volume_drift_per_cell`` (each cell, last frame);
-  ``leakage`` (fluid scenes, via :mod:`rbcsed.components.coupling`); ``energy_drift_rel``; ``dt_us`` and ``dt_limited_by``;
+  ``leakage`` (fluid scenes, via :mod:`rbcsed.components.coupling`); ``energy_drift_rel``; ``dt_us`` and
+  ``dt_limited_by``;
 - ``healthy``: True only when status is ok and every bar below is met.
 
 A measurement a run did not reach (it failed before its end) is ``null``.
@@ -45,7 +46,19 @@ DIAGNOSTIC_COLUMNS = ("step", "time_us", "pe", "temp", "membrane_temp", "etotal"
 
 
 def find_halt(log_text: str) -> tuple[str, str] | None:
-    """(cause, message) if one of the scene's fix halt guards stopped the run, else None."""
+    """(cause, message) if one of the scene's fix halt guards stopped the run, else None.
+
+    Parameters
+    ----------
+    log_text : str
+        The LAMMPS log (or screen output) of the run.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+        The cause (of :data:`HALT_CAUSES`, or ``halt`` for another fix) and a message with its meaning, the step and
+        the value; None if no ``Fix halt condition ... met`` line is found.
+    """
     m = re.search(r"Fix halt condition for fix-id (\S+) met on step (\d+) with value (\S+)", log_text)
     if not m:
         return None
@@ -55,7 +68,25 @@ def find_halt(log_text: str) -> tuple[str, str] | None:
 
 
 def read_series(path: str | Path) -> np.ndarray:
-    """Rows of a ``fix ave/time`` file (comment lines skipped), shape (n, n_columns); empty (0, 0) if none."""
+    """Rows of a ``fix ave/time`` file (comment lines skipped), shape (n, n_columns); empty (0, 0) if none.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (e.g. the scene's ``diagnostics.dat``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The rows as floats, shape (n, n_columns), or shape (0, 0) if the file holds no data row.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read.
+    ValueError
+        If a value is not a number or the rows differ in length.
+    """
     rows = []
     for line in Path(path).read_text().splitlines():
         if line.strip() and not line.startswith("#"):
@@ -65,7 +96,29 @@ def read_series(path: str | Path) -> np.ndarray:
 
 def cell_area_volume(positions_um: np.ndarray, triangles: np.ndarray, n_cells: int, nv: int
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Area and enclosed volume of each cell (unwrapped vertices, cell-major), divergence theorem for V."""
+    """Area and enclosed volume of each cell (unwrapped vertices, cell-major), divergence theorem for V.
+
+    Parameters
+    ----------
+    positions_um : numpy.ndarray
+        The vertices (n_cells x nv, 3) in um, unwrapped (every cell whole), cell after cell.
+    triangles : numpy.ndarray
+        The triangles of the cell template (nt, 3), vertex indices within one cell.
+    n_cells : int
+        The number of cells.
+    nv : int
+        Vertices per cell.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(area, volume)``, each of shape (n_cells,), in um^2 and um^3.
+
+    Raises
+    ------
+    ValueError
+        If ``positions_um`` does not hold n_cells x nv points of 3 coordinates.
+    """
     x = positions_um.reshape(n_cells, nv, 3)
     x = x - x.mean(axis=1, keepdims=True)
     t = x[:, triangles]  # (n_cells, nt, 3, 3)
@@ -76,7 +129,29 @@ def cell_area_volume(positions_um: np.ndarray, triangles: np.ndarray, n_cells: i
 
 
 def read_final_dump(path: str | Path, box_um: float) -> dict:
-    """Atoms of ``write_dump ... id type mol x y z ix iy iz`` sorted by id: types, unwrapped positions."""
+    """Atoms of ``write_dump ... id type mol x y z ix iy iz`` sorted by id: types, unwrapped positions.
+
+    Parameters
+    ----------
+    path : str or Path
+        The dump file (one frame).
+    box_um : float
+        The edge of the cubic periodic box (um), for the unwrapping x + box (ix, iy, iz).
+
+    Returns
+    -------
+    dict
+        ``id``, ``type`` and ``mol`` (int arrays) and ``x`` (unwrapped positions, (n, 3), um), sorted by id.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read.
+    StopIteration
+        If the file has no ``ITEM: ATOMS`` line.
+    ValueError
+        If an atom line holds a value that is not a number, or the lines differ in length.
+    """
     lines = Path(path).read_text().splitlines()
     start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
     arr = np.array([ln.split() for ln in lines[start:] if ln.strip()], dtype=float)
@@ -86,8 +161,21 @@ def read_final_dump(path: str | Path, box_um: float) -> dict:
 
 
 def energy_drift(etotal: np.ndarray) -> float:
-    """Relative change of the total energy between the first and the last tenth of the run (thermostatted scenes
-    exchange energy with the bath, so this is a diagnostic, not a bar)."""
+    """Relative change of the total energy between the first and the last tenth of the run.
+
+    Thermostatted scenes exchange energy with the bath, so this is a diagnostic, not a bar.
+
+    Parameters
+    ----------
+    etotal : numpy.ndarray
+        The total energy series of the run.
+
+    Returns
+    -------
+    float
+        (mean of the last tenth - mean of the first tenth) / |mean of the first tenth| (at least one sample each);
+        0 for fewer than 2 samples.
+    """
     if len(etotal) < 2:
         return 0.0
     k = max(1, len(etotal) // 10)

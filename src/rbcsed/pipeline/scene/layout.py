@@ -46,6 +46,19 @@ _GRAVITY_ONLY = ("permeability_series", "permeability_meta")
 
 
 def results(kind: str) -> dict[str, str]:
-    """The result files of a finished run of a scene of ``kind``, by role: the permeability series and its metadata
-    only for a scene with gravity."""
+    """The result files of a finished run of a scene of ``kind``, by role.
+
+    The permeability series and its metadata are results only for a scene with gravity (:data:`GRAVITY_KINDS`).
+
+    Parameters
+    ----------
+    kind : str
+        The scene kind (``sedimentation``, ``equilibrium``, ...).
+
+    Returns
+    -------
+    dict of str to str
+        ``{role: file name}``: every entry of :data:`RESULTS` for a kind with gravity, all but the permeability
+        pair otherwise.
+    """
     return {role: name for role, name in RESULTS.items() if kind in GRAVITY_KINDS or role not in _GRAVITY_ONLY}
