@@ -1,10 +1,10 @@
-"""Error against run time: the closed-form collapse solver against scipy's solve_ivp on Eq. 5 (issue 2).
+"""Error against run time: the closed-form collapse solver against scipy's solve_ivp on Eq. 5.
 
-Cases (CASES below): the paper's parameters (Darras et al.: phi0 0.45, phim 0.86, gamma 0.42, h0 40 mm, drho
-80 kg/m^3, eta 1.2 mPa s, r_rbc 4 um, here t0 = 600 s) -- the headline case of the bar -- and three corners of the
-issue's extreme matrix (dilute and fast, phi0 = phim - 1e-6, phim = 1). Each on 10^4 time points t - t0
-log-spaced from 1 ms to 1e6 s. Methods: the closed form (rbcsed.models.collapse.solve), and solve_ivp RK45, Radau and
-LSODA (the last two with the analytic Jacobian of Eq. 5) over rtol = 1e-3 ... 1e-13 (atol = 1e-2 rtol h_inf).
+Cases (CASES below): the paper's parameters (Darras et al.: phi0 0.45, phim 0.86, gamma 0.42, h0 40 mm, drho 80 kg/m^3,
+eta 1.2 mPa s, r_rbc 4 um, here t0 = 600 s) -- the headline case of the bar -- and three corners of the extreme matrix
+of tests/test_collapse.py (dilute and fast, phi0 = phim - 1e-6, phim = 1). Each on 10^4 time points t - t0 log-spaced
+from 1 ms to 1e6 s. Methods: the closed form (rbcsed.models.collapse.solve), and solve_ivp RK45, Radau and LSODA (the
+last two with the analytic Jacobian of Eq. 5) over rtol = 1e-3 ... 1e-13 (atol = 1e-2 rtol h_inf).
 The closed form is timed in two variants on the same points: exact to rounding (``solve(t, params)``: root of
 S2 by a certified Newton step from a Hermite guess) and to tolerance (``solve(t, params, rtol=1e-10)``: quintic
 Hermite interpolant of exact node pairs, no per-point iteration, numba-compiled); the bar uses the faster one
@@ -146,7 +146,7 @@ def run_ode(method, rtol, p, t, rhs, jac):
 CASES = {
     # the paper's parameters (the headline case of the bar)
     "paper": dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0),
-    # corners of the issue's extreme matrix
+    # corners of the extreme matrix of tests/test_collapse.py
     "dilute_fast": dict(phi0=0.05, phim=0.86, gamma=1e-4, t0_s=600.0),
     "near_packing": dict(phi0=0.86 - 1e-6, phim=0.86, gamma=0.42, t0_s=600.0),
     "phim_1": dict(phi0=0.45, phim=1.0, gamma=0.42, t0_s=3600.0),

@@ -1,4 +1,4 @@
-"""Step cost and timestep of one sedimentation scene with the bounce-back and the skin coupling (issue 13, bar 5.5).
+"""Step cost and timestep of one sedimentation scene with the bounce-back and the skin coupling.
 
 The scene of ``--spec`` (a scene spec YAML, e.g. a workflow run's ``spec.yaml``) is rendered twice, with
 ``fluid.coupling`` bounceback and skin, for ``--steps`` steps, from the last frame of ``--start-from`` (a finished

@@ -1,11 +1,12 @@
 """Fluid-membrane coupling validated on SC arrays of frozen membrane spheres against Zick & Homsy (1982).
 
-Each case: one triangulated membrane shell (rbcsed.validation.coupling_shells.shell_array: golden-spiral sphere of mean edge
-1.1 um (162-vertex cells) or 0.6 um (500-vertex cells), frozen vertices, cytoplasm inside, the scenes' fluid exclusion) in a periodic cube of ``resolution``
-spacings, coupled to a Morris fluid by the scenes' coupling block with the given friction cutoff and friction rule,
-at the scenes' timestep (rbcsed.validation.coupling_shells.SCENE_DT_US); drive on the plasma, net force zero. Reports per case
-k/a^2 (volume-rule radius), its error against Zick & Homsy at the realised phi, the implied hydrodynamic radius and
-its offset beyond the vertex sphere, leakage (plasma in, cytoplasm out; normalised per viscous time) and the CPU cost
+Each case: one triangulated membrane shell (rbcsed.validation.coupling_shells.shell_array: golden-spiral sphere of
+mean edge 1.1 um (162-vertex cells) or 0.6 um (500-vertex cells), frozen vertices, cytoplasm inside, the scenes'
+fluid exclusion) in a periodic cube of ``resolution`` spacings, coupled to a Morris fluid by the scenes' coupling
+block with the given friction cutoff and friction rule, at the scenes' timestep
+(rbcsed.validation.coupling_shells.SCENE_DT_US); drive on the plasma, net force zero. Reports per case k/a^2
+(volume-rule radius), its error against Zick & Homsy at the realised phi, the implied hydrodynamic radius and its
+offset beyond the vertex sphere, leakage (plasma in, cytoplasm out; normalised per viscous time) and the CPU cost
 per step (LAMMPS loop time x % CPU, robust to other jobs on a shared machine).
 
 Prints one JSON line: {"benchmark": "coupling_sphere_array", "cases": [...], "worst_abs_rel_err": ..., "bar": ...}.
@@ -17,7 +18,7 @@ Prints one JSON line: {"benchmark": "coupling_sphere_array", "cases": [...], "wo
 
 With ``--bounceback`` the cases are BOUNCEBACK_CASES with the bounce-back coupling (plugin fix rbc/bounceback, WCA
 core 0.2 um, slip-length friction with cutoff 2 um, no SPH across the membrane; rbcsed.validation.coupling_shells
-.measure_bounceback_shell), graded against Zick & Homsy with a = the vertex radius at the 5 % bar of issue 13.
+.measure_bounceback_shell), graded against Zick & Homsy with a = the vertex radius at the 5 % bar.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Equilibration and the effect of the attraction, measured on the demo's equilibrium scene (issue 17, items 5 and 6).
+"""Equilibration and the effect of the attraction, measured on the demo's equilibrium scene.
 
 Three equilibrium scenes of the demo preset (config/config.yaml, 20 um box, 162-vertex cells, implicit solvent,
 weak Langevin friction) at one phi (default 0.25), each run for the preset's duration (2 tau_cell_motion) or
@@ -12,9 +12,9 @@ Each is analysed over the second half of its frames (``rbcsed analyze percolatio
 after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
 (``rbcsed.pipeline.analysis.structure.structure_difference``, difference in combined standard errors):
 
-* ``equilibration`` (item 5): dispersed vs rouleaux start at 2.5 kBT; the mean contact number and the
+* ``equilibration``: dispersed vs rouleaux start at 2.5 kBT; the mean contact number and the
   largest-cluster fraction must agree within 2 standard errors (``pass``);
-* ``attraction`` (item 6): 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
+* ``attraction``: 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
   and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
 
 The attraction is the demo preset's (Morse, r0 0.3 um, width 0.5 um, cutoff 1.2 um) or, with ``--potential gauss``,

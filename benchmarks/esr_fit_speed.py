@@ -1,4 +1,4 @@
-"""Fitting 16 ESR recordings (issue 2 bar: <= 2 s).
+"""Fitting 16 ESR recordings (bar: <= 2 s).
 
 Sixteen synthetic recordings like the paper's set ("16 samples from seven independent blood drawings", Darras et
 al., Fig. 3a): phi0 from 0.30 to 0.55, gamma 0.42 and phim 0.86 with a sample-to-sample spread of 15 % and 5 %

@@ -1,5 +1,5 @@
-"""The Morris fluid's pair style in a scene: LAMMPS's sph/taitwater/morris against the plugin's rbc/morris (issue 13,
-item 5.5), timed in ONE LAMMPS process.
+"""The Morris fluid's pair style in a scene: LAMMPS's sph/taitwater/morris against the plugin's rbc/morris, timed
+in ONE LAMMPS process.
 
     .venv/bin/python benchmarks/fluid_pair_speed.py [--coupling bounceback|skin] [--phi 0.45] [--steps 150]
         [--rounds 6] [--np 1]

@@ -1,14 +1,17 @@
-"""Frozen RBC configurations: k of ``rbcsed permeability frozen-cells`` (SPH + bounce-back, rbcsed.validation.frozen_cells)
-against the exact Stokes k of the same geometry (lattice Boltzmann, rbcsed.validation.lbm_reference) at two or three voxel
-spacings (issue 13, item 5.2; bar: |k_sph / k_lbm - 1| <= 10 %, k_lbm at the finest spacing).
+"""Frozen RBC configurations: k of ``rbcsed permeability frozen-cells`` (SPH + bounce-back,
+rbcsed.validation.frozen_cells) against the exact Stokes k of the same geometry (lattice Boltzmann,
+rbcsed.validation.lbm_reference) at two or three voxel spacings (bar: |k_sph / k_lbm - 1| <= 10 %, k_lbm at the
+finest spacing).
 
 Configurations: Evans-Fung cells (162 vertices, the demo's) at random positions and orientations (random sequential
-addition, rbcsed.validation.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.24 (random sequential addition
-jams there), packed by the scenes' packer at phi 0.30-0.45 (rbcsed.validation.frozen_cells.packed_configuration: random
-positions and orientations, rigid then deformable compression), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random
-dispersed packings, compressed) at phi 0.35 and 0.45, read with rbcsed.validation.frozen_cells.scene_last_frame.
+addition, rbcsed.validation.frozen_cells.random_configuration) in a 16 um box at phi 0.15-0.24 (random sequential
+addition jams there), packed by the scenes' packer at phi 0.30-0.45
+(rbcsed.validation.frozen_cells.packed_configuration: random positions and orientations, rigid then deformable
+compression), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random dispersed
+packings, compressed) at phi 0.35 and 0.45, read with rbcsed.validation.frozen_cells.scene_last_frame.
 
-    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...] [--spacings 0.4 0.32] [--runs DIR]
+    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...]
+        [--spacings 0.4 0.32] [--runs DIR]
 
 One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary, leaks), k_lbm at each
 spacing, lbm_convergence_rel (the change of k_lbm between its two finest spacings), ratio k_sph / k_lbm(finest), wall
@@ -98,7 +101,8 @@ def main(argv=None) -> int:
     p.add_argument("--dt-cap-us", type=float, default=None, help="cap of the SPH timestep (default: the scenes')")
     p.add_argument("--spacings", nargs="+", type=float, default=[0.4, 0.32])
     p.add_argument("--reynolds", type=float, default=None,
-                   help="Reynolds number that sets the SPH drive (default: rbcsed.validation.frozen_cells.DEFAULT_REYNOLDS)")
+                   help="Reynolds number that sets the SPH drive "
+                        "(default: rbcsed.validation.frozen_cells.DEFAULT_REYNOLDS)")
     p.add_argument("--no-sph", action="store_true", help="the lbmpy reference only (its convergence in voxel size)")
     p.add_argument("--box-um", type=float, default=16.0)
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)

@@ -1,4 +1,4 @@
-"""Leakage through the membranes over a long bounce-back run (issue 13, item 5.3).
+"""Leakage through the membranes over a long bounce-back run.
 
 Bar: no fluid particle crosses any membrane over 1e5 steps at phi 0.45 with gravity, on 1 and on 2 MPI ranks.
 
@@ -6,8 +6,8 @@ Scene: the demo preset's sedimentation scene (config/config.yaml: 162-vertex cel
 time mapping S = 5, gravity x 500, attraction 2.5 kBT) at phi 0.45 with ``fluid.coupling: bounceback``, in a box of
 ``--L-um`` (default 13 um: ~11 cells, small enough for 1e5 steps), one packing shared by all rank counts. Every
 ``--check-every`` steps all atoms are dumped and every fluid particle's cell is found by winding number
-(rbcsed.validation.bounceback_systems.scene_leakage, demo_leakage_spec); a particle whose cell differs from its cell at step 0 at any
-frame has crossed.
+(rbcsed.validation.bounceback_systems.scene_leakage, demo_leakage_spec); a particle whose cell differs from its cell
+at step 0 at any frame has crossed.
 The scene's own end-of-run check (fluid type written at composition against the final side) is reported too.
 
 Prints one JSON line per rank count: steps, crossings, particles, wall time (s; measured on a shared machine under

@@ -1,11 +1,11 @@
 """The membrane's stiffest mode: which term of the energy sets the time step, exactly and by the guard's bound.
 
-The membrane guard (rbcsed.components.membrane.membrane_timestep_guard_us) is dt = 0.25 x 2 / omega_max with omega_max an
-upper bound (Gershgorin row sums per term, rank-one global area and volume terms). This benchmark computes the
-exact omega_max^2 = lambda_max(H) / m of the numpy reference energy (rbcsed.components.membrane: F-BJ Eqs. 1-5, Fedosov et al.
+The membrane guard (rbcsed.components.membrane.membrane_timestep_guard_us) is dt = 0.25 x 2 / omega_max with omega_max
+an upper bound (Gershgorin row sums per term, rank-one global area and volume terms). This benchmark computes the exact
+omega_max^2 = lambda_max(H) / m of the numpy reference energy (rbcsed.components.membrane: F-BJ Eqs. 1-5, Fedosov et al.
 2010, Biophys. J. 98:2215) at the rest shape, by Lanczos (scipy eigsh) on Hessian-vector products taken as central
-differences of a central-difference gradient. It also prints the bound with each term switched off, so the share
-of each term in omega_max^2 shows which one sets the step.
+differences of a central-difference gradient. It also prints the bound with each term switched off, so the share of each
+term in omega_max^2 shows which one sets the step.
 
 One JSON line per volume modulus: kv, omega exact and bound (1/us), the guard (us), and omega^2 shares of the
 volume, global area, local area and bending terms (the springs are the rest). ~40 s per line (162 vertices).
@@ -97,7 +97,8 @@ def main() -> None:
         print(json.dumps({
             "nv": args.nv, "moduli_set": SCENE_MODULI_SET, "kv_Pa": kv, "vertex_mass_pg": round(mass, 4),
             "omega_exact_per_us": round(exact_omega_per_us(mesh, coeffs, mass), 4),
-            "omega_bound_per_us": round(bound, 4), "guard_dt_us": round(membrane_timestep_guard_us(mesh, coeffs, mass), 5),
+            "omega_bound_per_us": round(bound, 4),
+            "guard_dt_us": round(membrane_timestep_guard_us(mesh, coeffs, mass), 5),
             "omega2_share_of_bound": shares, "wall_s": round(time.perf_counter() - t0, 1)}), flush=True)
 
 

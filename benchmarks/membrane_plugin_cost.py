@@ -2,11 +2,12 @@
 
 The plugin's own timers (bond_style rbc/wlcpow and fix rbc/areavolume, read from the fix's global vector
 elements 8 and 9) are divided by LAMMPS's loop time; LAMMPS's timing breakdown (Bond, Modify, Pair % of the
-step) is reported alongside. Bar (issue 3): plugin forces <= 5 % of the step.
+step) is reported alongside. Bar: plugin forces <= 5 % of the step.
 
-The fluid is this benchmark's own stand-in (a simple-cubic lattice, spacing a = 0.6 um, finer than the 0.56 um membrane edges
-against leakage (LAMMPS_NOTES), sph/taitwater/morris with h = 2.5 a, c0 = 10 um/us, eta = 1.2 mPa s; LAMMPS_NOTES), membrane-fluid WCA repulsion (lj/cut, sigma 0.5 um),
-until the fluid component block exists. Prints one JSON line.
+The fluid is this benchmark's own stand-in (a simple-cubic lattice, spacing a = 0.6 um, finer than the 0.56 um membrane
+edges against leakage (LAMMPS_NOTES), sph/taitwater/morris with h = 2.5 a, c0 = 10 um/us, eta = 1.2 mPa s;
+LAMMPS_NOTES), membrane-fluid WCA repulsion (lj/cut, sigma 0.5 um), until the fluid component block exists. Prints one
+JSON line.
 """
 
 from __future__ import annotations

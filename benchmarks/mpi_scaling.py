@@ -1,4 +1,4 @@
-"""2-rank strong-scaling speed-up of a scene's LAMMPS run, what limits it, and its cost per scene (issues 5 and 8).
+"""2-rank strong-scaling speed-up of a scene's LAMMPS run, what limits it, and its cost per scene.
 
     .venv/bin/python benchmarks/mpi_scaling.py [--preset demo] [--kind sedimentation] [--phi 0.45]
         [--L-um L] [--pack-steps N] [--steps 1500] [--repeats 3] [--scene-dir DIR] [--fluid-box]
@@ -18,8 +18,9 @@ two independent cores; on this KVM guest two busy vCPUs slow each other). ``effi
 ceiling is the part MPI itself loses (communication, load imbalance, reductions).
 
 Cost at paper scale: core-seconds per atom-step (1 rank) x the atoms of a paper scene (this scene's atoms scaled by
-(L_paper / L)^3 at the same phi and resolution) x its run length (the rendered scene's ``derived.n_steps``, i.e. the preset's) -> core-hours
-per scene, and per sweep (the preset's sweep size). An extrapolation from a measured step, stated as such.
+(L_paper / L)^3 at the same phi and resolution) x its run length (the rendered scene's ``derived.n_steps``, i.e. the
+preset's) -> core-hours per scene, and per sweep (the preset's sweep size). An extrapolation from a measured step,
+stated as such.
 
 Prints ONE JSON line.
 """

@@ -1,4 +1,4 @@
-"""Speed of the percolation analysis on one frame of 500 RBCs x 500 vertices (issue 6 bar: <= 0.5 s and >= 10x
+"""Speed of the percolation analysis on one frame of 500 RBCs x 500 vertices (bar: <= 0.5 s and >= 10x
 faster than building all vertex pairs within the cutoff with MDAnalysis ``capped_distance`` and labelling clusters).
 
 The frame: Evans-Fung biconcave cells (R0 = 3.91 um; Evans & Fung 1972, reference notes) of 500 vertices each,

@@ -1,11 +1,12 @@
-"""Benchmark: random arrays of fixed spheres against the van der Hoef et al. (2005) fit (issue 4, validation 3).
+"""Benchmark: random arrays of fixed spheres against the van der Hoef et al. (2005) fit.
 
-Random non-overlapping packings (rbcsed.validation.sphere_arrays.random_packing) at phi = 0.2, 0.3, 0.4, 0.5, the same box and
-number of spheres for every phi, several packings (seeds) each, optionally each driven along several axes (the
-mean over x, y, z is the trace of the permeability tensor). Per phi: the drag-averaged k/k_vdH over packings
-(1 / <k_vdH / k>: the fit is of the configuration-averaged drag ~ 1/k), its standard error from the
-packing-to-packing scatter, the arithmetic mean for comparison, and the bar (|error| <= 10 %). Each run is printed to stderr as one JSON line (and appended to --out); the summary is ONE JSON line on
-stdout. Run length: rbcsed.validation.sphere_arrays.run_length_us (Darcy and pressure-diffusion times; each run reports when it
+Random non-overlapping packings (rbcsed.validation.sphere_arrays.random_packing) at phi = 0.2, 0.3, 0.4, 0.5, the
+same box and number of spheres for every phi, several packings (seeds) each, optionally each driven along several
+axes (the mean over x, y, z is the trace of the permeability tensor). Per phi: the drag-averaged k/k_vdH over
+packings (1 / <k_vdH / k>: the fit is of the configuration-averaged drag ~ 1/k), its standard error from the
+packing-to-packing scatter, the arithmetic mean for comparison, and the bar (|error| <= 10 %). Each run is printed
+to stderr as one JSON line (and appended to --out); the summary is ONE JSON line on stdout. Run length:
+rbcsed.validation.sphere_arrays.run_length_us (Darcy and pressure-diffusion times; each run reports when it
 settled, ``settle_time_us``, against ``relax_us``).
 
     .venv/bin/python benchmarks/permeability_random.py [--resolution 40] [--spheres 8] [--seeds 4] [--first-seed 1]
@@ -53,7 +54,8 @@ def summarise(runs: list[dict]) -> list[dict]:
                     "rel_err_sem": drag_mean * sem(inv) / float(inv.mean()),
                     "rel_err_arithmetic": float(ratio.mean()) - 1.0, "rel_err_arithmetic_sem": sem(ratio),
                     "packing_rel_errs": [round(float(x) - 1.0, 4) for x in ratio], "n_packings": n,
-                    "n_runs": len(sel), "radius_spacings": round(float(np.mean([r["radius_spacings"] for r in sel])), 2),
+                    "n_runs": len(sel),
+                    "radius_spacings": round(float(np.mean([r["radius_spacings"] for r in sel])), 2),
                     "wall_s_per_run": round(float(np.mean([r["wall_s"] for r in sel])), 1),
                     "bar_met": abs(drag_mean - 1.0) <= BAR})
     return out

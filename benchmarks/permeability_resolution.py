@@ -1,4 +1,4 @@
-"""Benchmark: simple cubic sphere arrays against Zick & Homsy (1982) at several resolutions (issue 4, validation 2).
+"""Benchmark: simple cubic sphere arrays against Zick & Homsy (1982) at several resolutions.
 
 For phi = 0.064, 0.125, 0.216, 0.343 and box resolutions N (particle spacings per side; sphere radius ~ 0.25-0.43 N)
 prints ONE JSON line: per run k/a^2, its block error, the Zick-Homsy value at the realised phi, the relative error,

@@ -1,4 +1,4 @@
-"""Speed as physics per cost: core-seconds per cell per tau_membrane of simulated physical time (issue 14, item 3).
+"""Speed as physics per cost: core-seconds per cell per tau_membrane of simulated physical time.
 
 A step's cost alone says little: the time mapping (``fluid.time_mapping_S``) makes each step cover S times more
 physical time, and a bigger box holds more cells. The figure that decides what a study costs is

@@ -1,4 +1,4 @@
-"""Benchmark: fluid viscosity from reverse Poiseuille flow, both fluids (issue 4, validation 1; bar 3 %).
+"""Benchmark: fluid viscosity from reverse Poiseuille flow, both fluids (bar 3 %).
 
 Prints ONE JSON line: measured and input viscosity, relative error, its block error, wall time, per fluid.
 

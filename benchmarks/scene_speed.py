@@ -1,4 +1,4 @@
-"""Step cost of an RBC suspension scene against a fluid-only box, and its MPI speed-up (issue 5).
+"""Step cost of an RBC suspension scene against a fluid-only box, and its MPI speed-up.
 
 Bars: (1) a scene's step costs <= 1.3x the step of a fluid-only box with the same number of particles and the same
 fluid kind; (2) ``mpirun -np 2`` runs the scene >= 1.7x faster than 1 rank.
@@ -20,7 +20,7 @@ which other jobs on a shared machine do not inflate), the ratios per particle, t
 breakdown (%), the load average, and whether each bar is met (the ratio bar on the CPU ratio, the speed-up bar on
 wall times: it is only meaningful on an otherwise idle machine).
 
-``--coupling compare`` (issue 13, item 5.5) instead runs the demo preset's sedimentation scene (config/config.yaml,
+``--coupling compare`` instead runs the demo preset's sedimentation scene (config/config.yaml,
 ``--phi``, default 0.45) with the skin coupling (today's) and with bounce-back, one packing for both, 1 rank,
 interleaved skin / bounce-back / skin / ... for ``--repeats`` rounds (the load of a shared machine drifts: each
 round's ratio compares runs made side by side). Bar: the bounce-back step <= 1.25 x the skin step, with a time step
@@ -54,7 +54,7 @@ from mpi_scaling import concurrent_pair  # noqa: E402
 BAR_RATIO = 1.3
 BAR_SPEEDUP = 1.7
 BAR_COUPLING_RATIO = 1.25
-"""Issue 13, item 5.5: the bounce-back step over the skin step on the demo scene at phi 0.45."""
+"""Bar: the bounce-back step over the skin step on the demo scene at phi 0.45."""
 
 
 def scene_spec(fluid: str, L_um: float, phi: float, nv: int, coupling: str = "skin") -> SceneSpec:
@@ -127,7 +127,7 @@ def run_record(result) -> dict:
 
 
 def compare_couplings(args) -> dict:
-    """Skin against bounce-back on the demo scene, interleaved, 1 rank (issue 13, item 5.5)."""
+    """Skin against bounce-back on the demo scene, interleaved, 1 rank."""
     with tempfile.TemporaryDirectory(prefix="rbcsed-coupling-speed-") as tmp:
         tmp = Path(tmp)
         skin = compose(demo_sedimentation_spec(args.phi, "skin"))

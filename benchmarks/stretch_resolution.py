@@ -9,8 +9,8 @@ calibration; ``--local-area-modulus``, ``--patch-fraction``, ``--rigid-patches``
 (F-BJ's single theta0) reproduce the sensitivity runs of docs/membrane.md (defaults: the model's defaults,
 Fedosov's eps = 0.02, force per vertex). Each point also carries the top-view width (extent along y), the
 thickness (extent along z), the minimiser's last stopping criterion, its iterations and the residual force
-two-norm (pN); a point left above rbcsed.validation.stretch.MIN_FORCE_TOL_PN stops the run (SimulationFailed). The bead
-protocol that meets the issue's bar at Nv = 500 and 2000: ``--moduli-set economides2021 --contact-diameter 2
+two-norm (pN); a point left above rbcsed.validation.stretch.MIN_FORCE_TOL_PN stops the run (SimulationFailed). The
+bead protocol that meets the 10 % bar at Nv = 500 and 2000: ``--moduli-set economides2021 --contact-diameter 2
 --rigid-patches``.
 """
 
@@ -38,8 +38,9 @@ def main(argv=None) -> int:
     ap.add_argument("--stress-free-reduced-volume", type=float, default=None,
                     help="reduced volume of an oblate stress-free spring reference (default: the biconcave mesh)")
     ap.add_argument("--uniform-bending-angle", action="store_true", help="F-BJ's single theta0 (sphere value)")
-    ap.add_argument("--moduli-set", default="fedosov2010", help="rbcsed.validation.stretch.PUBLISHED_MODULI entry; the other"
-                    " modulus flags then change that set")
+    ap.add_argument("--moduli-set", default="fedosov2010",
+                    help="rbcsed.validation.stretch.PUBLISHED_MODULI entry; the other modulus flags then change "
+                         "that set")
     args = ap.parse_args(argv)
     ensure_plugin()
     published_moduli(args.moduli_set)  # checks the name

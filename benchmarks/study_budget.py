@@ -1,4 +1,4 @@
-"""What a preset's sweep costs on this machine, from measured steps (issue 14, items 1 and 5).
+"""What a preset's sweep costs on this machine, from measured steps.
 
 For each kind (equilibrium, sedimentation) and each of a few hematocrits of the preset, the scene is composed as the
 workflow would compose it (its step count follows from the time-scale rules, ``derived.n_steps``), then run for

@@ -1,12 +1,12 @@
 """The Stokes time mapping, measured: one sedimentation scene at several S over the same physical time.
 
-A small sedimentation scene (14 um box, 100-vertex cells, phi 0.25, Morris plasma, gravity x500) starts from the end
-of a short equilibrium scene, then runs at S = 1, 2, 4 (plasma viscosity / S, t_phys = S t_sim;
-rbcsed.pipeline.scene.timescales) for the same physical time. Printed, one JSON line: per S the step count, wall time, the
-mapped Reynolds number and inertial time, k averaged over eight equal windows of physical time, k over the second
+A small sedimentation scene (14 um box, 100-vertex cells, phi 0.25, Morris plasma, gravity x500) starts from the end of
+a short equilibrium scene, then runs at S = 1, 2, 4 (plasma viscosity / S, t_phys = S t_sim;
+rbcsed.pipeline.scene.timescales) for the same physical time. Printed, one JSON line: per S the step count, wall time,
+the mapped Reynolds number and inertial time, k averaged over eight equal windows of physical time, k over the second
 half with its standard error, and the RMS difference of the cells' final centres from S = 1 (relative to how far the
-cells moved). Invariance means: the k(t) windows agree once the mapped inertial time has passed, and the centres
-agree to a small fraction of the motion.
+cells moved). Invariance means: the k(t) windows agree once the mapped inertial time has passed, and the centres agree
+to a small fraction of the motion.
 
     .venv/bin/python benchmarks/time_mapping.py [--S 1 2 4] [--duration-tau 0.25] [--np 2] [--out DIR]
 """

@@ -1,4 +1,4 @@
-"""The smooth cell-cell attraction (``attraction.potential: gauss``, rbcsed.components.adhesion; issue 17): its
+"""The smooth cell-cell attraction (``attraction.potential: gauss``, rbcsed.components.adhesion): its
 calibration against the Morse reference, its registry corrugation, and LAMMPS evaluating the same potential."""
 
 import math
@@ -41,7 +41,7 @@ def test_gauss_binds_face_to_face_like_the_morse_reference_at_the_same_epsilon(l
 
 
 def test_gauss_is_flat_in_the_registry_where_morse_is_an_egg_box(landscapes):
-    """Issue 17 target: corrugation <= ~2 kBT at the same binding (Morse: 37 kBT)."""
+    """Target: corrugation <= ~2 kBT at the same binding (Morse: 37 kBT)."""
     assert landscapes["gauss"]["corrugation_kBT"] <= 2.0, landscapes["gauss"]
     assert landscapes["morse"]["corrugation_kBT"] > 10 * landscapes["gauss"]["corrugation_kBT"], landscapes
 

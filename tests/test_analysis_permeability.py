@@ -150,11 +150,11 @@ def test_cli_permeability(tmp_path, capsys):
 
 
 def test_k_from_the_plasmas_volume_flux(tmp_path):
-    """Issue 13: with the column v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) k = U eta / G, whatever phi
-    says. Case: the plasma fills only 0.5 of the box (a skin doubles the cells' volume at mesh phi 0.3), so the
-    scene's G (drive per plasma volume, rbcsed.pipeline.scene.derived) is F / (0.5 V) = G_mesh (0.7 / 0.5) and U = 0.5 v:
-    k = 0.5 v eta / G, while the mesh-phi formula (1 - phi) v eta / G_mesh overstates it by (0.7/0.5)^2 = 1.96 (issue
-    13's 'mixes two volume fractions')."""
+    """With the column v_usup_z (U = sum_plasma (m/rho)(v - v_cells) / V) k = U eta / G, whatever phi says. Case:
+    the plasma fills only 0.5 of the box (a skin doubles the cells' volume at mesh phi 0.3), so the scene's G (drive
+    per plasma volume, rbcsed.pipeline.scene.derived) is F / (0.5 V) = G_mesh (0.7 / 0.5) and U = 0.5 v:
+    k = 0.5 v eta / G, while the mesh-phi formula (1 - phi) v eta / G_mesh, which mixes two volume fractions,
+    overstates it by (0.7/0.5)^2 = 1.96."""
     g_plasma = G * 0.7 / 0.5
     series, meta = run_files(tmp_path, rel_noise=0.0, with_force_column=False, body_force_density_micro=g_plasma)
     cols = read_ave_time(series)

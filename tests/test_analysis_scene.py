@@ -1,4 +1,4 @@
-"""The analyses on tiny simulated scenes (issue 5's `rbcsed scene render/run`), end to end through the CLI.
+"""The analyses on tiny simulated scenes (`rbcsed scene render/run`), end to end through the CLI.
 
 There is no published answer for a 5-cell box; what is checked is that the analyses read the scene's own files
 (membrane topology + DCD, permeability.dat + permeability_meta.json), agree with a direct evaluation of their
@@ -94,7 +94,7 @@ def test_permeability_of_a_tiny_sedimentation_scene(tmp_path):
     cols = read_ave_time(d / "permeability.dat")
     t = (cols["TimeStep"] - cols["TimeStep"][0]) * meta["dt_us"]
     keep = t >= doc["equilibration_us"]
-    # Darcy k = U eta / G with U the plasma's volume flux (issue 13) and G the scene's constant pressure gradient
+    # Darcy k = U eta / G with U the plasma's volume flux and G the scene's constant pressure gradient
     k_direct = np.mean(cols["v_usup_z"][keep] * meta["viscosity_mPa_s"] / meta["body_force_density_micro"])
     assert doc["k_um2"] == pytest.approx(k_direct, rel=1e-9)
     assert np.isfinite(doc["k_err_um2"]) and doc["k_err_um2"] >= 0

@@ -1,4 +1,4 @@
-"""Bad inputs to every command (issue 15): each is refused with exit code 2 and ONE line on stderr that names the
+"""Bad inputs to every command: each is refused with exit code 2 and ONE line on stderr that names the
 field (option, key, column or file) -- never a traceback, never a number from a degenerate input.
 
 One case per line in CASES: (command line, text the single stderr line must contain). ``{name}`` in a command line
@@ -185,7 +185,7 @@ CASES = [
     ("fit carman-kozeny {d}/ck_phi_one.csv", "phi"),
     ("fit carman-kozeny {d}/ck_amp_text.csv", "column gravity_amplification line 2"),
     ("fit carman-kozeny {d}/ck_good.csv --out {d}/no/such/dir/fit.json", "No such file or directory"),
-    # --- fit predict-esr ------------------------------------------------------------------------------------------------
+    # --- fit predict-esr --------------------------------------------------------------------------------------
     ("fit predict-esr {d}/nope.json", "nope.json: Carman-Kozeny fit does not exist"),
     ("fit predict-esr {d}/empty.txt", "is empty"),
     ("fit predict-esr {d}/fit_truncated.json", "not valid JSON"),

@@ -1,5 +1,6 @@
 """Plugin fix rbc/bounceback (bounce-back of fluid particles on moving membrane triangles), on the test systems of
-rbcsed.validation.bounceback_systems: one spring-network membrane sphere in a periodic box of SPH fluid, coupled only by the fix.
+rbcsed.validation.bounceback_systems: one spring-network membrane sphere in a periodic box of SPH fluid, coupled only
+by the fix.
 
 References: total momentum is conserved exactly by construction (every impulse on a fluid particle is taken from
 the three vertices of the hit triangle by barycentric weights; SPH pair forces and springs conserve it too), so

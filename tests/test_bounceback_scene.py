@@ -1,4 +1,4 @@
-"""Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, issue 13; the default): the
+"""Sedimentation scenes with the bounce-back coupling (fluid.coupling: bounceback, the default): the
 rendered input carries fix rbc/bounceback and no SPH between plasma and cytoplasm, the timestep is no smaller than
 with the skin coupling, and a short run is healthy with no fluid particle crossing a membrane (the scene's own
 winding-number leakage check, rbcsed.pipeline.scene.health)."""
@@ -62,7 +62,8 @@ def test_bounceback_scene_runs_healthy_without_leakage(packing, tmp_path, kind, 
     assert leak["outside_to_inside"] == 0 and leak["inside_to_outside"] == 0, leak
 
 
-# --- the scene-level leakage check (rbcsed.validation.bounceback_systems.scene_leakage: winding number on dumped frames) ---------------
+# --- the scene-level leakage check --------------------------------------------------------------------------------
+# rbcsed.validation.bounceback_systems.scene_leakage: winding number on dumped frames.
 # Static cells (vertices frozen, not integrated), the fluid-membrane pair forces off and a fluid kicked to 0.5 um/us:
 # only the fix keeps the fluid out, and it is hit ~100 times in 200 steps (with the friction on, the fluid near a
 # membrane moves with it and a short scene run hardly hits a triangle; kicked fluid blows up free membranes).
@@ -92,7 +93,7 @@ def test_scene_leakage_check_catches_broken_reflection(packing):
 @pytest.mark.slow
 @pytest.mark.parametrize("np_ranks", [1, 2])
 def test_no_leakage_over_1e5_steps_at_phi_045(np_ranks):
-    """Issue 13, item 5.3: the demo's sedimentation scene at phi 0.45 with gravity, bounce-back on, in a 13 um box
+    """Leakage over a long run: the demo's sedimentation scene at phi 0.45 with gravity, bounce-back on, in a 13 um box
     (11 cells): no fluid particle changes cell over 1e5 steps (winding number every 5000 steps). ~15 min per rank
     count on a loaded 2-core machine (benchmarks/leakage_long.py prints the same figures)."""
     from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage

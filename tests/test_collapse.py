@@ -20,11 +20,11 @@ PHIM = [0.5, 0.86, 0.999999, 1.0]
 PHI0 = [1e-3, 0.05, 0.25, 0.45, 0.7, "phim-1e-6"]
 GAMMA = [1e-4, 0.42, 1e4]
 T0 = [0.0, 3600.0]
-OFFSETS_S = 10.0 ** np.arange(-3, 8.01, 1.0)  # t - t0 from 1 ms to 1e8 s, one per decade (issue 2)
+OFFSETS_S = 10.0 ** np.arange(-3, 8.01, 1.0)  # t - t0 from 1 ms to 1e8 s, one per decade
 
 
 def matrix_cases():
-    """The extreme matrix of issue 2 (phi0 values >= phim are skipped: they are invalid input)."""
+    """The extreme matrix PHIM x PHI0 x GAMMA x T0 (phi0 values >= phim are skipped: they are invalid input)."""
     for phim, phi0, gamma, t0 in itertools.product(PHIM, PHI0, GAMMA, T0):
         phi0 = phim - 1e-6 if phi0 == "phim-1e-6" else phi0
         if phi0 < phim:
@@ -56,7 +56,8 @@ def reference(t_s: tuple, phi0, phim, gamma, t0_s, h0=0.04, drho=80.0, eta=1.2e-
                 continue
             target = f_h0 - big_g * pm ** 3 * elapsed / ga  # Suppl. S1
 
-            def residual(z, target=target):  # > 0 while dh is below the root; dh = dh_max / (1 + e^-z), h - h_inf = dh_max/(1+e^z)
+            # > 0 while dh is below the root; dh = dh_max / (1 + e^-z), h - h_inf = dh_max/(1+e^z)
+            def residual(z, target=target):
                 return f(h_inf + dh_max / (1 + mp.exp(z))) - target
 
             a, b = mp.mpf(-100), mp.mpf(100)
@@ -101,7 +102,7 @@ def max_relative_errors(phi0, phim, gamma, t0):
 
 @pytest.mark.filterwarnings("error")
 def test_extreme_matrix_against_50_digit_reference():
-    # Issue 2 bars: relative error of h <= 1e-10 and of dh <= 1e-8 over the whole matrix (every case, every time).
+    # The bars: relative error of h <= 1e-10 and of dh <= 1e-8 over the whole matrix (every case, every time).
     worst_h = worst_dh = 0.0
     failures = []
     for case in matrix_cases():
@@ -110,7 +111,7 @@ def test_extreme_matrix_against_50_digit_reference():
         if err_h > 1e-10 or err_dh > 1e-8:
             failures.append((case, err_h, err_dh))
     assert not failures, failures[:5]
-    # measured on this solver: both ~1e-15; keep the assertion at the issue's bars, report the figures
+    # measured on this solver: both ~1e-15; keep the assertion at the bars, report the figures
     print(f"worst relative error: h {worst_h:.2e}, dh {worst_dh:.2e}")
 
 

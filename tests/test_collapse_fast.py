@@ -2,7 +2,7 @@
 
 References: (1) the 50-digit mpmath root of the raw Suppl. Eq. S2/S3 from tests/test_collapse.py (independent of
 the solver's algebra); (2) the safeguarded solver of the same module (monotone Newton from proven bounds), which
-the fast path must reproduce to rounding. Bars as in issue 2 (h <= 1e-10, dh <= 1e-8), measured ~1e-15.
+the fast path must reproduce to rounding. Bars as in tests/test_collapse.py (h <= 1e-10, dh <= 1e-8), measured ~1e-15.
 """
 
 import mpmath as mp
@@ -43,7 +43,7 @@ def test_fast_path_is_taken_and_needs_no_fallback_on_the_benchmark_grid(monkeypa
 
 @pytest.mark.filterwarnings("error")
 def test_fast_path_matches_safeguarded_solver_over_the_matrix():
-    # Dense grids (2000 points, 1 ms .. 1e8 s after t0) over the whole extreme matrix of issue 2
+    # Dense grids (2000 points, 1 ms .. 1e8 s after t0) over the whole extreme matrix of tests/test_collapse.py
     t_rel = np.geomspace(1e-3, 1e8, 2000)
     worst_h = worst_dh = 0.0
     for phi0, phim, gamma, t0 in matrix_cases():
@@ -124,8 +124,8 @@ def worst_errors(t, params, rtol):
 
 @pytest.mark.filterwarnings("error")
 def test_tolerance_path_meets_rtol_over_the_matrix(monkeypatch):
-    # Dense grids (4000 points, t0 + 1 ms .. t0 + 1e8 s) over the whole extreme matrix of issue 2, against the exact
-    # path (itself ~1e-15 from the 50-digit root): h and dh within rtol for every rtol of the allowed range.
+    # Dense grids (4000 points, t0 + 1 ms .. t0 + 1e8 s) over the whole extreme matrix, against the exact path
+    # (itself ~1e-15 from the 50-digit root): h and dh within rtol for every rtol of the allowed range.
     calls = count_exact_calls(monkeypatch)
     t_rel = np.geomspace(1e-3, 1e8, 4000)
     for rtol in (1e-12, 1e-10, 1e-8, 1e-6, 1e-3):
@@ -145,7 +145,7 @@ def test_tolerance_path_meets_rtol_over_the_matrix(monkeypatch):
 
 @pytest.mark.filterwarnings("error")
 def test_tolerance_path_against_50_digit_reference_over_the_matrix(monkeypatch):
-    # Issue 2's bars (h <= 1e-10, dh <= 1e-8) at rtol = 1e-10, against the raw Suppl. S2/S3 at 50 digits, at the
+    # The bars (h <= 1e-10, dh <= 1e-8) at rtol = 1e-10, against the raw Suppl. S2/S3 at 50 digits, at the
     # matrix times t0 + 1 ms ... 1e8 s (one per decade) embedded in a 500-point grid so that the path applies.
     calls = count_exact_calls(monkeypatch)
     worst_h = worst_dh = 0.0

@@ -1,6 +1,6 @@
-"""Fluid-membrane coupling validated on a simple cubic array of frozen membrane spheres (rbcsed.validation.coupling_shells)
-against Zick & Homsy (1982): the geometry and friction rules, and a coarse LAMMPS version of
-benchmarks/coupling_sphere_array.py (docs/fluid.md, "Fluid-membrane coupling, validated")."""
+"""Fluid-membrane coupling validated on a simple cubic array of frozen membrane spheres
+(rbcsed.validation.coupling_shells) against Zick & Homsy (1982): the geometry and friction rules, and a coarse LAMMPS
+version of benchmarks/coupling_sphere_array.py (docs/fluid.md, "Fluid-membrane coupling, validated")."""
 
 import math
 
@@ -135,12 +135,12 @@ friction rule with cutoff 2 dx, no SPH contact across the membrane (the cytoplas
 membrane)."""
 
 ZH_TOL = 0.05
-"""Issue 13, 5.1: k/a^2 within 5 % of Zick & Homsy with a = the vertex radius. Measured at 12 spacings per box:
+"""k/a^2 within 5 % of Zick & Homsy with a = the vertex radius. Measured at 12 spacings per box:
 +1.3 % (phi 0.125), -4.3 % (0.216), -1.2 % (0.34), -5.5 % (0.064; at 16 spacings: see docs/fluid.md). The skin
 coupling gives k/a^2(R_v) 2-4x the reference, pure bounce-back without friction +310 %."""
 
 OFFSET_TOL_PER_SPACING = 0.15
-"""Issue 13, 2: the no-slip surface within 0.15 dx of the membrane (measured -0.014 to +0.07 um at dx = 1 um)."""
+"""The no-slip surface within 0.15 dx of the membrane (measured -0.014 to +0.07 um at dx = 1 um)."""
 
 
 def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
@@ -179,7 +179,7 @@ def test_bounceback_without_friction_slips():
 
 
 SLIP_TOL_PER_SPACING = 0.1
-"""Issue 13, 2: the slip length of a flat membrane <= 0.1 dx."""
+"""The slip length of a flat membrane <= 0.1 dx."""
 
 
 def test_flat_membrane_slip_length():

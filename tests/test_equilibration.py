@@ -1,13 +1,13 @@
-"""Equilibration from two starts, and the effect of the attraction (issue 17, items 5 and 6), on the demo's
-equilibrium scene at phi 0.25 with the smooth attraction (``attraction.potential: gauss``, opt-in): the slow
-validations behind benchmarks/equilibration.py (three runs of the demo's 2 tau_cell_motion each, on 2 ranks).
+"""Equilibration from two starts, and the effect of the attraction, on the demo's equilibrium scene at phi 0.25
+with the smooth attraction (``attraction.potential: gauss``, opt-in): the slow validations behind
+benchmarks/equilibration.py (three runs of the demo's 2 tau_cell_motion each, on 2 ranks).
 
 Measured (docs/scenes.md section 8): the attraction raises the contact number by 11 standard errors. The
 registry corrugation is gone (1.2 kBT of 92), but within 1 tau_cell_motion the structure still remembers its start
 (dispersed and rouleaux starts 19 standard errors apart in the contact number after 1 tau_cell_motion, 9.5 after
 12: the gap closes as a power law of time, an aging gel), no rouleaux form beyond
 what the packing's own relaxation gives without attraction (face to face 0.050 against 0.046), and at phi 0.25 in
-a 20 um box every frame is one cluster with or without attraction. The tests that encode the issue's bars and fail
+a 20 um box every frame is one cluster with or without attraction. The tests that encode the target bars and fail
 for those reasons are strict xfails: they turn into failures the day the physics or the protocol makes them pass."""
 
 import json

@@ -20,7 +20,7 @@ PAPER = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0)
 
 @pytest.mark.filterwarnings("error")
 def test_estimates_within_two_standard_errors_in_90_percent_of_100_seeds():
-    # Issue 2 bar: on synthetic recordings with the paper's parameters and noise, the estimates lie within 2
+    # The bar: on synthetic recordings with the paper's parameters and noise, the estimates lie within 2
     # standard errors of the truth in >= 90 % of 100 seeds (asymptotically 95.4 %); checked for each parameter.
     hits = {k: 0 for k in TRUTH}
     for seed in range(100):

@@ -30,11 +30,13 @@ def test_lucy_gradient_matches_lammps_constant():
 def test_coupling_rules():
     f = plasma("morris", max_velocity_um_per_us=0.01)
     c = coupling_parameters(f, fluid_types="1", membrane_types="2*3", membrane_edge_um=0.8)
-    # sigma = 0.75 mean edge (rbcsed.components.fluid.WCA_SIGMA_PER_EDGE): the WCA range covers the longest triangles' centres
+    # sigma = 0.75 mean edge (rbcsed.components.fluid.WCA_SIGMA_PER_EDGE): the WCA range covers the longest
+    # triangles' centres
     assert c.wca_sigma_um == pytest.approx(0.6) and c.wca_cutoff_um == pytest.approx(0.6 * 2 ** (1 / 6))
     assert c.wca_cutoff_um > 1.32 * 0.8 / math.sqrt(3.0)
     assert c.wca_epsilon == pytest.approx(f.density_pg_per_um3 * f.sound_speed_um_per_us**2)
-    # default friction: the slip-length rule (rbcsed.validation.coupling_shells validation; tests/test_coupling_validation.py)
+    # default friction: the slip-length rule (rbcsed.validation.coupling_shells validation;
+    # tests/test_coupling_validation.py)
     n_v = 2.0 / (math.sqrt(3.0) * 0.8**2)
     lam = n_v * c.dpd_gamma * dpd_tangential_friction_integral_um3(0.6, 3.0)
     assert 1.2 / lam == pytest.approx(SLIP_LENGTH_PER_SPACING * 1.0)
@@ -64,7 +66,8 @@ def test_hybrid_overlay_runs(tmp_path, kind):
     fluid_block = render("blocks/fluid.lmp.j2", fluid=f.template_params(), fluid_group="fluid", fluid_types="1",
                          pair_hybrid=True)
     coupling_block = render("blocks/coupling.lmp.j2", coupling=c.template_params())
-    mm = f"{f.density_pg_per_um3} {f.sound_speed_um_per_us} " + ("" if kind == "sdpd" else f"{f.viscosity_pg_per_um_us} ")
+    mm = (f"{f.density_pg_per_um3} {f.sound_speed_um_per_us} "
+          + ("" if kind == "sdpd" else f"{f.viscosity_pg_per_um_us} "))
     (tmp_path / "in.cpl").write_text(f"""units micro
 atom_style sph
 boundary p p p
@@ -170,8 +173,9 @@ def test_plugin_noslip_equals_lj_cut_plus_dpd_tstat(tmp_path, nprocs, part):
 
 
 def test_coupling_friction_timestep_limit():
-    """rbcsed.components.fluid.coupling_friction_rates_per_us against the closed forms of its two integrals, and the scene's
-    timestep taking that limit (the demo scene blew up at step 116 at the membrane guard 0.050 us without it)."""
+    """rbcsed.components.fluid.coupling_friction_rates_per_us against the closed forms of its two integrals, and the
+    scene's timestep taking that limit (the demo scene blew up at step 116 at the membrane guard 0.050 us without
+    it)."""
     from rbcsed.components.fluid import (
         COUPLING_STABILITY_FRACTION,
         coupling_friction_rates_per_us,

@@ -1,4 +1,4 @@
-"""Validation 1 (coarse, default suite): the fluid's viscosity from reverse Poiseuille flow, both fluid kinds.
+"""The fluid's viscosity from reverse Poiseuille flow, both fluid kinds (coarse, default suite).
 
 Reference: the input viscosity eta = 1.2 pg/(um us) (plasma 1.2 mPa s) and the exact reverse Poiseuille profile
 (Backer et al. 2005). The full-resolution figures (bar 3 %) come from benchmarks/poiseuille.py; here a small box

@@ -1,4 +1,5 @@
-"""rbcsed.validation.frozen_cells (issue 13 item 4) and the lbmpy reference rbcsed.validation.lbm_reference (item 5.2), fast parts.
+"""rbcsed.validation.frozen_cells (k of any frozen configuration) and the lbmpy reference
+rbcsed.validation.lbm_reference (its exact Stokes k), fast parts.
 
 - Bad meshes are refused before any run, with a reason naming the cell: open, inconsistently oriented,
   self-intersecting, overlapping or nested cells, a cell larger than the box; bad box / axis / spacing values.
@@ -7,7 +8,8 @@
 - The voxeliser (winding number) gives the mesh volume fraction to 1e-3 at 0.25 um voxels.
 - The lattice-Boltzmann reference: one sphere in a periodic cube (SC array) against Zick & Homsy (1982, J. Fluid
   Mech. 115:13, Table 2), within 6 % at a = 7.4 voxels (the staircase surface; measured -4.2 %), and plane
-  Poiseuille flow between voxel walls exact to 1e-6 at two omegas (the velocity readout, rbcsed.validation.lbm_reference).
+  Poiseuille flow between voxel walls exact to 1e-6 at two omegas (the velocity readout,
+  rbcsed.validation.lbm_reference).
 The SPH-against-LBM bar itself is the slow test tests/test_frozen_cells_slow.py.
 """
 
@@ -159,8 +161,8 @@ def test_lbm_plane_poiseuille_is_exact(width, omega):
     """Force-driven flow between voxel walls (a fluid slab of ``width`` voxels in a period of width + 3): TRT with
     Lambda = 3/16 and halfway bounce-back gives the parabola u = f x (W - x) / (2 nu) at the nodes x = j + 1/2 exactly,
     for every omega (Ginzburg, Verhaeghe & d'Humieres 2008), so k_lattice = (W^3 / 12 + W / 24) / N (the node sum).
-    Reading lbmpy's velocity getter without subtracting the force (rbcsed.validation.lbm_reference docstring) gave 1 + 2.5 / W^2
-    of that at omega 1 and 1 + 5.2 / W^2 at omega 0.6."""
+    Reading lbmpy's velocity getter without subtracting the force (rbcsed.validation.lbm_reference docstring) gave
+    1 + 2.5 / W^2 of that at omega 1 and 1 + 5.2 / W^2 at omega 0.6."""
     from rbcsed.validation.lbm_reference import solve
 
     period = width + 3
@@ -185,7 +187,7 @@ def test_short_run_of_one_cell(plugin, cell):
 
 @pytest.mark.slow
 def test_cli_runs_a_small_configuration(plugin, cell, tmp_path, capsys):
-    """End to end on one cell in a 10 um box (SPH, ~50 s under load): the issue's keys, a positive k, no leak."""
+    """End to end on one cell in a 10 um box (SPH, ~50 s under load): the JSON keys, a positive k, no leak."""
     import json
 
     v, t, vol = cell

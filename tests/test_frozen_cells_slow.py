@@ -1,7 +1,8 @@
-"""The issue-13 item 5.2 bar (slow): k of ``rbcsed permeability frozen-cells`` (SPH with the scenes' bounce-back
-coupling, dx = 1 um, the default drive ``frozen_cells.DEFAULT_REYNOLDS``) within 10 % of the lattice-Boltzmann k of
-the same frozen geometry (rbcsed.validation.lbm_reference at its two finest voxel sizes), on Evans-Fung cells (162 vertices) at
-random positions and orientations in a 16 um box: random sequential addition at phi 0.15-0.24
+"""The SPH-against-LBM bar for frozen cells (slow): k of ``rbcsed permeability frozen-cells`` (SPH with the scenes'
+bounce-back coupling, dx = 1 um, the default drive ``frozen_cells.DEFAULT_REYNOLDS``) within 10 % of the
+lattice-Boltzmann k of the same frozen geometry (rbcsed.validation.lbm_reference at its two finest voxel sizes), on
+Evans-Fung cells (162 vertices) at random positions and orientations in a 16 um box: random sequential addition at
+phi 0.15-0.24
 (rbcsed.validation.frozen_cells.random_configuration) and the scenes' packer at phi 0.30-0.45
 (rbcsed.validation.frozen_cells.packed_configuration), and the last frame of the demo's phi 0.45 sedimentation scene.
 
@@ -45,11 +46,11 @@ def check(cells, spacings=(0.32, 0.25)):
     assert abs(sph.k_um2 / ref - 1.0) <= BAR_REL, (sph.k_um2, ref)
 
 
-MISS_024 = ("measured k_sph / k_lbm(0.25 um) = 1.118 (0.4825 / 0.4317 um^2; the reference changes 0.13 % from 0.32 um; "
-            "k_sph 0.4826 at 10x the drive); SPH at dx 0.8 um gives 1.132: not the reference, the drive or this step in "
-            "SPH resolution; docs/fluid.md 'Frozen cells'")
-MISS_045 = ("measured k_sph / k_lbm(0.20 um) = 1.147 (0.06792 / 0.05921 um^2; the reference changes 0.01 % from 0.25 um; "
-            "stationary, 0 leaks); the demo's phi 0.45 frame gives 0.909; docs/fluid.md 'Frozen cells'")
+MISS_024 = ("measured k_sph / k_lbm(0.25 um) = 1.118 (0.4825 / 0.4317 um^2; the reference changes 0.13 % from "
+            "0.32 um; k_sph 0.4826 at 10x the drive); SPH at dx 0.8 um gives 1.132: not the reference, the drive or "
+            "this step in SPH resolution; docs/fluid.md 'Frozen cells'")
+MISS_045 = ("measured k_sph / k_lbm(0.20 um) = 1.147 (0.06792 / 0.05921 um^2; the reference changes 0.01 % from "
+            "0.25 um; stationary, 0 leaks); the demo's phi 0.45 frame gives 0.909; docs/fluid.md 'Frozen cells'")
 
 
 @pytest.mark.parametrize("phi, seed", [

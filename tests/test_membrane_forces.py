@@ -1,6 +1,6 @@
 """Verification of the membrane plugin: energies equal the analytic formulas of Fedosov 2010 (Biophys. J.
-98:2215, Eqs. 2-7, implemented in numpy in rbcsed.components.membrane), forces equal -grad E by central finite differences
-(relative <= 1e-6 of the largest force), and the virial equals sum_i x_i f_i, term by term.
+98:2215, Eqs. 2-7, implemented in numpy in rbcsed.components.membrane), forces equal -grad E by central finite
+differences (relative <= 1e-6 of the largest force), and the virial equals sum_i x_i f_i, term by term.
 """
 
 import dataclasses
@@ -49,7 +49,8 @@ class Cell:
     """One LAMMPS instance in this process, holding one cell."""
 
     def __init__(self, workdir, mesh, coeffs, x):
-        body = "atom_modify sort 0 0.0\ncompute vir all pressure NULL virial\nthermo_style custom step pe c_vir[*]\nrun 0"
+        body = ("atom_modify sort 0 0.0\ncompute vir all pressure NULL virial\n"
+                "thermo_style custom step pe c_vir[*]\nrun 0")
         inp = write_cell_input(workdir, mesh, coeffs, positions=x, body=body, maxdrift=-1)
         self.lmp = import_lammps().lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"])
         import os

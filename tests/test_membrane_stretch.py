@@ -1,9 +1,9 @@
-"""Optical-tweezers stretching (rbcsed.validation.stretch) against Mills et al. 2004 (Mech. Chem. Biosyst. 1:169, Fig. 8;
-tests/data/mills_2004_stretching.csv), coarse version for the default suite: Nv = 100, three forces.
+"""Optical-tweezers stretching (rbcsed.validation.stretch) against Mills et al. 2004 (Mech. Chem. Biosyst. 1:169,
+Fig. 8; tests/data/mills_2004_stretching.csv), coarse version for the default suite: Nv = 100, three forces.
 
 The full curve at ~500 and ~2000 vertices is benchmarks/stretch_resolution.py. Measured with the default
 calibration (mu0 = 6.3 uN/m): the axial diameter is within 10 % of Mills at every force (Nv = 100: within 6 %;
-Nv = 500 and 2000: within 2.1 %), the transverse diameter is 17-27 % too wide at forces >= 50 pN (the issue's
+Nv = 500 and 2000: within 2.1 %), the transverse diameter is 17-27 % too wide at forces >= 50 pN (the
 10 % bar is not met for D_T; see docs/membrane.md). With the published ``economides2021`` moduli and the bead
 protocol (contact discs of d_c = 2 um moving rigidly) both diameters are within 10 % at Nv = 100, 500 and 2000.
 Every point is a minimisation converged to a residual force two-norm < 1e-4 pN (checked).
@@ -196,8 +196,8 @@ def test_oblate_stress_free_reference():
 
 
 def test_cli_json(plugin, capsys):
-    """The issue's command with its defaults (the scenes' economides2021 membrane, Mills' bead protocol) prints the
-    JSON list and, even at the coarse Nv = 100, lies within 10 % of Mills on both diameters at 150 pN; the
+    """`rbcsed validate stretch` with its defaults (the scenes' economides2021 membrane, Mills' bead protocol) prints
+    the JSON list and, even at the coarse Nv = 100, lies within 10 % of Mills on both diameters at 150 pN; the
     F-BJ moduli with Fedosov's patches (``--moduli-set fedosov2010 --protocol fedosov2010``) miss D_T there."""
     assert main(["validate", "stretch", "--nv", "100", "--forces", "0", "150", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -222,7 +222,7 @@ def test_cli_rejects_bad_force(capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("nv", [500, 2000])
 def test_bead_protocol_full_curve(plugin, tmp_path, nv):
-    """The issue's bar at Fedosov's resolution and 4x finer: Economides 2021 moduli, bead contact discs, 0-200 pN,
+    """The 10 % bar at Fedosov's resolution and 4x finer: Economides 2021 moduli, bead contact discs, 0-200 pN,
     each point a converged equilibrium (measured: max |D_A| 5.6 % / 2.8 %, max |D_T| 7.1 % / 8.3 % at Nv = 500 /
     2000; the 2000-vertex D_T +11.2 % at 50 pN reported before was a minimisation stopped at 2e4 CG iterations)."""
     res = stretch_curve([0, 16.4, 30.78, 50, 100, 150, 200], nv=nv, moduli=published_moduli("economides2021"),

@@ -138,9 +138,9 @@ def test_free_sound_speed_costs_no_timestep():
 
 def test_random_packing_is_an_equilibrium_hard_sphere_configuration():
     """The push-apart start leaves every pushed pair at contact (clusters, open channels: k 13-16 % above van der
-    Hoef at every phi, docs/fluid.md); the Metropolis sweeps of rbcsed.validation.sphere_arrays.hard_sphere_sweeps remove that:
-    no overlaps, and at phi 0.2 the pair-distance histogram near contact matches the equilibrium contact value
-    g(sigma) of Carnahan-Starling, (1 - phi/2) / (1 - phi)^3 = 1.76, within the sampling noise."""
+    Hoef at every phi, docs/fluid.md); the Metropolis sweeps of rbcsed.validation.sphere_arrays.hard_sphere_sweeps
+    remove that: no overlaps, and at phi 0.2 the pair-distance histogram near contact matches the equilibrium contact
+    value g(sigma) of Carnahan-Starling, (1 - phi/2) / (1 - phi)^3 = 1.76, within the sampling noise."""
     phi, n = 0.2, 16
     r = (3 * phi / (4 * np.pi * n)) ** (1 / 3)
     shell = 0.05  # pairs with 2r < d < 2r (1 + shell)

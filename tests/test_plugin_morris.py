@@ -1,6 +1,7 @@
 """pair rbc/morris (plugin) against LAMMPS's sph/taitwater/morris: the same Morris SPH fluid (Morris, Fox & Zhu 1997;
 Lucy kernel, Tait equation of state), so the same forces, density and energy rates to rounding, on 1 and 2 ranks
-(each against the mainline style on as many ranks: the order of the sums follows the decomposition), alone and under pair hybrid/overlay as the scenes use it (issue 13, item 5.5: a cheaper loop, the same physics).
+(each against the mainline style on as many ranks: the order of the sums follows the decomposition), alone and
+under pair hybrid/overlay as the scenes use it (a cheaper loop, the same physics).
 
 The reference is the mainline style itself on the same configuration: random positions (many pairs at every
 distance inside the support, pressures of both signs from densities 0.97-1.03 rho0), random velocities, two
@@ -34,7 +35,8 @@ thermo_style custom step c_vir[*]
 thermo_modify format float %.17g
 thermo 12
 run 12
-write_dump all custom final.dump id x y z vx vy vz fx fy fz c_props[1] c_props[2] c_props[3] c_props[4] modify sort id format float %.17g
+write_dump all custom final.dump id x y z vx vy vz fx fy fz c_props[1] c_props[2] c_props[3] c_props[4] \
+modify sort id format float %.17g
 """
 
 MAINLINE = "sph/taitwater/morris"

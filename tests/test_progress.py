@@ -1,4 +1,4 @@
-"""Progress of long scene runs (issue 14 item 4): steps, physical time in tau, ETA; a bar or a log line every 30 s."""
+"""Progress of long scene runs: steps, physical time in tau, ETA; a bar or a log line every 30 s."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Scene composition (issue 5): a component that is off leaves no line and no particles; header lists components;
+"""Scene composition: a component that is off leaves no line and no particles; header lists components;
 the membrane topology opens in MDAnalysis with one residue per cell; the timestep guard is enforced."""
 
 import json

@@ -1,4 +1,4 @@
-"""One owner of a scene's derived quantities (issue 13, item 3): compose builds one frozen SceneDerived, and the
+"""One owner of a scene's derived quantities: compose builds one frozen SceneDerived, and the
 rendered input, scene.json and the analysis metadata carry its numbers, not their own; k comes from the plasma's
 volume flux.
 

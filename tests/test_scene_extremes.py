@@ -1,4 +1,4 @@
-"""Stiff and extreme scenes (issue 5): phi = 0.55, epsilon = 10 kBT, kb x 10, gravity x 10, the coarsest and the
+"""Stiff and extreme scenes: phi = 0.55, epsilon = 10 kBT, kb x 10, gravity x 10, the coarsest and the
 finest mesh. Each either runs stable at the guarded timestep (healthy record) or fails fast with a diagnosed cause;
 a short run of each (200 steps) is the test."""
 

@@ -1,4 +1,4 @@
-"""Packing (issue 5): cells in the periodic box without overlaps, the hematocrit reached, deterministic per seed."""
+"""Packing: cells in the periodic box without overlaps, the hematocrit reached, deterministic per seed."""
 
 import numpy as np
 import pytest

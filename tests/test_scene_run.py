@@ -1,4 +1,4 @@
-"""Scene runs (issue 5): a tiny scene runs healthy end to end; a stopped or killed run resumes from its last restart
+"""Scene runs: a tiny scene runs healthy end to end; a stopped or killed run resumes from its last restart
 with every step recorded exactly once; an unstable run stops early, names its cause and leaves no result files."""
 
 import json
@@ -64,7 +64,7 @@ def test_tiny_scene_runs_healthy_and_check_passes(rendered):
     assert not rec["nan_or_lost_atoms"] and rec["max_bond_over_lmax"] < 0.97
     _assert_complete(rendered)
     assert _cli("check", rendered).returncode == 0
-    # progress (issue 14 item 4): not a terminal here, so log lines; the last one at the end of the run
+    # progress: not a terminal here, so log lines; the last one at the end of the run
     progress = [ln for ln in res.stderr.splitlines() if ln.startswith("rbcsed scene run: step ")]
     assert progress and progress[-1].startswith("rbcsed scene run: step 300/300 (100 %)  t = "), res.stderr
     assert "tau_cell_motion" in progress[-1]

@@ -1,4 +1,4 @@
-"""Scene spec (issue 5): validated fields with units, allowed ranges in the errors, YAML round trip, workflow helper."""
+"""Scene spec: validated fields with units, allowed ranges in the errors, YAML round trip, workflow helper."""
 
 import subprocess
 import sys

@@ -1,4 +1,4 @@
-"""Supervised LAMMPS (issue 15): stopping or killing `rbcsed scene run` leaves no LAMMPS process behind, a second run
+"""Supervised LAMMPS: stopping or killing `rbcsed scene run` leaves no LAMMPS process behind, a second run
 of a folder in use is refused, and a resume afterwards finishes healthy with every step exactly once."""
 
 import json

@@ -1,6 +1,6 @@
 """The rendered snapshot of a scene's frame (rbcsed analyze snapshot): faces recovered from the mesh bonds, a PNG
-of a demo-sized frame (38 cells x 162 vertices, the demo preset's cells, in its 20 um box) within the 10 s bound
-of issue 17, coloured by cluster (the largest in red).
+of a demo-sized frame (38 cells x 162 vertices, the demo preset's cells, in its 20 um box) within the 10 s bound,
+coloured by cluster (the largest in red).
 
 Reference for the faces: a closed genus-0 triangulation of V vertices has 2V - 4 triangles (Euler's formula); the
 convex hull of points on a sphere is one, so its faces must come back exactly from its edges.

@@ -1,5 +1,5 @@
-"""Half-window drift and its standard error (rbcsed.core.stats.half_drift), the systematic error k takes from it, and the
-stationarity block of the percolation analysis.
+"""Half-window drift and its standard error (rbcsed.core.stats.half_drift), the systematic error k takes from it, and
+the stationarity block of the percolation analysis.
 
 References: an AR(1) series x_t = a x_{t-1} + e_t is stationary with tau_int = (1 + a) / (2 (1 - a)) (Sokal
 1997); the difference of the half-window means then has zero mean and standard deviation 2 sigma sqrt(2 tau_int / n),

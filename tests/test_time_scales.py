@@ -183,10 +183,10 @@ def test_start_from_an_equilibrium_scene_checks_the_spec(tmp_path):
 
 
 def test_the_scene_volume_penalty_lengthens_the_step_and_leaves_k_and_the_trajectory_unchanged(tmp_path):
-    """cells.volume_modulus_Pa (rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa) against F-BJ's 50 kPa: the same
-    tiny sedimentation scene from the same packing over the same physical time. The softer penalty's breathing mode
-    no longer sets the membrane guard (the step is >= 2x longer), and k over the second half, the cells' final centres
-    and their volumes agree: kv holds the volume, and nothing else changes."""
+    """cells.volume_modulus_Pa (rbcsed.components.membrane.SCENE_VOLUME_MODULUS_PA, 2.5 kPa) against F-BJ's 50 kPa:
+    the same tiny sedimentation scene from the same packing over the same physical time. The softer penalty's
+    breathing mode no longer sets the membrane guard (the step is >= 2x longer), and k over the second half, the
+    cells' final centres and their volumes agree: kv holds the volume, and nothing else changes."""
     from rbcsed.pipeline.analysis.permeability import permeability_from_run
     from rbcsed.pipeline.scene.compose import compose
     from rbcsed.pipeline.scene.packing import _read_final_dump

@@ -112,8 +112,9 @@ def test_snakefmt_check_is_clean():
 
 
 def test_summary_declares_the_scene_files(tmp_path):
-    """The files `rbcsed scene render` and `rbcsed scene run` write are declared outputs (rbcsed.pipeline.scene.layout), so
-    the DAG and `snakemake --summary` see them; the restart files in scene/run/ are not (a rerun resumes from them)."""
+    """The files `rbcsed scene render` and `rbcsed scene run` write are declared outputs
+    (rbcsed.pipeline.scene.layout), so the DAG and `snakemake --summary` see them; the restart files in scene/run/ are
+    not (a rerun resumes from them)."""
     out = snakemake(tmp_path, "--summary", "--config", "preset=tiny", "simulate=true")
     assert out.returncode == 0, out.stderr + out.stdout
     rules = {}
@@ -134,7 +135,8 @@ def test_summary_declares_the_scene_files(tmp_path):
 
 
 def test_scene_layout_matches_the_scene_stage():
-    """rbcsed.pipeline.scene.layout names the files the scene stage writes (until the stage reads its names from there)."""
+    """rbcsed.pipeline.scene.layout names the files the scene stage writes (until the stage reads its names from
+    there)."""
     from rbcsed.pipeline.scene import compose, layout, run
 
     assert layout.RENDERED == compose.FILES
@@ -276,10 +278,12 @@ def test_error_vs_runtime_matches_benchmarks_to_observables(tmp_path):
     perm = _write(r / "runs" / key / "permeability.json", permeability_doc(k_um2=0.02, k_err_um2=0.002, wall_s=90.0))
     header = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
     _write(r / "benchmarks" / "scene_run" / f"{key}.tsv", header + "100.5\t0:01:40\t300\t1\t1\t1\t0\t0\t190\t190.0\n")
-    _write(r / "benchmarks" / "analyze_permeability" / f"{key}.tsv", header + "2.5\t0:00:02\t100\t1\t1\t1\t0\t0\t90\t2.0\n")
+    _write(r / "benchmarks" / "analyze_permeability" / f"{key}.tsv",
+           header + "2.5\t0:00:02\t100\t1\t1\t1\t0\t0\t90\t2.0\n")
     ck = _write(r / "fits" / "carman_kozeny" / "epsilon_kBT~2.5.json",
                 carman_kozeny_doc(a2_over_kappa0_um2=1.5, a2_over_kappa0_err_um2=0.3, phim=0.8, phim_err=0.04))
-    _write(r / "benchmarks" / "fit_carman_kozeny" / "epsilon_kBT~2.5.tsv", header + "1.0\t0\t50\t1\t1\t1\t0\t0\t9\t0.5\n")
+    _write(r / "benchmarks" / "fit_carman_kozeny" / "epsilon_kBT~2.5.tsv",
+           header + "1.0\t0\t50\t1\t1\t1\t0\t0\t9\t0.5\n")
     benches = list((r / "benchmarks").rglob("*.tsv"))
     df = error_vs_runtime_table([perm, ck], benches).set_index("observable")
     k = df.loc["k_um2"]

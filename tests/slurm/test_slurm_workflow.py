@@ -46,13 +46,13 @@ MPI = "mpi={ranks_per_run: 2, launcher: %s}"
 
 def _missing_piece() -> str | None:
     if not (REPO / "Snakefile").exists():
-        return "needs the Snakefile (workflow issue)"
+        return "needs the Snakefile"
     if not (PROFILE / "config.yaml").exists():
-        return "needs workflow/profiles/slurm/config.yaml (workflow issue)"
+        return "needs workflow/profiles/slurm/config.yaml"
     out = subprocess.run([str(RBCSED), "--help"], capture_output=True, text=True, timeout=60).stdout
     for cmd in ("scene", "analyze", "fit"):
         if not re.search(rf"\b{cmd}\b", out):
-            return f"needs the `rbcsed {cmd}` commands (scene/analysis issues)"
+            return f"needs the `rbcsed {cmd}` commands"
     return None
 
 

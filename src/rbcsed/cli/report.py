@@ -37,8 +37,8 @@ TITLES = {
 
 NOTES = {
     "paper_comparison": "Each statement of Darras et al. 2022 about their simulations (L = 50 um), evaluated on this "
-                        "study with criteria fixed in advance (rbcsed.pipeline.paper_comparison): always percolating = p >= "
-                        "0.9; the onset = the lowest phi from which every higher phi always percolates; sharp = p "
+                        "study with criteria fixed in advance (rbcsed.pipeline.paper_comparison): always percolating = "
+                        "p >= 0.9; the onset = the lowest phi from which every higher phi always percolates; sharp = p "
                         "rises by >= 0.5 between neighbouring phi; a close Carman-Kozeny fit = chi2_red <= 2 with "
                         "phim inside its bounds; rouleaux = face-to-face fraction above the epsilon = 0 control by "
                         "> 5 standard errors; the last row, from the joint paper (Dasanna et al., arXiv:2108.13848): "

@@ -63,6 +63,7 @@ def run_sphere_array(args) -> int:
         print(json.dumps(out))
     else:
         print(f"{lattice} phi {result.phi:.4f} (target {phi}), resolution {resolution}: k/a^2 = {result.k_over_a2:.5g}"
-              f" +- {result.k_over_a2_err:.2g} (reference {result.k_over_a2_reference:.5g}, {100 * result.rel_err:+.1f} %),"
+              f" +- {result.k_over_a2_err:.2g} (reference {result.k_over_a2_reference:.5g},"
+              f" {100 * result.rel_err:+.1f} %),"
               f" Re {result.reynolds:.3g}, {result.wall_s:.1f} s")
     return 0

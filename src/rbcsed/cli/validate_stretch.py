@@ -28,8 +28,8 @@ def register(subparsers) -> None:
     p.add_argument("--forces", type=float, nargs="+", default=[0, 50, 100, 150, 200], help="total forces, pN")
     p.add_argument("--shear-modulus", type=float, default=None, help="mu0 in N/m (default: rbcsed.components.membrane)")
     p.add_argument("--moduli-set", default=SCENE_MODULI_SET, choices=sorted(PUBLISHED_MODULI),
-                   help=f"published membrane parameters (rbcsed.components.membrane.PUBLISHED_MODULI; default {SCENE_MODULI_SET}, "
-                        f"the scenes' set)")
+                   help=f"published membrane parameters (rbcsed.components.membrane.PUBLISHED_MODULI; "
+                        f"default {SCENE_MODULI_SET}, the scenes' set)")
     p.add_argument("--protocol", default="mills2004", choices=sorted(PROTOCOLS),
                    help="where the force acts: mills2004 (default) = rigid 2 um bead contact discs; fedosov2010 = "
                         "2%% end patches, not rigid")
@@ -73,7 +73,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps([p.to_json() for p in points]))
         return 0
-    print(f"RBC stretching, Nv = {mesh.nv}, {args.moduli_set} moduli, {args.protocol} protocol, mu0 = {moduli.shear_modulus_N_per_m:g} N/m, "
+    print(f"RBC stretching, Nv = {mesh.nv}, {args.moduli_set} moduli, {args.protocol} protocol, "
+          f"mu0 = {moduli.shear_modulus_N_per_m:g} N/m, "
           f"wall {result['wall_s']:.1f} s")
     print(f"{'F [pN]':>8} {'D_A [um]':>9} {'err':>7} {'D_T [um]':>9} {'err':>7}")
     for p, e in zip(points, relative_errors(points)):

@@ -394,7 +394,8 @@ class MembraneCoefficients:
         from pathlib import Path
 
         lines = [f"{k + 1 + type_offset} {float(a)!r}" for k, a in enumerate(self.local_area0_um2)]
-        Path(path).write_text("# angle type, rest area Aj0 (um^2): rbcsed.components.membrane\n" + "\n".join(lines) + "\n")
+        Path(path).write_text("# angle type, rest area Aj0 (um^2): rbcsed.components.membrane\n"
+                              + "\n".join(lines) + "\n")
         return Path(path)
 
     def theta0_of_quad(self) -> np.ndarray:

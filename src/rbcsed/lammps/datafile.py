@@ -144,7 +144,8 @@ class LammpsData:
             for line in self.extra_header:
                 fh.write(line.rstrip() + "\n")
             b = np.asarray(self.box, float).tolist()
-            fh.write(f"\n{b[0][0]!r} {b[0][1]!r} xlo xhi\n{b[1][0]!r} {b[1][1]!r} ylo yhi\n{b[2][0]!r} {b[2][1]!r} zlo zhi\n")
+            fh.write(f"\n{b[0][0]!r} {b[0][1]!r} xlo xhi\n{b[1][0]!r} {b[1][1]!r} ylo yhi\n"
+                     f"{b[2][0]!r} {b[2][1]!r} zlo zhi\n")
             fh.write("\nMasses\n\n")
             np.savetxt(fh, np.column_stack([np.arange(1, len(self.masses) + 1), self.masses]), fmt=["%d", "%.17g"])
             if self.bond_coeffs is not None:

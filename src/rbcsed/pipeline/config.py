@@ -325,7 +325,8 @@ def sweep_points(cfg: dict) -> list[dict]:
     """
     sw = cfg["sweep"]
     seeds = [int(s) for s in sw["seeds"]]
-    points = [(float(phi), float(eps), seed) for phi, eps, seed in itertools.product(sw["phi"], sw["epsilon_kBT"], seeds)]
+    points = [(float(phi), float(eps), seed)
+              for phi, eps, seed in itertools.product(sw["phi"], sw["epsilon_kBT"], seeds)]
     for control in sw.get("controls", []):
         for seed in control.get("seeds", seeds):
             point = (float(control["phi"]), float(control["epsilon_kBT"]), int(seed))

@@ -1,6 +1,6 @@
 /* pair_style rbc/morris: weakly compressible SPH with the viscosity of Morris, Fox & Zhu (1997), the forces of
-   LAMMPS's `sph/taitwater/morris` in a cheaper loop (issue 13, item 5.5: the bounce-back scenes hold ~2.4x the
-   fluid particles of the skin scenes, and this pair was their largest cost).
+   LAMMPS's `sph/taitwater/morris` in a cheaper loop (the bounce-back scenes hold ~2.4x the fluid particles of the
+   skin scenes, and this pair was their largest cost).
 
    For a pair i, j at distance r < h (x_ij = x_i - x_j, v_ij = v_i - v_j with v the SPH velocity estimate vest):
      Lucy (1977) kernel in 3d, W(r) = 105 / (16 pi h^3) (1 + 3 r/h) (1 - r/h)^3, and

@@ -264,7 +264,8 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
         drive = (f"fix             drive_membrane membrane addforce 0.0 0.0 {f_v!r}\n"
                  f"fix             drive_fluid fluid addforce 0.0 0.0 {f_f!r}")
         del m_fluid
-    text = INPUT.format(plugin=ensure_plugin(), pair_name=fluid.pair_style, **shape, bond_coeffs=bond_coeffs, pair_style=pair_style, pair_coeff=pair_coeff,
+    text = INPUT.format(plugin=ensure_plugin(), pair_name=fluid.pair_style, **shape, bond_coeffs=bond_coeffs,
+                        pair_style=pair_style, pair_coeff=pair_coeff,
                         skin=0.3, comm_cutoff=fluid.smoothing_length_um + 1.0, v_fluid_temp=repr(t_equiv),
                         seed=4711, vs=repr(shell_velocity_um_per_us), drive=drive,
                         position="yes" if correct_position else "no", dt=repr(fluid.dt_us), every=every,

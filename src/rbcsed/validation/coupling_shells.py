@@ -381,7 +381,8 @@ def render_input(array: ShellArray, fluid: FluidParameters, coupling: CouplingPa
     drive = {"mode": "uniform", "acceleration_um_per_us2": acceleration, "direction": "x"}
     drive_block = render("blocks/driving.lmp.j2", drive=drive, fluid_group="plasma", solid_group="membrane")
     plugin_line = f"plugin load {ensure_plugin()}" if coupling.plugin_style else ""
-    return INPUT.format(plugin_line=plugin_line, kind=fluid.kind, plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
+    return INPUT.format(plugin_line=plugin_line, kind=fluid.kind, plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE,
+                        memb=MEMBRANE_TYPE,
                         fluid_style=fluid.pair_style_args, coupling_style=coupling.pair_style_args,
                         fluid_block=fluid_block, coupling_block=coupling_block, drive_block=drive_block,
                         skin=0.3 * fluid.spacing_um, thermo=max(1, (relax_steps + sample_steps) // 10),
@@ -658,8 +659,9 @@ def leakage(array: ShellArray, types_end: np.ndarray, x_end: np.ndarray, elapsed
 # The membrane is impermeable at its own triangles (fix rbc/bounceback, vertices frozen), so the fluid fills the
 # lattice up to a thin gap at the membrane and the reference radius is the vertex radius a = R_v itself:
 # phi = 4 pi R_v^3 / (3 L^3). k is Darcy's with the plasma's actual volume flux, U = sum_i (m_i / rho_i) v_i / L^3
-# (each SPH particle's own volume), k = nu U / g (= (1 - phi) nu <v> / g of rbcsed.validation.sphere_arrays for a fluid at its
-# rest density). An optional short-range skin (WCA + friction, pair rbc/noslip) can be added for robustness.
+# (each SPH particle's own volume), k = nu U / g (= (1 - phi) nu <v> / g of rbcsed.validation.sphere_arrays for a
+# fluid at its rest density). An optional short-range skin (WCA + friction, pair rbc/noslip) can be added for
+# robustness.
 
 BOUNCEBACK_GAP_PER_SPACING = 0.25
 """Lattice sites closer than this many spacings to the membrane sphere (|r - R_v|) are left empty when the fluid is
@@ -711,7 +713,8 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
     box = resolution * spacing_um
     r_v = (3.0 * phi / (4.0 * math.pi)) ** (1.0 / 3.0) * box
     if r_v < 2.0 * edge_um:
-        raise ParameterError("resolution", resolution, f"too coarse for phi {phi}: vertex radius {r_v:.2f} um < 2 edges")
+        raise ParameterError("resolution", resolution,
+                             f"too coarse for phi {phi}: vertex radius {r_v:.2f} um < 2 edges")
     nv = vertices_for_edge(r_v, edge_um)
     verts, tri = membrane_sphere(nv, r_v)
     verts = verts + box / 2.0
@@ -773,7 +776,8 @@ def write_bounceback_data(path: str | Path, array: ShellArray, density_pg_per_um
     return data.write(path)
 
 
-BOUNCEBACK_INPUT = """# rbcsed: coupling check, SC array of one frozen membrane shell, bounce-back (rbcsed.validation.coupling_shells)
+BOUNCEBACK_INPUT = """\
+# rbcsed: coupling check, SC array of one frozen membrane shell, bounce-back (rbcsed.validation.coupling_shells)
 units           micro
 atom_style      hybrid sph molecular
 dimension       3
@@ -815,7 +819,8 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 
 
 def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None = None,
-                             skin_gamma_factor: float = 0.0, friction_cutoff_um: float | None = None, cross_membrane_sph: bool = True,
+                             skin_gamma_factor: float = 0.0, friction_cutoff_um: float | None = None,
+                             cross_membrane_sph: bool = True,
                              membrane_dt_guard_us: float | None = SCENE_DT_US, reynolds: float = 0.05,
                              relax_times: float = 6.0, sample_times: float = 1.0, np_ranks: int = 1,
                              workdir: str | Path | None = None, timeout_s: float = 7200) -> CouplingCheckResult:

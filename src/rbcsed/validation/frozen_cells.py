@@ -530,9 +530,9 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
     try:
         m = trimesh.load(str(p), file_type=p.suffix.lower()[1:], force="mesh", process=False, maintain_order=True)
     except Exception as exc:  # noqa: BLE001 (any parser failure is one line naming the file)
-        raise ParameterError("MESH", str(p), f"must be a readable {p.suffix[1:].upper()} triangle mesh "
-                                             f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") \
-            from None
+        raise ParameterError(
+            "MESH", str(p), f"must be a readable {p.suffix[1:].upper()} triangle mesh "
+            f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     v = np.asarray(getattr(m, "vertices", np.zeros((0, 3))), dtype=float)
     f = np.asarray(getattr(m, "faces", np.zeros((0, 3))), dtype=np.int64)
     if len(v) == 0 or len(f) == 0:
@@ -830,9 +830,9 @@ def prepare(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", rey
 
     guard = min(dt_cap_us, COUPLING_STABILITY_FRACTION * 2.0 / rate if rate > 0 else math.inf)
     fluid = plasma("morris", membrane_dt_guard_us=guard, **kw)
-    # sound speed: raised (as rbcsed.validation.sphere_arrays.setup_run) to shorten the pressure transient, but only until the
-    # CFL limit meets the other limits and the WCA core stays resolved: its epsilon is rho c^2 dx^3 (the fluid's
-    # pressure scale), so its time scale is sigma / c, and dt c / sigma <= WCA_STEPS_RULE
+    # sound speed: raised (as rbcsed.validation.sphere_arrays.setup_run) to shorten the pressure transient, but only
+    # until the CFL limit meets the other limits and the WCA core stays resolved: its epsilon is rho c^2 dx^3 (the
+    # fluid's pressure scale), so its time scale is sigma / c, and dt c / sigma <= WCA_STEPS_RULE
     others = min(v for k, v in fluid.dt_limits_us.items() if k != "cfl")
     c_free = 0.25 * fluid.smoothing_length_um / MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS / others * (1.0 - 1e-9)
     c_free = min(c_free, WCA_STEPS_RULE * coupling.wca_sigma_um / others)

@@ -262,7 +262,8 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
     wall = time.perf_counter() - t0
     u_all = np.asarray(sc.velocity[:, :, :, :].filled(0.0)) - np.where(solid, 0.0, 1.0)[..., None] * np.asarray(force)
     k_lat = float(darcy_permeability_um2(mean, nu, force_lattice))  # lattice units: rho = 1, eta = nu
-    return LBMResult(k_lattice=k_lat, k_um2=k_lat * spacing_um**2, spacing_um=spacing_um, shape=tuple(int(m) for m in n),
+    return LBMResult(k_lattice=k_lat, k_um2=k_lat * spacing_um**2, spacing_um=spacing_um,
+                     shape=tuple(int(m) for m in n),
                      phi_voxels=float(solid.mean()), steps=steps, converged=converged, last_rel_change=rel,
                      mach=float(np.sqrt((u_all**2).sum(axis=-1)).max() * math.sqrt(3.0)), wall_s=wall,
                      mlups=float(steps * solid.size / max(wall, 1e-9) / 1e6))

@@ -1,4 +1,4 @@
-"""RBC suspension scenes per hematocrit (issue 5): spec -> packing -> composed LAMMPS scene -> run -> health.
+"""RBC suspension scenes per hematocrit: spec -> packing -> composed LAMMPS scene -> run -> health.
 
 - :mod:`rbcsed.pipeline.scene.spec`: the typed, validated scene spec (YAML in/out, ``from_workflow_config``);
 - :mod:`rbcsed.pipeline.scene.packing`: cells placed without overlaps at hematocrit 0.05-0.55, deterministic per seed;

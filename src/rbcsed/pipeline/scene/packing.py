@@ -252,7 +252,8 @@ def place_rouleaux(template: CellMesh, n_cells: int, box_um: float, sigma_um: fl
 
 def _rouleau_bound_um(template: CellMesh, sigma_um: float, rouleau_length: int) -> float:
     r_cell = float(np.max(np.hypot(template.vertices_um[:, 0], template.vertices_um[:, 1])))
-    half = 0.5 * (rouleau_length - 1) * rouleau_spacing_um(template, sigma_um) + 0.5 * np.ptp(template.vertices_um[:, 2])
+    half = (0.5 * (rouleau_length - 1) * rouleau_spacing_um(template, sigma_um)
+            + 0.5 * np.ptp(template.vertices_um[:, 2]))
     return float(math.hypot(r_cell, half)) + 0.5 * sigma_um
 
 
@@ -581,7 +582,8 @@ def _compress_rigid(x: np.ndarray, nv: int, L0: float, L: float, sigma: float, s
         data = Path(tmp) / "pack.data"
         with open(data, "w") as fh:
             fh.write(f"rbcsed packing\n\n{n_atoms} atoms\n1 atom types\n\n"
-                     f"0 {L0!r} xlo xhi\n0 {L0!r} ylo yhi\n0 {L0!r} zlo zhi\n\nMasses\n\n1 {1.0 / nv!r}\n\nAtoms # molecular\n\n")
+                     f"0 {L0!r} xlo xhi\n0 {L0!r} ylo yhi\n0 {L0!r} zlo zhi\n\n"
+                     f"Masses\n\n1 {1.0 / nv!r}\n\nAtoms # molecular\n\n")
             for i in range(n_atoms):
                 fh.write(f"{i + 1} {mol[i]} 1 {xw[i][0]!r} {xw[i][1]!r} {xw[i][2]!r} "
                          f"{image[i, 0]} {image[i, 1]} {image[i, 2]}\n")
