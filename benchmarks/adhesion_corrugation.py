@@ -1,7 +1,7 @@
 """How smooth is the cell-cell attraction? The energy landscape of two rigid cells in face-to-face contact.
 
 The attraction is a Morse potential between vertex pairs of different cells, the contact a WCA core between them
-(``rbcsed.pipeline.scene.compose.morse_parameters`` / ``contact_parameters``; Fedosov et al. 2011, PNAS 108:35). A
+(``rbcsed.pipeline.scene.compose.contact_parameters``; Fedosov et al. 2011, PNAS 108:35). A
 sum of pair potentials over two discrete meshes is corrugated on the scale of the vertex spacing (an "egg-box"):
 when its range is shorter than the edge length, the energy depends on the registry of the two meshes, not only on
 the overlap of the surfaces. A corrugation of many kBT locks cells in the registry of their first contact: they can
