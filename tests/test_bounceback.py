@@ -34,7 +34,7 @@ def test_momentum_conserved_and_no_leak_morris(np_ranks):
 def test_sedimenting_shell_sdpd_no_leak():
     # a shell pulled by a body force (net force zero: the fluid gets minus the total) through a thermal SDPD fluid
     r = run_system(fluid_kind="sdpd", steps=300, shell_velocity_um_per_us=0.0, fluid_velocity_um_per_us=0.0,
-                   drive_um_per_us2=0.5, viscosity_pa_s=1.2e-3)
+                   drive_um_per_us2=0.5, viscosity_Pa_s=1.2e-3)
     assert r.collisions >= MIN_COLLISIONS, r
     assert r.momentum_drift_rel < MOMENTUM_TOL_REL, r
     assert r.leaked == 0, r

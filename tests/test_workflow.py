@@ -232,8 +232,8 @@ def test_presets_and_command_line_strings():
     assert cli["simulate"] is True and cli["sweep"]["phi"] == [0.2, 0.3]
 
 
-def test_report_config_cli_exit_code_2_without_traceback():
-    out = subprocess.run([str(RBCSED), "report", "config", str(REPO / "config" / "config.yaml"), "--preset", "huge"],
+def test_config_check_cli_exit_code_2_without_traceback():
+    out = subprocess.run([str(RBCSED), "config", "check", str(REPO / "config" / "config.yaml"), "--preset", "huge"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-from rbcsed.core.constants import BODY_TEMPERATURE_K, PAPER_ETA_PA_S
+from rbcsed.core.constants import BODY_TEMPERATURE_K, FLUID_SPACING_UM, PAPER_ETA_PA_S
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY, PA_S_TO_MICRO_VISCOSITY, kbt_micro
 
@@ -257,12 +257,12 @@ def check_fluid_kind(kind: str) -> str:
 def plasma(
     kind: str = "morris",
     *,
-    spacing_um: float = 1.0,
+    spacing_um: float = FLUID_SPACING_UM,
     smoothing_ratio: float = DEFAULT_SMOOTHING_RATIO,
     max_velocity_um_per_us: float = 0.1,
     length_scale_um: float | None = None,
     body_acceleration_um_per_us2: float = 0.0,
-    viscosity_pa_s: float = PLASMA_VISCOSITY_PA_S,
+    viscosity_Pa_s: float = PLASMA_VISCOSITY_PA_S,
     density_kg_per_m3: float = PLASMA_DENSITY_KG_PER_M3,
     temperature_K: float = BODY_TEMPERATURE_K,
     density_variation: float = DEFAULT_DENSITY_VARIATION,
@@ -293,7 +293,7 @@ def plasma(
         Length scale of the flow (um), > 0; default 10 spacings.
     body_acceleration_um_per_us2 : float, default 0.0
         Body force per mass (um/us^2), either sign.
-    viscosity_pa_s : float, default PLASMA_VISCOSITY_PA_S
+    viscosity_Pa_s : float, default PLASMA_VISCOSITY_PA_S
         Dynamic viscosity (Pa s), > 0; plasma 1.2e-3 Pa s.
     density_kg_per_m3 : float, default PLASMA_DENSITY_KG_PER_M3
         Density (kg/m^3), > 0; plasma 1020.5 kg/m^3.
@@ -327,7 +327,7 @@ def plasma(
     smoothing_ratio = check_range("smoothing_ratio", smoothing_ratio, 1.5, 5.0)
     max_velocity_um_per_us = check_range("max_velocity_um_per_us", max_velocity_um_per_us, 0.0, None,
                                          low_inclusive=False, unit="um/us")
-    viscosity_pa_s = check_range("viscosity_pa_s", viscosity_pa_s, 0.0, None, low_inclusive=False, unit="Pa s")
+    viscosity_Pa_s = check_range("viscosity_Pa_s", viscosity_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s")
     density_kg_per_m3 = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False,
                                     unit="kg/m^3")
     temperature_K = check_range("temperature_K", temperature_K, 0.0, None, low_inclusive=False, unit="K")
@@ -337,7 +337,7 @@ def plasma(
         "length_scale_um", length_scale_um, 0.0, None, low_inclusive=False, unit="um")
 
     rho = density_kg_per_m3 * KG_PER_M3_TO_MICRO_DENSITY
-    eta = viscosity_pa_s * PA_S_TO_MICRO_VISCOSITY
+    eta = viscosity_Pa_s * PA_S_TO_MICRO_VISCOSITY
     nu = kinematic_viscosity_um2_per_us(eta, rho)
     mass = rho * spacing_um**3
     h = smoothing_ratio * spacing_um

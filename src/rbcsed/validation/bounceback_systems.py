@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import plasma
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import check_range
 from rbcsed.lammps.datafile import LammpsData, Topology
 from rbcsed.lammps.run import run_lammps
@@ -58,8 +59,9 @@ def _edges(tri: np.ndarray) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
-def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int = 162, spacing_um: float = 1.0,
-                 gap_per_spacing: float = 0.3, vertex_mass_pg: float = 20.0, seed: int = 5):
+def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int = 162,
+                 spacing_um: float = FLUID_SPACING_UM, gap_per_spacing: float = 0.3, vertex_mass_pg: float = 20.0,
+                 seed: int = 5):
     """The bounce-back test system: one spherical membrane shell in a periodic cube of fluid (module docstring).
 
     The shell (:func:`rbcsed.validation.coupling_shells.membrane_sphere`, centred in the box) has one harmonic bond
@@ -172,7 +174,7 @@ run             {steps}
 
 def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: float = 3.0, steps: int = 1000,
                shell_velocity_um_per_us: float = 1.0, fluid_velocity_um_per_us: float = 0.5,
-               drive_um_per_us2: float = 0.0, viscosity_pa_s: float = 1.2e-4, correct_position: bool = True,
+               drive_um_per_us2: float = 0.0, viscosity_Pa_s: float = 1.2e-4, correct_position: bool = True,
                np_ranks: int = 1, every: int = 50, workdir: str | Path | None = None,
                timeout_s: float = 600) -> BounceResult:
     """Run the test system with ``fix rbc/bounceback`` (no thermostat) and measure momentum drift and leakage.
@@ -199,7 +201,7 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     drive_um_per_us2 : float, default 0.0
         Acceleration of the shell's vertices along z (um/us^2), balanced by an equal and opposite total force on the
         fluid (net force zero: a sedimenting shell); 0: no drive.
-    viscosity_pa_s : float, default 1.2e-4
+    viscosity_Pa_s : float, default 1.2e-4
         Dynamic viscosity of the fluid (Pa s).
     correct_position : bool, default True
         False renders the fix with ``position no`` (see above).
@@ -234,7 +236,7 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     data, r0, tri = build_system(box_um, radius_um)
     nf = int(np.sum(data.types != MEMBRANE_TYPE))
     vmax = max(1.0, shell_velocity_um_per_us + 4.0 * fluid_velocity_um_per_us)  # um/us: sets c0 and dt
-    fluid = plasma(fluid_kind, spacing_um=1.0, max_velocity_um_per_us=vmax, viscosity_pa_s=viscosity_pa_s)
+    fluid = plasma(fluid_kind, spacing_um=FLUID_SPACING_UM, max_velocity_um_per_us=vmax, viscosity_Pa_s=viscosity_Pa_s)
     if fluid_kind == "sdpd":
         pair_style, pair_coeff = fluid.pair_style_args, (f"{fluid.density_pg_per_um3!r} "
                                                          f"{fluid.sound_speed_um_per_us!r} "

@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
@@ -212,7 +213,7 @@ def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusio
     return verts, tri, sites, inside, edge, exclusion
 
 
-def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = 1.0,
+def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
                 cytoplasm: bool = True,
                 exclusion_per_edge: float = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE) -> ShellArray:
     """SC array of one membrane shell at volume-rule fraction ~``phi``.
@@ -668,7 +669,7 @@ BOUNCEBACK_GAP_PER_SPACING = 0.25
 laid out, so that no particle starts on a triangle; the SPH fluid closes the gap within a few steps."""
 
 
-def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = 1.0,
+def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
                            gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING,
                            scene_exclusion: bool = False) -> ShellArray:
     """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L, for the bounce-back coupling.
@@ -1065,7 +1066,7 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 """
 
 
-def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = 1.0, edge_um: float = 1.1,
+def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_UM, edge_um: float = 1.1,
                       skin_sigma_um: float = 0.2, friction_cutoff_um: float = 2.0, gamma_factor: float = 1.0,
                       lattice_gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING, acceleration_um_per_us2=2e-3,
                       relax_viscous_times: float = 1.5, sample_viscous_times: float = 0.5,

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
 from rbcsed.pipeline.scene import layout
@@ -753,8 +754,9 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 """
 
 
-def prepare(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", reynolds: float = DEFAULT_REYNOLDS,
-            relax_times: float = 10.0, sample_times: float = 2.0, dt_cap_us: float = SCENE_DT_US) -> dict:
+def prepare(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
+            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
+            dt_cap_us: float = SCENE_DT_US) -> dict:
     """Everything a run needs (fluid and coupling parameters, sites, drive, step counts), checked before any run.
 
     The drive g gives the particle Reynolds number ``reynolds`` with the Kozeny-Carman estimate of k
@@ -936,9 +938,10 @@ def render_input(plan: dict) -> str:
                         steps=plan["steps"])
 
 
-def measure(cells: FrozenCells, *, spacing_um: float = 1.0, axis: str = "z", reynolds: float = DEFAULT_REYNOLDS,
-            relax_times: float = 10.0, sample_times: float = 2.0, dt_cap_us: float = SCENE_DT_US, np_ranks: int = 1,
-            workdir: str | Path | None = None, timeout_s: float = 7200) -> FrozenCellsResult:
+def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
+            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
+            dt_cap_us: float = SCENE_DT_US, np_ranks: int = 1, workdir: str | Path | None = None,
+            timeout_s: float = 7200) -> FrozenCellsResult:
     """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module docstring).
 
     ``relax_times`` / ``sample_times``: of :func:`rbcsed.validation.sphere_arrays.run_length_us`. Darcy's

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import wrap
 from rbcsed.core.stats import block_average
@@ -170,7 +171,7 @@ class PoiseuilleResult:
         }
 
 
-def setup(kind: str = "morris", *, spacing_um: float = 1.0, nz: int = 24, nxy: int = 6,
+def setup(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int = 24, nxy: int = 6,
           peak_velocity_um_per_us: float | None = None, dt_us: float | None = None) -> tuple[FluidParameters, float]:
     """Fluid parameters and acceleration for a reverse Poiseuille box of nxy x nxy x nz spacings.
 
@@ -222,7 +223,7 @@ def setup(kind: str = "morris", *, spacing_um: float = 1.0, nz: int = 24, nxy: i
     return fluid, g
 
 
-def run(kind: str = "morris", *, spacing_um: float = 1.0, nz: int = 24, nxy: int = 6,
+def run(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int = 24, nxy: int = 6,
         peak_velocity_um_per_us: float | None = None, relax_times: float = 6.0, sample_times: float = 4.0,
         profile_bins: int | None = None, dt_us: float | None = None, np_ranks: int = 1,
         workdir: str | Path | None = None, timeout_s: float = 3600) -> PoiseuilleResult:

@@ -51,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
@@ -303,7 +304,7 @@ class SphereArray:
         return (3.0 * self.phi * self.box_um**3 / (4.0 * math.pi * self.n_spheres)) ** (1.0 / 3.0)
 
 
-def sc_array(phi: float, resolution: int, spacing_um: float = 1.0) -> SphereArray:
+def sc_array(phi: float, resolution: int, spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
     """One sphere centred in a cubic unit cell of ``resolution`` lattice spacings: a simple cubic array.
 
     The solid sites are whole distance shells around the centre, chosen to make N_solid / N_total closest to
@@ -337,7 +338,7 @@ def sc_array(phi: float, resolution: int, spacing_um: float = 1.0) -> SphereArra
 
 
 def random_array(phi: float, resolution: int, n_spheres: int = 8, seed: int = 1,
-                 spacing_um: float = 1.0) -> SphereArray:
+                 spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
     """``n_spheres`` random non-overlapping spheres (:func:`random_packing`) in a box of ``resolution`` spacings.
 
     The solid is every site within a common cut radius of a centre, the cut chosen (by whole distance shells) to
@@ -870,7 +871,8 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
 
 # --- where a frozen-particle wall puts its no-slip plane ----------------------------------------------------------
 
-def slab_channel(n_fluid_layers: int, n_wall_layers: int, n_xy: int = 8, spacing_um: float = 1.0) -> SphereArray:
+def slab_channel(n_fluid_layers: int, n_wall_layers: int, n_xy: int = 8,
+                 spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
     """A planar channel of frozen-particle walls and fluid, periodic in z (so the slab is both walls).
 
     ``n_wall_layers`` lattice planes of frozen particles (the lowest in z) and ``n_fluid_layers`` of fluid,
@@ -928,8 +930,8 @@ def channel_k_um2(width_um: float, offset_um: float) -> float:
     return ((w + 2 * d) * ((w + d) ** 2 - d**2) / 2.0 - ((w + d) ** 3 - d**3) / 3.0) / (2.0 * w)
 
 
-def measure_wall_offset_um(spacing_um: float = 1.0, smoothing_ratio: float | None = None, n_fluid_layers: int = 24,
-                           np_ranks: int = 1) -> float:
+def measure_wall_offset_um(spacing_um: float = FLUID_SPACING_UM, smoothing_ratio: float | None = None,
+                           n_fluid_layers: int = 24, np_ranks: int = 1) -> float:
     """Offset delta of the no-slip plane of a frozen-particle wall beyond the volume-rule surface.
 
     The volume-rule surface is the outer faces of the frozen particles' lattice cells; delta comes from planar

@@ -476,7 +476,7 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
     v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
     fluid = plasma(spec.fluid.kind, spacing_um=spacing_um, max_velocity_um_per_us=v_max,
                    length_scale_um=L, body_acceleration_um_per_us2=acceleration_um_per_us2,
-                   viscosity_pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
+                   viscosity_Pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
                    membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
     # the scene loads the plugin before its pair_style line: Morris runs on the plugin's rbc/morris (the same
     # forces as sph/taitwater/morris, a cheaper loop)

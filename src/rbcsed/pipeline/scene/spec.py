@@ -37,6 +37,7 @@ from rbcsed.components.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET, SCENE
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     CONTACT_CUTOFF_UM,
+    FLUID_SPACING_UM,
     PAPER_DRHO_KG_PER_M3,
     PAPER_ETA_PA_S,
     PAPER_G_M_PER_S2,
@@ -143,7 +144,7 @@ class FluidSpec:
     """
 
     kind: str = "none"
-    spacing_um: float = 1.0
+    spacing_um: float = FLUID_SPACING_UM
     viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
     langevin_damp_us: float = 2000.0
     time_mapping_S: float = 1.0
