@@ -1,5 +1,5 @@
-"""One set of constants: the shared values are written once, in rbcsed.core.constants, and the config schema's
-defaults agree with them."""
+"""One set of constants: the shared values are written once, in rbcsed.core.constants, the config schema's
+defaults agree with them, and the unit conversion factors are written once, in rbcsed.core.units."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-from rbcsed.core import constants
+from rbcsed.core import constants, units
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rbcsed"
 SCHEMA = Path(__file__).resolve().parents[1] / "workflow" / "schemas" / "config.schema.yaml"
@@ -43,6 +43,70 @@ def test_shared_values_are_written_only_in_constants():
             if value in SHARED:
                 found.append(f"{path.relative_to(SRC)}:{line}: {value} (use constants.{SHARED[value]})")
     assert not found, "\n".join(found)
+
+
+CONVERSION_FACTORS = {1e3, 1e6, 1e9, 1e12, 1e15, 1e-3, 1e-6, 1e-9, 1e-12, 1e-15, 60.0, 3600.0}
+"""Powers of ten of the SI prefixes and the seconds of a minute and an hour: as a factor (a number literal right
+after ``*`` / ``/`` or right before ``*`` / ``/``) they are unit conversions, to be written as the named constants of
+rbcsed.core.units (``x_m * units.M_TO_MM``, ``t_s / units.S_PER_HOUR``)."""
+
+FACTOR_OPERATORS = {"*", "/", "*=", "/="}
+
+NOT_CONVERSIONS = {
+    ("models/esr_fit.py", "1e-9 * h0)"): "floor of the t0 start threshold, relative to h0 (a tolerance)",
+    ("models/esr_fit.py", "phi0 + 1e-9 * (1.0 - phi0)"): "phim's lower bound just above phi0 (a tolerance)",
+    ("pipeline/scene/timescales.py", "xtol=1e-9 * hi"): "root finder tolerance relative to the bracket",
+    ("validation/sphere_arrays.py", "1e-6 * r"): "overlap push margin relative to the radius (a tolerance)",
+}
+"""Factors of the list above that are no unit conversion, by file and a piece of their source line (robust to the
+line moving), with the reason."""
+
+
+def _factor_literals(path: Path):
+    """(value, line number, source line) of each number literal in CONVERSION_FACTORS used as a factor."""
+    skip = {tokenize.NL, tokenize.NEWLINE, tokenize.COMMENT, tokenize.INDENT, tokenize.DEDENT}
+    toks = [t for t in tokenize.generate_tokens(io.StringIO(path.read_text()).readline) if t.type not in skip]
+    for i, tok in enumerate(toks):
+        if tok.type != tokenize.NUMBER:
+            continue
+        try:
+            value = float(tok.string)
+        except ValueError:  # complex
+            continue
+        before = toks[i - 1].string if i > 0 else ""
+        after = toks[i + 1].string if i + 1 < len(toks) else ""
+        if value in CONVERSION_FACTORS and (before in FACTOR_OPERATORS or after in FACTOR_OPERATORS):
+            yield value, tok.start[0], tok.line
+
+
+def test_unit_conversions_are_written_only_in_units():
+    found, allowed = [], set()
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        if rel in ("core/units.py", "core/constants.py"):
+            continue
+        for value, line, text in _factor_literals(path):
+            key = next((k for k in NOT_CONVERSIONS if k[0] == rel and k[1] in text), None)
+            if key is None:
+                found.append(f"{rel}:{line}: factor {value:g} (a named conversion of rbcsed.core.units?): "
+                             f"{text.strip()}")
+            else:
+                allowed.add(key)
+    assert not found, "\n".join(found)
+    assert allowed == set(NOT_CONVERSIONS), f"stale NOT_CONVERSIONS entries: {set(NOT_CONVERSIONS) - allowed}"
+
+
+def test_factor_check_sees_an_inline_conversion(tmp_path):
+    src = tmp_path / "report.py"
+    src.write_text('row = {"dh_mm": dh_m * 1e3, "t_h": t / 3600.0, "ms": 1e3 * dt, "eps": abs(x) < 1e-12}\n')
+    assert [(v, line) for v, line, _ in _factor_literals(src)] == [(1e3, 1), (3600.0, 1), (1e3, 1)]
+
+
+def test_named_conversions_hold_their_values():
+    assert (units.M_TO_MM, units.MM_TO_M, units.UM_TO_M, units.UM2_TO_M2) == (1e3, 1e-3, 1e-6, 1e-12)
+    assert (units.PER_UM2_TO_PER_M2, units.MILLIPA_S_TO_PA_S, units.PA_S_TO_MILLIPA_S) == (1e12, 1e-3, 1e3)
+    assert (units.S_TO_MS, units.S_PER_MIN, units.S_PER_HOUR, units.LUPS_PER_MLUPS) == (1e3, 60.0, 3600.0, 1e6)
+    assert units.M_PER_S2_TO_MICRO_ACCELERATION == units.M_TO_UM / units.S_TO_US**2
 
 
 def test_constants_hold_the_shared_values():

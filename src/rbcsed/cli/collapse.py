@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.cli.report import checked, json_arg
-from rbcsed.core import constants
+from rbcsed.core import constants, units
 from rbcsed.core.errors import ParameterError, as_float, check_range
 
 DEFAULT_OUT_DIR = Path("results") / "collapse_fit"
@@ -78,7 +78,7 @@ def register(subparsers) -> None:
     _add_physics(s)
     s.add_argument("--noise-mm", default="0.2", help="Gaussian noise of the heights (mm)")
     s.add_argument("--t-start", default="0", help="first time (s)")
-    s.add_argument("--t-end", default=str(6 * 3600), help="last time (s)")
+    s.add_argument("--t-end", default=f"{6 * units.S_PER_HOUR:g}", help="last time (s)")
     s.add_argument("--dt", default="120", help="sampling interval (s)")
     s.add_argument("--outliers", default="0", help="number of outliers of +-3 mm")
     s.add_argument("--seed", default="0")
@@ -190,7 +190,7 @@ def run_fit(args) -> int:
     for f in fits:
         print(f"{f.sample:<16} {f.phi0:6.3g} {_pm(f.gamma, f.gamma_err, '.4g'):>22} "
               f"{_pm(f.phim, f.phim_err, '.4g'):>22} {_pm(f.t0_s, f.t0_err_s, '.4g'):>22} "
-              f"{f.rms_residual_m * 1e3:9.3g}")
+              f"{f.rms_residual_m * units.M_TO_MM:9.3g}")
         if f.bootstrap_interval:
             b = f.bootstrap_interval
             print(f"{'':<16} bootstrap 95 %: gamma [{b['gamma'][0]:.4g}, {b['gamma'][1]:.4g}]  "
@@ -217,7 +217,7 @@ def run_synth(args) -> int:
         raise ParameterError("t_start, t_end, dt", (t_start, t_end, dt), "need 0 <= t_start < t_end and dt > 0")
     t, h = esr_fit.synthetic_recording(
         phi0=params.phi0, phim=params.phim, gamma=params.gamma, t0_s=params.t0_s, h0_m=params.h0_m,
-        noise_m=noise * 1e-3, t_start_s=t_start, t_end_s=t_end, dt_s=dt,
+        noise_m=noise * units.MM_TO_M, t_start_s=t_start, t_end_s=t_end, dt_s=dt,
         n_outliers=_positive_int("outliers", args.outliers), seed=_positive_int("seed", args.seed), **physics)
     out = Path(args.out)
     if out.exists():

@@ -12,6 +12,7 @@ from dataclasses import replace
 
 from rbcsed.cli.analyze import dump_json
 from rbcsed.cli.report import checked
+from rbcsed.core import units
 
 REFERENCE_SCHEMA = {
     "type": "array",
@@ -150,7 +151,7 @@ def run_esr(args) -> int:
         reference = read_json(args.reference, "--reference recording fits", mapping=False,
                               schema=REFERENCE_SCHEMA)
     rows, note = predict_esr_table(fit.a2_over_kappa0_um2, fit.phim, covariance=cov, phi0_values=args.phi0,
-                                   t0_s=args.t0, t_s=args.hours * 3600.0, gravity_amplification=amp,
+                                   t0_s=args.t0, t_s=args.hours * units.S_PER_HOUR, gravity_amplification=amp,
                                    reference=reference)
     if args.out:
         import pandas as pd

@@ -371,7 +371,8 @@ def attraction_parameters(attraction, mesh, temperature_K: float) -> dict:
     return {**common, "repulsion_width_um": a.repulsion_width_um, "attraction_width_um": a.attraction_width_um,
             "gap_um": a.gap_um, "vertex_density_per_um2": n,
             "adhesion_energy_kBT_per_um2": amp.adhesion_kBT_per_um2,
-            "adhesion_energy_J_per_m2": amp.adhesion_kBT_per_um2 * units.BOLTZMANN_J_PER_K * temperature_K * 1e12,
+            "adhesion_energy_J_per_m2": (amp.adhesion_kBT_per_um2 * units.BOLTZMANN_J_PER_K * temperature_K
+                                         * units.PER_UM2_TO_PER_M2),
             "repulsion_kBT_per_pair": amp.repulsion_kBT, "attraction_kBT_per_pair": amp.attraction_kBT,
             # LAMMPS pair gauss: E = -A exp(-B r^2); pair gauss/cut: E = H / (s sqrt(2 pi)) exp(-(r - rmh)^2 / 2 s^2)
             "gauss_A_micro": amp.attraction_kBT * kbt, "gauss_B_per_um2": 1.0 / (2.0 * a.attraction_width_um**2),

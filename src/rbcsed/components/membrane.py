@@ -482,7 +482,7 @@ def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) 
     m = float(mod.pow_exponent)
     lengths_um = mesh.edge_lengths_um()
     mean_l0_um = float(lengths_um.mean())
-    ks_N = wlc_force_scale_N(mod.shear_modulus_N_per_m, mean_l0_um * 1e-6, mod.x0, m)
+    ks_N = wlc_force_scale_N(mod.shear_modulus_N_per_m, mean_l0_um * units.UM_TO_M, mod.x0, m)
     ks = ks_N * units.N_TO_MICRO_FORCE
     if mod.stress_free:
         l0 = lengths_um

@@ -30,14 +30,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from rbcsed.core import constants
+from rbcsed.core import constants, units
 from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError, as_float
 from rbcsed.models import collapse
 
 PARAMETER_NAMES = ("gamma", "phim", "t0")
-TIME_COLUMNS = {"t_s": 1.0, "t_min": 60.0, "t_h": 3600.0}
-HEIGHT_COLUMNS = {"h_m": 1.0, "h_mm": 1e-3, "dh_m": 1.0, "dh_mm": 1e-3}
+TIME_COLUMNS = {"t_s": 1.0, "t_min": units.S_PER_MIN, "t_h": units.S_PER_HOUR}
+HEIGHT_COLUMNS = {"h_m": 1.0, "h_mm": units.MM_TO_M, "dh_m": 1.0, "dh_mm": units.MM_TO_M}
 MIN_POINTS = 5
 OUTLIER_THRESHOLD_SIGMA = 4.0
 SINGULAR_RATIO = 1e-8
@@ -147,7 +147,8 @@ def read_recordings(path, *, phi0=None, h0_m=None) -> list[Recording]:
         sample_phi0 = phi0 if phi0 is not None else _per_sample_value(group, ["phi0"], [1.0], "phi0")
         if sample_phi0 is None:
             raise ParameterError("phi0", None, f"sample {name}: give --phi0 or a phi0 column (0 < phi0 < 1)")
-        sample_h0 = h0_m if h0_m is not None else _per_sample_value(group, ["h0_m", "h0_mm"], [1.0, 1e-3], "h0")
+        sample_h0 = h0_m if h0_m is not None else _per_sample_value(group, ["h0_m", "h0_mm"], [1.0, units.MM_TO_M],
+                                                                    "h0")
         sample_h0 = constants.PAPER_H0_M if sample_h0 is None else as_float("h0", sample_h0)
         h = sample_h0 - y[keep] if h_col.startswith("dh") else y[keep]
         recordings.append(Recording(str(name), t[keep], h, as_float("phi0", sample_phi0), sample_h0))
@@ -218,8 +219,8 @@ def check_recording(t_s, h_m, *, phi0, h0_m):
 
 
 def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=1200.0,
-                        h0_m=constants.PAPER_H0_M, noise_m=2e-4, t_start_s=0.0, t_end_s=6 * 3600.0, dt_s=120.0,
-                        n_outliers=0, outlier_m=3e-3, seed=0, **physics):
+                        h0_m=constants.PAPER_H0_M, noise_m=2e-4, t_start_s=0.0, t_end_s=6 * units.S_PER_HOUR,
+                        dt_s=120.0, n_outliers=0, outlier_m=3e-3, seed=0, **physics):
     """A recording made from the model (Suppl. Eq. S1-S4) plus Gaussian noise.
 
     Gaussian noise of ``noise_m`` (and optional outliers of +-``outlier_m``), sampled every ``dt_s`` from
@@ -843,21 +844,21 @@ def plot_fit(fit: CollapseFit, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig, (ax, axr) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
-    t_h = fit.t_s / 3600.0
+    t_h = fit.t_s / units.S_PER_HOUR
     tt = np.linspace(0.0, fit.t_s.max(), 600)
     inl = ~fit.outliers
-    ax.plot(t_h[inl], fit.h_m[inl] * 1e3, "o", ms=3, label="data")
+    ax.plot(t_h[inl], fit.h_m[inl] * units.M_TO_MM, "o", ms=3, label="data")
     if np.any(fit.outliers):
-        ax.plot(t_h[fit.outliers], fit.h_m[fit.outliers] * 1e3, "x", color="C3", label="outliers")
-    ax.plot(tt / 3600.0, fit.model_height_m(tt) * 1e3, "-", color="C1", label="fit")
+        ax.plot(t_h[fit.outliers], fit.h_m[fit.outliers] * units.M_TO_MM, "x", color="C3", label="outliers")
+    ax.plot(tt / units.S_PER_HOUR, fit.model_height_m(tt) * units.M_TO_MM, "-", color="C1", label="fit")
     est = fit.estimate
-    ax.axhline(fit.phi0 * fit.h0_m / est["phim"][0] * 1e3, ls=":", color="0.5", label=r"$h_\infty$")
-    ax.axvline(est["t0"][0] / 3600.0, ls="--", color="0.5", lw=0.8)
+    ax.axhline(fit.phi0 * fit.h0_m / est["phim"][0] * units.M_TO_MM, ls=":", color="0.5", label=r"$h_\infty$")
+    ax.axvline(est["t0"][0] / units.S_PER_HOUR, ls="--", color="0.5", lw=0.8)
     ax.set_ylabel("h (mm)")
     ax.set_title(f"{fit.sample}: phi0={fit.phi0:g}  gamma={est['gamma'][0]:.3g}  phim={est['phim'][0]:.3g}  "
-                 f"t0={est['t0'][0] / 60:.3g} min", fontsize=9)
+                 f"t0={est['t0'][0] / units.S_PER_MIN:.3g} min", fontsize=9)
     ax.legend(fontsize=8)
-    axr.plot(t_h, fit.residuals * 1e3, ".", ms=3)
+    axr.plot(t_h, fit.residuals * units.M_TO_MM, ".", ms=3)
     axr.axhline(0.0, color="0.5", lw=0.8)
     axr.set_xlabel("t (h)")
     axr.set_ylabel("model - data (mm)")
@@ -894,7 +895,7 @@ def plot_master_curve(fits: list[CollapseFit], path) -> Path:
     for f in fits:
         phi, v = measured_velocities(f.t_s[~f.outliers], f.h_m[~f.outliers], f.phi0, f.h0_m,
                                      min_drop_m=5.0 * f.noise_m)
-        ax.plot(phi, -v * 1e6, "o", ms=3, label=f"{f.sample} (phi0={f.phi0:g})")
+        ax.plot(phi, -v * units.M_TO_UM, "o", ms=3, label=f"{f.sample} (phi0={f.phi0:g})")
         phi_lo = min(phi_lo, f.phi0)
     good = [f for f in fits if f.identifiable["gamma"] and f.identifiable["phim"]]
     if good:
@@ -902,7 +903,7 @@ def plot_master_curve(fits: list[CollapseFit], path) -> Path:
         phim = float(np.mean([f.phim for f in good]))
         phi = np.linspace(0.95 * phi_lo, phim, 400)
         v = collapse.interface_velocity_m_per_s(phi, phim=phim, gamma=gamma, **good[0].physics)
-        ax.plot(phi, -v * 1e6, "k-", lw=1.5, label=f"Eq. 5, mean gamma={gamma:.3g}, phim={phim:.3g}")
+        ax.plot(phi, -v * units.M_TO_UM, "k-", lw=1.5, label=f"Eq. 5, mean gamma={gamma:.3g}, phim={phim:.3g}")
     ax.set_xlabel(r"$\phi = \phi_0 h_0 / h$")
     ax.set_ylabel(r"$-dh/dt$ ($\mu$m/s)")
     ax.legend(fontsize=7)

@@ -27,12 +27,12 @@ import math
 
 import numpy as np
 
-from rbcsed.core import constants
+from rbcsed.core import constants, units
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.models import collapse
 
-UM2_TO_M2 = 1e-12
-ONE_HOUR_S = 3600.0
+UM2_TO_M2 = units.UM2_TO_M2
+ONE_HOUR_S = units.S_PER_HOUR
 PAPER_GAMMA, PAPER_GAMMA_ERR = constants.PAPER_GAMMA, constants.PAPER_GAMMA_ERR
 PAPER_PHIM, PAPER_PHIM_ERR = constants.PAPER_PHIM, constants.PAPER_PHIM_ERR
 DEFAULT_PHI0 = (0.35, 0.40, 0.45, 0.50)
@@ -98,7 +98,7 @@ def esr_mm(phi0, *, gamma, phim, t0_s=0.0, t_s=ONE_HOUR_S, **physics) -> float:
         ``t_s`` is not finite.
     """
     return float(collapse.plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s,
-                                         **physics)[0] * 1e3)
+                                         **physics)[0] * units.M_TO_MM)
 
 
 def _esr_with_error(phi0, a2, phim, cov, t0_s, t_s, r_rbc_m, physics):
@@ -262,7 +262,8 @@ def bridge_note(a2_over_kappa0_um2, phim, gamma_sim, gravity_amplification, t0_s
         The note, one paragraph.
     """
     parts = [
-        f"The ESR column 'esr_sim_mm' is the plasma layer after {t_s / 3600:g} h predicted by the gel-collapse model "
+        f"The ESR column 'esr_sim_mm' is the plasma layer after {t_s / units.S_PER_HOUR:g} h predicted by the "
+        f"gel-collapse model "
         f"(Darras Eq. 5) with the Carman-Kozeny parameters fitted to the simulated permeabilities: "
         f"a^2/kappa0 = {a2_over_kappa0_um2:.4g} um^2 (gamma = r_rbc^2 kappa0/a^2 = {gamma_sim:.4g}) and "
         f"phim = {phim:.4g}, with the physical density difference, viscosity, gravity and fill height.",

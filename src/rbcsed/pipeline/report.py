@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from rbcsed.core import units
 from rbcsed.pipeline.provenance import write_text_atomic
 from rbcsed.pipeline.scene import layout
 
@@ -260,11 +261,11 @@ def collapse_curves_table(curve_files: Iterable[str | Path], t0_by_phi0: dict[st
             "t0_s": t0_by_phi0.get(phi0, float("nan")),
             "phim": collapse["phim"],
             "gamma": collapse["gamma"],
-            "dh_1h_mm": _interp_or_nan(3600.0, t, dh) * 1e3,
-            "dh_2h_mm": _interp_or_nan(7200.0, t, dh) * 1e3,
+            "dh_1h_mm": _interp_or_nan(units.S_PER_HOUR, t, dh) * units.M_TO_MM,
+            "dh_2h_mm": _interp_or_nan(2 * units.S_PER_HOUR, t, dh) * units.M_TO_MM,
             "t_end_s": float(t[-1]),
-            "dh_end_mm": float(dh[-1]) * 1e3,
-            "dh_final_mm": collapse["h0_m"] * (1.0 - float(phi0) / collapse["phim"]) * 1e3,
+            "dh_end_mm": float(dh[-1]) * units.M_TO_MM,
+            "dh_final_mm": collapse["h0_m"] * (1.0 - float(phi0) / collapse["phim"]) * units.M_TO_MM,
         })
     return pd.DataFrame(rows, columns=["phi0", "t0_s", "phim", "gamma", "dh_1h_mm", "dh_2h_mm", "t_end_s",
                                        "dh_end_mm", "dh_final_mm"]).sort_values("phi0")
@@ -274,7 +275,8 @@ def _interp_or_nan(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     return float(np.interp(x, xs, ys)) if xs[0] <= x <= xs[-1] else float("nan")
 
 
-def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict, t_s: float = 3600.0) -> float:
+def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict,
+              t_s: float = units.S_PER_HOUR) -> float:
     """The ESR reading: the plasma layer dh(t) after ``t_s`` (1 h) in mm, from the collapse model (Darras Eq. 5).
 
     Parameters
@@ -308,10 +310,10 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     dh = plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=collapse["h0_m"],
                         drho_kg_per_m3=collapse["drho_kg_per_m3"], eta_Pa_s=collapse["eta_Pa_s"],
                         g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
-    return float(dh[0]) * 1e3
+    return float(dh[0]) * units.M_TO_MM
 
 
-def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float = 3600.0) -> float:
+def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float = units.S_PER_HOUR) -> float:
     """The ESR of a recording's fit (:func:`esr_1h_mm` with its gamma, phim and t0_s, t0_s = 0 if not determined);
     NaN when gamma or phim is not determined or the model refuses the parameters (the fit table says why)."""
     if not (math.isfinite(fit.gamma) and math.isfinite(fit.phim)):
@@ -353,7 +355,7 @@ def esr_fits_table(fit_files: Iterable[str | Path], recordings: dict[str, dict],
         h0_m = rec.get("h0_m", collapse["h0_m"])
         rows.append({"recording": name, "phi0": phi0, "h0_m": h0_m, "gamma": fit.gamma, "gamma_err": fit.gamma_err,
                      "phim": fit.phim, "phim_err": fit.phim_err, "t0_s": fit.t0_s, "t0_err_s": fit.t0_err_s,
-                     "rms_residual_mm": fit.rms_residual_m * 1e3,
+                     "rms_residual_mm": fit.rms_residual_m * units.M_TO_MM,
                      "esr_1h_mm": _fit_esr_mm(fit, phi0=phi0, collapse={**collapse, "h0_m": h0_m})})
     cols = ["recording", "phi0", "h0_m", "gamma", "gamma_err", "phim", "phim_err", "t0_s", "t0_err_s",
             "rms_residual_mm", "esr_1h_mm"]
@@ -778,7 +780,7 @@ def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: It
 
 def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable[str | Path],
                          recordings: dict[str, dict], collapse: dict, phi0_values: Iterable[float],
-                         t_s: float = 3600.0) -> pd.DataFrame:
+                         t_s: float = units.S_PER_HOUR) -> pd.DataFrame:
     """The ESR after ``t_s`` that each Carman-Kozeny fit predicts for each phi0 (gamma = r_rbc^2 / (a^2/kappa0),
     Darras Suppl.; no delay t0), beside the collapse model at the configured gamma and phim (the paper's fit of
     16 samples by default) and the ESR of each fitted recording (with its own t0_s).
@@ -819,7 +821,7 @@ def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable
     for path in ck_files:
         eps = float(parse_key(path)["epsilon_kBT"])
         fit = _carman_kozeny(path)
-        gamma = float(gamma_from_a2_over_kappa0(fit.a2_over_kappa0_um2 * 1e-12, r_rbc_m=collapse["r_rbc_m"]))
+        gamma = float(gamma_from_a2_over_kappa0(fit.a2_over_kappa0_um2 * units.UM2_TO_M2, r_rbc_m=collapse["r_rbc_m"]))
         phim = min(float(fit.phim), 1.0)
         # A fit whose phim sits on its bound 1 shows no pore closing: it is no Carman-Kozeny law, predict nothing.
         at_bound = bool(fit.phim_at_bound)
@@ -1137,7 +1139,7 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for path in sorted(curve_files, key=lambda p: float(parse_key(p)["phi0"])):
         curve = read_json(path)
-        t_h = np.asarray(curve["t"], float) / 3600.0
+        t_h = np.asarray(curve["t"], float) / units.S_PER_HOUR
         ax.plot(t_h, np.asarray(curve["dh"], float) / h0_m, label=f"model, phi0 = {parse_key(path)['phi0']}")
     for path in fit_files:
         name = Path(path).stem
@@ -1146,7 +1148,8 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
         if data is None:
             continue
         rec_h0 = rec.get("h0_m", h0_m)
-        ax.plot(data[0] / 3600.0, (rec_h0 - data[1]) / rec_h0, "o", ms=2.5, alpha=0.6, label=f"recording {name}")
+        ax.plot(data[0] / units.S_PER_HOUR, (rec_h0 - data[1]) / rec_h0, "o", ms=2.5, alpha=0.6,
+                label=f"recording {name}")
         fit = _collapse_fit(path)
         if math.isfinite(fit.gamma) and math.isfinite(fit.phim) and fit.gamma and fit.phim:
             from rbcsed.models.collapse import plasma_layer_m
@@ -1154,7 +1157,7 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
             t = np.linspace(0.0, float(np.max(data[0])), 300)
             dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit.phim, gamma=fit.gamma, t0_s=_finite_or(fit.t0_s, 0.0),
                                 h0_m=rec_h0)
-            ax.plot(t / 3600.0, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
+            ax.plot(t / units.S_PER_HOUR, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
     ax.set(xlabel="time t (h)", ylabel="plasma layer dh / h0")
     ax.legend(fontsize=7)
     ax.set_title("Gel collapse: interface height")

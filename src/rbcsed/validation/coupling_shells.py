@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
+from rbcsed.core import units
 from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
@@ -594,7 +595,7 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
         dpd_gamma=coupling.dpd_gamma, reynolds=particle_reynolds_number(u_sup, a, nu),
         leak_plasma_in=leak["plasma_in"], leak_cytoplasm_out=leak["cytoplasm_out"],
         leakage_per_viscous_time=leak["normalised"], steps=relax + sample,
-        ms_per_step=1e3 * res.timing.get("loop_s", float("nan")) / max(1, res.timing.get("steps", 1)),
+        ms_per_step=units.S_TO_MS * res.timing.get("loop_s", float("nan")) / max(1, res.timing.get("steps", 1)),
         pair_percent=res.timing.get("Pair", float("nan")), wall_s=wall, drift_rel=drift,
         cytoplasm_velocity_ratio=v_cyto, dt_us=fluid.dt_us, cpu_ms_per_step=cpu_ms,
     )
@@ -608,7 +609,7 @@ def _cpu_ms_per_step(result) -> float:
     t = result.timing
     if not cpu or "loop_s" not in t:
         return float("nan")
-    return 1e3 * t["loop_s"] * float(cpu[-1]) / 100.0 / t["steps"]
+    return units.S_TO_MS * t["loop_s"] * float(cpu[-1]) / 100.0 / t["steps"]
 
 
 def leakage(array: ShellArray, types_end: np.ndarray, x_end: np.ndarray, elapsed_us: float,
@@ -955,7 +956,7 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         noslip_offset_um=a_h - a, dpd_cutoff_um=dpd_cutoff, dpd_gamma=dpd_gamma,
         reynolds=particle_reynolds_number(float(u.mean()), a, nu), leak_plasma_in=leak["plasma_in"],
         leak_cytoplasm_out=leak["cytoplasm_out"], leakage_per_viscous_time=leak["normalised"], steps=relax + sample,
-        ms_per_step=1e3 * res.timing.get("loop_s", float("nan")) / max(1, res.timing.get("steps", 1)),
+        ms_per_step=units.S_TO_MS * res.timing.get("loop_s", float("nan")) / max(1, res.timing.get("steps", 1)),
         pair_percent=res.timing.get("Pair", float("nan")), wall_s=wall, drift_rel=drift,
         cytoplasm_velocity_ratio=v_cyto, dt_us=fluid.dt_us, cpu_ms_per_step=cpu_ms)
 

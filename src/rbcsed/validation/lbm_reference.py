@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rbcsed.core import units
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.models.darcy import darcy_permeability_um2
 
@@ -266,7 +267,7 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
                      shape=tuple(int(m) for m in n),
                      phi_voxels=float(solid.mean()), steps=steps, converged=converged, last_rel_change=rel,
                      mach=float(np.sqrt((u_all**2).sum(axis=-1)).max() * math.sqrt(3.0)), wall_s=wall,
-                     mlups=float(steps * solid.size / max(wall, 1e-9) / 1e6))
+                     mlups=float(steps * solid.size / max(wall, 1e-9) / units.LUPS_PER_MLUPS))
 
 
 def permeability(cells, spacing_um: float, *, axis: str = "z", **kw) -> tuple[LBMResult, float]:

@@ -369,7 +369,8 @@ def gravity_force_per_cell_micro(spec: SceneSpec, cell_volume_um3: float) -> flo
         The gravity force on one cell (nN).
     """
     g = spec.gravity
-    return g.amplification * g.drho_kg_per_m3 * units.KG_PER_M3_TO_MICRO_DENSITY * g.g_m_per_s2 * 1e-6 * cell_volume_um3
+    return (g.amplification * g.drho_kg_per_m3 * units.KG_PER_M3_TO_MICRO_DENSITY
+            * g.g_m_per_s2 * units.M_PER_S2_TO_MICRO_ACCELERATION * cell_volume_um3)
 
 
 def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
@@ -422,7 +423,7 @@ def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
         return 0.0
     v_m_per_s = stokes_velocity_um_per_us(force_cell_micro, spec.fluid.viscosity_mPa_s)
     mu0 = membrane_moduli(spec).shear_modulus_N_per_m
-    return spec.fluid.viscosity_mPa_s * 1e-3 * v_m_per_s / mu0
+    return spec.fluid.viscosity_mPa_s * units.MILLIPA_S_TO_PA_S * v_m_per_s / mu0
 
 
 # --- timestep ------------------------------------------------------------------------------------------------------
@@ -476,7 +477,7 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
     v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
     fluid = plasma(spec.fluid.kind, spacing_um=spacing_um, max_velocity_um_per_us=v_max,
                    length_scale_um=L, body_acceleration_um_per_us2=acceleration_um_per_us2,
-                   viscosity_Pa_s=eta_sim * 1e-3, temperature_K=spec.temperature_K,
+                   viscosity_Pa_s=eta_sim * units.MILLIPA_S_TO_PA_S, temperature_K=spec.temperature_K,
                    membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
     # the scene loads the plugin before its pair_style line: Morris runs on the plugin's rbc/morris (the same
     # forces as sph/taitwater/morris, a cheaper loop)

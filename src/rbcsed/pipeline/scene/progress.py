@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from rbcsed.core import units
+
 LOG_EVERY_S = 30.0
 """Seconds between progress lines when the output is not a terminal."""
 BAR_EVERY_S = 1.0
@@ -153,7 +155,7 @@ class Progress:
             text += f"  t = {t_us:.4g} us"
         if self._first is not None and step > self._first[1] and now > self._first[0]:
             per_step = (now - self._first[0]) / (step - self._first[1])
-            text += f"  {1e3 * per_step:.3g} ms/step  ETA {_duration(per_step * (self.n_steps - step))}"
+            text += f"  {units.S_TO_MS * per_step:.3g} ms/step  ETA {_duration(per_step * (self.n_steps - step))}"
         return text
 
     def tick(self) -> None:

@@ -34,6 +34,7 @@ from typing import Any
 import yaml
 
 from rbcsed.components.membrane import PUBLISHED_MODULI, SCENE_MODULI_SET, SCENE_VOLUME_MODULUS_PA
+from rbcsed.core import units
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     CONTACT_CUTOFF_UM,
@@ -145,7 +146,7 @@ class FluidSpec:
 
     kind: str = "none"
     spacing_um: float = FLUID_SPACING_UM
-    viscosity_mPa_s: float = PAPER_ETA_PA_S * 1e3
+    viscosity_mPa_s: float = PAPER_ETA_PA_S * units.PA_S_TO_MILLIPA_S
     langevin_damp_us: float = 2000.0
     time_mapping_S: float = 1.0
     coupling: str = "bounceback"

@@ -84,7 +84,8 @@ def membrane_relaxation_time_us(viscosity_mPa_s: float, cell_diameter_um: float,
     float
         tau_membrane, us.
     """
-    return viscosity_mPa_s * 1e-3 * cell_diameter_um * 1e-6 / shear_modulus_N_per_m * units.S_TO_US
+    return (viscosity_mPa_s * units.MILLIPA_S_TO_PA_S * cell_diameter_um * units.UM_TO_M / shear_modulus_N_per_m
+            * units.S_TO_US)
 
 
 def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
