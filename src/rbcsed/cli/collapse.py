@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.cli.report import checked, json_arg
+from rbcsed.cli.common import checked, json_arg
 from rbcsed.core import constants, units
 from rbcsed.core.errors import ParameterError, as_float, check_range
 

@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from rbcsed.cli.report import json_arg
+from rbcsed.cli.common import json_arg
 
 
 def _cmd_config(args) -> int:

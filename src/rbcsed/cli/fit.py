@@ -11,7 +11,7 @@ import math
 from dataclasses import replace
 
 from rbcsed.cli.analyze import dump_json
-from rbcsed.cli.report import checked
+from rbcsed.cli.common import checked
 from rbcsed.core import units
 
 REFERENCE_SCHEMA = {

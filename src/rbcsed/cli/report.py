@@ -11,9 +11,9 @@ The Snakemake rules of ``workflow/rules/`` call these; each reads files and writ
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from rbcsed.cli.common import checked, json_arg
 from rbcsed.core import units
 from rbcsed.core.errors import ParameterError
 
@@ -78,13 +78,6 @@ NOTES = {
                         "it (Snakemake benchmark files). p: sigma = CI width / (2 x 1.96). Collapse curves are a "
                         "closed form (relative error <= 1e-10), listed for their cost.",
 }
-
-
-def json_arg(name: str, text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParameterError(name, text[:60], f"must be a JSON document ({exc})") from None
 
 
 def _cmd_provenance(args) -> int:
@@ -204,30 +197,6 @@ def _cmd_compare_tables(args) -> int:
     for d in diffs[:40]:
         print(f"  {d}")
     return 1 if args.strict else 0
-
-
-def checked(func, command: str = "report"):
-    """A report command whose inputs lack a key or hold the wrong kind of document: one line naming the key and the
-    inputs (the workflow writes these files; a hand-made or foreign one gets this instead of a traceback)."""
-
-    def run(args) -> int:
-        try:
-            return func(args)
-        except (KeyError, IndexError, TypeError, AttributeError) as exc:
-            files = [str(x) for x in (getattr(args, "inputs", None) or [getattr(args, "table", None)]) if x]
-            what = f"key {exc.args[0]!r} is missing" if isinstance(exc, KeyError) else _one_line(exc)
-            if not files:  # master-curve: the parameters come as --collapse JSON
-                raise ParameterError("--collapse", getattr(args, "collapse", None),
-                                     f"must be the collapse-model parameters of the config ({what})") from None
-            label = f"report {args.report_command}" if command == "report" else command
-            raise ParameterError(f"inputs of `rbcsed {label}`", ", ".join(files)[:200],
-                                 f"must be files the workflow wrote ({what})") from None
-
-    return run
-
-
-def _one_line(exc) -> str:
-    return " ".join(str(exc).split())
 
 
 def register(subparsers) -> None:

@@ -37,12 +37,6 @@ class TableDifference:
         return f"{where}: {self.new} (stored {self.stored})"
 
 
-def _same_number(a, b, rtol: float) -> bool:
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    return math.isclose(float(a), float(b), rel_tol=rtol, abs_tol=0.0) or float(a) == float(b)
-
-
 def compare_table(new_csv: Path, stored_csv: Path, rtol: float = DEFAULT_RTOL) -> list[TableDifference]:
     """Differences between two CSV tables of the report.
 
@@ -77,7 +71,8 @@ def compare_table(new_csv: Path, stored_csv: Path, rtol: float = DEFAULT_RTOL) -
         for i, (a, b) in enumerate(zip(new[col].tolist(), stored[col].tolist(), strict=True)):
             if pd.isna(a) and pd.isna(b):
                 continue
-            same = _same_number(a, b, rtol) if numeric and not (pd.isna(a) or pd.isna(b)) else str(a) == str(b)
+            both = numeric and not (pd.isna(a) or pd.isna(b))
+            same = math.isclose(float(a), float(b), rel_tol=rtol) if both else str(a) == str(b)
             if not same:
                 out.append(TableDifference(name, i, col, str(a), str(b)))
     return out
