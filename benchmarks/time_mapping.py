@@ -77,11 +77,12 @@ def main() -> None:
         step = cols["TimeStep"]
         t = (step - step[0]) * meta["dt_us"]
         u_sup = superficial_velocity_um_per_us(cols["v_vrel_z"], meta["phi"], cols.get("v_usup_z"))
-        k_t = darcy_permeability_um2(u_sup, meta["viscosity_mPa_s"], cols["v_fbody_z"])
+        k_t = darcy_permeability_um2(u_sup, meta["viscosity_pg_per_um_us"], cols["v_fbody_z"])
         edges = np.linspace(0.0, t[-1], 9)
         windows = [float(k_t[(t >= a) & (t < b)].mean()) for a, b in zip(edges[:-1], edges[1:])]
         half = permeability_from_series(step, cols["v_vrel_z"], cols["v_fbody_z"], phi=meta["phi"],
-                                        viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"], wall_s=wall,
+                                        viscosity_pg_per_um_us=meta["viscosity_pg_per_um_us"], dt_us=meta["dt_us"],
+                                        wall_s=wall, gravity_amplification=meta["gravity_amplification"],
                                         equilibration_us=0.5 * t[-1], superficial_um_per_us=cols.get("v_usup_z"))
         ts = SceneRecord.read(d / "scene.json").derived["time_scales"]
         rows.append({"S": S, "n_steps": ts["n_steps"], "dt_simulated_us": ts["dt_simulated_us"],

@@ -115,7 +115,7 @@ def scene(spec: SceneSpec | None = None, **derived_over) -> SceneRecord:
         "drive_force_total_micro": 0.0, "plasma_acceleration_um_per_us2": 0.0, "pressure_gradient_micro": 0.0,
         "dt_us": 0.16, "dt_limited_by": "membrane_guard", "dt_limits_us": {"membrane_guard": 0.16, "langevin": 200.0},
         "n_membrane_atoms": 972, "n_fluid_atoms": 0, "vertex_mass_pg": 0.61, "cell_area_um2": 130.1,
-        "mean_edge_um": 0.98, "n_steps": 200, "viscosity_simulated_mPa_s": None,
+        "mean_edge_um": 0.98, "n_steps": 200, "viscosity_simulated_pg_per_um_us": None,
         "time_scales": time_scales().to_json(), "start": "packing",
         "contact": {"sigma_um": 0.74, "cutoff_um": 0.83, "epsilon_kBT": 50.0, "epsilon_micro": 2.1e-7},
         "attraction": None, "gravity_force_per_cell_pN": 0.0, "capillary_number": 0.0, "fluid": None,

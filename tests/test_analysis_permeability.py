@@ -47,7 +47,7 @@ def run_files(tmp_path, n=6000, a=0.8, rel_noise=0.05, seed=0, drift=0.0, with_f
         cols["v_fbody_z"] = np.full(n, G)
     series = tmp_path / f"perm{seed}.dat"
     write_ave_time(series, cols)
-    md = {"phi": PHI, "viscosity_mPa_s": ETA, "dt_us": dt_us, "wall_s": 120.0, "equilibration_us": 150.0,
+    md = {"phi": PHI, "viscosity_pg_per_um_us": ETA, "dt_us": dt_us, "wall_s": 120.0, "equilibration_us": 150.0,
           "seed": seed, "gravity_amplification": 1e4}
     if not with_force_column:
         md["body_force_density_micro"] = G
@@ -113,11 +113,12 @@ def test_force_from_metadata_and_column_names(tmp_path):
     assert list(cols) == ["TimeStep", "v_vrel_z"]
     assert permeability_from_run(series, meta).k_um2 == pytest.approx(K_TRUE, rel=0.05)
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"phi": PHI, "viscosity_mPa_s": ETA, "dt_us": 0.01, "wall_s": 1.0}))
+    bad.write_text(json.dumps({"phi": PHI, "viscosity_pg_per_um_us": ETA, "dt_us": 0.01, "wall_s": 1.0}))
     with pytest.raises(ParameterError, match="body force"):
         permeability_from_run(series, bad)
     with pytest.raises(ParameterError, match="phi"):
-        permeability_from_series(np.arange(100), np.ones(100), 1.0, phi=1.2, viscosity_mPa_s=1, dt_us=1, wall_s=1)
+        permeability_from_series(np.arange(100), np.ones(100), 1.0, phi=1.2, viscosity_pg_per_um_us=1, dt_us=1,
+                                 wall_s=1, gravity_amplification=1.0)
 
 
 def test_table_and_seed_combination(tmp_path):

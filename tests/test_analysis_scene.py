@@ -95,7 +95,7 @@ def test_permeability_of_a_tiny_sedimentation_scene(tmp_path):
     t = (cols["TimeStep"] - cols["TimeStep"][0]) * meta["dt_us"]
     keep = t >= doc["equilibration_us"]
     # Darcy k = U eta / G with U the plasma's volume flux and G the scene's constant pressure gradient
-    k_direct = np.mean(cols["v_usup_z"][keep] * meta["viscosity_mPa_s"] / meta["body_force_density_micro"])
+    k_direct = np.mean(cols["v_usup_z"][keep] * meta["viscosity_pg_per_um_us"] / meta["body_force_density_micro"])
     assert doc["k_um2"] == pytest.approx(k_direct, rel=1e-9)
     assert np.isfinite(doc["k_err_um2"]) and doc["k_err_um2"] >= 0
     assert doc["wall_s"] > 0 and doc["gravity_amplification"] == 1000.0

@@ -104,7 +104,7 @@ def test_a_misspelled_field_is_refused_naming_the_field(name, tmp_path):
 def test_another_schema_version_and_a_value_of_the_wrong_type_are_refused(name):
     cls, build, _ = BUILDERS[name]
     doc = build().to_json()
-    with pytest.raises(InputError, match="key schema_version = 0 is not allowed: must be 1"):
+    with pytest.raises(InputError, match=f"key schema_version = 0 is not allowed: must be {cls.SCHEMA_VERSION}"):
         cls.from_json({**doc, "schema_version": 0}, source="old.json")
     field = list(doc)[1]
     wrong = 7 if isinstance(doc[field], str) else "x"
@@ -180,7 +180,8 @@ def test_producers_write_valid_records(tmp_path):
     rng = np.random.default_rng(0)
     step = np.arange(400) * 10
     perm = permeability_from_series(step, 0.01 + 1e-4 * rng.normal(size=step.size), 0.5, phi=0.3,
-                                    viscosity_mPa_s=1.2, dt_us=0.01, wall_s=5.0, labels={"seed": 1, "kind": "x"})
+                                    viscosity_pg_per_um_us=1.2, dt_us=0.01, wall_s=5.0,
+                                    gravity_amplification=1.0, labels={"seed": 1, "kind": "x"})
     assert _schema_errors(perm.to_json(), PermeabilityResult) == []
     assert PermeabilityResult.from_json(json.loads(perm.dumps())).to_json() == perm.to_json()
 
@@ -204,6 +205,31 @@ def test_a_composed_scene_writes_a_valid_scene_record(tmp_path):
     doc = json.loads((tmp_path / "scene.json").read_text())
     assert _schema_errors(doc, SceneRecord) == []
     assert load_resolved(tmp_path) == record and record.spec == spec
+
+
+def test_artifacts_are_sorted_by_what_they_hold_not_by_their_names(tmp_path):
+    from rbcsed.core.artifact import kind_of, split_by_kind
+
+    # every kind is recognised by its schema alone, and by no other kind's schema
+    paths = {}
+    for name, (cls, build, _) in BUILDERS.items():
+        paths[name] = tmp_path / f"{name}_{len(paths)}.json"
+        build().write(paths[name])
+    classes = [cls for cls, _, _ in BUILDERS.values()]
+    for name, (cls, _, _) in BUILDERS.items():
+        assert kind_of(paths[name], classes) is cls
+    # a Carman-Kozeny fit in a folder named like the ESR fits, and the other way round: sorted by content
+    esr_dir, ck_dir = tmp_path / "esr", tmp_path / "carman_kozeny"
+    esr_dir.mkdir()
+    ck_dir.mkdir()
+    ck, esr = esr_dir / "fit.json", ck_dir / "fit.json"
+    docs.carman_kozeny().write(ck)
+    docs.collapse_fit().write(esr)
+    kinds = split_by_kind([ck, esr], (CarmanKozenyFit, CollapseFitRecord))
+    assert kinds == {CarmanKozenyFit: [ck], CollapseFitRecord: [esr]}
+    # a document of none of the expected kinds is refused, naming the file
+    with pytest.raises(InputError, match=r"fit\.json.*none of the expected artifacts"):
+        split_by_kind([esr], (CarmanKozenyFit, PermeabilityResult))
 
 
 def test_the_report_has_no_tolerant_reader():

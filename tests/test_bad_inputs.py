@@ -32,7 +32,7 @@ def _series(rows):
 
 
 GOOD_ROWS = [(10 * i, 0.01 + 0.001 * np.sin(i), 0.5) for i in range(200)]
-GOOD_META = {"phi": 0.3, "viscosity_mPa_s": 1.2, "dt_us": 0.05, "wall_s": 10.0}
+GOOD_META = {"phi": 0.3, "viscosity_pg_per_um_us": 1.2, "dt_us": 0.05, "wall_s": 10.0}
 HEALTH_OK = health_doc()
 FIT_GOOD = carman_kozeny_doc(a2_over_kappa0_um2=2.0, phim=0.86, a2_over_kappa0_err_um2=0.1, phim_err=0.01)
 RES_GOOD = permeability_doc(phi=0.3, k_um2=1.0, k_err_um2=0.1)

@@ -133,7 +133,8 @@ def test_k_of_a_known_plasma_flux(packing, tmp_path):
     n = 64
     eta = 1.2 / 5.0
     r = permeability_from_series(np.arange(n) * 10, np.full(n, v0 - w), np.full(n, q.pressure_gradient_micro),
-                                 phi=q.phi_mesh, viscosity_mPa_s=eta, dt_us=q.dt_us, wall_s=1.0,
+                                 phi=q.phi_mesh, viscosity_pg_per_um_us=eta, dt_us=q.dt_us, wall_s=1.0,
+                                 gravity_amplification=1.0,
                                  superficial_um_per_us=np.full(n, cols["v_usup_z"][0]))
     assert r.k_um2 == pytest.approx(u_expected * eta / q.pressure_gradient_micro, rel=1e-8)
     # the mesh-phi formula of before (1 - phi_mesh) v_rel eta / G: too high by (1 - phi_mesh) / (1 - phi_hydro)

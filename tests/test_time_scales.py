@@ -35,12 +35,12 @@ def test_ornstein_uhlenbeck_msd_limits():
 
 def test_cell_motion_time_is_the_root_and_shortest_at_weak_friction():
     mass, temp = 98.3, 310.0
-    t = T.cell_motion_time_us(mass, 2000.0, temp)
+    t = T.cell_motion_time_us(mass, 2000.0, temp, distance_um=1.0)
     assert T.ornstein_uhlenbeck_msd_um2(t, mass, 2000.0, temp) == pytest.approx(1.0, rel=1e-9)
     # the ballistic bound sqrt(M / 3kT) x 1 um is the fastest a free cell can go; a strong friction is far slower
     ballistic = math.sqrt(mass / (3.0 * units.kbt_micro(temp)))
     assert ballistic < t < 1.5 * ballistic
-    assert T.cell_motion_time_us(mass, 1.0, temp) > 500.0 * t   # the old 1 us damping: ~1000x slower
+    assert T.cell_motion_time_us(mass, 1.0, temp, distance_um=1.0) > 500.0 * t   # the old 1 us damping: ~1000x slower
 
 
 def test_time_mapping_guard_refuses_beyond_the_stokes_limit():
@@ -110,7 +110,7 @@ def test_time_scales_in_the_scene_and_the_step_count_from_the_duration(tiny_scen
         assert t4[key] == pytest.approx(t1[key], rel=1e-12)
     assert t4["reynolds"] == pytest.approx(16.0 * t1["reynolds"], rel=1e-12)
     assert t4["mapped_inertial_time_us"] == pytest.approx(16.0 * t1["mapped_inertial_time_us"], rel=1e-12)
-    assert d4["viscosity_simulated_mPa_s"] == pytest.approx(1.2 / 4.0)
+    assert d4["viscosity_simulated_pg_per_um_us"] == pytest.approx(1.2 / 4.0)
     assert d4["n_steps"] < d1["n_steps"] / 2
     assert t1["gravity_over_adhesion"] > 0
     assert tiny_scenes[1.0].params["n_steps"] == d1["n_steps"]
@@ -127,7 +127,8 @@ def test_equilibrium_time_scales_count_in_cell_motion_times():
     assert t["dynamics"] == "langevin" and t["run_time_unit"] == "tau_cell_motion"
     assert t["tau_momentum_us"] == spec.fluid.langevin_damp_us
     assert t["tau_cell_motion_us"] == pytest.approx(
-        T.cell_motion_time_us(scene.derived["vertex_mass_pg"] * 100, spec.fluid.langevin_damp_us, 310.0))
+        T.cell_motion_time_us(scene.derived["vertex_mass_pg"] * 100, spec.fluid.langevin_damp_us, 310.0,
+                              distance_um=T.CELL_MOTION_DISTANCE_UM))
     # the step count is rounded up to the output interval (50 steps): at most one interval more than asked for
     interval = 50 * t["dt_physical_us"] / t["run_time_unit_us"]
     assert 0.01 <= t["simulated_time_over_run_unit"] <= 0.01 + interval + 1e-12

@@ -149,7 +149,7 @@ def register(subparsers) -> None:
 
     pm = sub.add_parser("permeability", help="k of one sedimentation run (Fig. 3b) with its error and cost")
     pm.add_argument("series", help="fix ave/time file with columns TimeStep v_vrel_z [v_fbody_z]")
-    pm.add_argument("metadata", help="run metadata JSON (phi, viscosity_mPa_s, dt_us, wall_s, ...)")
+    pm.add_argument("metadata", help="run metadata JSON (phi, viscosity_pg_per_um_us, dt_us, wall_s, ...)")
     pm.add_argument("--n-blocks", type=int, default=None, help="fixed number of blocks (default: automatic)")
     pm.add_argument("--out", default=None, help="also write the result JSON here")
     pm.add_argument("--json", action="store_true")

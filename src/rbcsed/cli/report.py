@@ -95,16 +95,15 @@ def _options(args) -> dict:
     }
 
 
-def _split(inputs, *, esr=False, ck=False, bench=False):
-    """Sort a rule's inputs by what they are (by their folder in the results tree)."""
-    paths = [Path(p) for p in inputs]
-    if esr:
-        return [p for p in paths if p.parent.name == "esr"]
-    if ck:
-        return [p for p in paths if p.parent.name == "carman_kozeny"]
-    if bench:
-        return [p for p in paths if p.suffix == ".tsv"]
-    return paths
+def _fits(inputs) -> dict:
+    """A rule's fit files sorted by what they are (their artifact kind, not their file or folder name): ``{"ck":
+    [Carman-Kozeny fits], "esr": [collapse-model fits of recordings]}``."""
+    from rbcsed.core.artifact import split_by_kind
+    from rbcsed.models.carman_kozeny import CarmanKozenyFit
+    from rbcsed.models.esr_fit import CollapseFitRecord
+
+    kinds = split_by_kind(inputs, (CarmanKozenyFit, CollapseFitRecord))
+    return {"ck": kinds[CarmanKozenyFit], "esr": kinds[CollapseFitRecord]}
 
 
 def _cmd_table(args) -> int:
@@ -124,17 +123,24 @@ def _cmd_table(args) -> int:
     elif name == "carman_kozeny":
         df = report.carman_kozeny_table(inputs)
     elif name == "esr_prediction":
-        df = report.esr_prediction_table(_split(inputs, ck=True), _split(inputs, esr=True), opt["recordings"],
+        fits = _fits(inputs)
+        df = report.esr_prediction_table(fits["ck"], fits["esr"], opt["recordings"],
                                          opt["collapse"], args.phi0 or [], args.t_s)
     elif name == "time_scales":
         df = report.time_scales_table(inputs)
     elif name == "paper_comparison":
-        perc = [p for p in inputs if Path(p).name == "percolation.json"]
-        perm = [p for p in inputs if Path(p).name == "permeability.json"]
-        df = report.paper_comparison_table(perc, _split(inputs, ck=True), permeability_files=perm)
+        from rbcsed.core.artifact import split_by_kind
+        from rbcsed.models.carman_kozeny import CarmanKozenyFit
+        from rbcsed.pipeline.analysis.percolation import PercolationRecord
+        from rbcsed.pipeline.analysis.permeability import PermeabilityResult
+
+        kinds = split_by_kind(inputs, (PercolationRecord, CarmanKozenyFit, PermeabilityResult))
+        df = report.paper_comparison_table(kinds[PercolationRecord], kinds[CarmanKozenyFit],
+                                           permeability_files=kinds[PermeabilityResult])
     else:  # error_vs_runtime
-        obs = [p for p in inputs if not str(p).endswith(".tsv")]
-        df = report.error_vs_runtime_table(obs, _split(inputs, bench=True))
+        # the Snakemake benchmark files are TSV, the observables JSON artifacts
+        obs = [p for p in inputs if Path(p).suffix != ".tsv"]
+        df = report.error_vs_runtime_table(obs, [Path(p) for p in inputs if Path(p).suffix == ".tsv"])
     note = NOTES[name]
     if df.empty and name in ("percolation", "permeability", "carman_kozeny") and not args.simulate:
         note += "\n\n" + report.NO_SIMULATIONS
@@ -158,14 +164,14 @@ def _cmd_figure(args) -> int:
     if name == "percolation":
         report.figure_percolation(inputs[0], args.out)
     elif name == "permeability":
-        report.figure_permeability(inputs[0], _split(inputs[1:], ck=True), args.out)
+        report.figure_permeability(inputs[0], _fits(inputs[1:])["ck"], args.out)
     elif name == "collapse_curves":
         curves = [p for p in inputs if Path(p).parent.name == "curves"]
-        report.figure_collapse_curves(curves, args.out, h0_m=opt["collapse"].get("h0_m", 0.04),
-                                      recordings=opt["recordings"], fit_files=_split(inputs, esr=True))
+        report.figure_collapse_curves(curves, args.out, h0_m=opt["collapse"]["h0_m"], recordings=opt["recordings"],
+                                      fit_files=_fits([p for p in inputs if p not in curves])["esr"])
     elif name == "master_curve":
         report.figure_master_curve(inputs[0], args.out, recordings=opt["recordings"],
-                                   fit_files=_split(inputs[1:], esr=True))
+                                   fit_files=_fits(inputs[1:])["esr"])
     elif name == "structure":
         report.figure_structure(inputs[0], args.out)
     else:

@@ -263,3 +263,66 @@ class Artifact:
         tmp.write_text(text)
         os.replace(tmp, path)
         return path
+
+
+def kind_of(path: str | Path, classes):
+    """The artifact class among ``classes`` whose schema the JSON file at ``path`` satisfies.
+
+    A document is sorted by what it holds, never by its file or folder name. The schemas are strict (every field
+    required, no other key), so at most one class of a workflow stage matches.
+
+    Parameters
+    ----------
+    path : str or Path
+        A JSON file written by an artifact's :meth:`Artifact.write`.
+    classes : sequence of type
+        The :class:`Artifact` subclasses the file may be.
+
+    Returns
+    -------
+    type
+        The first class of ``classes`` that validates the document.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If the file is unusable or not JSON, or no class of ``classes`` validates it (the message names the file
+        and the kinds it was expected to be).
+    """
+    from rbcsed.core.inputs import InputError, read_json
+
+    data = read_json(path, "workflow artifact")
+    for cls in classes:
+        try:
+            cls.validate(data, source=path)
+        except InputError:
+            continue
+        return cls
+    raise InputError(path, None, "is none of the expected artifacts ("
+                                 + ", ".join(f"{c.WHAT} v{c.SCHEMA_VERSION}" for c in classes) + ")")
+
+
+def split_by_kind(paths, classes) -> dict:
+    """Sort JSON artifact files by their kind (:func:`kind_of`).
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        JSON files, each one of ``classes``.
+    classes : sequence of type
+        The :class:`Artifact` subclasses expected.
+
+    Returns
+    -------
+    dict
+        ``{cls: [Path, ...]}`` for every class of ``classes`` (an empty list if none matched), in input order.
+
+    Raises
+    ------
+    rbcsed.core.inputs.InputError
+        If a file is none of ``classes`` (:func:`kind_of`).
+    """
+    out = {cls: [] for cls in classes}
+    for p in paths:
+        out[kind_of(p, classes)].append(Path(p))
+    return out

@@ -27,6 +27,12 @@ N_TO_MICRO_FORCE = 1e9
 PN_TO_MICRO_FORCE = 1e-3
 PA_TO_MICRO_PRESSURE = 1e-3
 PA_S_TO_MICRO_VISCOSITY = 1e3
+"""Viscosity: 1 Pa s = 1 kg/(m s) = 1e15 pg / (1e6 um 1e6 us) = 1e3 pg/(um us)."""
+MICRO_VISCOSITY_TO_PA_S = 1e-3
+"""Viscosity pg/(um us) (the ``_pg_per_um_us`` names) -> Pa s."""
+MILLIPA_S_TO_MICRO_VISCOSITY = 1.0
+"""Viscosity mPa s (the config's ``_mPa_s`` names) -> pg/(um us): 1 mPa s = 1e-3 kg/(m s) = 1 pg/(um us). A factor
+of one, written so that the simulation's micro viscosity is never an mPa s number by coincidence."""
 KG_PER_M3_TO_MICRO_DENSITY = 1e-3
 N_PER_M_TO_MICRO = 1e3
 """Surface tension / 2D modulus: 1 N/m = 1 kg/s^2 = 1e15 pg / 1e12 us^2 = 1e3 pg/us^2."""

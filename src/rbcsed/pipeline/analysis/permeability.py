@@ -26,8 +26,9 @@ Input format (what a sedimentation scene writes; documented in docs/analysis.md)
    * ``v_usup_z`` (optional; every scene with a fluid writes it) -- U in um/us. Without it U = (1 - phi) v_rel,
      the superficial velocity of a fluid that fills the volume fraction 1 - phi (series from other tools).
 
-2. A JSON of run metadata: ``phi`` (the mesh hematocrit; the table's phi), ``viscosity_mPa_s`` (plasma; 1 mPa s =
-   1 pg/(um us)), ``dt_us``, ``wall_s`` (wall time of the whole run), optionally ``body_force_density_micro`` (G),
+2. A JSON of run metadata: ``phi`` (the mesh hematocrit; the table's phi), ``viscosity_pg_per_um_us`` (the
+   simulated plasma viscosity, eta / S of a time-mapped run; 1 pg/(um us) = 1 mPa s), ``dt_us``, ``wall_s`` (wall
+   time of the whole run), optionally ``body_force_density_micro`` (G),
    ``equilibration_us`` (samples before it are dropped; default: the first 20 % of the series),
    ``gravity_amplification`` (the explicit forcing factor of the scene), and any labels (``seed``,
    ``epsilon_kBT``, ``kind``, ``phi_hydrodynamic``...), which are carried into the table.
@@ -170,10 +171,10 @@ class PermeabilityResult(Artifact):
 _NUMBER = {"type": "number"}
 METADATA_SCHEMA = {
     "type": "object",
-    "required": ["phi", "viscosity_mPa_s", "dt_us", "wall_s"],
+    "required": ["phi", "viscosity_pg_per_um_us", "dt_us", "wall_s"],
     "properties": {
         "phi": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
-        "viscosity_mPa_s": {"type": "number", "exclusiveMinimum": 0},
+        "viscosity_pg_per_um_us": {"type": "number", "exclusiveMinimum": 0},
         "dt_us": {"type": "number", "exclusiveMinimum": 0},
         "wall_s": {"type": "number", "minimum": 0},
         "equilibration_us": {"type": ["number", "null"], "minimum": 0},
@@ -211,8 +212,8 @@ def load_metadata(path) -> dict:
     return {k: v for k, v in meta.items() if v is not None or k not in METADATA_SCHEMA["properties"]}
 
 
-def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_mPa_s, dt_us,
-                             wall_s, equilibration_us=None, gravity_amplification=1.0, labels=None,
+def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_pg_per_um_us,
+                             dt_us, wall_s, gravity_amplification, equilibration_us=None, labels=None,
                              n_blocks=None, density_kg_per_m3=None,
                              superficial_um_per_us=None) -> PermeabilityResult:
     """k of one run from its series (see the module docstring).
@@ -242,8 +243,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         and > 0.
     phi : float
         The mesh hematocrit, in (0, 1) (the table's phi).
-    viscosity_mPa_s : float
-        The plasma viscosity eta (mPa s = pg/(um us)), > 0.
+    viscosity_pg_per_um_us : float
+        The plasma viscosity eta (pg/(um us)), > 0: the simulated one (eta / S of a time-mapped run).
     dt_us : float
         The timestep (us), > 0.
     wall_s : float
@@ -251,8 +252,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     equilibration_us : float, optional
         Samples earlier than this (us after the first) are dropped, >= 0; default None, the first 20 % of the
         series.
-    gravity_amplification : float, default 1.0
-        The scene's explicit forcing factor, carried into the result.
+    gravity_amplification : float
+        The scene's explicit forcing factor (1 for real gravity), carried into the result.
     labels : dict, optional
         Labels carried into the result (``seed``, ``epsilon_kBT``, ``kind``, ...); default none.
     n_blocks : int, optional
@@ -278,7 +279,8 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         16 samples remain after the equilibration.
     """
     phi = check_range("phi", phi, 0.0, 1.0, low_inclusive=False, high_inclusive=False)
-    eta = check_range("viscosity_mPa_s", viscosity_mPa_s, 0.0, None, low_inclusive=False, unit="mPa s")
+    eta = check_range("viscosity_pg_per_um_us", viscosity_pg_per_um_us, 0.0, None, low_inclusive=False,
+                      unit="pg/(um us)")
     dt_us = check_range("dt_us", dt_us, 0.0, None, low_inclusive=False, unit="us")
     wall_s = check_range("wall_s", wall_s, 0.0, None, unit="s")
     step = np.asarray(step, dtype=float)
@@ -311,7 +313,7 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         from rbcsed.components.fluid import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3
     rho = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3")
     superficial = abs(float(np.mean(u_sup)))
-    # micro units: rho pg/um^3 = 1e-3 kg/m^3 x ..., eta pg/(um us) = mPa s
+    # micro units: rho pg/um^3 = 1e-3 kg/m^3 x ..., eta pg/(um us)
     reynolds = rho * KG_PER_M3_TO_MICRO_DENSITY * superficial * 2.0 * RBC_EQUIVALENT_RADIUS_UM / eta
     half = k_t.size // 2
     a, b = block_average(k_t[:half]), block_average(k_t[half:2 * half])
@@ -362,7 +364,8 @@ def production_series(series_path, metadata_path):
     eq = meta.get("equilibration_us", DEFAULT_EQUILIBRATION_FRACTION * t_us[-1])
     keep = t_us >= eq
     u_sup = superficial_velocity_um_per_us(vrel, float(meta["phi"]), cols.get(SUPERFICIAL_COLUMN))
-    k_t = darcy_permeability_um2(u_sup[keep], float(meta["viscosity_mPa_s"]), np.broadcast_to(fb, step.shape)[keep])
+    eta = float(meta["viscosity_pg_per_um_us"])
+    k_t = darcy_permeability_um2(u_sup[keep], eta, np.broadcast_to(fb, step.shape)[keep])
     return t_us[keep], k_t, meta
 
 
@@ -380,7 +383,7 @@ def _columns(cols, meta, series_path):
     return cols[STEP_COLUMN], cols[VREL_COLUMN], fb
 
 
-_META_KEYS = {"phi", "viscosity_mPa_s", "dt_us", "wall_s", "equilibration_us", "gravity_amplification",
+_META_KEYS = {"phi", "viscosity_pg_per_um_us", "dt_us", "wall_s", "equilibration_us", "gravity_amplification",
               "body_force_density_micro", "density_kg_per_m3"}
 
 
@@ -415,7 +418,8 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
     step, vrel, fb = _columns(cols, meta, series_path)
     labels = {k: v for k, v in meta.items() if k not in _META_KEYS and isinstance(v, (str, int, float, bool))}
     return permeability_from_series(
-        step, vrel, fb, phi=meta["phi"], viscosity_mPa_s=meta["viscosity_mPa_s"], dt_us=meta["dt_us"],
+        step, vrel, fb, phi=meta["phi"], viscosity_pg_per_um_us=meta["viscosity_pg_per_um_us"],
+        dt_us=meta["dt_us"],
         wall_s=meta["wall_s"], equilibration_us=meta.get("equilibration_us"),
         gravity_amplification=meta.get("gravity_amplification", 1.0), labels=labels, n_blocks=n_blocks,
         density_kg_per_m3=meta.get("density_kg_per_m3"),

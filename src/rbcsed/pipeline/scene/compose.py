@@ -221,7 +221,7 @@ class SceneRecord(Artifact):
     ``topology_atom_style`` the MDAnalysis ``atom_style`` of the topology."""
 
     SCHEMA = "scene.schema.json"
-    SCHEMA_VERSION = 1
+    SCHEMA_VERSION = 2
     WHAT = "scene record"
 
     spec: SceneSpec
@@ -373,29 +373,6 @@ def gravity_force_per_cell_micro(spec: SceneSpec, cell_volume_um3: float) -> flo
             * g.g_m_per_s2 * units.M_PER_S2_TO_MICRO_ACCELERATION * cell_volume_um3)
 
 
-def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
-                              radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
-    """Stokes settling velocity F / (6 pi eta a) of one cell.
-
-    See :func:`rbcsed.pipeline.scene.timescales.stokes_velocity_um_per_us`.
-
-    Parameters
-    ----------
-    force_micro : float
-        The force F on the cell (nN).
-    viscosity_mPa_s : float
-        The viscosity eta (mPa s).
-    radius_um : float, default ``RBC_EQUIVALENT_RADIUS_UM``
-        The radius a of the sphere (um; default the sphere of an RBC's volume).
-
-    Returns
-    -------
-    float
-        The velocity (um/us = m/s).
-    """
-    return T.stokes_velocity_um_per_us(force_micro, viscosity_mPa_s, radius_um)
-
-
 def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
     """Ca = eta v_Stokes / mu0 of one cell settling under the (amplified) gravity.
 
@@ -421,9 +398,10 @@ def capillary_number(spec: SceneSpec, force_cell_micro: float) -> float:
     """
     if not force_cell_micro:
         return 0.0
-    v_m_per_s = stokes_velocity_um_per_us(force_cell_micro, spec.fluid.viscosity_mPa_s)
+    eta = plasma_viscosity_pg_per_um_us(spec)
+    v_m_per_s = T.stokes_velocity_um_per_us(force_cell_micro, eta, radius_um=RBC_EQUIVALENT_RADIUS_UM)
     mu0 = membrane_moduli(spec).shear_modulus_N_per_m
-    return spec.fluid.viscosity_mPa_s * units.MILLIPA_S_TO_PA_S * v_m_per_s / mu0
+    return eta * units.MICRO_VISCOSITY_TO_PA_S * v_m_per_s / mu0
 
 
 # --- timestep ------------------------------------------------------------------------------------------------------
@@ -435,10 +413,10 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
     that the particle mass rho0 a^3 is the rest mass of a lattice cell; ``acceleration_um_per_us2`` the plasma
     particles' body acceleration
     (:attr:`rbcsed.pipeline.scene.derived.SceneDerived.plasma_acceleration_um_per_us2`). The fluid is simulated with
-    the time-mapped viscosity eta / S (:func:`simulated_viscosity_mPa_s`). The sound speed must keep the Mach number
-    <= 0.1 for the largest flow velocity of the simulation, estimated as twice the Stokes velocity of one free cell
-    under the (amplified) gravity ``force_cell`` at that viscosity (a gel sediments slower), and at least 1e-3
-    um/us.
+    the time-mapped viscosity eta / S (:func:`simulated_viscosity_pg_per_um_us`). The sound speed must keep the
+    Mach number <= 0.1 for the largest flow velocity of the simulation, estimated as twice the Stokes velocity of
+    one free cell under the (amplified) gravity ``force_cell`` at that viscosity (a gel sediments slower), and at
+    least 1e-3 um/us.
 
     Parameters
     ----------
@@ -473,8 +451,8 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
         return None
     from rbcsed.components.fluid import plasma
 
-    eta_sim = simulated_viscosity_mPa_s(spec)
-    v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
+    eta_sim = simulated_viscosity_pg_per_um_us(spec)
+    v_max = max(1e-3, 2.0 * T.stokes_velocity_um_per_us(force_cell, eta_sim, radius_um=RBC_EQUIVALENT_RADIUS_UM))
     fluid = plasma(spec.fluid.kind, spacing_um=spacing_um, max_velocity_um_per_us=v_max,
                    length_scale_um=L, body_acceleration_um_per_us2=acceleration_um_per_us2,
                    viscosity_Pa_s=eta_sim * units.MILLIPA_S_TO_PA_S, temperature_K=spec.temperature_K,
@@ -484,7 +462,23 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
     return replace(fluid, plugin_pair=True)
 
 
-def simulated_viscosity_mPa_s(spec: SceneSpec) -> float:
+def plasma_viscosity_pg_per_um_us(spec: SceneSpec) -> float:
+    """The physical plasma viscosity of the spec in the simulation's units (the config gives it in mPa s).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene's spec (``fluid.viscosity_mPa_s``).
+
+    Returns
+    -------
+    float
+        eta (pg/(um us)).
+    """
+    return spec.fluid.viscosity_mPa_s * units.MILLIPA_S_TO_MICRO_VISCOSITY
+
+
+def simulated_viscosity_pg_per_um_us(spec: SceneSpec) -> float:
     """The plasma (and cytoplasm) viscosity the simulation uses: the physical one over the time mapping S.
 
     See :mod:`rbcsed.pipeline.scene.timescales`.
@@ -497,9 +491,9 @@ def simulated_viscosity_mPa_s(spec: SceneSpec) -> float:
     Returns
     -------
     float
-        eta / S (mPa s).
+        eta / S (pg/(um us)).
     """
-    return spec.fluid.viscosity_mPa_s / spec.fluid.time_mapping_S
+    return plasma_viscosity_pg_per_um_us(spec) / spec.fluid.time_mapping_S
 
 
 def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: float, dt_us: float, fluid,
@@ -540,18 +534,19 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
         the moduli cannot be built (:func:`membrane_moduli`).
     """
     S = spec.fluid.time_mapping_S
-    eta = spec.fluid.viscosity_mPa_s
+    eta = plasma_viscosity_pg_per_um_us(spec)
     cell_mass = vertex_mass * mesh.nv
     diameter = 2.0 * float(np.max(np.hypot(mesh.vertices_um[:, 0], mesh.vertices_um[:, 1])))
     mu0 = membrane_moduli(spec).shear_modulus_N_per_m
     tau_mem = T.membrane_relaxation_time_us(eta, diameter, mu0)
-    v_stokes = T.stokes_velocity_um_per_us(force_cell, eta) if force_cell else 0.0
+    a = RBC_EQUIVALENT_RADIUS_UM
+    v_stokes = T.stokes_velocity_um_per_us(force_cell, eta, radius_um=a) if force_cell else 0.0
     tau_settle = diameter / v_stokes if v_stokes > 0 else None
     if fluid is not None:
         rho = fluid.density_pg_per_um3
-        tau_mom = T.stokes_momentum_time_us(cell_mass, eta)
-        tau_visc = T.viscous_time_us(eta, rho)
-        reynolds = T.particle_reynolds(rho, v_stokes, eta)
+        tau_mom = T.stokes_momentum_time_us(cell_mass, eta, radius_um=a)
+        tau_visc = T.viscous_time_us(eta, rho, radius_um=a)
+        reynolds = T.particle_reynolds(rho, v_stokes, eta, radius_um=a)
         T.check_time_mapping(S, tau_membrane_us=tau_mem, tau_momentum_us=tau_mom, tau_viscous_us=tau_visc,
                              reynolds=reynolds)
         tau_motion, unit_name, unit_us = None, "tau_membrane", tau_mem
@@ -559,7 +554,8 @@ def scene_time_scales(spec: SceneSpec, mesh, vertex_mass: float, force_cell: flo
     else:
         tau_mom = spec.fluid.langevin_damp_us
         tau_visc, reynolds = None, 0.0
-        tau_motion = T.cell_motion_time_us(cell_mass, spec.fluid.langevin_damp_us, spec.temperature_K)
+        tau_motion = T.cell_motion_time_us(cell_mass, spec.fluid.langevin_damp_us, spec.temperature_K,
+                                           distance_um=T.CELL_MOTION_DISTANCE_UM)
         unit_name, unit_us, dynamics, inertial = "tau_cell_motion", tau_motion, "langevin", tau_mom
     dt_phys = S * dt_us
     every = math.lcm(spec.output.series_every, spec.output.trajectory_every)
@@ -838,7 +834,7 @@ def compose(spec: SceneSpec, *, packing: Packing | None = None) -> Scene:
         "cell_area_um2": mesh.area_um2,
         "mean_edge_um": edge,
         "n_steps": scales.n_steps,
-        "viscosity_simulated_mPa_s": simulated_viscosity_mPa_s(spec) if fluid is not None else None,
+        "viscosity_simulated_pg_per_um_us": simulated_viscosity_pg_per_um_us(spec) if fluid is not None else None,
         "time_scales": scales.to_json(),
         "start": start,
         "contact": contact,

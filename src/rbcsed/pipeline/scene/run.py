@@ -333,7 +333,7 @@ def permeability_metadata(resolved: SceneRecord, wall_s: float) -> dict:
         "phi": d["phi_mesh"],
         # the simulated (time-mapped) viscosity goes with the simulated velocities of permeability.dat, so that
         # k = U eta_sim / G is the physical k; times are physical (dt x S)
-        "viscosity_mPa_s": d["viscosity_simulated_mPa_s"],
+        "viscosity_pg_per_um_us": d["viscosity_simulated_pg_per_um_us"],
         "dt_us": ts.dt_physical_us,
         "time_mapping_S": ts.time_mapping_S,
         "wall_s": wall_s,

@@ -48,7 +48,6 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rbcsed.core import units
-from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 from rbcsed.core.errors import ParameterError
 
 CELL_MOTION_DISTANCE_UM = 1.0
@@ -63,17 +62,17 @@ MAX_MAPPED_REYNOLDS = 0.1
 """Guard of the time mapping: the particle Reynolds number of the mapped flow, S^2 Re, must stay below 0.1."""
 
 
-def membrane_relaxation_time_us(viscosity_mPa_s: float, cell_diameter_um: float,
+def membrane_relaxation_time_us(viscosity_pg_per_um_us: float, cell_diameter_um: float,
                                 shear_modulus_N_per_m: float) -> float:
     """Membrane shear relaxation time tau_membrane = eta D0 / mu0, in us.
 
-    The time unit of Fedosov, Caswell & Karniadakis 2010 (Biophys. J. 98:2215). With eta in mPa s, D0 in um and mu0
-    in N/m: eta D0 / mu0 = 1e-3 Pa s x 1e-6 m / (N/m) = 1e-9 s x (eta D0 / mu0).
+    The time unit of Fedosov, Caswell & Karniadakis 2010 (Biophys. J. 98:2215). With eta in pg/(um us) (= mPa s), D0
+    in um and mu0 in N/m: eta D0 / mu0 = 1e-3 Pa s x 1e-6 m / (N/m) = 1e-9 s x (eta D0 / mu0).
 
     Parameters
     ----------
-    viscosity_mPa_s : float
-        Viscosity eta of the suspending fluid (plasma), mPa s.
+    viscosity_pg_per_um_us : float
+        Viscosity eta of the suspending fluid (plasma), pg/(um us).
     cell_diameter_um : float
         Cell diameter D0, um.
     shear_modulus_N_per_m : float
@@ -84,75 +83,72 @@ def membrane_relaxation_time_us(viscosity_mPa_s: float, cell_diameter_um: float,
     float
         tau_membrane, us.
     """
-    return (viscosity_mPa_s * units.MILLIPA_S_TO_PA_S * cell_diameter_um * units.UM_TO_M / shear_modulus_N_per_m
-            * units.S_TO_US)
+    return (viscosity_pg_per_um_us * units.MICRO_VISCOSITY_TO_PA_S * cell_diameter_um * units.UM_TO_M
+            / shear_modulus_N_per_m * units.S_TO_US)
 
 
-def stokes_velocity_um_per_us(force_micro: float, viscosity_mPa_s: float,
-                              radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
+def stokes_velocity_um_per_us(force_micro: float, viscosity_pg_per_um_us: float, *, radius_um: float) -> float:
     """Stokes settling velocity F / (6 pi eta a) of one cell.
 
     Parameters
     ----------
     force_micro : float
         Driving force F (the cell's weight), nN = LAMMPS micro force unit.
-    viscosity_mPa_s : float
-        Fluid viscosity eta, mPa s = pg/(um us).
-    radius_um : float, optional
-        Stokes radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere of the RBC volume).
+    viscosity_pg_per_um_us : float
+        Fluid viscosity eta, pg/(um us).
+    radius_um : float
+        Stokes radius a, um; the scenes use ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere of the RBC volume).
 
     Returns
     -------
     float
         Settling velocity, um/us (signed like ``force_micro``).
     """
-    return force_micro / (6.0 * math.pi * viscosity_mPa_s * radius_um)
+    return force_micro / (6.0 * math.pi * viscosity_pg_per_um_us * radius_um)
 
 
-def stokes_momentum_time_us(mass_pg: float, viscosity_mPa_s: float,
-                            radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
+def stokes_momentum_time_us(mass_pg: float, viscosity_pg_per_um_us: float, *, radius_um: float) -> float:
     """A cell's momentum relaxation time M / (6 pi eta a) under Stokes drag, in us.
 
     Parameters
     ----------
     mass_pg : float
         Cell mass M, pg.
-    viscosity_mPa_s : float
-        Fluid viscosity eta, mPa s = pg/(um us).
-    radius_um : float, optional
-        Stokes radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+    viscosity_pg_per_um_us : float
+        Fluid viscosity eta, pg/(um us).
+    radius_um : float
+        Stokes radius a, um; the scenes use ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere of the RBC volume).
 
     Returns
     -------
     float
         Momentum relaxation time, us.
     """
-    return mass_pg / (6.0 * math.pi * viscosity_mPa_s * radius_um)
+    return mass_pg / (6.0 * math.pi * viscosity_pg_per_um_us * radius_um)
 
 
-def viscous_time_us(viscosity_mPa_s: float, density_pg_per_um3: float,
-                    radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
+def viscous_time_us(viscosity_pg_per_um_us: float, density_pg_per_um3: float, *, radius_um: float) -> float:
     """Vorticity diffusion time over a cell radius, a^2 / nu = a^2 rho / eta, in us.
 
     Parameters
     ----------
-    viscosity_mPa_s : float
-        Fluid viscosity eta, mPa s = pg/(um us).
+    viscosity_pg_per_um_us : float
+        Fluid viscosity eta, pg/(um us).
     density_pg_per_um3 : float
         Fluid mass density rho, pg/um^3.
-    radius_um : float, optional
-        Cell radius a, um; default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+    radius_um : float
+        Cell radius a, um; the scenes use ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere of the RBC volume).
 
     Returns
     -------
     float
         a^2 / nu, us.
     """
-    return radius_um**2 * density_pg_per_um3 / viscosity_mPa_s
+    return radius_um**2 * density_pg_per_um3 / viscosity_pg_per_um_us
 
 
-def particle_reynolds(density_pg_per_um3: float, velocity_um_per_us: float, viscosity_mPa_s: float,
-                      radius_um: float = RBC_EQUIVALENT_RADIUS_UM) -> float:
+def particle_reynolds(density_pg_per_um3: float, velocity_um_per_us: float, viscosity_pg_per_um_us: float, *,
+                      radius_um: float) -> float:
     """Particle Reynolds number Re = rho v 2a / eta.
 
     All quantities in micro units (pg/um^3, um/us, pg/(um us)); the sign of the velocity is ignored.
@@ -163,17 +159,18 @@ def particle_reynolds(density_pg_per_um3: float, velocity_um_per_us: float, visc
         Fluid mass density rho, pg/um^3.
     velocity_um_per_us : float
         Particle velocity v, um/us (its absolute value is used).
-    viscosity_mPa_s : float
-        Fluid viscosity eta, mPa s = pg/(um us).
-    radius_um : float, optional
-        Particle radius a, um (length scale 2a); default ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um).
+    viscosity_pg_per_um_us : float
+        Fluid viscosity eta, pg/(um us).
+    radius_um : float
+        Particle radius a, um (length scale 2a); the scenes use ``RBC_EQUIVALENT_RADIUS_UM`` (2.82 um, the sphere
+        of the RBC volume).
 
     Returns
     -------
     float
         Re (dimensionless).
     """
-    return density_pg_per_um3 * abs(velocity_um_per_us) * 2.0 * radius_um / viscosity_mPa_s
+    return density_pg_per_um3 * abs(velocity_um_per_us) * 2.0 * radius_um / viscosity_pg_per_um_us
 
 
 def ornstein_uhlenbeck_msd_um2(t_us: float, mass_pg: float, damp_us: float, temperature_K: float) -> float:
@@ -206,7 +203,7 @@ def ornstein_uhlenbeck_msd_um2(t_us: float, mass_pg: float, damp_us: float, temp
 
 
 def cell_motion_time_us(mass_pg: float, damp_us: float, temperature_K: float,
-                        distance_um: float = CELL_MOTION_DISTANCE_UM) -> float:
+                        distance_um: float) -> float:
     """The time in which a free cell moves ``distance_um`` RMS in Langevin dynamics of damping ``damp_us``.
 
     The root of :func:`ornstein_uhlenbeck_msd_um2` = distance^2, bracketed by doubling an upper bound from 1 us and
@@ -220,8 +217,8 @@ def cell_motion_time_us(mass_pg: float, damp_us: float, temperature_K: float,
         Langevin damping time tau, us.
     temperature_K : float
         Temperature, K.
-    distance_um : float, optional
-        RMS distance, um; default ``CELL_MOTION_DISTANCE_UM`` (1 um).
+    distance_um : float
+        RMS distance, um; the scenes use ``CELL_MOTION_DISTANCE_UM`` (1 um).
 
     Returns
     -------
