@@ -212,7 +212,7 @@ def test_artifacts_are_sorted_by_what_they_hold_not_by_their_names(tmp_path):
 
     # every kind is recognised by its schema alone, and by no other kind's schema
     paths = {}
-    for name, (cls, build, _) in BUILDERS.items():
+    for name, (_, build, _) in BUILDERS.items():
         paths[name] = tmp_path / f"{name}_{len(paths)}.json"
         build().write(paths[name])
     classes = [cls for cls, _, _ in BUILDERS.values()]

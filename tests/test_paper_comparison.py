@@ -55,7 +55,8 @@ def test_a_study_like_the_paper_agrees_everywhere():
     sed = dict(zip(PHI, [0.0, 0.1, 0.3, 1.0, 1.0, 1.0]))
     eq = dict(zip(PHI, [0.0, 0.05, 0.95, 1.0, 1.0, 1.0]))
     perm = perm_table({(0.25, 1): ((0.80, 0.02), (0.60, 0.02))})
-    df = pc.compare(table(sed, eq, {("equilibrium", 0.25): (0.02, 0.01)}), {2.5: FIT_CLOSE}, 30.0, perm=perm)
+    df = pc.compare(table(sed, eq, {("equilibrium", 0.25): (0.02, 0.01)}), {2.5: FIT_CLOSE}, 30.0,
+                    attraction_kBT=2.5, perm=perm)
     v = df.set_index("statement")["verdict"]
     assert list(v) == ["not a claim"] + ["agrees"] * 6, df.to_string()
     assert "+33%" in df.iloc[-1]["this_study"] and "+7.1 sigma" in df.iloc[-1]["this_study"]
@@ -66,7 +67,8 @@ def test_finite_size_percolation_everywhere_and_a_bounded_fit_do_not_agree():
     every = dict(zip(PHI, [1.0] * 6))
     at_bound = dataclasses.replace(FIT_CLOSE, phim=1.0, phim_err=0.2, chi2_red=35.0, phim_at_bound=True)
     perm = perm_table({(0.25, 1): ((0.80, 0.05), (0.60, 0.05))})  # higher, but by 2.8 sigma only
-    df = pc.compare(table(every, every, {("equilibrium", 0.25): (0.29, 0.02)}), {2.5: at_bound}, 20.0, perm=perm)
+    df = pc.compare(table(every, every, {("equilibrium", 0.25): (0.29, 0.02)}), {2.5: at_bound}, 20.0,
+                    attraction_kBT=2.5, perm=perm)
     v = list(df["verdict"])
     assert v[1:] == ["does not agree"] * 6, df.to_string()
     assert "onset lies below the range" in df.iloc[1]["this_study"]
@@ -74,7 +76,7 @@ def test_finite_size_percolation_everywhere_and_a_bounded_fit_do_not_agree():
 
 
 def test_missing_runs_are_not_tested():
-    df = pc.compare(table({0.35: 1.0, 0.45: 1.0}, {}), {}, None)
+    df = pc.compare(table({0.35: 1.0, 0.45: 1.0}, {}), {}, None, attraction_kBT=2.5)
     assert list(df["verdict"]) == ["not a claim"] + ["not tested"] * 5, df.to_string()
 
 
@@ -84,7 +86,7 @@ def test_permeability_pairs_match_phi_and_seed_only():
     pairs = pc.permeability_pairs(pd.concat([perm, extra]), 2.5)
     assert [(phi, seed) for phi, seed, *_ in pairs] == [(0.25, 1), (0.35, 1)]  # seed 2 has no control
     assert pairs[1][4] == pytest.approx(-0.05 / (0.01 * 2 ** 0.5))
-    df = pc.compare(table({0.35: 1.0}, {}), {}, None, perm=perm)
+    df = pc.compare(table({0.35: 1.0}, {}), {}, None, attraction_kBT=2.5, perm=perm)
     assert df.iloc[-1]["verdict"] == "does not agree"  # lower at phi 0.35
     assert pc.permeability_pairs(None, 2.5) == [] and pc.permeability_pairs(perm, 1.0) == []
 
@@ -105,7 +107,7 @@ def test_report_table_reads_runs_and_box(tmp_path):
     fit = tmp_path / "fits" / "carman_kozeny" / "epsilon_kBT~2.5.json"
     fit.parent.mkdir(parents=True)
     fit.write_text(json.dumps(FIT_CLOSE.to_json()))
-    df = paper_comparison_table(files, [fit])
+    df = paper_comparison_table(files, [fit], attraction_kBT=2.5)
     assert df.iloc[0]["this_study"].startswith("L = 30 um")
     assert df.iloc[1]["verdict"] == "agrees"  # sedimentation onset at 0.30
     assert df.iloc[2]["verdict"] == "does not agree"  # equilibrium onset not below it

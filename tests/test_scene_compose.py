@@ -22,7 +22,8 @@ BASE = {"box": {"L_um": 14.0, "phi": 0.2}, "cells": {"vertices_per_cell": 162}, 
 @pytest.fixture(scope="module")
 def packing():
     mesh = cell_template(162)
-    return pack(mesh, 0.2, 14.0, 3, sigma_um=0.75 * mean_edge_um(mesh), compress_steps=1000)
+    return pack(mesh, 0.2, 14.0, 3, sigma_um=0.75 * mean_edge_um(mesh), temperature_K=310.0,
+                compress_steps=1000)
 
 
 def _scene(packing, **over):

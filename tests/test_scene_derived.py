@@ -31,7 +31,8 @@ PLASMA_DENSITY_PG_PER_UM3 = 1.0205  # plasma SG 1.0205 (Trudnowski & Rico 1974),
 @pytest.fixture(scope="module")
 def packing():
     mesh = cell_template(162)
-    return pack(mesh, 0.2, 14.0, 3, sigma_um=0.75 * mean_edge_um(mesh), compress_steps=1000)
+    return pack(mesh, 0.2, 14.0, 3, sigma_um=0.75 * mean_edge_um(mesh), temperature_K=310.0,
+                compress_steps=1000)
 
 
 def _read_data(path):

@@ -15,7 +15,8 @@ def mesh():
 @pytest.fixture(scope="module")
 def packed(mesh):
     sigma = 0.75 * mean_edge_um(mesh)
-    return [pack(mesh, 0.3, 14.0, seed, sigma_um=sigma, compress_steps=1500) for seed in (1, 1, 2)], sigma
+    return [pack(mesh, 0.3, 14.0, seed, sigma_um=sigma, temperature_K=310.0, compress_steps=1500)
+            for seed in (1, 1, 2)], sigma
 
 
 def test_packing_reaches_phi_without_overlaps(packed, mesh):
@@ -54,7 +55,7 @@ def test_overlap_check_detects_interpenetrating_cells(packed):
 
 
 def test_dilute_packing_needs_no_compression(mesh):
-    p = pack(mesh, 0.05, 20.0, 4, sigma_um=0.75 * mean_edge_um(mesh))
+    p = pack(mesh, 0.05, 20.0, 4, sigma_um=0.75 * mean_edge_um(mesh), temperature_K=310.0)
     assert not p.record["compressed_rigid"] and p.record["overlapping_vertices"] == 0
     assert p.record["phi_achieved"] == pytest.approx(0.05, rel=1e-9)
     wrapped, image = p.wrapped()
@@ -70,4 +71,4 @@ def test_pack_refuses_an_unknown_initial_structure():
     from rbcsed.pipeline.scene.packing import pack
 
     with pytest.raises(ParameterError, match="initial_structure = 'rouleau' .*dispersed, rouleaux"):
-        pack(cell_template(162), 0.25, 20.0, 1, sigma_um=0.3, initial_structure="rouleau")
+        pack(cell_template(162), 0.25, 20.0, 1, sigma_um=0.3, temperature_K=310.0, initial_structure="rouleau")

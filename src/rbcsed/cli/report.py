@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rbcsed.cli.common import checked, json_arg
-from rbcsed.core import units
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError
 
 STORED_DEMO_TABLES = Path(__file__).resolve().parents[3] / "tests" / "data" / "demo_tables"
@@ -136,6 +136,7 @@ def _cmd_table(args) -> int:
 
         kinds = split_by_kind(inputs, (PercolationRecord, CarmanKozenyFit, PermeabilityResult))
         df = report.paper_comparison_table(kinds[PercolationRecord], kinds[CarmanKozenyFit],
+                                           attraction_kBT=constants.PAPER_ATTRACTION_KBT,
                                            permeability_files=kinds[PermeabilityResult])
     else:  # error_vs_runtime
         # the Snakemake benchmark files are TSV, the observables JSON artifacts
@@ -224,7 +225,8 @@ def register(subparsers) -> None:
     c.add_argument("--recordings", help="the config's ESR recordings as JSON {name: {path, phi0, h0_m}}")
     c.add_argument("--t0-by-phi0", help="JSON {phi0: t0_s} of the collapse curves")
     c.add_argument("--phi0", type=float, nargs="*", help="initial hematocrits of the ESR prediction")
-    c.add_argument("--t-s", dest="t_s", type=float, default=units.S_PER_HOUR, help="ESR reading time (s)")
+    c.add_argument("--t-s", dest="t_s", type=float, default=constants.ESR_READING_TIME_S,
+                   help="ESR reading time (s)")
     c.add_argument("--simulate", action="store_true", help="the simulation branch is on (for the empty-table note)")
     c.set_defaults(func=checked(_cmd_table))
 

@@ -49,3 +49,10 @@ CONTACT_CUTOFF_UM = 1.2
 percolation and structure analyses' default)."""
 FLUID_SPACING_UM = 1.0
 """The scenes' fluid particle spacing dx (the resolution every fluid validation is run at by default)."""
+
+# --- the ESR reading and the seed paper's attraction ---------------------------------------------------------------
+ESR_READING_TIME_S = 3600.0
+"""The ESR is the plasma layer read after one hour (the Westergren method; ICSH 2017 recommendations)."""
+PAPER_ATTRACTION_KBT = 2.5
+"""The attraction depth of the seed paper's simulations (Darras et al. 2022, Fig. 1c: rouleaux at 2.5 kBT): the
+epsilon its statements about the simulations refer to."""

@@ -159,8 +159,8 @@ def permeability_pairs(perm: pd.DataFrame, attraction_kBT: float) -> list[tuple[
     return pairs
 
 
-def compare(perc: pd.DataFrame, ck_fits: dict, box_um: float | None,
-            attraction_kBT: float = 2.5, perm: pd.DataFrame | None = None) -> pd.DataFrame:
+def compare(perc: pd.DataFrame, ck_fits: dict, box_um: float | None, *,
+            attraction_kBT: float, perm: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per paper statement (module docstring), with the measured values and the verdict.
 
     The statements are those of Darras et al. 2022 (PRL 128:088101; P1-P5) and of the joint paper Dasanna et al.

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rbcsed.core import units
+from rbcsed.core import constants, units
 from rbcsed.pipeline.provenance import write_text_atomic
 from rbcsed.pipeline.scene import layout
 
@@ -275,9 +275,9 @@ def _interp_or_nan(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     return float(np.interp(x, xs, ys)) if xs[0] <= x <= xs[-1] else float("nan")
 
 
-def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict,
-              t_s: float = units.S_PER_HOUR) -> float:
-    """The ESR reading: the plasma layer dh(t) after ``t_s`` (1 h) in mm, from the collapse model (Darras Eq. 5).
+def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict, t_s: float) -> float:
+    """The ESR reading: the plasma layer dh(t) after ``t_s`` in mm, from the collapse model (Darras Eq. 5); the
+    clinical reading is ``t_s`` = :data:`rbcsed.core.constants.ESR_READING_TIME_S` (1 h).
 
     Parameters
     ----------
@@ -292,7 +292,7 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     collapse : dict
         The config's collapse-model parameters: ``h0_m`` (m), ``drho_kg_per_m3``, ``eta_Pa_s``, ``g_m_per_s2``,
         ``r_rbc_m`` (SI units).
-    t_s : float, default 3600.0
+    t_s : float
         The reading time (s).
 
     Returns
@@ -313,7 +313,7 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     return float(dh[0]) * units.M_TO_MM
 
 
-def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float = units.S_PER_HOUR) -> float:
+def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float) -> float:
     """The ESR of a recording's fit (:func:`esr_1h_mm` with its gamma, phim and t0_s, t0_s = 0 if not determined);
     NaN when gamma or phim is not determined or the model refuses the parameters (the fit table says why)."""
     if not (math.isfinite(fit.gamma) and math.isfinite(fit.phim)):
@@ -356,7 +356,8 @@ def esr_fits_table(fit_files: Iterable[str | Path], recordings: dict[str, dict],
         rows.append({"recording": name, "phi0": phi0, "h0_m": h0_m, "gamma": fit.gamma, "gamma_err": fit.gamma_err,
                      "phim": fit.phim, "phim_err": fit.phim_err, "t0_s": fit.t0_s, "t0_err_s": fit.t0_err_s,
                      "rms_residual_mm": fit.rms_residual_m * units.M_TO_MM,
-                     "esr_1h_mm": _fit_esr_mm(fit, phi0=phi0, collapse={**collapse, "h0_m": h0_m})})
+                     "esr_1h_mm": _fit_esr_mm(fit, phi0=phi0, collapse={**collapse, "h0_m": h0_m},
+                                              t_s=constants.ESR_READING_TIME_S)})
     cols = ["recording", "phi0", "h0_m", "gamma", "gamma_err", "phim", "phim_err", "t0_s", "t0_err_s",
             "rms_residual_mm", "esr_1h_mm"]
     return pd.DataFrame(rows, columns=cols)
@@ -734,9 +735,8 @@ def carman_kozeny_table(fit_files: Iterable[str | Path]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
-def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: Iterable[str | Path],
-                           attraction_kBT: float = 2.5,
-                           permeability_files: Iterable[str | Path] = ()) -> pd.DataFrame:
+def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: Iterable[str | Path], *,
+                           attraction_kBT: float, permeability_files: Iterable[str | Path] = ()) -> pd.DataFrame:
     """The study beside the paper's statements about its simulations (rbcsed.pipeline.paper_comparison): p(phi) from the
     runs' percolation.json (pooled as in :func:`percolation_table`), the Carman-Kozeny fit per epsilon, the box
     edge from the scene.json beside the first run (R/runs/<key>/scene/scene.json), and k per run from the
@@ -749,7 +749,7 @@ def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: It
     ck_files : iterable of str or Path
         The Carman-Kozeny fits ``.../carman_kozeny/epsilon_kBT~E.json``.
     attraction_kBT : float
-        The attraction depth of the paper's statements.
+        The attraction depth of the paper's statements (:data:`rbcsed.core.constants.PAPER_ATTRACTION_KBT`).
     permeability_files : iterable of str or Path
         The sedimentation runs' ``permeability.json``.
 
@@ -780,7 +780,7 @@ def paper_comparison_table(percolation_files: Iterable[str | Path], ck_files: It
 
 def esr_prediction_table(ck_files: Iterable[str | Path], esr_fit_files: Iterable[str | Path],
                          recordings: dict[str, dict], collapse: dict, phi0_values: Iterable[float],
-                         t_s: float = units.S_PER_HOUR) -> pd.DataFrame:
+                         t_s: float) -> pd.DataFrame:
     """The ESR after ``t_s`` that each Carman-Kozeny fit predicts for each phi0 (gamma = r_rbc^2 / (a^2/kappa0),
     Darras Suppl.; no delay t0), beside the collapse model at the configured gamma and phim (the paper's fit of
     16 samples by default) and the ESR of each fitted recording (with its own t0_s).

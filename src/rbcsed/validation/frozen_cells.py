@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core.constants import FLUID_SPACING_UM
+from rbcsed.core.constants import BODY_TEMPERATURE_K, FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
 from rbcsed.pipeline.scene import layout
@@ -1159,7 +1159,8 @@ def packed_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
 
     phi = check_range("phi", phi, 0.01, 0.55)
     m = cell_template(int(nv))
-    p = pack(m, phi, float(box_um), int(seed), sigma_um=CONTACT_SIGMA_PER_EDGE * mean_edge_um(m))
+    p = pack(m, phi, float(box_um), int(seed), sigma_um=CONTACT_SIGMA_PER_EDGE * mean_edge_um(m),
+             temperature_K=BODY_TEMPERATURE_K)
     x = p.positions_um
     comps = [(x[i * m.nv:(i + 1) * m.nv], m.triangles.copy()) for i in range(p.n_cells)]
     return check_cells(comps, np.full(3, float(p.box_edge_um)))

@@ -36,7 +36,6 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from rbcsed.components.mesh import CellMesh
-from rbcsed.core.constants import BODY_TEMPERATURE_K
 from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.core.geometry import PeriodicBox, image_flags, inside_closed_surface, minimum_image, unwrap
 from rbcsed.pipeline.scene import layout
@@ -320,9 +319,9 @@ def rigid_phi_max(mesh: CellMesh, sigma_um: float) -> float:
     return RIGID_EFFECTIVE_PHI_MAX / (1.0 + mesh.area_um2 * sigma_um / (2.0 * mesh.volume_um3))
 
 
-def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma_um: float,
-         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, temperature_K: float = BODY_TEMPERATURE_K,
-         initial_structure: str = "dispersed", rouleau_length: int = 3) -> Packing:
+def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma_um: float, temperature_K: float,
+         compress_steps: int = 4000, relax_steps: int = 500, moduli=None, initial_structure: str = "dispersed",
+         rouleau_length: int = 3) -> Packing:
     """Pack cells of ``template`` at hematocrit ``phi`` in a periodic cube of edge ~``box_edge_um`` (see module),
     starting from single cells or from rouleaux (``initial_structure``, :data:`INITIAL_STRUCTURES`).
 
@@ -349,7 +348,7 @@ def pack(template: CellMesh, phi: float, box_edge_um: float, seed: int, *, sigma
         Steps at the final box after each compression.
     moduli : MembraneModuli, optional
         Membrane moduli of the deformable stage; default ``MembraneModuli(temperature_K=temperature_K)``.
-    temperature_K : float, default BODY_TEMPERATURE_K
+    temperature_K : float
         Temperature (K) of the deformable stage (thermostat, default moduli, WCA strength in kB T).
     initial_structure : str, default "dispersed"
         ``"rouleaux"`` to start from rouleaux (:func:`place_rouleaux`); any other value places single cells.
@@ -452,17 +451,20 @@ def cell_volumes_um3(p: Packing) -> np.ndarray:
 
 
 # --- checks ------------------------------------------------------------------------------------------------------
-def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
+MIN_DISTANCE_SEARCH_START_UM = 2.0
+"""First search radius of :func:`min_membrane_distance_um` (um): an algorithm setting, not a physical input."""
+
+
+def min_membrane_distance_um(p: Packing) -> float:
     """Minimum min-image distance between vertices of different cells (inf for a single cell).
 
-    The search radius starts at ``r_start_um`` and doubles until a pair of vertices of different cells is found.
+    The search radius starts at :data:`MIN_DISTANCE_SEARCH_START_UM` and doubles until a pair of vertices of
+    different cells is found.
 
     Parameters
     ----------
     p : Packing
         The packing.
-    r_start_um : float, default 2.0
-        First search radius (um).
 
     Returns
     -------
@@ -475,7 +477,7 @@ def min_membrane_distance_um(p: Packing, r_start_um: float = 2.0) -> float:
     xw = p.box.wrap(p.wrapped()[0])  # guard against x == L after rounding
     tree = cKDTree(xw, boxsize=p.box_edge_um)
     ids = p.cell_ids
-    r = r_start_um
+    r = MIN_DISTANCE_SEARCH_START_UM
     while r < 0.5 * p.box_edge_um:
         pairs = tree.query_pairs(r, output_type="ndarray")
         pairs = pairs[ids[pairs[:, 0]] != ids[pairs[:, 1]]]
