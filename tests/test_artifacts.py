@@ -20,6 +20,7 @@ from rbcsed.models.carman_kozeny import CarmanKozenyFit, fit_carman_kozeny
 from rbcsed.models.esr_fit import CollapseFitRecord, fit_recording, synthetic_recording
 from rbcsed.pipeline.analysis.percolation import PercolationRecord
 from rbcsed.pipeline.analysis.permeability import PermeabilityResult, permeability_from_series
+from rbcsed.pipeline.provenance import ProvenanceRecord, collect
 from rbcsed.pipeline.scene.compose import SceneRecord
 from rbcsed.pipeline.scene.health import HealthRecord, assess
 
@@ -30,6 +31,8 @@ BUILDERS = {
     "collapse_fit": (CollapseFitRecord, docs.collapse_fit, "collapse_fit.schema.json"),
     "health": (HealthRecord, docs.health, "health.schema.json"),
     "scene": (SceneRecord, docs.scene, "scene.schema.json"),
+    "provenance": (ProvenanceRecord, lambda: collect(config={"preset": "demo"}, with_lammps=False),
+                   "provenance.schema.json"),
 }
 NAMES = list(BUILDERS)
 

@@ -417,7 +417,7 @@ CASES = [
     ("report figure percolation {d}/ck_good.csv --out {d}/x.png", "key 'kind' is missing"),
     ("report figure master_curve {d}/frames_good.csv --out {d}/x.png", "key 'phi' is missing"),
     ("report index --tables {d}/nope.md --figures {d}/x.png --provenance {d}/nope.json --out {d}/R.md",
-     "nope.json: JSON input does not exist"),
+     "nope.json: provenance record does not exist"),
     ("report provenance --attach {d}/nope.json --out {d}/p.json", "nope.json: --attach file does not exist"),
     ("report provenance --attach {d}/fit_truncated.json --out {d}/p.json", "is not valid YAML"),
     ("report provenance --config-json '{{' --out {d}/p.json", "--config-json"),

@@ -3,7 +3,9 @@ defaults agree with them, and the unit conversion factors are written once, in r
 
 from __future__ import annotations
 
+import ast
 import io
+import re
 import tokenize
 from pathlib import Path
 
@@ -124,3 +126,54 @@ def test_config_schema_defaults_are_the_constants():
     assert collapse["g_m_per_s2"]["default"] == constants.PAPER_G_M_PER_S2
     assert collapse["h0_m"]["default"] == constants.PAPER_H0_M
     assert collapse["r_rbc_m"]["default"] == constants.PAPER_R_RBC_M
+
+
+# --- physical arguments are required -------------------------------------------------------------------------------
+PHYSICAL_SUFFIX = re.compile(
+    r"_(um|um2|um3|us|ms|s|h|K|Pa|Pa_s|mPa_s|kBT|pg|m|mm|nm|kg|N|pN|J|m2|deg_C)$|_per_[A-Za-z0-9_]+$|_kg_per_m3$")
+"""A parameter name that ends in a physical unit (``_um``, ``_us``, ``_Pa_s``, ``_kg_per_m3``, ``..._per_...``)."""
+
+PHYSICAL_DIMENSIONLESS = {"phi", "phi0", "phim", "gamma", "m", "kozeny_constant", "gravity_amplification",
+                          "reynolds", "epsilon"}
+"""Dimensionless physical or model quantities (the WLC-POW exponent m, the Kozeny constant, ...)."""
+
+NOT_PHYSICAL = {
+    "timeout_s": "a wall-clock limit of a subprocess",
+    "grace_s": "a wall-clock grace period of a stopping process",
+    "equilibration_wall_s": "wall-clock time, the cost side of the error-against-run-time analysis",
+    "elevation_deg": "the camera of a picture",
+    "azimuth_deg": "the camera of a picture",
+    "angles_rad": "the sampling grid of an orientation scan",
+}
+"""Unit-suffixed names that are not physical inputs (the reason is the value)."""
+
+
+def _defaults(fn: ast.FunctionDef | ast.AsyncFunctionDef):
+    a = fn.args
+    positional = a.posonlyargs + a.args
+    yield from zip(positional[len(positional) - len(a.defaults):], a.defaults)
+    yield from ((arg, d) for arg, d in zip(a.kwonlyargs, a.kw_defaults) if d is not None)
+
+
+def test_physical_arguments_have_no_hidden_defaults():
+    """Outside the CLI (the boundary, whose options default to the config and these constants) a function takes
+    its physical arguments as required parameters: a default other than None (None = derived from the others) is
+    a hidden physical choice. Numerical knobs (tolerances, confidence levels, run lengths in relaxation times)
+    may keep theirs."""
+    found = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC)
+        if rel.parts[0] == "cli":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for arg, default in _defaults(node):
+                name = arg.arg
+                if isinstance(default, ast.Constant) and default.value is None:
+                    continue
+                if name in NOT_PHYSICAL:
+                    continue
+                if PHYSICAL_SUFFIX.search(name) or name in PHYSICAL_DIMENSIONLESS:
+                    found.append(f"{rel}:{node.lineno} {node.name}({name}={ast.unparse(default)})")
+    assert not found, "physical arguments with a default:\n" + "\n".join(found)

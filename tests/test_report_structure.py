@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from artifact_docs import half_drift, percolation_doc, permeability_doc
+from rbcsed.pipeline.provenance import collect
 from rbcsed.pipeline.report import (
     drift_cell,
     percolation_markdown_frame,
@@ -95,7 +96,7 @@ def test_index_shows_the_snapshots(tmp_path):
     table.parent.mkdir(parents=True)
     table.write_text("## T\n")
     prov = rep / "provenance.json"
-    prov.write_text(json.dumps({"config": {"preset": "tiny", "simulate": True}}))
+    collect(config={"preset": "tiny", "simulate": True}, with_lammps=False).write(prov)
     write_index(rep / "README.md", tables_md=[table], figures=[], provenance=prov, snapshots=[snap])
     text = (rep / "README.md").read_text()
     assert "## Snapshots" in text

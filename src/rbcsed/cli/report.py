@@ -81,10 +81,10 @@ NOTES = {
 
 
 def _cmd_provenance(args) -> int:
-    from rbcsed.pipeline.provenance import collect, write_json_atomic
+    from rbcsed.pipeline.provenance import collect
 
     config = json_arg("--config-json", args.config_json) if args.config_json else None
-    write_json_atomic(args.out, collect(config=config, attach=args.attach or []))
+    collect(config=config, attach=args.attach or []).write(args.out)
     return 0
 
 

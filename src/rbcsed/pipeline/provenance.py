@@ -16,8 +16,11 @@ import os
 import platform
 import subprocess
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from rbcsed.core.artifact import Artifact
 
 PACKAGES = (
     "rbcsed", "lammps", "snakemake", "snakemake-executor-plugin-slurm", "MDAnalysis", "numpy", "scipy", "pandas",
@@ -192,7 +195,32 @@ def file_digest(path: str | Path) -> dict[str, Any]:
     return {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
 
 
-def collect(config: dict | None = None, attach: list[str | Path] = (), with_lammps: bool = True) -> dict[str, Any]:
+@dataclass
+class ProvenanceRecord(Artifact):
+    """``provenance.json``: where a results folder came from (one dataclass per artifact, :mod:`rbcsed.core.artifact`).
+
+    ``lammps`` is ``{"version", "packages"[, "mpi_support"]}``, ``{"error"}`` when the library could not be loaded,
+    or None when not asked for; ``plugin`` is ``{"path", "sha256"}`` (sha256 None: not built) or ``{"error"}``;
+    ``git`` is ``{"commit", "dirty"}`` (None outside a checkout); ``config`` the resolved configuration or None;
+    ``attached`` the embedded files (``path``, ``sha256``, ``content``)."""
+
+    SCHEMA = "provenance.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "provenance record"
+
+    created_utc: str
+    host: str
+    platform: str
+    python: str
+    packages: dict
+    lammps: dict | None
+    plugin: dict
+    git: dict
+    config: dict | None = None
+    attached: list = field(default_factory=list)
+
+
+def collect(config: dict | None = None, attach: list[str | Path] = (), with_lammps: bool = True) -> ProvenanceRecord:
     """The provenance record: time, host, Python, packages, LAMMPS, plugin, git, config and attached files.
 
     ``attach`` files (e.g. a scene spec, a health record) are embedded as parsed JSON/YAML with their SHA-256.
@@ -210,39 +238,29 @@ def collect(config: dict | None = None, attach: list[str | Path] = (), with_lamm
 
     Returns
     -------
-    dict
-        Keys ``created_utc``, ``host``, ``platform``, ``python``, ``packages``, ``lammps``, ``plugin``, ``git``,
-        and ``config`` / ``attached`` when given.
+    ProvenanceRecord
+        ``created_utc``, ``host``, ``platform``, ``python``, ``packages``, ``lammps``, ``plugin``, ``git``,
+        ``config`` (None when not given) and ``attached`` (empty when nothing is attached).
 
     Raises
     ------
     ParameterError
         (:class:`rbcsed.core.inputs.InputError`) an attached file is missing, empty or not valid YAML/JSON.
     """
-    record: dict[str, Any] = {
-        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "host": platform.node(),
-        "platform": platform.platform(),
-        "python": sys.version.split()[0],
-        "packages": package_versions(),
-        "lammps": lammps_version() if with_lammps else None,
-        "plugin": plugin_digest(),
-        "git": git_state(),
-    }
-    if config is not None:
-        record["config"] = config
-    files = []
     from rbcsed.core.inputs import read_yaml
 
+    files = []
     for path in attach:
         content = read_yaml(path, "--attach file", mapping=False)  # JSON is YAML; refuses missing/empty/corrupt
         entry = file_digest(path)
         entry["content"] = content
         files.append(entry)
-    if files:
-        record["attached"] = files
-    return record
+    return ProvenanceRecord(
+        created_utc=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), host=platform.node(),
+        platform=platform.platform(), python=sys.version.split()[0], packages=package_versions(),
+        lammps=lammps_version() if with_lammps else None, plugin=plugin_digest(), git=git_state(), config=config,
+        attached=files)
 
 
-__all__ = ["collect", "package_versions", "lammps_version", "plugin_digest", "git_state", "write_json_atomic",
-           "write_text_atomic", "PACKAGES"]
+__all__ = ["ProvenanceRecord", "collect", "package_versions", "lammps_version", "plugin_digest", "git_state",
+           "write_json_atomic", "write_text_atomic", "PACKAGES"]

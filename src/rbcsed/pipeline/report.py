@@ -1310,25 +1310,28 @@ def write_index(out: str | Path, *, tables_md: Iterable[str | Path], figures: It
     Raises
     ------
     rbcsed.core.inputs.InputError
-        If the provenance file is missing, empty or not JSON.
+        If the provenance file is missing, empty, not JSON or not a provenance record.
     ValueError
         If a figure or table is not under the index's folder.
     OSError
         If a table cannot be read or the index cannot be written.
     """
+    from rbcsed.pipeline.provenance import ProvenanceRecord
+
     out = Path(out)
-    prov = read_json(provenance)
-    cfg = prov.get("config", {})
-    lam = prov.get("lammps") or {}
-    pk = prov.get("packages", {})
+    prov = ProvenanceRecord.read(provenance)
+    cfg = prov.config or {}
+    lam = prov.lammps or {"error": "not recorded"}
+    lammps = lam["version"] if "version" in lam else lam["error"]
+    pk = prov.packages
     lines = [
         "# rbcsed report",
         "",
         f"Preset `{cfg.get('preset')}`; simulations {'on' if cfg.get('simulate') else 'off (config key simulate)'};"
-        f" created {prov.get('created_utc')} on {prov.get('host')}.",
-        f"Software: rbcsed {pk.get('rbcsed')}, LAMMPS {lam.get('version', lam.get('error'))}"
-        f" (wheel {pk.get('lammps')}), Snakemake {pk.get('snakemake')}, git {(prov.get('git') or {}).get('commit')}"
-        f"{' (modified work tree)' if (prov.get('git') or {}).get('dirty') else ''}.",
+        f" created {prov.created_utc} on {prov.host}.",
+        f"Software: rbcsed {pk.get('rbcsed')}, LAMMPS {lammps}"
+        f" (wheel {pk.get('lammps')}), Snakemake {pk.get('snakemake')}, git {prov.git['commit']}"
+        f"{' (modified work tree)' if prov.git['dirty'] else ''}.",
         "The full configuration and all package versions are in [provenance.json](provenance.json).",
         "",
     ]
