@@ -129,3 +129,13 @@ def scene(spec: SceneSpec | None = None, **derived_over) -> SceneRecord:
 
 def scene_doc(spec: SceneSpec | None = None, **derived_over) -> dict:
     return scene(spec, **derived_over).to_json()
+
+
+def permeability_meta_doc(**over) -> dict:
+    """A ``permeability_meta.json`` document (rbcsed.pipeline.analysis.permeability.PermeabilityMetadata): every
+    field, optional ones null, then ``over`` (fields or labels)."""
+    doc = {"schema_version": 1, "phi": 0.3, "viscosity_pg_per_um_us": 1.2, "dt_us": 0.01, "wall_s": 10.0,
+           "gravity_amplification": 1.0, "body_force_density_micro": None, "equilibration_us": None,
+           "density_kg_per_m3": None}
+    doc.update(over)
+    return doc

@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+from artifact_docs import permeability_meta_doc
 from rbcsed.pipeline.analysis.convergence import (
     as_table,
     error_vs_time_from_runs,
@@ -59,7 +60,7 @@ def test_cli_convergence(tmp_path, capsys):
     write_ave_time(series, {"TimeStep": np.arange(n) * 10, "v_vrel_z": 1e-3 * (1 + 0.05 * rng.normal(size=n)),
                             "v_fbody_z": np.full(n, 1e-3)})
     meta = tmp_path / "perm.json"
-    meta.write_text(json.dumps({"phi": 0.3, "viscosity_pg_per_um_us": 1.2, "dt_us": 0.01, "wall_s": 500.0}))
+    meta.write_text(json.dumps(permeability_meta_doc(phi=0.3, viscosity_pg_per_um_us=1.2, dt_us=0.01, wall_s=500.0)))
     frames = tmp_path / "frames.csv"
     frames.write_text("frame,percolating\n" + "".join(f"{i},{int(rng.uniform() < 0.6)}\n" for i in range(400)))
     out, plot = tmp_path / "conv.csv", tmp_path / "conv.png"

@@ -10,6 +10,7 @@ import json
 import numpy as np
 import pytest
 
+from artifact_docs import permeability_meta_doc
 from rbcsed.core.errors import ParameterError
 from rbcsed.core.inputs import read_ave_time
 from rbcsed.models.darcy import darcy_permeability_um2
@@ -47,8 +48,8 @@ def run_files(tmp_path, n=6000, a=0.8, rel_noise=0.05, seed=0, drift=0.0, with_f
         cols["v_fbody_z"] = np.full(n, G)
     series = tmp_path / f"perm{seed}.dat"
     write_ave_time(series, cols)
-    md = {"phi": PHI, "viscosity_pg_per_um_us": ETA, "dt_us": dt_us, "wall_s": 120.0, "equilibration_us": 150.0,
-          "seed": seed, "gravity_amplification": 1e4}
+    md = permeability_meta_doc(phi=PHI, viscosity_pg_per_um_us=ETA, dt_us=dt_us, wall_s=120.0, equilibration_us=150.0,
+                               seed=seed, gravity_amplification=1e4)
     if not with_force_column:
         md["body_force_density_micro"] = G
     md.update(meta)
@@ -113,7 +114,7 @@ def test_force_from_metadata_and_column_names(tmp_path):
     assert list(cols) == ["TimeStep", "v_vrel_z"]
     assert permeability_from_run(series, meta).k_um2 == pytest.approx(K_TRUE, rel=0.05)
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"phi": PHI, "viscosity_pg_per_um_us": ETA, "dt_us": 0.01, "wall_s": 1.0}))
+    bad.write_text(json.dumps(permeability_meta_doc(phi=PHI, viscosity_pg_per_um_us=ETA, dt_us=0.01, wall_s=1.0)))
     with pytest.raises(ParameterError, match="body force"):
         permeability_from_run(series, bad)
     with pytest.raises(ParameterError, match="phi"):

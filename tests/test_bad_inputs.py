@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from artifact_docs import carman_kozeny_doc, health_doc, permeability_doc, scene_doc
+from artifact_docs import carman_kozeny_doc, health_doc, permeability_doc, permeability_meta_doc, scene_doc
 from rbcsed.cli import main
 from rbcsed.core.errors import available_cores
 
@@ -32,7 +32,7 @@ def _series(rows):
 
 
 GOOD_ROWS = [(10 * i, 0.01 + 0.001 * np.sin(i), 0.5) for i in range(200)]
-GOOD_META = {"phi": 0.3, "viscosity_pg_per_um_us": 1.2, "dt_us": 0.05, "wall_s": 10.0}
+GOOD_META = permeability_meta_doc(phi=0.3, viscosity_pg_per_um_us=1.2, dt_us=0.05, wall_s=10.0)
 HEALTH_OK = health_doc()
 FIT_GOOD = carman_kozeny_doc(a2_over_kappa0_um2=2.0, phim=0.86, a2_over_kappa0_err_um2=0.1, phim_err=0.01)
 RES_GOOD = permeability_doc(phi=0.3, k_um2=1.0, k_err_um2=0.1)
@@ -412,7 +412,7 @@ CASES = [
     ("report table permeability {d}/fit_list.json --csv {d}/x.csv --md {d}/x.md", "must hold a mapping"),
     ("report table carman_kozeny {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md", "key 'epsilon_kBT'"),
     ("report table esr_fits {d}/meta_good.json --csv {d}/x.csv --md {d}/x.md",
-     "meta_good.json: key schema_version is missing"),
+     "meta_good.json: key gamma is missing"),
     ("report figure percolation {d}/nope.csv --out {d}/x.png", "nope.csv: No such file"),
     ("report figure percolation {d}/ck_good.csv --out {d}/x.png", "key 'kind' is missing"),
     ("report figure master_curve {d}/frames_good.csv --out {d}/x.png", "key 'phi' is missing"),

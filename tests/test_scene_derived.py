@@ -96,7 +96,7 @@ def test_scene_derived_is_the_one_source_of_template_scene_json_and_analysis(pac
     assert "gplasma" not in text and "1.0 - phi" not in text
 
     # the analysis metadata: the same G, phi and plasma volume
-    meta = permeability_metadata(resolved, wall_s=1.0)
+    meta = permeability_metadata(resolved, wall_s=1.0).to_json()
     assert meta["body_force_density_micro"] == q.pressure_gradient_micro
     assert meta["phi"] == q.phi_mesh and meta["phi_hydrodynamic"] == q.phi_hydrodynamic
     assert meta["plasma_volume_um3"] == q.plasma_volume_um3 and meta["coupling"] == coupling

@@ -369,10 +369,10 @@ def run_convergence(args) -> int:
         raise ParameterError("inputs", None, "give --k SERIES METADATA and/or --p PER_FRAME_CSV")
     if args.k is not None:
         t_us, k_t, meta = production_series(*args.k)
-        dt = float(np.median(np.diff(t_us))) if t_us.size > 1 else float(meta["dt_us"])
+        dt = float(np.median(np.diff(t_us))) if t_us.size > 1 else meta.dt_us
         total_us = float(t_us[-1])  # production ends at the end of the run
         eq_us = total_us - (t_us[-1] - t_us[0])
-        wall = float(meta["wall_s"])
+        wall = meta.wall_s
         eq_wall = wall * eq_us / total_us if total_us > 0 else 0.0
         rows += convergence.error_vs_time_from_series("k_um2", k_t, sample_dt_us=dt, wall_s=wall,
                                                       equilibration_wall_s=eq_wall, kind="mean")

@@ -28,10 +28,11 @@ Input format (what a sedimentation scene writes; documented in docs/analysis.md)
 
 2. A JSON of run metadata: ``phi`` (the mesh hematocrit; the table's phi), ``viscosity_pg_per_um_us`` (the
    simulated plasma viscosity, eta / S of a time-mapped run; 1 pg/(um us) = 1 mPa s), ``dt_us``, ``wall_s`` (wall
-   time of the whole run), optionally ``body_force_density_micro`` (G),
-   ``equilibration_us`` (samples before it are dropped; default: the first 20 % of the series),
-   ``gravity_amplification`` (the explicit forcing factor of the scene), and any labels (``seed``,
-   ``epsilon_kBT``, ``kind``, ``phi_hydrodynamic``...), which are carried into the table.
+   time of the whole run), ``gravity_amplification`` (the explicit forcing factor of the scene, 1 for real
+   gravity), ``body_force_density_micro`` (G; null if the series has it), ``equilibration_us`` (samples before it
+   are dropped; null: the first 20 % of the series), ``density_kg_per_m3`` (null: the plasma's), and any labels
+   (``seed``, ``epsilon_kBT``, ``kind``, ``phi_hydrodynamic``...), which are carried into the table
+   (:class:`PermeabilityMetadata`, schema ``permeability_meta.schema.json``).
 
 k is in um^2 (micro units: (pg/(um us)) (um/us) / (pg/(um^2 us^2)) = um^2).
 """
@@ -168,26 +169,49 @@ class PermeabilityResult(Artifact):
         return kwargs
 
 
-_NUMBER = {"type": "number"}
-METADATA_SCHEMA = {
-    "type": "object",
-    "required": ["phi", "viscosity_pg_per_um_us", "dt_us", "wall_s"],
-    "properties": {
-        "phi": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1},
-        "viscosity_pg_per_um_us": {"type": "number", "exclusiveMinimum": 0},
-        "dt_us": {"type": "number", "exclusiveMinimum": 0},
-        "wall_s": {"type": "number", "minimum": 0},
-        "equilibration_us": {"type": ["number", "null"], "minimum": 0},
-        "body_force_density_micro": {"type": ["number", "null"], "exclusiveMinimum": 0},
-        "gravity_amplification": {"type": ["number", "null"], "minimum": 1},
-        "density_kg_per_m3": {"type": ["number", "null"], "exclusiveMinimum": 0},
-    },
-}
-"""The run metadata beside ``permeability.dat`` (:func:`rbcsed.pipeline.scene.run.permeability_metadata`)."""
+@dataclass
+class PermeabilityMetadata(Artifact):
+    """``permeability_meta.json``: what the analysis needs beside a run's ``permeability.dat`` (module docstring,
+    input 2), written by :func:`rbcsed.pipeline.scene.run.permeability_metadata` or by hand for a series of
+    another tool.
+
+    ``viscosity_pg_per_um_us`` is the viscosity the simulation used (eta / S of a time-mapped run), so that k = U
+    eta / G is physical with the simulated U. ``body_force_density_micro`` (G) is None when the series has a
+    ``v_fbody_z`` column; ``equilibration_us`` None drops the first 20 % of the series; ``density_kg_per_m3`` None
+    takes the plasma's for the Reynolds number. As in :class:`PermeabilityResult` the run's labels (``kind``,
+    ``seed``, ``epsilon_kBT``, ...) follow the fields at the top level of the JSON: every field is required (null
+    where allowed), every other key is a label, carried into the table."""
+
+    SCHEMA = "permeability_meta.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "run metadata"
+
+    phi: float
+    viscosity_pg_per_um_us: float
+    dt_us: float
+    wall_s: float
+    gravity_amplification: float
+    body_force_density_micro: float | None = None
+    equilibration_us: float | None = None
+    density_kg_per_m3: float | None = None
+    labels: dict = field(default_factory=dict)
+
+    def _fields_to_json(self) -> dict:
+        doc = super()._fields_to_json()
+        labels = doc.pop("labels")
+        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
+        return doc
+
+    @classmethod
+    def _fields_from_json(cls, data: dict) -> dict:
+        names = {f.name for f in fields(cls)} - {"labels"}
+        kwargs = super()._fields_from_json({**data, "labels": None})
+        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
+        return kwargs
 
 
-def load_metadata(path) -> dict:
-    """The run metadata JSON beside ``permeability.dat``, checked against :data:`METADATA_SCHEMA`.
+def load_metadata(path) -> PermeabilityMetadata:
+    """The run metadata JSON beside ``permeability.dat`` (:class:`PermeabilityMetadata`).
 
     Parameters
     ----------
@@ -196,9 +220,7 @@ def load_metadata(path) -> dict:
 
     Returns
     -------
-    dict
-        The document without the keys of :data:`METADATA_SCHEMA` whose value is null (as if absent: the defaults
-        apply); labels are kept as they are.
+    PermeabilityMetadata
 
     Raises
     ------
@@ -206,10 +228,7 @@ def load_metadata(path) -> dict:
         If the file is missing, empty or not JSON, holds NaN or Infinity, or breaks the schema (a required key
         missing, a value of the wrong type or out of range).
     """
-    from rbcsed.core.inputs import read_json
-
-    meta = read_json(path, "run metadata", schema=METADATA_SCHEMA)
-    return {k: v for k, v in meta.items() if v is not None or k not in METADATA_SCHEMA["properties"]}
+    return PermeabilityMetadata.read(path)
 
 
 def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, phi, viscosity_pg_per_um_us,
@@ -360,12 +379,11 @@ def production_series(series_path, metadata_path):
     cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
     meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
-    t_us = (step - step[0]) * float(meta["dt_us"])
-    eq = meta.get("equilibration_us", DEFAULT_EQUILIBRATION_FRACTION * t_us[-1])
+    t_us = (step - step[0]) * meta.dt_us
+    eq = meta.equilibration_us if meta.equilibration_us is not None else DEFAULT_EQUILIBRATION_FRACTION * t_us[-1]
     keep = t_us >= eq
-    u_sup = superficial_velocity_um_per_us(vrel, float(meta["phi"]), cols.get(SUPERFICIAL_COLUMN))
-    eta = float(meta["viscosity_pg_per_um_us"])
-    k_t = darcy_permeability_um2(u_sup[keep], eta, np.broadcast_to(fb, step.shape)[keep])
+    u_sup = superficial_velocity_um_per_us(vrel, meta.phi, cols.get(SUPERFICIAL_COLUMN))
+    k_t = darcy_permeability_um2(u_sup[keep], meta.viscosity_pg_per_um_us, np.broadcast_to(fb, step.shape)[keep])
     return t_us[keep], k_t, meta
 
 
@@ -375,16 +393,12 @@ def _columns(cols, meta, series_path):
             raise ParameterError(f"column {name!r}", sorted(cols), f"must be in {series_path}")
     if FBODY_COLUMN in cols:
         fb = cols[FBODY_COLUMN]
-    elif "body_force_density_micro" in meta:
-        fb = np.asarray(float(meta["body_force_density_micro"]))
+    elif meta.body_force_density_micro is not None:
+        fb = np.asarray(meta.body_force_density_micro)
     else:
         raise ParameterError("body force density", None,
                              f"needs a {FBODY_COLUMN!r} column or 'body_force_density_micro' in the metadata")
     return cols[STEP_COLUMN], cols[VREL_COLUMN], fb
-
-
-_META_KEYS = {"phi", "viscosity_pg_per_um_us", "dt_us", "wall_s", "equilibration_us", "gravity_amplification",
-              "body_force_density_micro", "density_kg_per_m3"}
 
 
 def permeability_from_run(series_path, metadata_path, n_blocks=None) -> PermeabilityResult:
@@ -416,13 +430,11 @@ def permeability_from_run(series_path, metadata_path, n_blocks=None) -> Permeabi
     cols = read_ave_time(series_path, "time series", required=(STEP_COLUMN,), step_column=STEP_COLUMN)
     meta = load_metadata(metadata_path)
     step, vrel, fb = _columns(cols, meta, series_path)
-    labels = {k: v for k, v in meta.items() if k not in _META_KEYS and isinstance(v, (str, int, float, bool))}
+    labels = {k: v for k, v in meta.labels.items() if isinstance(v, (str, int, float, bool))}
     return permeability_from_series(
-        step, vrel, fb, phi=meta["phi"], viscosity_pg_per_um_us=meta["viscosity_pg_per_um_us"],
-        dt_us=meta["dt_us"],
-        wall_s=meta["wall_s"], equilibration_us=meta.get("equilibration_us"),
-        gravity_amplification=meta.get("gravity_amplification", 1.0), labels=labels, n_blocks=n_blocks,
-        density_kg_per_m3=meta.get("density_kg_per_m3"),
+        step, vrel, fb, phi=meta.phi, viscosity_pg_per_um_us=meta.viscosity_pg_per_um_us, dt_us=meta.dt_us,
+        wall_s=meta.wall_s, equilibration_us=meta.equilibration_us, gravity_amplification=meta.gravity_amplification,
+        labels=labels, n_blocks=n_blocks, density_kg_per_m3=meta.density_kg_per_m3,
         superficial_um_per_us=cols.get(SUPERFICIAL_COLUMN))
 
 

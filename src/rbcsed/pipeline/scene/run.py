@@ -294,7 +294,7 @@ def _run_locked(scene_dir: Path, resolved: SceneRecord, *, np, launcher, resume,
         diagnostics = _join_series(run_dir, "diagnostics", segments, scene_dir / "diagnostics.dat")
         if "gravity" in resolved.components:
             _join_series(run_dir, "permeability", segments, scene_dir / "permeability.dat")
-            _write_json(scene_dir / "permeability_meta.json", permeability_metadata(resolved, base.wall_s))
+            permeability_metadata(resolved, base.wall_s).write(scene_dir / layout.RESULTS["permeability_meta"])
         _join_dcd(scene_dir, run_dir, segments, int(resolved.spec.output.trajectory_every), n_steps)
     except SimulationFailed as exc:
         return _fail(scene_dir, base, exc.cause, str(exc))
@@ -309,7 +309,7 @@ def _run_locked(scene_dir: Path, resolved: SceneRecord, *, np, launcher, resume,
     return record
 
 
-def permeability_metadata(resolved: SceneRecord, wall_s: float) -> dict:
+def permeability_metadata(resolved: SceneRecord, wall_s: float):
     """Run metadata that :mod:`rbcsed.pipeline.analysis.permeability` reads beside ``permeability.dat``: phi, the
     driving pressure gradient G and the plasma volume as the scene's
     :class:`rbcsed.pipeline.scene.derived.SceneDerived` holds them (``scene.json`` ``derived.*``), nothing
@@ -324,32 +324,36 @@ def permeability_metadata(resolved: SceneRecord, wall_s: float) -> dict:
 
     Returns
     -------
-    dict
-        The metadata document (``permeability_meta.json``).
+    rbcsed.pipeline.analysis.permeability.PermeabilityMetadata
+        The metadata (``permeability_meta.json``).
     """
     spec, d = resolved.spec, resolved.derived
     ts = resolved.time_scales
-    return {
-        "phi": d["phi_mesh"],
+    from rbcsed.pipeline.analysis.permeability import PermeabilityMetadata
+
+    return PermeabilityMetadata(
+        phi=d["phi_mesh"],
         # the simulated (time-mapped) viscosity goes with the simulated velocities of permeability.dat, so that
         # k = U eta_sim / G is the physical k; times are physical (dt x S)
-        "viscosity_pg_per_um_us": d["viscosity_simulated_pg_per_um_us"],
-        "dt_us": ts.dt_physical_us,
-        "time_mapping_S": ts.time_mapping_S,
-        "wall_s": wall_s,
-        "body_force_density_micro": d["pressure_gradient_micro"],
-        "gravity_amplification": spec.gravity.amplification,
-        "kind": spec.kind,
-        "seed": spec.seed,
-        "epsilon_kBT": spec.attraction.epsilon_kBT,
-        "fluid": spec.fluid.kind,
-        "coupling": spec.fluid.coupling,
-        "n_cells": d["n_cells"],
-        "box_edge_um": d["box_edge_um"],
-        "vertices_per_cell": spec.cells.vertices_per_cell,
-        "phi_hydrodynamic": d["phi_hydrodynamic"],
-        "plasma_volume_um3": d["plasma_volume_um3"],
-    }
+        viscosity_pg_per_um_us=d["viscosity_simulated_pg_per_um_us"],
+        dt_us=ts.dt_physical_us,
+        wall_s=wall_s,
+        gravity_amplification=spec.gravity.amplification,
+        body_force_density_micro=d["pressure_gradient_micro"],
+        labels={
+            "time_mapping_S": ts.time_mapping_S,
+            "kind": spec.kind,
+            "seed": spec.seed,
+            "epsilon_kBT": spec.attraction.epsilon_kBT,
+            "fluid": spec.fluid.kind,
+            "coupling": spec.fluid.coupling,
+            "n_cells": d["n_cells"],
+            "box_edge_um": d["box_edge_um"],
+            "vertices_per_cell": spec.cells.vertices_per_cell,
+            "phi_hydrodynamic": d["phi_hydrodynamic"],
+            "plasma_volume_um3": d["plasma_volume_um3"],
+        },
+    )
 
 
 def _incomplete(scene_dir: Path, record: H.HealthRecord, why: str) -> H.HealthRecord:
