@@ -60,6 +60,7 @@ DEFAULT_BENDING_RIGIDITY_J = 2.4e-19
 DEFAULT_X0 = 1.0 / 2.2
 """l0 / lmax = 1/2.2 (F-BJ, F-CMAME)."""
 DEFAULT_POW_EXPONENT = 2.0
+"""The exponent m of the POW repulsion U_POW = kp / ((m - 1) l^(m-1)), m = 2 (F-BJ)."""
 DEFAULT_GLOBAL_AREA_MODULUS_N_PER_M = 5e-3
 DEFAULT_LOCAL_AREA_MODULUS_N_PER_M = 1e-4
 DEFAULT_VOLUME_MODULUS_PA = 5e4
@@ -204,7 +205,7 @@ def _b2(x0: float) -> float:
     return 1.0 / (4.0 * (1.0 - x0) ** 2) - 0.25 + x0
 
 
-def wlc_force_scale_N(shear_modulus_N_per_m: float, rest_length_m: float, x0: float, m: float = 2.0) -> float:
+def wlc_force_scale_N(shear_modulus_N_per_m: float, rest_length_m: float, x0: float, m: float) -> float:
     """kBT/p (N) of the WLC-POW spring that gives the linear shear modulus mu0.
 
     F-BJ Eq. 6 with kp from the zero-force condition at l0:
@@ -222,8 +223,8 @@ def wlc_force_scale_N(shear_modulus_N_per_m: float, rest_length_m: float, x0: fl
         Spring rest length l0 (m).
     x0 : float
         l0 / lmax (dimensionless, between 0 and 1).
-    m : float, default 2.0
-        Exponent of the POW repulsion.
+    m : float
+        Exponent of the POW repulsion (F-BJ: 2, :data:`DEFAULT_POW_EXPONENT`).
 
     Returns
     -------
@@ -233,7 +234,7 @@ def wlc_force_scale_N(shear_modulus_N_per_m: float, rest_length_m: float, x0: fl
     return 4.0 * rest_length_m * shear_modulus_N_per_m / (math.sqrt(3.0) * (_b1(x0) + (m + 1.0) * _b2(x0)))
 
 
-def pow_coefficient(force_scale: float, rest_length: float, x0: float, m: float = 2.0) -> float:
+def pow_coefficient(force_scale: float, rest_length: float, x0: float, m: float) -> float:
     """POW coefficient kp that makes the spring force zero at l0 (F-CMAME, stress-free model).
 
         kp = l0^m (kBT/p) [1/(4(1-x0)^2) - 1/4 + x0]
@@ -246,8 +247,8 @@ def pow_coefficient(force_scale: float, rest_length: float, x0: float, m: float 
         Rest length l0, in any length unit; an array gives one kp per spring.
     x0 : float
         l0 / lmax.
-    m : float, default 2.0
-        POW exponent.
+    m : float
+        POW exponent (F-BJ: 2, :data:`DEFAULT_POW_EXPONENT`).
 
     Returns
     -------
@@ -257,7 +258,7 @@ def pow_coefficient(force_scale: float, rest_length: float, x0: float, m: float 
     return rest_length**m * force_scale * _b2(x0)
 
 
-def linear_shear_modulus(force_scale: float, lmax: float, kp: float, x0: float, m: float = 2.0) -> float:
+def linear_shear_modulus(force_scale: float, lmax: float, kp: float, x0: float, m: float) -> float:
     """mu0 of F-BJ Eq. 6 from the spring constants (kBT/p = ``force_scale``, lmax, kp), l0 = x0 lmax.
 
     Parameters
@@ -270,8 +271,8 @@ def linear_shear_modulus(force_scale: float, lmax: float, kp: float, x0: float, 
         POW coefficient (F L^m).
     x0 : float
         l0 / lmax.
-    m : float, default 2.0
-        POW exponent.
+    m : float
+        POW exponent (F-BJ: 2, :data:`DEFAULT_POW_EXPONENT`).
 
     Returns
     -------
@@ -460,7 +461,7 @@ class MembraneCoefficients:
         return self.max_bond_length_um
 
 
-def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) -> MembraneCoefficients:
+def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli) -> MembraneCoefficients:
     """Model coefficients of one cell of ``mesh`` with ``moduli`` (see the module docstring for the equations).
 
     Parameters
@@ -468,8 +469,8 @@ def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) 
     mesh : CellMesh
         The rest mesh (um). Its mean edge length sets kBT/p; in the stress-free modes its edge lengths,
         bending angles and triangle areas are the rest values.
-    moduli : MembraneModuli, optional
-        Physical parameters (SI); default ``MembraneModuli()`` (the F-BJ values).
+    moduli : MembraneModuli
+        Physical parameters (SI): e.g. ``MembraneModuli()`` (the F-BJ values) or :func:`published_moduli`.
 
     Returns
     -------
@@ -478,7 +479,7 @@ def membrane_coefficients(mesh: CellMesh, moduli: MembraneModuli | None = None) 
         mean length, one dihedral type per edge (``bending_stress_free``) or one theta0, one angle type per
         triangle (``stress_free``) or one mean triangle area.
     """
-    mod = moduli or MembraneModuli()
+    mod = moduli
     m = float(mod.pow_exponent)
     lengths_um = mesh.edge_lengths_um()
     mean_l0_um = float(lengths_um.mean())
