@@ -26,9 +26,10 @@ def build_scene(workdir: Path, nv: int, n_cells: int, spacing_um: float = 1.0):
 
     from rbcsed.components.membrane import MembraneModuli, cell_topology, membrane_block, membrane_coefficients
     from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.constants import EVANS_FUNG_R0_UM
     from rbcsed.lammps.datafile import LammpsData
 
-    mesh = biconcave_mesh(nv)
+    mesh = biconcave_mesh(nv, radius_um=EVANS_FUNG_R0_UM)
     coeffs = membrane_coefficients(mesh, MembraneModuli())
     grid = (4, 2, 5)  # 40 cells: discs stacked in z, 9 x 9 x 3.6 um cells of the lattice
     pitch = np.array([9.0, 9.0, 3.6])

@@ -6,13 +6,14 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from rbcsed.components.mesh import evans_fung_map, fibonacci_sphere
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 
 RIM_THICKNESS_UM = 2.6  # about; the exact maximum of the template is template_extent()[2]
 
 
 def template(nv=162):
     p = fibonacci_sphere(nv)
-    return evans_fung_map(p), ConvexHull(p).simplices.astype(np.int64)
+    return evans_fung_map(p, radius_um=EVANS_FUNG_R0_UM), ConvexHull(p).simplices.astype(np.int64)
 
 
 def template_extent(nv=162):

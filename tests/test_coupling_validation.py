@@ -15,6 +15,12 @@ from rbcsed.components.fluid import (
     plasma,
 )
 from rbcsed.components.mesh import enclosed_volume
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    FLUID_SPACING_UM,
+    PLASMA_DENSITY_PG_PER_UM3,
+    PLASMA_VISCOSITY_PG_PER_UM_US,
+)
 from rbcsed.core.errors import ParameterError
 from rbcsed.validation.coupling_shells import (
     SCENE_EXCLUSION_PER_SIGMA,
@@ -25,6 +31,12 @@ from rbcsed.validation.coupling_shells import (
     vertices_for_edge,
 )
 from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
+
+PLASMA = dict(viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
+              temperature_K=BODY_TEMPERATURE_K)
+"""The plasma of rbcsed.core.constants (1.2 mPa s, 1020.5 kg/m^3, 310 K), given to every plasma() here."""
+AT_REST = dict(spacing_um=FLUID_SPACING_UM, body_acceleration_um_per_us2=0.0)
+"""The scenes' spacing dx = 1 um and no body force."""
 
 
 def test_exclusion_matches_scene():
@@ -49,7 +61,7 @@ def test_friction_integral_against_monte_carlo(z0, rc):
 
 
 def test_slip_length_rule():
-    f = plasma("morris", max_velocity_um_per_us=0.01)
+    f = plasma("morris", max_velocity_um_per_us=0.01, **AT_REST, **PLASMA)
     edge = 1.1
     c = coupling_parameters(f, fluid_types="1*2", membrane_types="3", membrane_edge_um=edge)
     n_v = 2.0 / (math.sqrt(3.0) * edge**2)

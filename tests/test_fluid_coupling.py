@@ -14,10 +14,23 @@ from rbcsed.components.fluid import (
     lucy_kernel_gradient_over_r,
     plasma,
 )
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    FLUID_PROBE_VELOCITY_UM_PER_US,
+    FLUID_SPACING_UM,
+    PLASMA_DENSITY_PG_PER_UM3,
+    PLASMA_VISCOSITY_PG_PER_UM_US,
+)
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
 from rbcsed.plugin import ensure_plugin
+
+PLASMA = dict(viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
+              temperature_K=BODY_TEMPERATURE_K)
+"""The plasma of rbcsed.core.constants (1.2 mPa s, 1020.5 kg/m^3, 310 K), given to every plasma() here."""
+AT_REST = dict(spacing_um=FLUID_SPACING_UM, body_acceleration_um_per_us2=0.0)
+"""The scenes' spacing dx = 1 um and no body force."""
 
 
 def test_lucy_gradient_matches_lammps_constant():
@@ -28,7 +41,7 @@ def test_lucy_gradient_matches_lammps_constant():
 
 
 def test_coupling_rules():
-    f = plasma("morris", max_velocity_um_per_us=0.01)
+    f = plasma("morris", max_velocity_um_per_us=0.01, **AT_REST, **PLASMA)
     c = coupling_parameters(f, fluid_types="1", membrane_types="2*3", membrane_edge_um=0.8)
     # sigma = 0.75 mean edge (rbcsed.components.fluid.WCA_SIGMA_PER_EDGE): the WCA range covers the longest
     # triangles' centres
@@ -52,7 +65,8 @@ def test_coupling_rules():
         coupling_parameters(f, fluid_types="1", membrane_types="2", membrane_edge_um=0.8, dpd_cutoff_um=1.0,
                             gamma_rule="pair_at_dx")
     assert c.temperature_K == 0.0  # deterministic fluid: friction only
-    s = coupling_parameters(plasma("sdpd"), fluid_types="1", membrane_types="2", membrane_edge_um=0.8)
+    s = coupling_parameters(plasma("sdpd", max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US, **AT_REST, **PLASMA),
+                            fluid_types="1", membrane_types="2", membrane_edge_um=0.8)
     assert s.temperature_K == 310.0
     with pytest.raises(ParameterError):
         coupling_parameters(f, fluid_types="1", membrane_types="2", membrane_edge_um=0.0)
@@ -60,7 +74,7 @@ def test_coupling_rules():
 
 @pytest.mark.parametrize("kind", ["morris", "sdpd"])
 def test_hybrid_overlay_runs(tmp_path, kind):
-    f = plasma(kind, max_velocity_um_per_us=0.01)
+    f = plasma(kind, max_velocity_um_per_us=0.01, **AT_REST, **PLASMA)
     c = coupling_parameters(f, fluid_types="1", membrane_types="2", membrane_edge_um=0.8)
     assert c.plugin_style == (kind == "morris")  # the thermal fluid needs dpd/tstat's noise
     fluid_block = render("blocks/fluid.lmp.j2", fluid=f.template_params(), fluid_group="fluid", fluid_types="1",
@@ -151,7 +165,7 @@ def test_plugin_noslip_equals_lj_cut_plus_dpd_tstat(tmp_path, nprocs, part):
     velocity-dependent part is compared on its own scale."""
     import numpy as np
 
-    f = plasma("morris", max_velocity_um_per_us=0.01)
+    f = plasma("morris", max_velocity_um_per_us=0.01, **AT_REST, **PLASMA)
     c = coupling_parameters(f, fluid_types="1", membrane_types="2", membrane_edge_um=0.8)
     eps = c.wca_epsilon if part == "both" else 0.0
     mainline_styles = f"lj/cut {c.wca_cutoff_um!r} dpd/tstat 0.0 0.0 {c.dpd_cutoff_um!r} 5"
@@ -182,7 +196,7 @@ def test_coupling_friction_timestep_limit():
         coupling_timestep_limit_us,
     )
 
-    f = plasma("morris", max_velocity_um_per_us=0.01)
+    f = plasma("morris", max_velocity_um_per_us=0.01, **AT_REST, **PLASMA)
     edge, m_v = 1.0, 0.6
     c = coupling_parameters(f, fluid_types="1", membrane_types="2", membrane_edge_um=edge)
     rc, z0 = c.dpd_cutoff_um, c.wca_sigma_um

@@ -16,6 +16,7 @@ from rbcsed.components.membrane import (
     wlcpow_energy,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.lammps.env import import_lammps
 from rbcsed.validation.stretch import write_cell_input
 
@@ -24,7 +25,7 @@ TERMS = ("bond", "bending", "area_global", "area_local", "volume")
 
 @pytest.fixture(scope="module")
 def cell():
-    mesh = biconcave_mesh(100)
+    mesh = biconcave_mesh(100, radius_um=EVANS_FUNG_R0_UM)
     coeffs = membrane_coefficients(mesh, MembraneModuli())
     rng = np.random.default_rng(7)
     x = mesh.vertices_um + rng.normal(scale=0.04, size=mesh.vertices_um.shape)
@@ -152,7 +153,7 @@ def test_uniform_spontaneous_angle_energy(plugin, cell, tmp_path):
 
 def test_rest_shape_is_force_free(plugin, tmp_path):
     """Stress-free springs and bending: the Evans-Fung mesh itself is an equilibrium (all forces ~ 0)."""
-    mesh = biconcave_mesh(100)
+    mesh = biconcave_mesh(100, radius_um=EVANS_FUNG_R0_UM)
     coeffs = membrane_coefficients(mesh, MembraneModuli())
     sim = Cell(tmp_path, mesh, coeffs, mesh.vertices_um)
     f = sim.forces()

@@ -9,6 +9,7 @@ import pytest
 
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
 
@@ -21,7 +22,7 @@ write_dump all custom forces.dump id fx fy fz modify sort id format float %.17g
 
 @pytest.fixture(scope="module")
 def cell():
-    mesh = biconcave_mesh(162)
+    mesh = biconcave_mesh(162, radius_um=EVANS_FUNG_R0_UM)
     coeffs = membrane_coefficients(mesh, MembraneModuli())
     x = mesh.vertices_um + np.random.default_rng(11).normal(scale=0.04, size=mesh.vertices_um.shape)
     return mesh, coeffs, x

@@ -17,6 +17,7 @@ from rbcsed.components.membrane import (
     membrane_timestep_guard_us,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import diameters_um, read_dump_positions, shape_rmsd_um, write_cell_input
@@ -28,7 +29,7 @@ BLOWUP_CAUSES = {"bond_max_extension", "lost_atoms", "area_volume_drift", "nan",
 
 @pytest.fixture(scope="module")
 def coarse():
-    return biconcave_mesh(100)
+    return biconcave_mesh(100, radius_um=EVANS_FUNG_R0_UM)
 
 
 def thermo_rows(text: str) -> np.ndarray:
@@ -134,6 +135,6 @@ def test_thermal_cell_at_rest_short(plugin, coarse, tmp_path):
 
 @pytest.mark.slow
 def test_thermal_cell_at_rest_1e5_steps(plugin, tmp_path):
-    mesh = biconcave_mesh(500)
+    mesh = biconcave_mesh(500, radius_um=EVANS_FUNG_R0_UM)
     rows, x = thermal_rest(tmp_path, mesh, 100_000)
     check_rest(rows, x, mesh)

@@ -19,6 +19,7 @@ import pytest
 from rbcsed.cli import main
 from rbcsed.components.membrane import MembraneModuli
 from rbcsed.components.mesh import biconcave_mesh, enclosed_volume, surface_area
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.validation.stretch import (
     MIN_FORCE_TOL_PN,
@@ -160,7 +161,7 @@ def test_published_moduli_names():
 def test_contact_patches_are_bead_contact_discs():
     """d_c = 2 um (Dao et al. 2003; Mills et al. 2004): about pi (1 um)^2 / (A / Nv) = 11.8 vertices at Nv = 500,
     all within 1 um of the rim point on the force axis."""
-    mesh = biconcave_mesh(500)
+    mesh = biconcave_mesh(500, radius_um=EVANS_FUNG_R0_UM)
     x = mesh.vertices_um - mesh.vertices_um.mean(axis=0)
     left, right = contact_patches(mesh.vertices_um, 2.0)
     for idx, k in ((left, np.argmin(x[:, 0])), (right, np.argmax(x[:, 0]))):
@@ -174,7 +175,7 @@ def test_contact_patches_are_bead_contact_discs():
 def test_oblate_stress_free_reference():
     """Same area as the cell, the requested reduced volume, axisymmetric about z; the coefficients keep the
     biconcave area/volume targets and take lmax = l0 / x0 from the spheroid's edges."""
-    mesh = biconcave_mesh(100)
+    mesh = biconcave_mesh(100, radius_um=EVANS_FUNG_R0_UM)
     for v in (0.8, 0.96):
         x = oblate_reference_um(mesh, v)
         area = surface_area(x, mesh.triangles)

@@ -10,6 +10,7 @@ import pytest
 
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients, membrane_timestep_guard_us, viscous_gammas
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
@@ -25,7 +26,7 @@ def test_gamma_relation():
 
 
 def test_viscous_bonds_thermalise_to_target_temperature(plugin, tmp_path):
-    mesh = biconcave_mesh(100)
+    mesh = biconcave_mesh(100, radius_um=EVANS_FUNG_R0_UM)
     # gammaT = 0.2 pg/us: velocity relaxation time m / gammaT ~ 1 us for 0.2 pg vertices
     coeffs = membrane_coefficients(mesh, MembraneModuli(membrane_viscosity_Pa_s_m=3.75e-10, temperature_K=310.0))
     assert coeffs.gamma_t == pytest.approx(0.2, rel=0.01)

@@ -11,6 +11,7 @@ import pytest
 
 from rbcsed.cli import main
 from rbcsed.components.mesh import biconcave_mesh, dihedrals, edges_of, enclosed_volume, fibonacci_sphere, surface_area
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.core.errors import ParameterError
 
 AREA_UM2 = 134.1
@@ -19,7 +20,7 @@ VOLUME_UM3 = 94.1
 
 @pytest.fixture(scope="module")
 def meshes():
-    return {nv: biconcave_mesh(nv) for nv in (100, 500, 3000)}
+    return {nv: biconcave_mesh(nv, radius_um=EVANS_FUNG_R0_UM) for nv in (100, 500, 3000)}
 
 
 @pytest.mark.parametrize("nv", [100, 500, 3000])
@@ -76,7 +77,7 @@ def test_sphere_geometry_helpers():
 @pytest.mark.parametrize("nv", [3, 10**6, 500.5])
 def test_bad_vertex_count(nv):
     with pytest.raises(ParameterError):
-        biconcave_mesh(nv)
+        biconcave_mesh(nv, radius_um=EVANS_FUNG_R0_UM)
 
 
 def test_cli_mesh(tmp_path, capsys):

@@ -20,6 +20,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.constants import EVANS_FUNG_R0_UM
     from rbcsed.core.errors import ParameterError
 
     out = Path(args.out)
@@ -29,7 +30,7 @@ def run(args) -> int:
     if existing:
         raise ParameterError("--out", args.out, f"already holds {', '.join(existing)}: choose a new folder "
                                                 "(nothing is overwritten)")
-    summary = biconcave_mesh(args.nv).write(args.out)
+    summary = biconcave_mesh(args.nv, radius_um=EVANS_FUNG_R0_UM).write(args.out)
     if args.json:
         print(json.dumps(summary))
     else:

@@ -48,6 +48,7 @@ def run(args) -> int:
     from dataclasses import replace
 
     from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.constants import EVANS_FUNG_R0_UM
     from rbcsed.core.errors import check_mpi_ranks, check_range
     from rbcsed.plugin import ensure_plugin
     from rbcsed.validation.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
@@ -65,7 +66,7 @@ def run(args) -> int:
                                                      low_inclusive=False, unit="um")
     if args.rigid_patches is not None:
         contact["rigid_patches"] = True
-    mesh = biconcave_mesh(args.nv)  # validates nv before any run
+    mesh = biconcave_mesh(args.nv, radius_um=EVANS_FUNG_R0_UM)  # validates nv before any run
     ensure_plugin()
     result = stretch_curve(args.forces, mesh=mesh, moduli=moduli, np_ranks=args.np,
                            **contact)

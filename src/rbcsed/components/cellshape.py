@@ -34,8 +34,9 @@ def cell_template(vertices_per_cell: int):
         From :func:`rbcsed.components.mesh.biconcave_mesh` if the count is out of range.
     """
     from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.constants import EVANS_FUNG_R0_UM
 
-    m = biconcave_mesh(int(vertices_per_cell))
+    m = biconcave_mesh(int(vertices_per_cell), radius_um=EVANS_FUNG_R0_UM)
     centroid = m.vertices_um.mean(axis=0)
     if np.linalg.norm(centroid) > 1e-9:
         m.vertices_um = m.vertices_um - centroid

@@ -22,9 +22,11 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-from rbcsed.core.constants import BODY_TEMPERATURE_K, FLUID_SPACING_UM, PAPER_ETA_PA_S
+# the plasma's SI density, once defined here, now in rbcsed.core.constants: re-exported for
+# rbcsed.pipeline.analysis.permeability, which imports it from here
+from rbcsed.core.constants import PLASMA_DENSITY_KG_PER_M3  # noqa: F401
 from rbcsed.core.errors import ParameterError, check_range
-from rbcsed.core.units import KG_PER_M3_TO_MICRO_DENSITY, PA_S_TO_MICRO_VISCOSITY, kbt_micro
+from rbcsed.core.units import kbt_micro
 
 FLUID_KINDS = ("sdpd", "morris")
 """``sdpd`` = pair sdpd/taitwater/isothermal (thermal); ``morris`` = pair sph/taitwater/morris (deterministic)."""
@@ -36,13 +38,6 @@ PLUGIN_PAIR_STYLES = {"morris": "rbc/morris"}
 plugin's ``rbc/morris`` computes the forces, density and energy rates of ``sph/taitwater/morris`` to rounding
 (tests/test_plugin_morris.py) in a cheaper loop. Usable only where the input loads the plugin
 before its ``pair_style`` line (the scenes do, in their membrane block)."""
-
-PLASMA_VISCOSITY_PA_S = PAPER_ETA_PA_S
-"""Plasma viscosity 1.2 mPa s (seed paper; reference notes: 1.1-1.3 mPa s at 37 C)."""
-
-PLASMA_DENSITY_KG_PER_M3 = 1020.5
-"""Plasma specific gravity 1.0205 at 37 C (Trudnowski & Rico 1974, reference notes)."""
-
 
 DEFAULT_SMOOTHING_RATIO = 3.0
 """Lucy-kernel support h in particle spacings. Measured with reverse Poiseuille flow (rbcsed.validation.poiseuille,
@@ -98,7 +93,7 @@ def artificial_sound_speed_um_per_us(
     max_velocity_um_per_us: float,
     kinematic_viscosity_um2_per_us: float,
     length_scale_um: float,
-    body_acceleration_um_per_us2: float = 0.0,
+    body_acceleration_um_per_us2: float,
     density_variation: float = DEFAULT_DENSITY_VARIATION,
 ) -> float:
     """Artificial sound speed of weakly compressible SPH, Morris, Fox & Zhu (1997), J. Comput. Phys. 136:214
@@ -118,7 +113,7 @@ def artificial_sound_speed_um_per_us(
         nu (um^2/us).
     length_scale_um : float
         L, the length scale of the flow (um).
-    body_acceleration_um_per_us2 : float, default 0.0
+    body_acceleration_um_per_us2 : float
         F, the body acceleration (um/us^2); its magnitude is used.
     density_variation : float, default DEFAULT_DENSITY_VARIATION
         delta, the allowed relative density variation (0.01).
@@ -141,7 +136,7 @@ def timestep_limits_us(
     smoothing_length_um: float,
     sound_speed_um_per_us: float,
     kinematic_viscosity_um2_per_us: float,
-    body_acceleration_um_per_us2: float = 0.0,
+    body_acceleration_um_per_us2: float,
 ) -> dict:
     """Stability limits of the explicit SPH integration, Morris, Fox & Zhu (1997) (their timestep conditions):
 
@@ -160,7 +155,7 @@ def timestep_limits_us(
         c (um/us).
     kinematic_viscosity_um2_per_us : float
         nu (um^2/us).
-    body_acceleration_um_per_us2 : float, default 0.0
+    body_acceleration_um_per_us2 : float
         F (um/us^2); 0 leaves out the body-force limit.
 
     Returns
@@ -257,48 +252,51 @@ def check_fluid_kind(kind: str) -> str:
 def plasma(
     kind: str = "morris",
     *,
-    spacing_um: float = FLUID_SPACING_UM,
+    spacing_um: float,
     smoothing_ratio: float = DEFAULT_SMOOTHING_RATIO,
-    max_velocity_um_per_us: float = 0.1,
+    max_velocity_um_per_us: float,
     length_scale_um: float | None = None,
-    body_acceleration_um_per_us2: float = 0.0,
-    viscosity_Pa_s: float = PLASMA_VISCOSITY_PA_S,
-    density_kg_per_m3: float = PLASMA_DENSITY_KG_PER_M3,
-    temperature_K: float = BODY_TEMPERATURE_K,
+    body_acceleration_um_per_us2: float,
+    viscosity_pg_per_um_us: float,
+    density_pg_per_um3: float,
+    temperature_K: float,
     density_variation: float = DEFAULT_DENSITY_VARIATION,
     sound_speed_um_per_us: float | None = None,
     dt_us: float | None = None,
     membrane_dt_guard_us: float | None = None,
     seed: int = 4928459,
 ) -> FluidParameters:
-    """Plasma fluid parameters for LAMMPS ``units micro``.
+    """Plasma fluid parameters for LAMMPS ``units micro``, from the fluid's properties in units micro.
 
     The sound speed follows Morris et al. (1997) from ``max_velocity_um_per_us`` (for SDPD the one-component thermal
     velocity sqrt(kB T/m) is added), the length scale (default 10 spacings) and the body acceleration, unless given.
     The timestep is the smallest Morris limit (:func:`timestep_limits_us`) and the membrane guard; a user-set
     ``dt_us`` above any of them raises :class:`ParameterError` naming both numbers. All checks happen here, before
-    any LAMMPS run.
+    any LAMMPS run. The plasma of the scenes and validations is
+    :data:`rbcsed.core.constants.PLASMA_VISCOSITY_PG_PER_UM_US` and
+    :data:`rbcsed.core.constants.PLASMA_DENSITY_PG_PER_UM3` at :data:`rbcsed.core.constants.BODY_TEMPERATURE_K`;
+    SI values convert with :mod:`rbcsed.core.units` (``PA_S_TO_MICRO_VISCOSITY``, ``KG_PER_M3_TO_MICRO_DENSITY``).
 
     Parameters
     ----------
     kind : str, default "morris"
         ``"morris"`` (deterministic SPH) or ``"sdpd"`` (thermal).
-    spacing_um : float, default 1.0
+    spacing_um : float
         Particle spacing dx (um), > 0; the particle mass is rho dx^3.
     smoothing_ratio : float, default DEFAULT_SMOOTHING_RATIO
         Kernel support h in spacings (3.0), in [1.5, 5].
-    max_velocity_um_per_us : float, default 0.1
-        Largest expected flow velocity (um/us), > 0.
+    max_velocity_um_per_us : float
+        Largest expected flow velocity V (um/us), > 0; it sets the sound speed and timestep only.
     length_scale_um : float, optional
         Length scale of the flow (um), > 0; default 10 spacings.
-    body_acceleration_um_per_us2 : float, default 0.0
-        Body force per mass (um/us^2), either sign.
-    viscosity_Pa_s : float, default PLASMA_VISCOSITY_PA_S
-        Dynamic viscosity (Pa s), > 0; plasma 1.2e-3 Pa s.
-    density_kg_per_m3 : float, default PLASMA_DENSITY_KG_PER_M3
-        Density (kg/m^3), > 0; plasma 1020.5 kg/m^3.
-    temperature_K : float, default BODY_TEMPERATURE_K
-        Temperature (K), > 0: the SDPD noise and thermal velocity (310 K).
+    body_acceleration_um_per_us2 : float
+        Body force per mass (um/us^2), either sign; 0 for none.
+    viscosity_pg_per_um_us : float
+        Dynamic viscosity eta (pg/(um us) = mPa s), > 0; plasma 1.2.
+    density_pg_per_um3 : float
+        Density rho0 (pg/um^3 = 1000 kg/m^3), > 0; plasma 1.0205.
+    temperature_K : float
+        Temperature (K), > 0: the SDPD noise and thermal velocity (body temperature 310 K).
     density_variation : float, default DEFAULT_DENSITY_VARIATION
         Allowed relative density variation delta, in (0, 0.05].
     sound_speed_um_per_us : float, optional
@@ -327,17 +325,18 @@ def plasma(
     smoothing_ratio = check_range("smoothing_ratio", smoothing_ratio, 1.5, 5.0)
     max_velocity_um_per_us = check_range("max_velocity_um_per_us", max_velocity_um_per_us, 0.0, None,
                                          low_inclusive=False, unit="um/us")
-    viscosity_Pa_s = check_range("viscosity_Pa_s", viscosity_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s")
-    density_kg_per_m3 = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False,
-                                    unit="kg/m^3")
+    viscosity_pg_per_um_us = check_range("viscosity_pg_per_um_us", viscosity_pg_per_um_us, 0.0, None,
+                                         low_inclusive=False, unit="pg/(um us)")
+    density_pg_per_um3 = check_range("density_pg_per_um3", density_pg_per_um3, 0.0, None, low_inclusive=False,
+                                     unit="pg/um^3")
     temperature_K = check_range("temperature_K", temperature_K, 0.0, None, low_inclusive=False, unit="K")
     density_variation = check_range("density_variation", density_variation, 0.0, 0.05, low_inclusive=False)
     body_acceleration_um_per_us2 = check_range("body_acceleration_um_per_us2", body_acceleration_um_per_us2)
     length_scale_um = 10.0 * spacing_um if length_scale_um is None else check_range(
         "length_scale_um", length_scale_um, 0.0, None, low_inclusive=False, unit="um")
 
-    rho = density_kg_per_m3 * KG_PER_M3_TO_MICRO_DENSITY
-    eta = viscosity_Pa_s * PA_S_TO_MICRO_VISCOSITY
+    rho = density_pg_per_um3
+    eta = viscosity_pg_per_um_us
     nu = kinematic_viscosity_um2_per_us(eta, rho)
     mass = rho * spacing_um**3
     h = smoothing_ratio * spacing_um

@@ -32,7 +32,7 @@ from scipy.spatial import ConvexHull
 
 from rbcsed.core.errors import ParameterError
 
-EVANS_FUNG_R0_UM = 3.91
+# the shape's coefficients; its radius R0 is rbcsed.core.constants.EVANS_FUNG_R0_UM (3.91 um), passed by the callers
 EVANS_FUNG_C0 = 0.207161
 EVANS_FUNG_C2 = 2.002558
 EVANS_FUNG_C4 = -1.122762
@@ -50,7 +50,7 @@ def _df(s):
     return EVANS_FUNG_C2 + 2.0 * EVANS_FUNG_C4 * s
 
 
-def evans_fung_map(p: np.ndarray, radius_um: float = EVANS_FUNG_R0_UM) -> np.ndarray:
+def evans_fung_map(p: np.ndarray, *, radius_um: float) -> np.ndarray:
     """Map unit-sphere points ``p`` (n, 3) to the Evans-Fung biconcave surface (um), Evans & Fung 1972.
 
     M(p) = (R0 px, R0 py, (R0/2) pz f(px^2 + py^2)) with f(s) = C0 + C2 s + C4 s^2 (module docstring).
@@ -59,8 +59,8 @@ def evans_fung_map(p: np.ndarray, radius_um: float = EVANS_FUNG_R0_UM) -> np.nda
     ----------
     p : numpy.ndarray
         Unit vectors, shape (n, 3).
-    radius_um : float, default EVANS_FUNG_R0_UM
-        R0 (um); 3.91 um is the Evans-Fung cell.
+    radius_um : float
+        R0 (um); 3.91 um (:data:`rbcsed.core.constants.EVANS_FUNG_R0_UM`) is the Evans-Fung cell.
 
     Returns
     -------
@@ -413,7 +413,7 @@ def _relax(p, tri, radius_um, n_iter, step=0.15):
     """Move sphere points so that the mapped edges approach the equilateral length (see module docstring)."""
     e = edges_of(tri)
     for _ in range(n_iter):
-        x = evans_fung_map(p, radius_um)
+        x = evans_fung_map(p, radius_um=radius_um)
         area = surface_area(x, tri)
         l_target = np.sqrt(4.0 * area / (np.sqrt(3.0) * len(tri)))
         d = x[e[:, 1]] - x[e[:, 0]]
@@ -473,16 +473,17 @@ def _flip_edges(x, tri, max_passes=10):
     return np.array(tri, dtype=np.int64)
 
 
-def biconcave_mesh(nv: int = 500, radius_um: float = EVANS_FUNG_R0_UM, n_relax: int = 300) -> CellMesh:
+def biconcave_mesh(nv: int = 500, *, radius_um: float, n_relax: int = 300) -> CellMesh:
     """Triangulate the Evans-Fung biconcave RBC with ``nv`` vertices (see the module docstring for the method).
 
-    ``radius_um`` scales the shape (R0 of Evans & Fung: 3.91 um gives A ~ 134.1 um^2, V ~ 94.1 um^3).
+    ``radius_um`` scales the shape (R0 of Evans & Fung, :data:`rbcsed.core.constants.EVANS_FUNG_R0_UM`: 3.91 um gives
+    A ~ 134.1 um^2, V ~ 94.1 um^3).
 
     Parameters
     ----------
     nv : int, default 500
         Number of vertices, an integer from ``NV_MIN`` = 50 to ``NV_MAX`` = 20000.
-    radius_um : float, default EVANS_FUNG_R0_UM
+    radius_um : float
         R0 (um), > 0.
     n_relax : int, default 300
         Relaxation budget: five relaxation stages of ``n_relax // 4`` iterations each, alternating with four
@@ -506,7 +507,7 @@ def biconcave_mesh(nv: int = 500, radius_um: float = EVANS_FUNG_R0_UM, n_relax: 
     tri = orient_outward(p, ConvexHull(p).simplices.astype(np.int64))
     for _ in range(4):
         p = _relax(p, tri, radius_um, n_relax // 4)
-        tri = _flip_edges(evans_fung_map(p, radius_um), tri)
+        tri = _flip_edges(evans_fung_map(p, radius_um=radius_um), tri)
     p = _relax(p, tri, radius_um, n_relax // 4)
-    x = evans_fung_map(p, radius_um)
+    x = evans_fung_map(p, radius_um=radius_um)
     return CellMesh(vertices_um=x, triangles=tri, sphere_points=p)

@@ -9,10 +9,14 @@ Sources
 - Darras et al., "Erythrocyte sedimentation: fracture and collapse of a high-volume-fraction soft-colloid gel"
   (the seed paper; PRL 128:088101, 2022), main text, Fig. 3a caption and the Supplement's "Details on the fitting
   process".
-- Evans & Fung (1972), Microvasc. Res. 4:335: the RBC's volume 94 um^3, hence the radius of its volume sphere.
+- Evans & Fung (1972), Microvasc. Res. 4:335: the RBC's biconcave shape (radius R0) and volume 94 um^3, hence the
+  radius of its volume sphere.
+- Trudnowski & Rico (1974) (reference notes): the specific gravity of plasma at 37 C.
 """
 
 from __future__ import annotations
+
+from rbcsed.core import units
 
 # --- physiological conditions -----------------------------------------------------------------------------------
 BODY_TEMPERATURE_K = 310.0
@@ -40,7 +44,20 @@ PAPER_H0_M = 0.040
 PAPER_R_RBC_M = 4e-6
 """The RBC disk radius r_rbc of the collapse model (a = R r_rbc)."""
 
+# --- plasma, the suspending fluid (SI, and in LAMMPS units micro for the fluid of the scenes and validations) -------
+PLASMA_VISCOSITY_PA_S = PAPER_ETA_PA_S
+"""Plasma viscosity 1.2 mPa s (seed paper; reference notes: 1.1-1.3 mPa s at 37 C)."""
+PLASMA_DENSITY_KG_PER_M3 = 1020.5
+"""Plasma specific gravity 1.0205 at 37 C (Trudnowski & Rico 1974, reference notes)."""
+PLASMA_VISCOSITY_PG_PER_UM_US = PLASMA_VISCOSITY_PA_S * units.PA_S_TO_MICRO_VISCOSITY
+"""The plasma viscosity in units micro, pg/(um us) (1.2)."""
+PLASMA_DENSITY_PG_PER_UM3 = PLASMA_DENSITY_KG_PER_M3 * units.KG_PER_M3_TO_MICRO_DENSITY
+"""The plasma density in units micro, pg/um^3 (1.0205)."""
+
 # --- the RBC and the scenes ----------------------------------------------------------------------------------------
+EVANS_FUNG_R0_UM = 3.91
+"""R0, the radius of the Evans & Fung (1972) biconcave RBC (A ~ 134.1 um^2, V ~ 94.1 um^3): the size of every cell
+mesh (rbcsed.components.mesh, where the shape's coefficients C0, C2, C4 are)."""
 RBC_EQUIVALENT_RADIUS_UM = 2.82
 """Radius of the sphere of an RBC's volume (94 um^3, Evans & Fung 1972): the length of Re, Stokes drag and
 settling estimates, and the a of k / a^2."""
@@ -49,3 +66,8 @@ CONTACT_CUTOFF_UM = 1.2
 percolation and structure analyses' default)."""
 FLUID_SPACING_UM = 1.0
 """The scenes' fluid particle spacing dx (the resolution every fluid validation is run at by default)."""
+FLUID_PROBE_VELOCITY_UM_PER_US = 0.1
+"""The largest expected velocity V given to a fluid (rbcsed.components.fluid.plasma) built only for what V does not
+change (particle mass, density, kinematic viscosity: a probe before the flow's own velocity is known), and to the
+plain fluids of the tests; V sets only its sound speed and timestep. The value plasma() assumed before V was
+required."""

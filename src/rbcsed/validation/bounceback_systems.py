@@ -28,8 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import plasma
-from rbcsed.core.constants import FLUID_SPACING_UM
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    FLUID_PROBE_VELOCITY_UM_PER_US,
+    FLUID_SPACING_UM,
+    PLASMA_DENSITY_PG_PER_UM3,
+    PLASMA_VISCOSITY_PG_PER_UM_US,
+)
 from rbcsed.core.errors import check_range
+from rbcsed.core.units import PA_S_TO_MICRO_VISCOSITY
 from rbcsed.lammps.datafile import LammpsData, Topology
 from rbcsed.lammps.run import run_lammps
 from rbcsed.pipeline.scene import layout
@@ -118,7 +125,9 @@ def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int =
     uniq, btype = np.unique(classes, return_inverse=True)
     r0 = np.array([rest[btype == k].mean() for k in range(len(uniq))])
     nf = len(sites)
-    fluid = plasma("morris", spacing_um=spacing_um)
+    fluid = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
+                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
     data = LammpsData(
         box=np.array([[0.0, box_um]] * 3), positions=np.vstack([sites, verts]),
         types=np.concatenate([np.where(inside, CYTOPLASM_TYPE, PLASMA_TYPE), np.full(len(verts), MEMBRANE_TYPE)]),
@@ -236,7 +245,9 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     data, r0, tri = build_system(box_um, radius_um)
     nf = int(np.sum(data.types != MEMBRANE_TYPE))
     vmax = max(1.0, shell_velocity_um_per_us + 4.0 * fluid_velocity_um_per_us)  # um/us: sets c0 and dt
-    fluid = plasma(fluid_kind, spacing_um=FLUID_SPACING_UM, max_velocity_um_per_us=vmax, viscosity_Pa_s=viscosity_Pa_s)
+    fluid = plasma(fluid_kind, spacing_um=FLUID_SPACING_UM, max_velocity_um_per_us=vmax,
+                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=viscosity_Pa_s * PA_S_TO_MICRO_VISCOSITY,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
     if fluid_kind == "sdpd":
         pair_style, pair_coeff = fluid.pair_style_args, (f"{fluid.density_pg_per_um3!r} "
                                                          f"{fluid.sound_speed_um_per_us!r} "

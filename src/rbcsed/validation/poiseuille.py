@@ -25,7 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
-from rbcsed.core.constants import FLUID_SPACING_UM
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    FLUID_PROBE_VELOCITY_UM_PER_US,
+    FLUID_SPACING_UM,
+    PLASMA_DENSITY_PG_PER_UM3,
+    PLASMA_VISCOSITY_PG_PER_UM_US,
+)
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import wrap
 from rbcsed.core.stats import block_average
@@ -213,10 +219,13 @@ def setup(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int
     u_max = 0.05 if peak_velocity_um_per_us is None else peak_velocity_um_per_us
     u_max = check_range("peak_velocity_um_per_us", u_max, 0.0, 1.0, low_inclusive=False, unit="um/us")
     length = nz * spacing_um
-    probe = plasma(kind, spacing_um=spacing_um)
+    probe = plasma(kind, spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
+                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
     g = acceleration_for_peak_velocity(u_max, probe.kinematic_viscosity_um2_per_us, length)
     fluid = plasma(kind, spacing_um=spacing_um, max_velocity_um_per_us=u_max, length_scale_um=length / 2.0,
-                   body_acceleration_um_per_us2=g, dt_us=dt_us)
+                   body_acceleration_um_per_us2=g, dt_us=dt_us, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
     if 2 * fluid.smoothing_length_um > nxy * spacing_um:
         raise ParameterError("nxy", nxy, f"must be >= {2 * fluid.smoothing_length_um / spacing_um:g} (two kernel "
                              "supports across the box)")

@@ -51,7 +51,13 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
-from rbcsed.core.constants import FLUID_SPACING_UM
+from rbcsed.core.constants import (
+    BODY_TEMPERATURE_K,
+    FLUID_PROBE_VELOCITY_UM_PER_US,
+    FLUID_SPACING_UM,
+    PLASMA_DENSITY_PG_PER_UM3,
+    PLASMA_VISCOSITY_PG_PER_UM_US,
+)
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
@@ -614,7 +620,9 @@ def setup_run(array: SphereArray, reynolds: float, fluid_kind: str = "morris",
         If ``array.lattice`` is neither "sc" nor "random", its phi is outside the reference law's range, or
         :func:`rbcsed.components.fluid.plasma` refuses a parameter (e.g. an unknown ``fluid_kind``).
     """
-    probe = plasma(fluid_kind, spacing_um=array.spacing_um)
+    probe = plasma(fluid_kind, spacing_um=array.spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
+                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
     nu = probe.kinematic_viscosity_um2_per_us
     a = array.radius_um
     k_ref = reference_k_over_a2(array.lattice, array.phi) * a * a
@@ -622,13 +630,16 @@ def setup_run(array: SphereArray, reynolds: float, fluid_kind: str = "morris",
     v_pore = 5.0 * k_ref * g / (nu * (1.0 - array.phi))  # mean interstitial velocity, margin for the fastest pores
     kw = dict(spacing_um=array.spacing_um, max_velocity_um_per_us=v_pore, length_scale_um=a,
               body_acceleration_um_per_us2=g)
-    fluid = plasma(fluid_kind, **kw)
+    fluid = plasma(fluid_kind, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
     if free_sound_speed:
         others = min(v for k, v in fluid.dt_limits_us.items() if k != "cfl")
         h_m = fluid.smoothing_length_um / MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS
         c_free = 0.25 * h_m / others * (1.0 - 1e-9)  # a hair below, so that cfl stays >= the other limits
         if c_free > fluid.sound_speed_um_per_us:
-            fluid = plasma(fluid_kind, sound_speed_um_per_us=c_free, **kw)
+            fluid = plasma(fluid_kind, sound_speed_um_per_us=c_free,
+                           viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                           density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
     return fluid, g
 
 
@@ -973,13 +984,16 @@ def measure_wall_offset_um(spacing_um: float = FLUID_SPACING_UM, smoothing_ratio
     kw = {} if smoothing_ratio is None else {"smoothing_ratio": smoothing_ratio}
     n_wall = int(math.ceil((smoothing_ratio or 3.0) + 1))
     array = slab_channel(n_fluid_layers, n_wall, spacing_um=spacing_um)
-    probe = plasma("morris", spacing_um=spacing_um, **kw)
+    probe = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
+                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
     nu = probe.kinematic_viscosity_um2_per_us
     width = n_fluid_layers * spacing_um
     v_peak = 0.01
     g = 8.0 * nu * v_peak / width**2
     fluid = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=v_peak, length_scale_um=width,
-                   body_acceleration_um_per_us2=g, **kw)
+                   body_acceleration_um_per_us2=g, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
     tau = (width + 2 * spacing_um) ** 2 / (math.pi**2 * nu)  # slowest mode of the channel
     v, _, _ = run_driven(array, fluid, g, 8.0 * tau, 2.0 * tau, np_ranks=np_ranks)
     # U = <v>, G = rho g

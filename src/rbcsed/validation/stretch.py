@@ -48,6 +48,7 @@ from rbcsed.components.membrane import (  # noqa: F401  (PUBLISHED_MODULI, publi
 )
 from rbcsed.components.mesh import CellMesh, biconcave_mesh, enclosed_volume, surface_area
 from rbcsed.core import units
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.core.errors import ParameterError, SimulationFailed, check_range
 from rbcsed.lammps.datafile import LammpsData
 from rbcsed.lammps.render import render
@@ -522,7 +523,7 @@ def stretch_curve(forces_pN, *, nv: int = 500, moduli: MembraneModuli | None = N
     forces = [check_range("force_pN", f, 0.0, FORCE_MAX_PN, unit="pN") for f in forces_pN]
     if not forces:
         raise ParameterError("forces", forces_pN, "give at least one force")
-    mesh = mesh or biconcave_mesh(nv)
+    mesh = mesh or biconcave_mesh(nv, radius_um=EVANS_FUNG_R0_UM)
     coeffs = stretch_coefficients(mesh, moduli, stress_free_reduced_volume)
     check_range("patch_fraction", patch_fraction, 0.0, 0.25, low_inclusive=False)
     check_range("force_tol_pN", force_tol_pN, 0.0, 1.0, low_inclusive=False, unit="pN")

@@ -20,9 +20,10 @@ A component that is off leaves no line in the rendered input (its block is not i
 declared) and no particles in the data file (no fluid: no fluid atoms, atom style ``molecular`` instead of
 ``hybrid sph molecular``). The rendered input's header lists the components present.
 
-Atom types: 1 membrane vertices; with fluid 2 plasma outside the cells and 3 the cytoplasm inside them (the same
-fluid, labelled so that leakage can be counted). Atom IDs: vertices first, cell after cell (molecule ID = cell
-ID), then fluid; the membrane-only topology file therefore matches the membrane-only DCD frame for frame.
+Atom types: without fluid 1 membrane vertices; with fluid 1 plasma outside the cells, 2 the cytoplasm inside them
+(the same fluid, labelled so that leakage can be counted) and 3 membrane vertices (:func:`atom_types`). Atom IDs:
+vertices first, cell after cell (molecule ID = cell ID), then fluid; the membrane-only topology file therefore
+matches the membrane-only DCD frame for frame.
 """
 
 from __future__ import annotations
@@ -472,12 +473,14 @@ def plasma_parameters(spec: SceneSpec, L: float, spacing_um: float, acceleration
     if spec.fluid.kind == "none":
         return None
     from rbcsed.components.fluid import plasma
+    from rbcsed.core.constants import PLASMA_DENSITY_PG_PER_UM3
 
     eta_sim = simulated_viscosity_mPa_s(spec)
     v_max = max(1e-3, 2.0 * stokes_velocity_um_per_us(force_cell, eta_sim))
     fluid = plasma(spec.fluid.kind, spacing_um=spacing_um, max_velocity_um_per_us=v_max,
                    length_scale_um=L, body_acceleration_um_per_us2=acceleration_um_per_us2,
-                   viscosity_Pa_s=eta_sim * units.MILLIPA_S_TO_PA_S, temperature_K=spec.temperature_K,
+                   viscosity_pg_per_um_us=eta_sim * units.MILLIPA_S_TO_PA_S * units.PA_S_TO_MICRO_VISCOSITY,
+                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=spec.temperature_K,
                    membrane_dt_guard_us=membrane_timestep_guard_us(mesh, coeffs, vertex_mass), seed=spec.seed)
     # the scene loads the plugin before its pair_style line: Morris runs on the plugin's rbc/morris (the same
     # forces as sph/taitwater/morris, a cheaper loop)
