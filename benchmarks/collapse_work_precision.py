@@ -1,7 +1,7 @@
 """Error against run time: the closed-form collapse solver against scipy's solve_ivp on Eq. 5.
 
 Cases (CASES below): the paper's parameters (Darras et al.: phi0 0.45, phim 0.86, gamma 0.42, h0 40 mm, drho 80 kg/m^3,
-eta 1.2 mPa s, r_rbc 4 um, here t0 = 600 s) -- the headline case of the bar -- and three corners of the extreme matrix
+viscosity 1.2 mPa s, r_rbc 4 um, t0 = 600 s) -- the headline case of the bar -- and three corners of the extreme matrix
 of tests/test_collapse.py (dilute and fast, phi0 = phim - 1e-6, phim = 1). Each on 10^4 time points t - t0 log-spaced
 from 1 ms to 1e6 s. Methods: the closed form (rbcsed.models.collapse.solve), and solve_ivp RK45, Radau and LSODA (the
 last two with the analytic Jacobian of Eq. 5) over rtol = 1e-3 ... 1e-13 (atol = 1e-2 rtol h_inf).
@@ -39,6 +39,7 @@ import mpmath as mp
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from rbcsed.core import constants
 from rbcsed.models import collapse
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
@@ -83,7 +84,8 @@ def mp_reference(t_s, p: collapse.CollapseParameters, dps=50):
     dh / (h0 - h_inf) (independent of the solver's algebra; same construction as tests/test_collapse.py)."""
     with mp.workdps(dps):
         pm, c, h0 = mp.mpf(p.phim), mp.mpf(p.phi0) * mp.mpf(p.h0_m), mp.mpf(p.h0_m)
-        big_g = mp.mpf(p.drho_kg_per_m3) * mp.mpf(p.g_m_per_s2) * mp.mpf(p.r_rbc_m) ** 2 / (mp.mpf(p.eta_Pa_s) * c)
+        big_g = (mp.mpf(p.drho_kg_per_m3) * mp.mpf(p.g_m_per_s2) * mp.mpf(p.r_rbc_m) ** 2
+                 / (mp.mpf(p.viscosity_Pa_s) * c))
 
         def f(x):
             return mp.log(pm * x - c) + c * (c * (3 - pm) - 2 * (2 - pm) * pm * x) / (2 * (c - pm * x) ** 2)
@@ -143,13 +145,17 @@ def run_ode(method, rtol, p, t, rhs, jac):
     return sol.y[0]
 
 
+PAPER_PHYSICS = dict(h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                     viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                     r_rbc_m=constants.PAPER_R_RBC_M)
+"""The paper's fill height and physical constants, the same in every case."""
 CASES = {
     # the paper's parameters (the headline case of the bar)
-    "paper": dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0),
+    "paper": dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER_PHYSICS),
     # corners of the extreme matrix of tests/test_collapse.py
-    "dilute_fast": dict(phi0=0.05, phim=0.86, gamma=1e-4, t0_s=600.0),
-    "near_packing": dict(phi0=0.86 - 1e-6, phim=0.86, gamma=0.42, t0_s=600.0),
-    "phim_1": dict(phi0=0.45, phim=1.0, gamma=0.42, t0_s=3600.0),
+    "dilute_fast": dict(phi0=0.05, phim=0.86, gamma=1e-4, t0_s=600.0, **PAPER_PHYSICS),
+    "near_packing": dict(phi0=0.86 - 1e-6, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER_PHYSICS),
+    "phim_1": dict(phi0=0.45, phim=1.0, gamma=0.42, t0_s=3600.0, **PAPER_PHYSICS),
 }
 SLOW_RUN_S = 3.0
 """Stop tightening a method's tolerance once one run takes longer than this."""

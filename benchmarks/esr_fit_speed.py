@@ -16,10 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
+from rbcsed.core import constants
 from rbcsed.models import esr_fit
 
 N_SAMPLES = 16
 BAR_S = 2.0
+PHYSICS = dict(drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S,
+               g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M)
+"""The paper's physical constants of the collapse model, for the recordings and the fits."""
+SYNTHETIC = dict(h0_m=constants.PAPER_H0_M, noise_m=constants.SYNTHETIC_NOISE_M,
+                 t_start_s=constants.SYNTHETIC_T_START_S, t_end_s=constants.SYNTHETIC_T_END_S,
+                 dt_s=constants.SYNTHETIC_DT_S, outlier_m=constants.SYNTHETIC_OUTLIER_M, **PHYSICS)
+"""Every recording: 40 mm fill, 6 h sampled every 2 min, 0.2 mm noise (rbcsed.core.constants.SYNTHETIC_*)."""
 
 
 def write_recordings(path: Path) -> dict:
@@ -30,7 +38,7 @@ def write_recordings(path: Path) -> dict:
         gamma = 0.42 * (1 + 0.15 * rng.uniform(-1, 1))
         phim = 0.86 * (1 + 0.05 * rng.uniform(-1, 1))
         t0 = 300.0 + (phi0 - 0.30) / 0.25 * 3300.0
-        t, h = esr_fit.synthetic_recording(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, noise_m=2e-4, seed=i)
+        t, h = esr_fit.synthetic_recording(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, seed=i, **SYNTHETIC)
         name = f"S{i:02d}"
         truth[name] = (gamma, phim, t0)
         rows += [f"{name},{phi0:.4f},{ti / 60:.4f},{hi * 1e3:.4f}" for ti, hi in zip(t, h)]
@@ -42,10 +50,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "esr16.csv"
         truth = write_recordings(csv)
-        esr_fit.fit_recordings(esr_fit.read_recordings(csv)[:1])  # warm-up: imports, caches
+        esr_fit.fit_recordings(esr_fit.read_recordings(csv)[:1], **PHYSICS)  # warm-up: imports, caches
         start = time.perf_counter()
         recordings = esr_fit.read_recordings(csv)
-        fits = esr_fit.fit_recordings(recordings)
+        fits = esr_fit.fit_recordings(recordings, **PHYSICS)
         fit_s = time.perf_counter() - start
         start = time.perf_counter()
         esr_fit.fit_table(fits).to_csv(Path(tmp) / "table.csv", index=False)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import artifact_docs as docs
+from rbcsed.core import constants
 from rbcsed.core.artifact import Artifact, json_value
 from rbcsed.core.inputs import InputError
 from rbcsed.models.carman_kozeny import CarmanKozenyFit, fit_carman_kozeny
@@ -172,8 +173,15 @@ def test_producers_write_valid_records(tmp_path):
     ck = fit_carman_kozeny(phi, k, 0.05 * k)
     assert _schema_errors(ck.to_json(), CarmanKozenyFit) == [] and CarmanKozenyFit.from_json(ck.to_json()) == ck
 
-    t, h = synthetic_recording(phi0=0.45, seed=1)
-    collapse = fit_recording(t, h, phi0=0.45).record()
+    physics = dict(h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                   viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                   r_rbc_m=constants.PAPER_R_RBC_M)
+    t, h = synthetic_recording(phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA,
+                               t0_s=constants.SYNTHETIC_T0_S, noise_m=constants.SYNTHETIC_NOISE_M,
+                               t_start_s=constants.SYNTHETIC_T_START_S, t_end_s=constants.SYNTHETIC_T_END_S,
+                               dt_s=constants.SYNTHETIC_DT_S, outlier_m=constants.SYNTHETIC_OUTLIER_M, seed=1,
+                               **physics)
+    collapse = fit_recording(t, h, phi0=0.45, **physics).record()
     assert _schema_errors(collapse.to_json(), CollapseFitRecord) == []
     assert CollapseFitRecord.from_json(collapse.to_json()) == collapse
 
@@ -210,3 +218,51 @@ def test_the_report_has_no_tolerant_reader():
     from rbcsed.pipeline import report
 
     assert not hasattr(report, "first")
+
+
+# --- the collapse curve (rbcsed collapse curve --json) ---------------------------------------------------------------
+def _collapse_curve():
+    from rbcsed.models import collapse
+
+    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, h0_m=constants.PAPER_H0_M,
+                                          drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                                          viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S,
+                                          g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M)
+    return collapse, params, collapse.collapse_curve([0.0, 600.0, 3600.0, 7200.0], params)
+
+
+def test_the_collapse_curve_round_trips_and_is_refused_when_incomplete(tmp_path, capsys):
+    collapse, params, curve = _collapse_curve()
+    cls = collapse.CollapseCurve
+    assert issubclass(cls, Artifact) and cls.SCHEMA == "collapse_curve.schema.json" and cls.SCHEMA_VERSION == 1
+    schema = json.loads(resources.files("rbcsed").joinpath("schemas", cls.SCHEMA).read_text())
+    assert schema["properties"]["schema_version"] == {"const": 1, "description": "version of this record's layout"}
+    assert schema["required"][0] == "schema_version"
+    # the model's numbers, unchanged: solve() at the same times
+    state = collapse.solve(np.array(curve.t_s), params)
+    assert curve.h_m == state.height_m.tolist() and curve.dh_m == state.plasma_layer_m.tolist()
+    assert curve.viscosity_Pa_s == constants.PAPER_VISCOSITY_PA_S and curve.t0_s == 600.0
+    doc = curve.to_json()
+    assert list(doc) == ["schema_version", "phi0", "phim", "gamma", "t0_s", "h0_m", "drho_kg_per_m3",
+                         "viscosity_Pa_s", "g_m_per_s2", "r_rbc_m", "t_s", "h_m", "dh_m"]
+    assert _schema_errors(doc, cls) == [] and json.loads(json.dumps(doc, allow_nan=False)) == doc
+    assert cls.from_json(json.loads(curve.dumps())) == curve
+    path = curve.write(tmp_path / "phi0~0.45.json")
+    assert cls.read(path) == curve
+    # what the command prints is this record
+    from rbcsed.cli import main
+
+    assert main(["collapse", "curve", "--phi0", "0.45", "--phim", "0.86", "--gamma", "0.42", "--t0", "600",
+                 "--t", "0", "600", "3600", "7200", "--json"]) == 0
+    assert cls.from_json(json.loads(capsys.readouterr().out)) == curve
+    # every field required, the old unit-less keys refused, one height and one plasma layer per time
+    for field in schema["required"]:
+        with pytest.raises(InputError, match=rf"key {field} is missing"):
+            cls.from_json({k: v for k, v in doc.items() if k != field}, source="curve.json")
+    old = {"t": doc["t_s"], "h": doc["h_m"], "dh": doc["dh_m"],
+           **{k: v for k, v in doc.items() if k not in ("t_s", "h_m", "dh_m")}}
+    with pytest.raises(InputError, match=r"curve\.json: key t_s is missing"):
+        cls.from_json(old, source="curve.json")
+    with pytest.raises(InputError, match=r"curve\.json: key dh_m holds 3 values for 4 times"):
+        cls.from_json({**doc, "dh_m": doc["dh_m"][:3]}, source="curve.json")
+

@@ -289,7 +289,7 @@ CASES = [
     ("collapse curve --phi0 0.45 --phim 0.86 --gamma abc --t0 600 --t 0", "gamma = 'abc'"),
     ("collapse curve --phi0 0.45 --phim 0.86 --gamma 0.42 --t0 -1 --t 0", "t0 = '-1'"),
     ("collapse curve {curve} --h0 0 --t 0", "h0 = '0'"),
-    ("collapse curve {curve} --eta -1 --t 0", "eta = -1.0"),
+    ("collapse curve {curve} --viscosity-Pa-s -1 --t 0", "viscosity = -1.0"),
     ("collapse curve {curve} --r-rbc nan --t 0", "r_rbc = 'nan'"),
     ("collapse fit {d}/rec_increasing.csv --phi0 0.45 {fitopts}", "heights must fall with time"),
     ("collapse fit {d}/rec_flat.csv --phi0 0.45 {fitopts}", "all heights are equal"),
@@ -447,6 +447,7 @@ CASES = [
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     """The FILES table written into a folder, plus good inputs: a tiny membrane scene (DATA + DCD) and variants."""
+    from rbcsed.core import constants
     from rbcsed.models import esr_fit
     from rbcsed.pipeline.analysis.universe import write_scene
 
@@ -473,7 +474,12 @@ def files(tmp_path_factory):
     frame = (len(raw) - 356) // 5
     (d / "traj_cut_frame.dcd").write_bytes(raw[:-frame])  # cut at a frame boundary: the header still says 5
     (d / "top_bad.data").write_text("LAMMPS data file\n\n30 atoms\n\nAtoms\n\n1 1 1 x y z\n")
-    t, h = esr_fit.synthetic_recording(phi0=0.45, dt_s=600.0, noise_m=1e-4)
+    t, h = esr_fit.synthetic_recording(
+        phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=constants.SYNTHETIC_T0_S,
+        h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+        viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+        r_rbc_m=constants.PAPER_R_RBC_M, noise_m=1e-4, t_start_s=constants.SYNTHETIC_T_START_S,
+        t_end_s=constants.SYNTHETIC_T_END_S, dt_s=600.0, outlier_m=constants.SYNTHETIC_OUTLIER_M)
     (d / "rec.csv").write_text("t_s,h_m\n" + "".join(f"{a},{b}\n" for a, b in zip(t, h)))
     return {
         "d": str(d), "top": str(d / "top.data"), "traj": str(d / "traj.dcd"), "traj_cut": str(d / "traj_cut.dcd"),

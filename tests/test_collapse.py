@@ -13,8 +13,15 @@ import mpmath as mp
 import numpy as np
 import pytest
 
+from rbcsed.core import constants
 from rbcsed.core.errors import ParameterError
 from rbcsed.models import collapse
+
+PHYSICS = dict(drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S,
+               g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M)
+"""The paper's physical constants of the collapse model (Darras et al., Supplement)."""
+PAPER = dict(h0_m=constants.PAPER_H0_M, **PHYSICS)
+"""With the paper's fill height: every parameter of the model but phi0, phim, gamma and t0."""
 
 PHIM = [0.5, 0.86, 0.999999, 1.0]
 PHI0 = [1e-3, 0.05, 0.25, 0.45, 0.7, "phim-1e-6"]
@@ -92,7 +99,7 @@ def reference(t_s: tuple, phi0, phim, gamma, t0_s, h0=0.04, drho=80.0, eta=1.2e-
 
 def max_relative_errors(phi0, phim, gamma, t0):
     t = t0 + OFFSETS_S
-    params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+    params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
     state = collapse.solve(t, params)
     ref = reference(tuple(float(x) for x in t), phi0, phim, gamma, t0)
     err_h = max(abs(float((mp.mpf(float(h)) - hr) / hr)) for h, (hr, _) in zip(state.height_m, ref))
@@ -120,7 +127,7 @@ def test_monotone_bounded_and_finite_on_dense_grids():
     # h non-increasing in t, h0 >= h >= h_inf = phi0 h0/phim, dh >= 0, no NaN/inf, no warning, over the matrix.
     t_rel = np.concatenate([[-10.0, 0.0], np.geomspace(1e-3, 1e8, 3000)])
     for phi0, phim, gamma, t0 in matrix_cases():
-        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
         state = collapse.solve(t0 + t_rel, params)
         h, dh = state.height_m, state.plasma_layer_m
         assert np.all(np.isfinite(h)) and np.all(np.isfinite(dh))
@@ -131,7 +138,7 @@ def test_monotone_bounded_and_finite_on_dense_grids():
 
 
 def test_height_before_delay_and_far_future():
-    kw = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+    kw = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
     h = collapse.height_m([0.0, 599.0, 600.0, 1e300], **kw)
     assert h[0] == h[1] == h[2] == 0.04
     assert h[3] == pytest.approx(0.45 * 0.04 / 0.86, rel=1e-15)
@@ -153,47 +160,47 @@ def test_inverse_function_S2_solves_Eq5():
         for h in (0.039, 0.03, 0.025, 0.0215):
             rate_from_s2 = -big_g * pm ** 3 / (mp.mpf(gamma) * mp.diff(f, mp.mpf(h)))
             phi = phi0 * h0 / h
-            v = collapse.interface_velocity_m_per_s(phi, phim=phim, gamma=gamma)
+            v = collapse.interface_velocity_m_per_s(phi, phim=phim, gamma=gamma, **PHYSICS)
             assert float(v) == pytest.approx(float(rate_from_s2), rel=1e-12)
 
 
 def test_solver_height_has_Eq5_derivative():
     # Central differences of h(t) reproduce the velocity of Eq. 5 at phi(t) = phi0 h0 / h(t).
-    kw = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+    kw = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
     t = np.array([700.0, 2000.0, 5000.0, 20000.0])
     step = 1e-2
     numeric = (collapse.height_m(t + step, **kw) - collapse.height_m(t - step, **kw)) / (2 * step)
     phi = 0.45 * 0.04 / collapse.height_m(t, **kw)
-    v = collapse.interface_velocity_m_per_s(phi, phim=0.86, gamma=0.42)
+    v = collapse.interface_velocity_m_per_s(phi, phim=0.86, gamma=0.42, **PHYSICS)
     np.testing.assert_allclose(numeric, v, rtol=1e-6)
 
 
 def test_interface_velocity_paper_scale_and_limits():
-    # Prefactor with the paper's defaults (Suppl.): 80 * 9.81 * (4e-6)^2 / (0.42 * 1.2e-3) = 2.49143e-5 m/s.
-    k = collapse.velocity_scale_m_per_s(0.42)
+    # Prefactor with the paper's values (Suppl.): 80 * 9.81 * (4e-6)^2 / (0.42 * 1.2e-3) = 2.49143e-5 m/s.
+    k = collapse.velocity_scale_m_per_s(0.42, **PHYSICS)
     assert k == pytest.approx(2.491428571e-5, rel=1e-9)
-    v = collapse.interface_velocity_m_per_s([0.45, 0.86, 0.95], phim=0.86, gamma=0.42)
+    v = collapse.interface_velocity_m_per_s([0.45, 0.86, 0.95], phim=0.86, gamma=0.42, **PHYSICS)
     assert v[0] == pytest.approx(-k * 0.41 ** 3 / (0.45 * 0.55), rel=1e-14)
     assert v[1] == 0.0 and v[2] == 0.0  # packed gel does not move
     # phim = 1 (Suppl. S3): velocity -> 0 continuously at phi = 1, no 0/0
-    v1 = collapse.interface_velocity_m_per_s([0.999, 1.0], phim=1.0, gamma=0.42)
+    v1 = collapse.interface_velocity_m_per_s([0.999, 1.0], phim=1.0, gamma=0.42, **PHYSICS)
     assert v1[1] == 0.0 and v1[0] == pytest.approx(-k * 1e-6 / 0.999, rel=1e-9)
     # velocity decreases in magnitude with phi (Fig. 3a master curve)
     phi = np.linspace(0.2, 0.85, 50)
-    assert np.all(np.diff(np.abs(collapse.interface_velocity_m_per_s(phi, phim=0.86, gamma=0.42))) < 0)
+    assert np.all(np.diff(np.abs(collapse.interface_velocity_m_per_s(phi, phim=0.86, gamma=0.42, **PHYSICS))) < 0)
 
 
 def test_carman_kozeny_mapping():
     # a^2/kappa0 = r_rbc^2 / gamma (Suppl.: a = R r_rbc, gamma = kappa0/R^2): gamma 0.42 -> 3.8095e-11 m^2
-    a2 = collapse.a2_over_kappa0_from_gamma(0.42)
+    a2 = collapse.a2_over_kappa0_from_gamma(0.42, r_rbc_m=constants.PAPER_R_RBC_M)
     assert a2 == pytest.approx(16e-12 / 0.42, rel=1e-14)
-    assert collapse.gamma_from_a2_over_kappa0(a2) == pytest.approx(0.42, rel=1e-14)
+    assert collapse.gamma_from_a2_over_kappa0(a2, r_rbc_m=constants.PAPER_R_RBC_M) == pytest.approx(0.42, rel=1e-14)
     assert collapse.gamma_from_a2_over_kappa0(1e-12, r_rbc_m=2e-6) == pytest.approx(4.0, rel=1e-14)
     with pytest.raises(ParameterError):
-        collapse.gamma_from_a2_over_kappa0(-1.0)
+        collapse.gamma_from_a2_over_kappa0(-1.0, r_rbc_m=constants.PAPER_R_RBC_M)
 
 
-GOOD = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+GOOD = dict(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
 
 
 @pytest.mark.parametrize("name,key,value,range_text", [
@@ -216,6 +223,17 @@ def test_bad_input_names_parameter_value_and_range(name, key, value, range_text)
         collapse.height_m([0.0, 1.0], **kw)
     assert exc.value.name == name
     assert range_text in str(exc.value) and str(value) in str(exc.value)
+
+
+def test_final_height_is_the_packed_gel_and_checks_its_arguments():
+    # h_inf = phi0 h0 / phim (volume conservation at phi = phim), the same number as the checked parameters give
+    params = collapse.validate_parameters(**GOOD)
+    assert collapse.final_height_m(phi0=0.45, phim=0.86, h0_m=0.04) == params.final_height_m == 0.45 * 0.04 / 0.86
+    for kw, name in ((dict(phi0=0.9, phim=0.86, h0_m=0.04), "phi0"), (dict(phi0=0.45, phim=1.2, h0_m=0.04), "phim"),
+                     (dict(phi0=0.45, phim=0.86, h0_m=0.0), "h0")):
+        with pytest.raises(ParameterError) as exc:
+            collapse.final_height_m(**kw)
+        assert exc.value.name == name
 
 
 def test_bad_times_rejected():
@@ -243,7 +261,7 @@ def test_random_parameters_far_beyond_the_matrix():
     rng = np.random.default_rng(1)
     for phi0, phim, gamma, t0 in random_draws(rng, 150):
         t = t0 + np.sort(10 ** rng.uniform(-4, 10, 6))
-        state = collapse.solve(t, collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0))
+        state = collapse.solve(t, collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER))
         for h, dh, (hr, dr) in zip(state.height_m, state.plasma_layer_m,
                                    reference(tuple(float(x) for x in t), phi0, phim, gamma, t0, dps=60)):
             assert abs(float((mp.mpf(float(h)) - hr) / hr)) <= 1e-10, (phi0, phim, gamma)

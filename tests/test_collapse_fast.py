@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rbcsed.models import collapse
-from test_collapse import matrix_cases, random_draws, reference
+from test_collapse import PAPER, matrix_cases, random_draws, reference
 
 EPS = np.finfo(float).eps
 
@@ -32,7 +32,7 @@ def test_fast_path_is_taken_and_needs_no_fallback_on_the_benchmark_grid(monkeypa
     calls = []
     real = collapse._safeguarded
     monkeypatch.setattr(collapse, "_safeguarded", lambda tau, p: calls.append(tau.size) or real(tau, p))
-    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
     t = 600.0 + np.geomspace(1e-3, 1e6, 10_000)
     state = collapse.solve(t, params)
     assert calls == []
@@ -47,7 +47,7 @@ def test_fast_path_matches_safeguarded_solver_over_the_matrix():
     t_rel = np.geomspace(1e-3, 1e8, 2000)
     worst_h = worst_dh = 0.0
     for phi0, phim, gamma, t0 in matrix_cases():
-        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
         state = collapse.solve(t0 + t_rel, params)
         h, dh = solve_safeguarded(t0 + t_rel, params)
         worst_h = max(worst_h, float(np.max(np.abs(state.height_m / h - 1))))
@@ -66,7 +66,7 @@ def test_fast_path_matches_safeguarded_solver_over_the_matrix():
 ])
 def test_fast_path_against_50_digit_reference(phi0, phim, gamma, t0):
     t = t0 + np.geomspace(1e-3, 1e8, 3000)
-    params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+    params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
     state = collapse.solve(t, params)
     pick = np.arange(0, t.size, 150)
     ref = reference(tuple(float(x) for x in t[pick]), phi0, phim, gamma, t0)
@@ -79,7 +79,7 @@ def test_fast_path_against_50_digit_reference(phi0, phim, gamma, t0):
 def test_uncertified_points_fall_back_and_stay_exact(monkeypatch):
     # Nodes 25x too coarse: most Hermite guesses are far off, the certificate rejects them and the second step /
     # safeguarded solver take over; the result must not change beyond rounding.
-    params = collapse.validate_parameters(phi0=0.05, phim=0.86, gamma=1e-4, t0_s=0.0)
+    params = collapse.validate_parameters(phi0=0.05, phim=0.86, gamma=1e-4, t0_s=0.0, **PAPER)
     t = np.geomspace(1e-3, 1e7, 3000)
     h, dh = solve_safeguarded(t, params)
     monkeypatch.setattr(collapse, "_NODE_SPACING", 0.5)
@@ -89,7 +89,7 @@ def test_uncertified_points_fall_back_and_stay_exact(monkeypatch):
 
 
 def test_unsorted_and_shaped_input_gives_the_same_values():
-    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
     t = np.concatenate([[0.0, 600.0, 1e300], 600.0 + np.geomspace(1e-3, 1e7, 997)])
     perm = np.random.default_rng(0).permutation(t.size)
     ref = collapse.solve(np.sort(t), params)
@@ -131,7 +131,7 @@ def test_tolerance_path_meets_rtol_over_the_matrix(monkeypatch):
     for rtol in (1e-12, 1e-10, 1e-8, 1e-6, 1e-3):
         worst = 0.0
         for phi0, phim, gamma, t0 in matrix_cases():
-            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
             n_exact = len(calls)
             state = collapse.solve(t0 + t_rel, params, rtol=rtol)
             assert len(calls) == n_exact, "the interpolated path was not used"
@@ -150,7 +150,7 @@ def test_tolerance_path_against_50_digit_reference_over_the_matrix(monkeypatch):
     calls = count_exact_calls(monkeypatch)
     worst_h = worst_dh = 0.0
     for phi0, phim, gamma, t0 in matrix_cases():
-        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
         t_ref = t0 + OFFSETS_S
         t = np.concatenate([t_ref, t0 + np.geomspace(1e-3, 1e8, 500)])
         state = collapse.solve(t, params, rtol=1e-10)
@@ -166,7 +166,7 @@ def test_tolerance_path_against_50_digit_reference_over_the_matrix(monkeypatch):
 def test_tolerance_check_can_fail(monkeypatch):
     # The error measurement above is sharp enough to see a wrong node spacing: 3x coarser nodes give errors
     # ~3^6 = 729x larger (the error scales as s^6), beyond rtol on the dilute corner.
-    params = collapse.validate_parameters(phi0=1e-3, phim=0.5, gamma=1e-4, t0_s=0.0)
+    params = collapse.validate_parameters(phi0=1e-3, phim=0.5, gamma=1e-4, t0_s=0.0, **PAPER)
     t = np.geomspace(1e-3, 1e8, 4000)
     fine = max(worst_errors(t, params, 1e-8))
     spacing = collapse._node_spacing
@@ -177,7 +177,7 @@ def test_tolerance_check_can_fail(monkeypatch):
 
 
 def test_tolerance_path_unsorted_shaped_and_outside_the_moving_range():
-    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0)
+    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, **PAPER)
     t = np.concatenate([[0.0, 600.0, 1e300], 600.0 + np.geomspace(1e-3, 1e7, 997)])
     ref = collapse.solve(np.sort(t), params, rtol=1e-9)
     perm = np.random.default_rng(1).permutation(t.size)
@@ -194,7 +194,7 @@ def test_tolerance_path_unsorted_shaped_and_outside_the_moving_range():
 def test_tolerance_path_falls_back_to_the_exact_path(monkeypatch):
     # Few points, or a few points spread over 200 decades (more nodes than points): the exact path, to rounding.
     calls = count_exact_calls(monkeypatch)
-    params = collapse.validate_parameters(phi0=0.45, phim=1.0, gamma=0.42, t0_s=0.0)
+    params = collapse.validate_parameters(phi0=0.45, phim=1.0, gamma=0.42, t0_s=0.0, **PAPER)
     for t in (np.array([1.0, 10.0, 100.0]), np.geomspace(1e-3, 1e200, 20)):
         state = collapse.solve(t, params, rtol=1e-10)
         exact = collapse.solve(t, params)
@@ -205,7 +205,7 @@ def test_tolerance_path_falls_back_to_the_exact_path(monkeypatch):
 
 @pytest.mark.parametrize("rtol", [0.0, -1e-6, 1e-13, 0.01, float("nan"), float("inf"), "abc"])
 def test_bad_rtol_names_parameter_and_range(rtol):
-    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42)
+    params = collapse.validate_parameters(phi0=0.45, phim=0.86, gamma=0.42, t0_s=0.0, **PAPER)
     with pytest.raises(ParameterError) as exc:
         collapse.solve([1.0, 2.0], params, rtol=rtol)
     assert exc.value.name == "rtol" and str(rtol) in str(exc.value)
@@ -218,7 +218,7 @@ def test_tolerance_path_monotone_and_bounded_on_dense_grids():
     t_rel = np.concatenate([[-10.0, 0.0], np.geomspace(1e-3, 1e8, 3000)])
     for rtol in (1e-12, 1e-3):
         for phi0, phim, gamma, t0 in matrix_cases():
-            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
             state = collapse.solve(t0 + t_rel, params, rtol=rtol)
             h, dh = state.height_m, state.plasma_layer_m
             assert np.all(np.diff(h) <= 0.0) and np.all(np.diff(dh) >= 0.0), (rtol, phi0, phim, gamma, t0)
@@ -230,7 +230,7 @@ def test_tolerance_path_leaves_extreme_reduced_times_to_the_exact_path(monkeypat
     # tau beyond 1e30 (here up to ~1e40, still before the fully packed cut at 1e100): c5 ~ q/tau^5 would leave the
     # range of normal doubles, so the exact path serves the call; results identical to it.
     calls = count_exact_calls(monkeypatch)
-    params = collapse.validate_parameters(phi0=0.45, phim=1.0, gamma=0.42, t0_s=0.0)
+    params = collapse.validate_parameters(phi0=0.45, phim=1.0, gamma=0.42, t0_s=0.0, **PAPER)
     t = np.geomspace(1.0, 1e40 / params.reduced_rate_per_s, 200)
     np.testing.assert_array_equal(collapse.solve(t, params, rtol=1e-8).height_m, collapse.solve(t, params).height_m)
     assert len(calls) == 2
@@ -245,7 +245,7 @@ def test_tolerance_path_on_random_parameters_far_beyond_the_matrix():
     rng = np.random.default_rng(1)
     worst = 0.0
     for phi0, phim, gamma, t0 in random_draws(rng, 150):
-        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+        params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
         t = t0 + np.geomspace(10 ** rng.uniform(-4, 0), 10 ** rng.uniform(4, 10), 3000)
         worst = max(worst, *worst_errors(t, params, 1e-10))
     assert worst <= 1e-10, worst
@@ -272,7 +272,7 @@ def test_tolerance_path_against_50_digit_reference_for_every_rtol(monkeypatch):
     for rtol in (1e-12, 1e-10, 1e-6, 1e-3):
         worst = dict.fromkeys(("h", "dh", "w", "d"), 0.0)
         for phi0, phim, gamma, t0 in matrix_cases():
-            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0)
+            params = collapse.validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0, **PAPER)
             t = np.sort(np.concatenate([t0 + OFFSETS_S, t0 + np.geomspace(1e-3, 1e8, 500)]))
             n_calls = len(calls)
             state = collapse.solve(t, params, rtol=rtol)
@@ -294,7 +294,7 @@ def test_binary_search_on_unsorted_input_equals_the_sorted_walk(monkeypatch):
     # (forward walk) bit for bit (same reduced times, same node range, same interval per point), also before t0
     # and fully packed.
     calls = count_interpolate_calls(monkeypatch)
-    params = collapse.validate_parameters(phi0=0.05, phim=1.0, gamma=1e-4, t0_s=3600.0)
+    params = collapse.validate_parameters(phi0=0.05, phim=1.0, gamma=1e-4, t0_s=3600.0, **PAPER)
     t = np.concatenate([[0.0, 3600.0, -1.0, 1e300], 3600.0 + np.geomspace(1e-3, 1e8, 2996)])
     ref = collapse.solve(t, params, rtol=1e-10)                 # sorted except the first four: one bisection call
     sorted_ref = collapse.solve(np.sort(t), params, rtol=1e-10)

@@ -19,7 +19,7 @@ SHARED = {
     0.42: "PAPER_GAMMA",
     0.86: "PAPER_PHIM",
     2.82: "RBC_EQUIVALENT_RADIUS_UM",
-    1.2e-3: "PAPER_ETA_PA_S",
+    1.2e-3: "PAPER_VISCOSITY_PA_S",
 }
 """Values that must not appear as number literals in code outside rbcsed.core.constants (docstrings and comments
 may quote them)."""
@@ -120,7 +120,7 @@ def test_config_schema_defaults_are_the_constants():
     assert collapse["phim"]["default"] == constants.PAPER_PHIM
     assert collapse["gamma"]["default"] == constants.PAPER_GAMMA
     assert collapse["drho_kg_per_m3"]["default"] == constants.PAPER_DRHO_KG_PER_M3
-    assert collapse["eta_Pa_s"]["default"] == constants.PAPER_ETA_PA_S
+    assert collapse["viscosity_Pa_s"]["default"] == constants.PAPER_VISCOSITY_PA_S
     assert collapse["g_m_per_s2"]["default"] == constants.PAPER_G_M_PER_S2
     assert collapse["h0_m"]["default"] == constants.PAPER_H0_M
     assert collapse["r_rbc_m"]["default"] == constants.PAPER_R_RBC_M

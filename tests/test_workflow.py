@@ -305,20 +305,24 @@ def test_esr_prediction_maps_carman_kozeny_onto_gamma(tmp_path):
                 carman_kozeny_doc(a2_over_kappa0_um2=16.0 / 0.42, phim=0.86))
     df = esr_prediction_table([ck], [], {}, collapse, [0.45], 3600.0)
     assert len(df) == 2
-    paper = plasma_layer_m(np.array([3600.0]), phi0=0.45, phim=0.86, gamma=0.42, t0_s=0.0)[0] * 1e3
+    physics = {k: collapse[k] for k in ("h0_m", "drho_kg_per_m3", "viscosity_Pa_s", "g_m_per_s2", "r_rbc_m")}
+    paper = plasma_layer_m(np.array([3600.0]), phi0=0.45, phim=0.86, gamma=0.42, t0_s=0.0, **physics)[0] * 1e3
     assert df.esr_mm.iloc[0] == pytest.approx(paper, rel=1e-12)
     assert df.esr_mm.iloc[1] == pytest.approx(paper, rel=1e-9)
     assert df.gamma.iloc[1] == pytest.approx(0.42, rel=1e-12)
 
 
 def test_carman_kozeny_curve_and_collapse_table(tmp_path):
+    from rbcsed.models.collapse import CollapseCurve
     from rbcsed.pipeline.report import carman_kozeny_k_um2, collapse_curves_table
 
     # k = (a^2/kappa0) (phim - phi)^3 / phi^2 (Darras Eq. 4): 2 x 0.5^3 / 0.25^2 = 4
     assert carman_kozeny_k_um2([0.25, 0.9], 2.0, 0.75).tolist() == [4.0, 0.0]
     collapse = load_config(REPO / "config" / "config.yaml")["collapse"]
-    curve = _write(tmp_path / "curves" / "phi0~0.45.json", {"t": [0, 3600, 7200], "h": [0.04, 0.03, 0.02],
-                                                             "dh": [0.0, 0.01, 0.02]})
+    curve = _write(tmp_path / "curves" / "phi0~0.45.json", CollapseCurve(
+        phi0=0.45, phim=0.86, gamma=0.42, t0_s=600.0, h0_m=0.04, drho_kg_per_m3=80.0, viscosity_Pa_s=1.2e-3,
+        g_m_per_s2=9.81, r_rbc_m=4e-6, t_s=[0.0, 3600.0, 7200.0], h_m=[0.04, 0.03, 0.02],
+        dh_m=[0.0, 0.01, 0.02]).to_json())
     row = collapse_curves_table([curve], {"0.45": 600.0}, collapse).iloc[0]
     assert row.dh_1h_mm == pytest.approx(10.0) and row.dh_2h_mm == pytest.approx(20.0) and row.t0_s == 600.0
     assert row.dh_final_mm == pytest.approx(40.0 * (1 - 0.45 / 0.86))  # h_inf = phi0 h0 / phim
@@ -348,9 +352,15 @@ def test_permeability_figure_and_carman_kozeny_table_from_a_fit(tmp_path):
 def test_tiny_end_to_end(tmp_path):
     """preset tiny (2 hematocrits, a few cells, a few hundred steps when the scene stage exists) + one synthetic
     ESR recording; checks the report's tables against the model, a no-op rerun and identical tables on a rerun."""
+    from rbcsed.core import constants
     from rbcsed.models.esr_fit import synthetic_recording
 
-    t, h = synthetic_recording(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0, noise_m=2e-4, seed=3)
+    t, h = synthetic_recording(phi0=0.45, phim=0.86, gamma=0.42, t0_s=1200.0, noise_m=2e-4, seed=3,
+                               h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                               viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                               r_rbc_m=constants.PAPER_R_RBC_M, t_start_s=constants.SYNTHETIC_T_START_S,
+                               t_end_s=constants.SYNTHETIC_T_END_S, dt_s=constants.SYNTHETIC_DT_S,
+                               outlier_m=constants.SYNTHETIC_OUTLIER_M)
     pd.DataFrame({"t_s": t, "h_m": h}).to_csv(tmp_path / "synthetic.csv", index=False)
     config = ["--config", "preset=tiny", "simulate=true",
               "esr_recordings=[{name: synthetic, path: synthetic.csv, phi0: 0.45, h0_m: 0.04}]"]

@@ -152,7 +152,7 @@ CURVE_TIMES_S = " ".join(
 )
 RECORDINGS = {rec["name"]: rec for rec in CFG["esr_recordings"]}
 PHYSICS_ARGS_NO_H0 = (
-    f"--drho {COLLAPSE['drho_kg_per_m3']} --eta {COLLAPSE['eta_Pa_s']} "
+    f"--drho {COLLAPSE['drho_kg_per_m3']} --viscosity-Pa-s {COLLAPSE['viscosity_Pa_s']} "
     f"--g {COLLAPSE['g_m_per_s2']} --r-rbc {COLLAPSE['r_rbc_m']}"
 )
 PHYSICS_ARGS = f"--h0 {COLLAPSE['h0_m']} {PHYSICS_ARGS_NO_H0}"

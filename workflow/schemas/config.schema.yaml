@@ -152,7 +152,7 @@ properties:
         maximum: 1.0e+6
         default: 0.42
       drho_kg_per_m3: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 80.0}
-      eta_Pa_s: {type: number, exclusiveMinimum: 0, maximum: 10, default: 1.2e-3}
+      viscosity_Pa_s: {type: number, exclusiveMinimum: 0, maximum: 10, default: 1.2e-3}
       g_m_per_s2: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 9.81}
       h0_m: {type: number, exclusiveMinimum: 0, maximum: 10, default: 0.04}
       r_rbc_m: {type: number, exclusiveMinimum: 0, maximum: 1.0e-3, default: 4.0e-6}

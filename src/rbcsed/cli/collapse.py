@@ -4,6 +4,9 @@
     rbcsed collapse fit FILE.csv --phi0 0.45 [--h0 0.04] [--bootstrap 200] [--out-dir DIR] [--json]
     rbcsed collapse synth OUT.csv --phi0 0.45 [--phim 0.86 --gamma 0.42 --t0 1200 --noise-mm 0.2 ...]
 
+The physics options (``--drho``, ``--viscosity-Pa-s``, ``--g``, ``--r-rbc``, ``--h0``) default to the paper's values
+(``rbcsed.core.constants.PAPER_*``); ``--eta`` is an alias of ``--viscosity-Pa-s``.
+
 Numbers are parsed here (not by argparse) so that a bad one is reported like any other bad input: one line naming
 the parameter, its value and the allowed range, exit code 2.
 """
@@ -28,13 +31,14 @@ MAX_BOOTSTRAP = 100_000
 def _add_physics(p) -> None:
     p.add_argument("--drho", default=str(constants.PAPER_DRHO_KG_PER_M3), help="RBC - plasma density difference "
                    "(kg/m^3, default 80)")
-    p.add_argument("--eta", default=str(constants.PAPER_ETA_PA_S), help="plasma viscosity (Pa s, default 1.2e-3)")
+    p.add_argument("--viscosity-Pa-s", "--eta", dest="viscosity_Pa_s", default=str(constants.PAPER_VISCOSITY_PA_S),
+                   help="plasma viscosity (Pa s, default 1.2e-3; --eta is an alias)")
     p.add_argument("--g", default=str(constants.PAPER_G_M_PER_S2), help="gravity (m/s^2, default 9.81)")
     p.add_argument("--r-rbc", default=str(constants.PAPER_R_RBC_M), help="RBC disk radius (m, default 4e-6)")
 
 
 def _physics(args) -> dict:
-    return dict(drho_kg_per_m3=as_float("drho", args.drho), eta_Pa_s=as_float("eta", args.eta),
+    return dict(drho_kg_per_m3=as_float("drho", args.drho), viscosity_Pa_s=as_float("viscosity", args.viscosity_Pa_s),
                 g_m_per_s2=as_float("g", args.g), r_rbc_m=as_float("r_rbc", args.r_rbc))
 
 
@@ -50,7 +54,8 @@ def register(subparsers) -> None:
     c.add_argument("--h0", default=str(constants.PAPER_H0_M), help="initial height (m, default 0.04)")
     _add_physics(c)
     c.add_argument("--t", required=True, nargs="+", help="times (s)")
-    c.add_argument("--json", action="store_true", help='print {"t": [...], "h": [...], "dh": [...]}')
+    c.add_argument("--json", action="store_true", help="print the collapse curve record (parameters, t_s, h_m, dh_m; "
+                   "rbcsed.models.collapse.CollapseCurve)")
     c.set_defaults(func=run_curve)
 
     f = sub.add_parser("fit", help="fit gamma, phim and t0 to ESR recordings (CSV)")
@@ -70,16 +75,17 @@ def register(subparsers) -> None:
 
     s = sub.add_parser("synth", help="write a synthetic recording made from the model with noise")
     s.add_argument("out", help="output CSV (columns t_s, h_m)")
-    s.add_argument("--phi0", default="0.45")
+    s.add_argument("--phi0", default=str(constants.SYNTHETIC_PHI0))
     s.add_argument("--phim", default=str(constants.PAPER_PHIM))
     s.add_argument("--gamma", default=str(constants.PAPER_GAMMA))
-    s.add_argument("--t0", default="1200", help="delay (s)")
+    s.add_argument("--t0", default=f"{constants.SYNTHETIC_T0_S:g}", help="delay (s)")
     s.add_argument("--h0", default=str(constants.PAPER_H0_M), help="initial height (m)")
     _add_physics(s)
-    s.add_argument("--noise-mm", default="0.2", help="Gaussian noise of the heights (mm)")
-    s.add_argument("--t-start", default="0", help="first time (s)")
-    s.add_argument("--t-end", default=f"{6 * units.S_PER_HOUR:g}", help="last time (s)")
-    s.add_argument("--dt", default="120", help="sampling interval (s)")
+    s.add_argument("--noise-mm", default=f"{constants.SYNTHETIC_NOISE_M * units.M_TO_MM:g}",
+                   help="Gaussian noise of the heights (mm)")
+    s.add_argument("--t-start", default=f"{constants.SYNTHETIC_T_START_S:g}", help="first time (s)")
+    s.add_argument("--t-end", default=f"{constants.SYNTHETIC_T_END_S:g}", help="last time (s)")
+    s.add_argument("--dt", default=f"{constants.SYNTHETIC_DT_S:g}", help="sampling interval (s)")
     s.add_argument("--outliers", default="0", help="number of outliers of +-3 mm")
     s.add_argument("--seed", default="0")
     s.set_defaults(func=run_synth)
@@ -111,14 +117,14 @@ def run_curve(args) -> int:
     params = collapse.validate_parameters(
         phi0=args.phi0, phim=args.phim, gamma=args.gamma, t0_s=args.t0, h0_m=args.h0, **_physics(args))
     t = np.array([check_range("t", x, 0.0, None, unit="s (time since the tube was filled)") for x in args.t])
-    state = collapse.solve(t, params)
+    curve = collapse.collapse_curve(t, params)
     if args.json:
-        print(json.dumps({"t": t.tolist(), "h": state.height_m.tolist(), "dh": state.plasma_layer_m.tolist()}))
+        print(curve.dumps())
         return 0
     print(f"collapse model: phi0={params.phi0:g} phim={params.phim:g} gamma={params.gamma:g} "
           f"t0={params.t0_s:g} s h0={params.h0_m:g} m  (h_inf = {params.final_height_m:.6g} m)")
     print(f"{'t (s)':>14} {'h (m)':>18} {'dh (m)':>14}")
-    for ti, hi, di in zip(t, state.height_m, state.plasma_layer_m):
+    for ti, hi, di in zip(curve.t_s, curve.h_m, curve.dh_m):
         print(f"{ti:14.6g} {hi:18.12g} {di:14.6e}")
     return 0
 
@@ -218,7 +224,8 @@ def run_synth(args) -> int:
     t, h = esr_fit.synthetic_recording(
         phi0=params.phi0, phim=params.phim, gamma=params.gamma, t0_s=params.t0_s, h0_m=params.h0_m,
         noise_m=noise * units.MM_TO_M, t_start_s=t_start, t_end_s=t_end, dt_s=dt,
-        n_outliers=_positive_int("outliers", args.outliers), seed=_positive_int("seed", args.seed), **physics)
+        outlier_m=constants.SYNTHETIC_OUTLIER_M, n_outliers=_positive_int("outliers", args.outliers),
+        seed=_positive_int("seed", args.seed), **physics)
     out = Path(args.out)
     if out.exists():
         raise ParameterError("out", args.out, "already exists: choose a new file (nothing is overwritten)")

@@ -3,6 +3,9 @@
     rbcsed fit ck-input PERMEABILITY.csv --epsilon-kBT E --out CSV      the rows of one epsilon of the k(phi) table
     rbcsed fit carman-kozeny TABLE.csv [--plot PNG] [--out FIT.json] --json
     rbcsed fit predict-esr FIT.json [--phi0 0.35 0.40 0.45 0.50] [--t0 S] [--gravity-amplification X] [--out CSV] --json
+
+predict-esr uses the paper's fill height, density difference, plasma viscosity, gravity and RBC radius
+(``rbcsed.core.constants.PAPER_*``).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from dataclasses import replace
 
 from rbcsed.cli.analyze import dump_json
 from rbcsed.cli.common import checked
-from rbcsed.core import units
+from rbcsed.core import constants, units
 
 REFERENCE_SCHEMA = {
     "type": "array",
@@ -152,7 +155,9 @@ def run_esr(args) -> int:
                               schema=REFERENCE_SCHEMA)
     rows, note = predict_esr_table(fit.a2_over_kappa0_um2, fit.phim, covariance=cov, phi0_values=args.phi0,
                                    t0_s=args.t0, t_s=args.hours * units.S_PER_HOUR, gravity_amplification=amp,
-                                   reference=reference)
+                                   reference=reference, r_rbc_m=constants.PAPER_R_RBC_M, h0_m=constants.PAPER_H0_M,
+                                   drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                                   viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2)
     if args.out:
         import pandas as pd
 

@@ -33,12 +33,34 @@ PAPER_DRHO_KG_PER_M3 = 80.0
 """Density difference RBC - plasma."""
 PAPER_G_M_PER_S2 = 9.81
 """Gravity."""
-PAPER_ETA_PA_S = 1.2e-3
+PAPER_VISCOSITY_PA_S = 1.2e-3
 """Plasma viscosity 1.2 mPa s (reference notes: 1.1-1.3 mPa s at 37 C)."""
+PAPER_ETA_PA_S = PAPER_VISCOSITY_PA_S
+"""The former name of :data:`PAPER_VISCOSITY_PA_S`, kept only while ``rbcsed.components.fluid`` still imports it;
+use ``PAPER_VISCOSITY_PA_S``."""
 PAPER_H0_M = 0.040
 """Initial height of the blood column in the ESR tube."""
 PAPER_R_RBC_M = 4e-6
 """The RBC disk radius r_rbc of the collapse model (a = R r_rbc)."""
+
+# --- the synthetic ESR recording of the tests, benchmarks and `rbcsed collapse synth` (the fitting tests' choice) ---
+# A sample made from the model at the paper's gamma and phim (PAPER_GAMMA, PAPER_PHIM): a 20-minute delay (the
+# paper's delays grow with phi0, Suppl. Fig. S2c), a reading every 2 minutes for 6 hours, 0.2 mm Gaussian noise (the
+# reading precision of a millimetre scale); outliers, when asked for, are 3 mm reading errors.
+SYNTHETIC_PHI0 = 0.45
+"""Initial hematocrit of the synthetic recording."""
+SYNTHETIC_T0_S = 1200.0
+"""Its delay before the collapse, s (20 min)."""
+SYNTHETIC_NOISE_M = 2e-4
+"""Standard deviation of the Gaussian noise on its heights, m (0.2 mm)."""
+SYNTHETIC_T_START_S = 0.0
+"""Its first reading, s (at filling)."""
+SYNTHETIC_T_END_S = 21600.0
+"""Its last reading, s (6 h)."""
+SYNTHETIC_DT_S = 120.0
+"""Its sampling interval, s (2 min)."""
+SYNTHETIC_OUTLIER_M = 3e-3
+"""The shift of its outliers, m (3 mm reading errors)."""
 
 # --- the RBC and the scenes ----------------------------------------------------------------------------------------
 RBC_EQUIVALENT_RADIUS_UM = 2.82

@@ -50,12 +50,12 @@ every point is a polynomial evaluation; that path is array code compiled by numb
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numba
 import numpy as np
 
-from rbcsed.core import constants
+from rbcsed.core.artifact import Artifact
 from rbcsed.core.errors import ParameterError, as_float, check_range
 
 _EPS = np.finfo(float).eps
@@ -74,18 +74,19 @@ class CollapseParameters:
 
     ``phi0`` initial hematocrit, ``phim`` maximal packing fraction, ``gamma`` = kappa0 / R^2 (dimensionless),
     ``t0_s`` delay before the collapse, ``h0_m`` initial height, ``drho_kg_per_m3`` RBC - plasma density
-    difference, ``eta_Pa_s`` plasma viscosity, ``g_m_per_s2`` gravity, ``r_rbc_m`` RBC disk radius.
+    difference, ``viscosity_Pa_s`` plasma viscosity eta, ``g_m_per_s2`` gravity, ``r_rbc_m`` RBC disk radius.
+    Every field is required (the paper's values are ``rbcsed.core.constants.PAPER_*``).
     """
 
     phi0: float
     phim: float
     gamma: float
-    t0_s: float = 0.0
-    h0_m: float = constants.PAPER_H0_M
-    drho_kg_per_m3: float = constants.PAPER_DRHO_KG_PER_M3
-    eta_Pa_s: float = constants.PAPER_ETA_PA_S
-    g_m_per_s2: float = constants.PAPER_G_M_PER_S2
-    r_rbc_m: float = constants.PAPER_R_RBC_M
+    t0_s: float
+    h0_m: float
+    drho_kg_per_m3: float
+    viscosity_Pa_s: float
+    g_m_per_s2: float
+    r_rbc_m: float
 
     @property
     def cell_column_m(self) -> float:
@@ -105,8 +106,9 @@ class CollapseParameters:
     @property
     def velocity_scale_m_per_s(self) -> float:
         """K = drho g a^2 / (kappa0 eta) = drho g r_rbc^2 / (gamma eta), the prefactor of Eq. 5."""
-        return velocity_scale_m_per_s(self.gamma, drho_kg_per_m3=self.drho_kg_per_m3, eta_Pa_s=self.eta_Pa_s,
-                                      g_m_per_s2=self.g_m_per_s2, r_rbc_m=self.r_rbc_m)
+        return velocity_scale_m_per_s(self.gamma, drho_kg_per_m3=self.drho_kg_per_m3,
+                                      viscosity_Pa_s=self.viscosity_Pa_s, g_m_per_s2=self.g_m_per_s2,
+                                      r_rbc_m=self.r_rbc_m)
 
     @property
     def reduced_rate_per_s(self) -> float:
@@ -114,13 +116,13 @@ class CollapseParameters:
         return self.phim ** 3 * self.velocity_scale_m_per_s / self.cell_column_m
 
 
-def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_M,
-                        drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
-                        g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M) -> CollapseParameters:
+def validate_parameters(*, phi0, phim, gamma, t0_s, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2,
+                        r_rbc_m) -> CollapseParameters:
     """Check every parameter of the model and return them as :class:`CollapseParameters`.
 
     Raises :class:`ParameterError` naming the parameter, its value and the allowed range: 0 < phim <= 1,
-    0 < phi0 < phim, gamma > 0, t0 >= 0, and h0, drho, eta, g, r_rbc > 0, all finite.
+    0 < phi0 < phim, gamma > 0, t0 >= 0, and h0, drho, viscosity, g, r_rbc > 0, all finite. The paper's values
+    of the physical parameters are ``rbcsed.core.constants.PAPER_*``.
 
     Parameters
     ----------
@@ -130,18 +132,18 @@ def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_
         Maximal packing fraction of the gel.
     gamma : float
         gamma = kappa0 / R^2 (dimensionless; a^2/kappa0 = r_rbc^2/gamma).
-    t0_s : float, optional
-        Delay before the collapse starts, s; default 0.
-    h0_m : float, optional
-        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
-    eta_Pa_s : float, optional
-        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
-    g_m_per_s2 : float, optional
-        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    t0_s : float
+        Delay before the collapse starts, s.
+    h0_m : float
+        Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference drho, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity eta, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration g, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -153,10 +155,7 @@ def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_
     ParameterError
         A parameter is not a finite number or outside its range.
     """
-    phim_f = check_range("phim", phim, 0.0, 1.0, low_inclusive=False)
-    phi0_f = as_float("phi0", phi0)
-    if not 0.0 < phi0_f < phim_f:
-        raise ParameterError("phi0", phi0, f"must satisfy 0 < phi0 < phim = {phim_f:g}")
+    phi0_f, phim_f = _check_fractions(phi0, phim)
     return CollapseParameters(
         phi0=phi0_f,
         phim=phim_f,
@@ -164,10 +163,19 @@ def validate_parameters(*, phi0, phim, gamma, t0_s=0.0, h0_m=constants.PAPER_H0_
         t0_s=check_range("t0", t0_s, 0.0, None, unit="s"),
         h0_m=check_range("h0", h0_m, 0.0, None, low_inclusive=False, unit="m"),
         drho_kg_per_m3=check_range("drho", drho_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3"),
-        eta_Pa_s=check_range("eta", eta_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s"),
+        viscosity_Pa_s=check_range("viscosity", viscosity_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s"),
         g_m_per_s2=check_range("g", g_m_per_s2, 0.0, None, low_inclusive=False, unit="m/s^2"),
         r_rbc_m=check_range("r_rbc", r_rbc_m, 0.0, None, low_inclusive=False, unit="m"),
     )
+
+
+def _check_fractions(phi0, phim) -> tuple[float, float]:
+    """(phi0, phim) as floats after the checks 0 < phim <= 1 and 0 < phi0 < phim (ParameterError otherwise)."""
+    phim_f = check_range("phim", phim, 0.0, 1.0, low_inclusive=False)
+    phi0_f = as_float("phi0", phi0)
+    if not 0.0 < phi0_f < phim_f:
+        raise ParameterError("phi0", phi0, f"must satisfy 0 < phi0 < phim = {phim_f:g}")
+    return phi0_f, phim_f
 
 
 def _as_times(t_s) -> np.ndarray:
@@ -181,8 +189,7 @@ def _as_times(t_s) -> np.ndarray:
 # --- prefactors and the Carman-Kozeny mapping ---------------------------------------------------------------
 
 
-def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
-                           g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M):
+def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2, r_rbc_m):
     """K = drho g r_rbc^2 / (gamma eta), the velocity prefactor of Darras Eq. 5 with a^2/kappa0 = r_rbc^2/gamma.
 
     The arguments are not checked here (the callers check them: :func:`validate_parameters`,
@@ -192,24 +199,24 @@ def velocity_scale_m_per_s(gamma, *, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_
     ----------
     gamma : float or numpy.ndarray
         gamma = kappa0 / R^2 (dimensionless).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
-    eta_Pa_s : float, optional
-        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
-    g_m_per_s2 : float, optional
-        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference drho, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity eta, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration g, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
     float or numpy.ndarray
         K, m/s (shaped like ``gamma``).
     """
-    return drho_kg_per_m3 * g_m_per_s2 * r_rbc_m ** 2 / (gamma * eta_Pa_s)
+    return drho_kg_per_m3 * g_m_per_s2 * r_rbc_m ** 2 / (gamma * viscosity_Pa_s)
 
 
-def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M):
+def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, *, r_rbc_m):
     """gamma = r_rbc^2 / (a^2/kappa0) from a Carman-Kozeny prefactor.
 
     Darras Eq. 4 writes the permeability k = (a^2/kappa0) (phim - phi)^3 / phi^2; the Supplement sets a = R r_rbc
@@ -219,8 +226,8 @@ def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M
     ----------
     a2_over_kappa0_m2 : float
         Carman-Kozeny prefactor a^2/kappa0, m^2 (> 0).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -237,15 +244,15 @@ def gamma_from_a2_over_kappa0(a2_over_kappa0_m2, r_rbc_m=constants.PAPER_R_RBC_M
     return r * r / a2
 
 
-def a2_over_kappa0_from_gamma(gamma, r_rbc_m=constants.PAPER_R_RBC_M):
+def a2_over_kappa0_from_gamma(gamma, *, r_rbc_m):
     """a^2/kappa0 = r_rbc^2 / gamma (m^2), the inverse of :func:`gamma_from_a2_over_kappa0` (Darras Eq. 4, Suppl.).
 
     Parameters
     ----------
     gamma : float
         gamma = kappa0 / R^2 (dimensionless, > 0).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -265,9 +272,8 @@ def a2_over_kappa0_from_gamma(gamma, r_rbc_m=constants.PAPER_R_RBC_M):
 # --- the master curve (Eq. 5 as a function of phi) ----------------------------------------------------------
 
 
-def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
-                               eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
-                               r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
+def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2,
+                               r_rbc_m) -> np.ndarray:
     """dh/dt (<= 0, m/s) of the gel interface at volume fraction phi: Darras Eq. 5, the master curve of Fig. 3a.
 
         dh/dt = -K (phim - phi)^3 / (phi (1 - phi)),   K = drho g r_rbc^2 / (gamma eta).
@@ -283,14 +289,14 @@ def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=constants.PAP
         Maximal packing fraction, in (0, 1].
     gamma : float
         gamma = kappa0 / R^2 (dimensionless, > 0).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
-    eta_Pa_s : float, optional
-        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
-    g_m_per_s2 : float, optional
-        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference drho, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity eta, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration g, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -306,7 +312,7 @@ def interface_velocity_m_per_s(phi, *, phim, gamma, drho_kg_per_m3=constants.PAP
     scale = velocity_scale_m_per_s(
         check_range("gamma", gamma, 0.0, None, low_inclusive=False),
         drho_kg_per_m3=check_range("drho", drho_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3"),
-        eta_Pa_s=check_range("eta", eta_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s"),
+        viscosity_Pa_s=check_range("viscosity", viscosity_Pa_s, 0.0, None, low_inclusive=False, unit="Pa s"),
         g_m_per_s2=check_range("g", g_m_per_s2, 0.0, None, low_inclusive=False, unit="m/s^2"),
         r_rbc_m=check_range("r_rbc", r_rbc_m, 0.0, None, low_inclusive=False, unit="m"))
     phi_arr = np.asarray(phi, dtype=float)
@@ -1113,9 +1119,8 @@ def solve(t_s, params: CollapseParameters, rtol=None) -> CollapseState:
                          tau.reshape(shape))
 
 
-def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
-             eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
-             r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
+def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2,
+             r_rbc_m) -> np.ndarray:
     """Height h(t) (m) of the gel interface: h0 for t < t0, then the inverse of Suppl. Eq. S1-S2 (S3 if phim = 1).
 
     Relative error <= 1e-10 against a 60-digit reference over phi0 in [1e-3, phim - 1e-6], phim in [0.5, 1],
@@ -1134,16 +1139,16 @@ def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg
         gamma = kappa0 / R^2 (dimensionless).
     t0_s : float
         Delay before the collapse, s.
-    h0_m : float, optional
-        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
-    eta_Pa_s : float, optional
-        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
-    g_m_per_s2 : float, optional
-        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    h0_m : float
+        Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference drho, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity eta, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration g, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -1156,14 +1161,13 @@ def height_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M, drho_kg
         A parameter is out of range (:func:`validate_parameters`) or a time is not finite.
     """
     params = validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
-                                 drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2,
-                                 r_rbc_m=r_rbc_m)
+                                 drho_kg_per_m3=drho_kg_per_m3, viscosity_Pa_s=viscosity_Pa_s,
+                                 g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)
     return solve(t_s, params).height_m
 
 
-def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
-                   drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
-                   g_m_per_s2=constants.PAPER_G_M_PER_S2, r_rbc_m=constants.PAPER_R_RBC_M) -> np.ndarray:
+def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2,
+                   r_rbc_m) -> np.ndarray:
     """Plasma layer dh(t) = h0 - h(t) (m), computed directly (not as a difference).
 
     So it keeps its relative precision (<= 1e-8 against the reference) when tiny: just after t0 or for phi0 next to
@@ -1181,16 +1185,16 @@ def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
         gamma = kappa0 / R^2 (dimensionless).
     t0_s : float
         Delay before the collapse, s.
-    h0_m : float, optional
-        Initial height h0 of the suspension, m; default the paper's ``PAPER_H0_M`` (40 mm).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference drho, kg/m^3; default ``PAPER_DRHO_KG_PER_M3`` (80 kg/m^3).
-    eta_Pa_s : float, optional
-        Plasma viscosity eta, Pa s; default ``PAPER_ETA_PA_S`` (1.2 mPa s).
-    g_m_per_s2 : float, optional
-        Gravitational acceleration g, m/s^2; default ``PAPER_G_M_PER_S2`` (9.81 m/s^2).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    h0_m : float
+        Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference drho, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity eta, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration g, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -1203,12 +1207,12 @@ def plasma_layer_m(t_s, *, phi0, phim, gamma, t0_s, h0_m=constants.PAPER_H0_M,
         A parameter is out of range (:func:`validate_parameters`) or a time is not finite.
     """
     params = validate_parameters(phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
-                                 drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2,
-                                 r_rbc_m=r_rbc_m)
+                                 drho_kg_per_m3=drho_kg_per_m3, viscosity_Pa_s=viscosity_Pa_s,
+                                 g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)
     return solve(t_s, params).plasma_layer_m
 
 
-def final_height_m(*, phi0, phim, h0_m=constants.PAPER_H0_M) -> float:
+def final_height_m(*, phi0, phim, h0_m) -> float:
     """h_inf = phi0 h0 / phim: where the interface ends (volume conservation h phi = phi0 h0 at phi = phim).
 
     Parameters
@@ -1217,8 +1221,8 @@ def final_height_m(*, phi0, phim, h0_m=constants.PAPER_H0_M) -> float:
         Initial hematocrit.
     phim : float
         Maximal packing fraction.
-    h0_m : float, optional
-        Initial height h0, m; default the paper's ``PAPER_H0_M`` (40 mm).
+    h0_m : float
+        Initial height h0, m (the paper's: ``PAPER_H0_M``).
 
     Returns
     -------
@@ -1230,4 +1234,84 @@ def final_height_m(*, phi0, phim, h0_m=constants.PAPER_H0_M) -> float:
     ParameterError
         ``phim`` is not in (0, 1], ``phi0`` not in (0, phim), or ``h0_m`` not > 0.
     """
-    return validate_parameters(phi0=phi0, phim=phim, gamma=1.0, h0_m=h0_m).final_height_m
+    phi0_f, phim_f = _check_fractions(phi0, phim)
+    return phi0_f * check_range("h0", h0_m, 0.0, None, low_inclusive=False, unit="m") / phim_f
+
+
+# --- the curve as a workflow artifact -----------------------------------------------------------------------
+
+
+@dataclass
+class CollapseCurve(Artifact):
+    """The collapse model's h(t) for one initial hematocrit, ``collapse/curves/phi0~P.json`` (one dataclass per
+    artifact, :mod:`rbcsed.core.artifact`; written by ``rbcsed collapse curve --json``): the model's parameters
+    (the fields of :class:`CollapseParameters`, SI units), the times ``t_s`` (s since filling), the heights ``h_m``
+    and the plasma layer ``dh_m`` = h0 - h (m), one per time (Darras et al., Suppl. Eqs. S1-S4)."""
+
+    SCHEMA = "collapse_curve.schema.json"
+    SCHEMA_VERSION = 1
+    WHAT = "collapse curve"
+
+    phi0: float
+    phim: float
+    gamma: float
+    t0_s: float
+    h0_m: float
+    drho_kg_per_m3: float
+    viscosity_Pa_s: float
+    g_m_per_s2: float
+    r_rbc_m: float
+    t_s: list[float]
+    h_m: list[float]
+    dh_m: list[float]
+
+    @classmethod
+    def validate(cls, data, *, source="JSON document") -> None:
+        """The schema's checks (:meth:`rbcsed.core.artifact.Artifact.validate`), then one height and one plasma
+        layer per time.
+
+        Parameters
+        ----------
+        data : Any
+            A parsed JSON document.
+        source : str or Path
+            The file (or stream) it came from, named in the error.
+
+        Raises
+        ------
+        rbcsed.core.inputs.InputError
+            If the document breaks the schema, or ``h_m`` or ``dh_m`` does not hold as many values as ``t_s``.
+        """
+        from rbcsed.core.inputs import InputError
+
+        super().validate(data, source=source)
+        for key in ("h_m", "dh_m"):
+            if len(data[key]) != len(data["t_s"]):
+                raise InputError(source, f"key {key}", f"holds {len(data[key])} values for {len(data['t_s'])} times "
+                                                     f"in t_s (one per time)")
+
+
+def collapse_curve(t_s, params: CollapseParameters) -> CollapseCurve:
+    """The curve artifact of checked ``params`` at times ``t_s``: h and dh from :func:`solve` (to rounding).
+
+    Parameters
+    ----------
+    t_s : array_like of float
+        Times since the tube was filled, s (>= 0 for a valid artifact), in the order the curve lists them.
+    params : CollapseParameters
+        Checked parameters (:func:`validate_parameters`).
+
+    Returns
+    -------
+    CollapseCurve
+        The parameters with ``t_s``, ``h_m`` and ``dh_m`` as lists of floats.
+
+    Raises
+    ------
+    ParameterError
+        If a time is not finite.
+    """
+    t = np.asarray(t_s, dtype=float).ravel()
+    state = solve(t, params)
+    return CollapseCurve(**{f.name: getattr(params, f.name) for f in fields(params)}, t_s=t.tolist(),
+                         h_m=state.height_m.tolist(), dh_m=state.plasma_layer_m.tolist())

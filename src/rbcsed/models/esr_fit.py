@@ -218,43 +218,48 @@ def check_recording(t_s, h_m, *, phi0, h0_m):
     return t[order], h[order], phi0_f, h0_f
 
 
-def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants.PAPER_GAMMA, t0_s=1200.0,
-                        h0_m=constants.PAPER_H0_M, noise_m=2e-4, t_start_s=0.0, t_end_s=6 * units.S_PER_HOUR,
-                        dt_s=120.0, n_outliers=0, outlier_m=3e-3, seed=0, **physics):
+def synthetic_recording(*, phi0, phim, gamma, t0_s, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2, r_rbc_m,
+                        noise_m, t_start_s, t_end_s, dt_s, outlier_m, n_outliers=0, seed=0):
     """A recording made from the model (Suppl. Eq. S1-S4) plus Gaussian noise.
 
     Gaussian noise of ``noise_m`` (and optional outliers of +-``outlier_m``), sampled every ``dt_s`` from
-    ``t_start_s`` to ``t_end_s``. Returns (t_s, h_m).
+    ``t_start_s`` to ``t_end_s``. Returns (t_s, h_m). The tests' and ``rbcsed collapse synth``'s recording is
+    ``rbcsed.core.constants.SYNTHETIC_*`` at the paper's ``PAPER_*`` parameters.
 
     Parameters
     ----------
-    phi0 : float, default 0.45
-        The initial hematocrit.
-    phim : float, default ``constants.PAPER_PHIM``
-        The packing limit (the paper's 0.86).
-    gamma : float, default ``constants.PAPER_GAMMA``
-        gamma = kappa0/R^2 (the paper's 0.42).
-    t0_s : float, default 1200.0
-        The delay before the collapse (s).
-    h0_m : float, default ``constants.PAPER_H0_M``
-        The fill height (m; the paper's 40 mm).
-    noise_m : float, default 2e-4
-        Standard deviation of the Gaussian noise on the heights (m).
-    t_start_s : float, default 0.0
-        The first time (s).
-    t_end_s : float, default 6 * 3600.0
-        The last time (s; 6 h), included.
-    dt_s : float, default 120.0
-        The sampling interval (s).
+    phi0 : float
+        The initial hematocrit (``SYNTHETIC_PHI0``: 0.45).
+    phim : float
+        The packing limit (the paper's: ``PAPER_PHIM``).
+    gamma : float
+        gamma = kappa0/R^2 (the paper's: ``PAPER_GAMMA``).
+    t0_s : float
+        The delay before the collapse (s; ``SYNTHETIC_T0_S``: 20 min).
+    h0_m : float
+        The fill height (m; the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference (kg/m^3; the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity (Pa s; the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration (m/s^2; ``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius (m; the paper's: ``PAPER_R_RBC_M``).
+    noise_m : float
+        Standard deviation of the Gaussian noise on the heights (m; ``SYNTHETIC_NOISE_M``: 0.2 mm).
+    t_start_s : float
+        The first time (s; ``SYNTHETIC_T_START_S``: 0).
+    t_end_s : float
+        The last time (s; ``SYNTHETIC_T_END_S``: 6 h), included.
+    dt_s : float
+        The sampling interval (s; ``SYNTHETIC_DT_S``: 2 min).
+    outlier_m : float
+        The outliers' shift (m; ``SYNTHETIC_OUTLIER_M``: 3 mm); unused without outliers.
     n_outliers : int, default 0
         Number of points shifted by +-``outlier_m`` (random sign), between 0 and the number of points.
-    outlier_m : float, default 3e-3
-        The outliers' shift (m).
     seed : int, default 0
         Seed of the random generator (noise, outlier positions and signs).
-    **physics
-        Further keyword arguments of :func:`rbcsed.models.collapse.height_m` (``drho_kg_per_m3``, ``eta_Pa_s``,
-        ``g_m_per_s2``, ``r_rbc_m``).
 
     Returns
     -------
@@ -269,7 +274,8 @@ def synthetic_recording(*, phi0=0.45, phim=constants.PAPER_PHIM, gamma=constants
     """
     rng = np.random.default_rng(seed)
     t = np.arange(t_start_s, t_end_s + 0.5 * dt_s, dt_s)
-    h = collapse.height_m(t, phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m, **physics)
+    h = collapse.height_m(t, phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m, drho_kg_per_m3=drho_kg_per_m3,
+                          viscosity_Pa_s=viscosity_Pa_s, g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)
     h = h + rng.normal(0.0, noise_m, size=t.size)
     if not 0 <= n_outliers <= t.size:
         raise ParameterError("outliers", n_outliers, f"must satisfy 0 <= outliers <= {t.size} points")
@@ -287,14 +293,14 @@ class _Physics:
     phi0: float
     h0_m: float
     drho_kg_per_m3: float
-    eta_Pa_s: float
+    viscosity_Pa_s: float
     g_m_per_s2: float
     r_rbc_m: float
 
     def params(self, theta) -> collapse.CollapseParameters:
         # theta stays inside the least-squares bounds, which encode the checks of validate_parameters
         return collapse.CollapseParameters(self.phi0, float(theta[1]), math.exp(theta[0]), float(theta[2]),
-                                           self.h0_m, self.drho_kg_per_m3, self.eta_Pa_s, self.g_m_per_s2,
+                                           self.h0_m, self.drho_kg_per_m3, self.viscosity_Pa_s, self.g_m_per_s2,
                                            self.r_rbc_m)
 
 
@@ -378,8 +384,9 @@ def _initial_guess(t, h, phys: _Physics, sigma):
     h_end = float(np.median(np.sort(h)[: max(3, h.size // 20)]))
     phim = min(max(phi0 * h0 / max(h_end, 1e-12) * 1.01, phi0 + 0.05 * (1 - phi0)), 1.0)
     shape = (phim - phi0) ** 3 / (phi0 * (1.0 - phi0))
-    gamma = collapse.velocity_scale_m_per_s(1.0, drho_kg_per_m3=phys.drho_kg_per_m3, eta_Pa_s=phys.eta_Pa_s,
-                                            g_m_per_s2=phys.g_m_per_s2, r_rbc_m=phys.r_rbc_m) * shape / slope
+    gamma = collapse.velocity_scale_m_per_s(1.0, drho_kg_per_m3=phys.drho_kg_per_m3,
+                                            viscosity_Pa_s=phys.viscosity_Pa_s, g_m_per_s2=phys.g_m_per_s2,
+                                            r_rbc_m=phys.r_rbc_m) * shape / slope
     log_gamma = min(max(math.log(gamma), _LOG_GAMMA_BOUNDS[0] + 1), _LOG_GAMMA_BOUNDS[1] - 1)
     return np.array([log_gamma, phim, t0])
 
@@ -530,9 +537,8 @@ def _covariance(jac, residuals, scales):
     return cov, weak
 
 
-def fit_recording(t_s, h_m, *, phi0, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
-                  eta_Pa_s=constants.PAPER_ETA_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
-                  r_rbc_m=constants.PAPER_R_RBC_M, loss="soft_l1", bootstrap=0, seed=0, sample="") -> CollapseFit:
+def fit_recording(t_s, h_m, *, phi0, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2, r_rbc_m, loss="soft_l1",
+                  bootstrap=0, seed=0, sample="") -> CollapseFit:
     """Fit gamma, phim and t0 of the collapse model (Darras Eq. 5 through Suppl. Eqs. S1-S4) to h(t).
 
     See the module docstring for the procedure and the identifiability rules.
@@ -545,16 +551,16 @@ def fit_recording(t_s, h_m, *, phi0, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=c
         Interface heights (m), one per time (:func:`check_recording`).
     phi0 : float
         The initial hematocrit, 0 < phi0 < 1.
-    h0_m : float, default ``constants.PAPER_H0_M``
-        The fill height (m; the paper's 40 mm).
-    drho_kg_per_m3 : float, default ``constants.PAPER_DRHO_KG_PER_M3``
-        RBC - plasma density difference (kg/m^3; the paper's 80 kg/m^3).
-    eta_Pa_s : float, default ``constants.PAPER_ETA_PA_S``
-        Plasma viscosity (Pa s; the paper's 1.2 mPa s).
-    g_m_per_s2 : float, default ``constants.PAPER_G_M_PER_S2``
-        Gravitational acceleration (m/s^2; 9.81).
-    r_rbc_m : float, default ``constants.PAPER_R_RBC_M``
-        RBC disk radius (m; the paper's 4 um).
+    h0_m : float
+        The fill height (m; the paper's: ``constants.PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference (kg/m^3; the paper's: ``constants.PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity (Pa s; the paper's: ``constants.PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration (m/s^2; ``constants.PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius (m; the paper's: ``constants.PAPER_R_RBC_M``).
     loss : str, default "soft_l1"
         The robust loss of the first stage (a loss of :func:`scipy.optimize.least_squares`; ``linear`` disables
         it and the outlier rejection).
@@ -582,8 +588,10 @@ def fit_recording(t_s, h_m, *, phi0, h0_m=constants.PAPER_H0_M, drho_kg_per_m3=c
         If ``loss`` is not a loss :func:`scipy.optimize.least_squares` knows.
     """
     t, h, phi0_f, h0_f = check_recording(t_s, h_m, phi0=phi0, h0_m=h0_m)
-    physics = dict(drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)
-    collapse.validate_parameters(phi0=phi0_f, phim=1.0, gamma=1.0, h0_m=h0_f, **physics)
+    physics = dict(drho_kg_per_m3=drho_kg_per_m3, viscosity_Pa_s=viscosity_Pa_s, g_m_per_s2=g_m_per_s2,
+                   r_rbc_m=r_rbc_m)
+    # the checks of the physics (phim, gamma and t0 here are placeholders, fitted below)
+    collapse.validate_parameters(phi0=phi0_f, phim=1.0, gamma=1.0, t0_s=0.0, h0_m=h0_f, **physics)
     phys = _Physics(phi0_f, h0_f, *(float(v) for v in physics.values()))
     bounds = _bounds(t, phi0_f)
     sigma0 = max(noise_scale_m(t, h), 1e-7 * h0_f)
@@ -731,7 +739,8 @@ def fit_recordings(recordings: list[Recording], **kwargs) -> list[CollapseFit]:
     recordings : list of Recording
         The recordings (:func:`read_recordings`); each brings its times, heights, phi0, h0 and sample name.
     **kwargs
-        Further keyword arguments of :func:`fit_recording` (the physics, ``loss``, ``bootstrap``, ``seed``).
+        Further keyword arguments of :func:`fit_recording`: the physics ``drho_kg_per_m3``, ``viscosity_Pa_s``,
+        ``g_m_per_s2`` and ``r_rbc_m`` (required), and ``loss``, ``bootstrap``, ``seed``.
 
     Returns
     -------
@@ -779,7 +788,7 @@ def fit_table(fits: list[CollapseFit]):
     return pd.DataFrame(rows)
 
 
-def measured_velocities(t_s, h_m, phi0, h0_m, min_drop_m=0.0):
+def measured_velocities(t_s, h_m, phi0, h0_m, *, min_drop_m):
     """The paper's Fig. 3a points: the average velocity between two measurements, dh/dt.
 
     Each velocity is placed at the volume fraction phi = phi0 h0 / h of the two measurements' mean height.
@@ -796,8 +805,9 @@ def measured_velocities(t_s, h_m, phi0, h0_m, min_drop_m=0.0):
         The initial hematocrit.
     h0_m : float
         The fill height (m).
-    min_drop_m : float, default 0.0
-        The smallest height change (m) between the two ends of a velocity.
+    min_drop_m : float
+        The smallest height change (m) between the two ends of a velocity (0: every pair of consecutive
+        measurements).
 
     Returns
     -------

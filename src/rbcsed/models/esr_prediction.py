@@ -8,8 +8,8 @@ gamma = kappa0/R^2 and a = R r_rbc (Supplement, "Details on the fitting process"
 
 With the physical drho, eta, g, h0 (paper: 80 kg/m^3, 1.2 mPa s, 9.81 m/s^2, 40 mm) the model gives h(t) for any
 initial hematocrit phi0; the 1-hour ESR (Westergren-like reading, mm) is the plasma layer dh(1 h) = h0 - h(1 h).
-The delay t0 is not a property of k(phi): it is a parameter here (default 0, i.e. the collapse starts at once; the
-paper's recordings show t0 growing with phi0).
+The delay t0 is not a property of k(phi): it is a parameter here (``rbcsed fit predict-esr`` assumes 0 unless
+told, i.e. the collapse starts at once; the paper's recordings show t0 growing with phi0).
 
 The table puts beside each prediction the ESR that the parameters fitted to recordings give: by default the
 paper's average over 16 samples, gamma = 0.42 +- 0.06, phim = 0.86 +- 0.04 (Fig. 3a caption); or the fits of
@@ -38,7 +38,7 @@ PAPER_PHIM, PAPER_PHIM_ERR = constants.PAPER_PHIM, constants.PAPER_PHIM_ERR
 DEFAULT_PHI0 = (0.35, 0.40, 0.45, 0.50)
 
 
-def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = constants.PAPER_R_RBC_M) -> float:
+def gamma_from_ck(a2_over_kappa0_um2: float, *, r_rbc_m: float) -> float:
     """gamma = r_rbc^2 / (a^2/kappa0) from the simulated Carman-Kozeny prefactor.
 
     Supplement of Darras et al. 2022 ("Details on the fitting process"): gamma = kappa0/R^2, a = R r_rbc, so
@@ -48,8 +48,8 @@ def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = constants.PAPER_R_
     ----------
     a2_over_kappa0_um2 : float
         Carman-Kozeny prefactor A = a^2/kappa0 of Darras Eq. 4, um^2 (> 0).
-    r_rbc_m : float, optional
-        RBC disk radius r_rbc, m; default ``PAPER_R_RBC_M`` (4 um).
+    r_rbc_m : float
+        RBC disk radius r_rbc, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -65,7 +65,7 @@ def gamma_from_ck(a2_over_kappa0_um2: float, r_rbc_m: float = constants.PAPER_R_
     return float(collapse.gamma_from_a2_over_kappa0(a * UM2_TO_M2, r_rbc_m=r_rbc_m))
 
 
-def esr_mm(phi0, *, gamma, phim, t0_s=0.0, t_s=ONE_HOUR_S, **physics) -> float:
+def esr_mm(phi0, *, gamma, phim, t0_s, t_s, h0_m, drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2, r_rbc_m) -> float:
     """ESR reading (mm) at ``t_s``: the plasma layer dh = h0 - h(t) of the collapse model.
 
     Darras et al. 2022, Eq. 5, solved by :func:`rbcsed.models.collapse.plasma_layer_m`.
@@ -78,13 +78,20 @@ def esr_mm(phi0, *, gamma, phim, t0_s=0.0, t_s=ONE_HOUR_S, **physics) -> float:
         gamma = kappa0/R^2 (dimensionless).
     phim : float
         Maximal packing fraction.
-    t0_s : float, optional
-        Delay before the collapse, s; default 0.
-    t_s : float, optional
-        Reading time, s; default :data:`ONE_HOUR_S` (3600 s).
-    **physics
-        ``h0_m``, ``drho_kg_per_m3``, ``eta_Pa_s``, ``g_m_per_s2``, ``r_rbc_m`` of the collapse model (SI; defaults
-        the paper's).
+    t0_s : float
+        Delay before the collapse, s.
+    t_s : float
+        Reading time, s (the ESR's: :data:`ONE_HOUR_S`).
+    h0_m : float
+        Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration, m/s^2 (``PAPER_G_M_PER_S2``).
+    r_rbc_m : float
+        RBC disk radius, m (the paper's: ``PAPER_R_RBC_M``).
 
     Returns
     -------
@@ -97,15 +104,16 @@ def esr_mm(phi0, *, gamma, phim, t0_s=0.0, t_s=ONE_HOUR_S, **physics) -> float:
         A model parameter is out of range (:func:`rbcsed.models.collapse.validate_parameters`), e.g. phi0 >= phim, or
         ``t_s`` is not finite.
     """
-    return float(collapse.plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s,
-                                         **physics)[0] * units.M_TO_MM)
+    return float(collapse.plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=h0_m,
+                                         drho_kg_per_m3=drho_kg_per_m3, viscosity_Pa_s=viscosity_Pa_s,
+                                         g_m_per_s2=g_m_per_s2, r_rbc_m=r_rbc_m)[0] * units.M_TO_MM)
 
 
 def _esr_with_error(phi0, a2, phim, cov, t0_s, t_s, r_rbc_m, physics):
     """ESR from (A, phim) and its linearly propagated standard error from their covariance ``cov``."""
 
     def f(a, pm):
-        return esr_mm(phi0, gamma=gamma_from_ck(a, r_rbc_m), phim=pm, t0_s=t0_s, t_s=t_s, r_rbc_m=r_rbc_m,
+        return esr_mm(phi0, gamma=gamma_from_ck(a, r_rbc_m=r_rbc_m), phim=pm, t0_s=t0_s, t_s=t_s, r_rbc_m=r_rbc_m,
                       **physics)
 
     value = f(a2, phim)
@@ -119,12 +127,9 @@ def _esr_with_error(phi0, a2, phim, cov, t0_s, t_s, r_rbc_m, physics):
     return value, float(math.sqrt(max(0.0, j @ np.asarray(cov) @ j)))
 
 
-def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=DEFAULT_PHI0, t0_s=0.0,
-                      t_s=ONE_HOUR_S, reference=None, gravity_amplification=1.0,
-                      r_rbc_m=constants.PAPER_R_RBC_M, h0_m=constants.PAPER_H0_M,
-                      drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3, eta_Pa_s=constants.PAPER_ETA_PA_S,
-                      g_m_per_s2=constants.PAPER_G_M_PER_S2):
-    """Predicted ESR (mm after ``t_s``, default 1 h) for each phi0 from the Carman-Kozeny parameters.
+def predict_esr_table(a2_over_kappa0_um2, phim, *, phi0_values, t0_s, t_s, gravity_amplification, r_rbc_m, h0_m,
+                      drho_kg_per_m3, viscosity_Pa_s, g_m_per_s2, covariance=None, reference=None):
+    """Predicted ESR (mm after ``t_s``, the ESR's 1 h) for each phi0 from the Carman-Kozeny parameters.
 
     ``covariance``: 2x2 covariance of (A in um^2, phim) for the error column. ``reference``: the parameters
     fitted to recordings, a dict {"gamma", "phim"} applied to every phi0, or a list of dicts with "phi0", "gamma",
@@ -141,28 +146,29 @@ def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=
         Carman-Kozeny prefactor A = a^2/kappa0 fitted to the simulated k(phi) (Darras Eq. 4), um^2.
     phim : float
         Maximal packing fraction of the same fit (> 0).
+    phi0_values : iterable of float
+        Initial hematocrits (``rbcsed fit predict-esr``'s: :data:`DEFAULT_PHI0`, 0.35, 0.40, 0.45, 0.50).
+    t0_s : float
+        Assumed collapse delay, s (also used for a reference row without its own ``t0_s``).
+    t_s : float
+        Reading time, s (> 0; the ESR's: :data:`ONE_HOUR_S`).
+    gravity_amplification : float
+        The factor by which the simulations amplified gravity (>= 1; 1: the real forcing), stated in the note.
+    r_rbc_m : float
+        RBC disk radius, m (the paper's: ``PAPER_R_RBC_M``).
+    h0_m : float
+        Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
+    drho_kg_per_m3 : float
+        RBC - plasma density difference, kg/m^3 (the paper's: ``PAPER_DRHO_KG_PER_M3``).
+    viscosity_Pa_s : float
+        Plasma viscosity, Pa s (the paper's: ``PAPER_VISCOSITY_PA_S``).
+    g_m_per_s2 : float
+        Gravitational acceleration, m/s^2 (``PAPER_G_M_PER_S2``).
     covariance : array_like or None, optional
         2x2 covariance of (A in um^2, phim); default None: the error column is NaN.
-    phi0_values : iterable of float, optional
-        Initial hematocrits; default :data:`DEFAULT_PHI0` (0.35, 0.40, 0.45, 0.50).
-    t0_s : float, optional
-        Assumed collapse delay, s; default 0 (also used for a reference row without its own ``t0_s``).
-    t_s : float, optional
-        Reading time, s (> 0); default :data:`ONE_HOUR_S` (3600 s).
     reference : dict or list of dict or None, optional
-        Parameters fitted to recordings (see above); default None: ``PAPER_GAMMA``, ``PAPER_PHIM``.
-    gravity_amplification : float, optional
-        The factor by which the simulations amplified gravity (>= 1), stated in the note; default 1.
-    r_rbc_m : float, optional
-        RBC disk radius, m; default ``PAPER_R_RBC_M`` (4 um).
-    h0_m : float, optional
-        Initial height h0 of the suspension, m; default the paper's 40 mm (``PAPER_H0_M``).
-    drho_kg_per_m3 : float, optional
-        RBC - plasma density difference, kg/m^3; default the paper's 80 kg/m^3.
-    eta_Pa_s : float, optional
-        Plasma viscosity, Pa s; default the paper's 1.2 mPa s.
-    g_m_per_s2 : float, optional
-        Gravitational acceleration, m/s^2; default 9.81 m/s^2.
+        Parameters fitted to recordings (see above); default None: the paper's fit of 16 samples, ``PAPER_GAMMA``
+        and ``PAPER_PHIM``.
 
     Returns
     -------
@@ -179,8 +185,8 @@ def predict_esr_table(a2_over_kappa0_um2, phim, *, covariance=None, phi0_values=
         ``a2_over_kappa0_um2`` or ``r_rbc_m`` is not > 0, ``phim`` or ``t_s`` not > 0, ``gravity_amplification``
         below 1, or a reference's parameters are refused by the collapse model.
     """
-    physics = dict(h0_m=h0_m, drho_kg_per_m3=drho_kg_per_m3, eta_Pa_s=eta_Pa_s, g_m_per_s2=g_m_per_s2)
-    gamma_sim = gamma_from_ck(a2_over_kappa0_um2, r_rbc_m)
+    physics = dict(h0_m=h0_m, drho_kg_per_m3=drho_kg_per_m3, viscosity_Pa_s=viscosity_Pa_s, g_m_per_s2=g_m_per_s2)
+    gamma_sim = gamma_from_ck(a2_over_kappa0_um2, r_rbc_m=r_rbc_m)
     check_range("phim", phim, 0.0, None, low_inclusive=False)
     check_range("t", t_s, 0.0, None, low_inclusive=False, unit="s")
     amp = check_range("gravity_amplification", gravity_amplification, 1.0, None)

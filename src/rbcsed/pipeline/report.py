@@ -49,7 +49,7 @@ NO_SIMULATIONS = "No simulations in this configuration (config key `simulate: fa
 
 # --- small helpers ---------------------------------------------------------------------------------------------
 def read_json(path: str | Path) -> dict:
-    """A JSON document of the workflow that has no artifact class (the collapse curves, the provenance), read with
+    """A JSON document of the workflow that has no artifact class (the provenance), read with
     :func:`rbcsed.core.inputs.read_json` (missing, empty or truncated refused).
 
     Parameters
@@ -87,6 +87,12 @@ def _collapse_fit(path):
     from rbcsed.models.esr_fit import CollapseFitRecord
 
     return CollapseFitRecord.read(path)
+
+
+def _collapse_curve(path):
+    from rbcsed.models.collapse import CollapseCurve
+
+    return CollapseCurve.read(path)
 
 
 def _scene(path):
@@ -231,7 +237,7 @@ def collapse_curves_table(curve_files: Iterable[str | Path], t0_by_phi0: dict[st
     Parameters
     ----------
     curve_files : iterable of str or Path
-        The collapse curves ``.../curves/phi0~P.json`` (``t`` in s, ``dh`` in m).
+        The collapse curves ``.../curves/phi0~P.json`` (:class:`rbcsed.models.collapse.CollapseCurve`).
     t0_by_phi0 : dict of str to float
         The delay t0 (s) of each phi0, keyed by the phi0 of the file name; NaN for a phi0 it lacks.
     collapse : dict
@@ -246,16 +252,16 @@ def collapse_curves_table(curve_files: Iterable[str | Path], t0_by_phi0: dict[st
     Raises
     ------
     rbcsed.core.inputs.InputError
-        If a curve file is missing, empty or not JSON.
+        If a curve file is missing, empty, not JSON or not a collapse curve record.
     KeyError
-        If a file name has no ``phi0~`` part or a curve lacks ``t`` or ``dh``.
+        If a file name has no ``phi0~`` part.
     """
     rows = []
     for path in curve_files:
         phi0 = parse_key(path)["phi0"]
-        curve = read_json(path)
-        t = np.asarray(curve["t"], float)
-        dh = np.asarray(curve["dh"], float)
+        curve = _collapse_curve(path)
+        t = np.asarray(curve.t_s, float)
+        dh = np.asarray(curve.dh_m, float)
         rows.append({
             "phi0": float(phi0),
             "t0_s": t0_by_phi0.get(phi0, float("nan")),
@@ -290,7 +296,7 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     t0_s : float
         The delay before the collapse (s).
     collapse : dict
-        The config's collapse-model parameters: ``h0_m`` (m), ``drho_kg_per_m3``, ``eta_Pa_s``, ``g_m_per_s2``,
+        The config's collapse-model parameters: ``h0_m`` (m), ``drho_kg_per_m3``, ``viscosity_Pa_s``, ``g_m_per_s2``,
         ``r_rbc_m`` (SI units).
     t_s : float, default 3600.0
         The reading time (s).
@@ -308,7 +314,7 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     from rbcsed.models.collapse import plasma_layer_m
 
     dh = plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=collapse["h0_m"],
-                        drho_kg_per_m3=collapse["drho_kg_per_m3"], eta_Pa_s=collapse["eta_Pa_s"],
+                        drho_kg_per_m3=collapse["drho_kg_per_m3"], viscosity_Pa_s=collapse["viscosity_Pa_s"],
                         g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
     return float(dh[0]) * units.M_TO_MM
 
@@ -925,8 +931,8 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
                                      ("t0_s", fit.t0_s, fit.t0_err_s)):
                 add(f"{name} (ESR fit)", path.stem, value, err, *wall)
         elif path.parent.name == "curves":
-            curve = read_json(path)
-            add("dh_end_m (collapse curve)", path.stem, float(curve["dh"][-1]), None,
+            curve = _collapse_curve(path)
+            add("dh_end_m (collapse curve)", path.stem, float(curve.dh_m[-1]), None,
                 *_wall(bench, ("collapse_curve", path.stem)))
         elif path.name == "convergence.csv":
             key = _run_key(path)
@@ -1120,7 +1126,7 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
     Parameters
     ----------
     curve_files : iterable of str or Path
-        The collapse curves ``.../curves/phi0~P.json`` (``t``, ``h``, ``dh``).
+        The collapse curves ``.../curves/phi0~P.json`` (:class:`rbcsed.models.collapse.CollapseCurve`).
     out : str or Path
         The PNG to write.
     h0_m : float
@@ -1138,9 +1144,9 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for path in sorted(curve_files, key=lambda p: float(parse_key(p)["phi0"])):
-        curve = read_json(path)
-        t_h = np.asarray(curve["t"], float) / units.S_PER_HOUR
-        ax.plot(t_h, np.asarray(curve["dh"], float) / h0_m, label=f"model, phi0 = {parse_key(path)['phi0']}")
+        curve = _collapse_curve(path)
+        t_h = np.asarray(curve.t_s, float) / units.S_PER_HOUR
+        ax.plot(t_h, np.asarray(curve.dh_m, float) / h0_m, label=f"model, phi0 = {parse_key(path)['phi0']}")
     for path in fit_files:
         name = Path(path).stem
         rec = (recordings or {}).get(name, {})
@@ -1152,11 +1158,14 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
                 label=f"recording {name}")
         fit = _collapse_fit(path)
         if math.isfinite(fit.gamma) and math.isfinite(fit.phim) and fit.gamma and fit.phim:
+            from rbcsed.core import constants
             from rbcsed.models.collapse import plasma_layer_m
 
             t = np.linspace(0.0, float(np.max(data[0])), 300)
             dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit.phim, gamma=fit.gamma, t0_s=_finite_or(fit.t0_s, 0.0),
-                                h0_m=rec_h0)
+                                h0_m=rec_h0, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
+                                viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
+                                r_rbc_m=constants.PAPER_R_RBC_M)
             ax.plot(t / units.S_PER_HOUR, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
     ax.set(xlabel="time t (h)", ylabel="plasma layer dh / h0")
     ax.legend(fontsize=7)
@@ -1180,7 +1189,7 @@ def master_curve_frame(collapse: dict, phi_min: float, phi_max: float, n: int) -
     Parameters
     ----------
     collapse : dict
-        The config's collapse-model parameters: ``phim``, ``gamma``, ``drho_kg_per_m3``, ``eta_Pa_s``,
+        The config's collapse-model parameters: ``phim``, ``gamma``, ``drho_kg_per_m3``, ``viscosity_Pa_s``,
         ``g_m_per_s2``, ``r_rbc_m`` (SI units).
     phi_min : float
         The smallest phi.
@@ -1204,8 +1213,9 @@ def master_curve_frame(collapse: dict, phi_min: float, phi_max: float, n: int) -
 
     phi = np.linspace(phi_min, phi_max, n)
     v = interface_velocity_m_per_s(phi, phim=collapse["phim"], gamma=collapse["gamma"],
-                                   drho_kg_per_m3=collapse["drho_kg_per_m3"], eta_Pa_s=collapse["eta_Pa_s"],
-                                   g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
+                                   drho_kg_per_m3=collapse["drho_kg_per_m3"],
+                                   viscosity_Pa_s=collapse["viscosity_Pa_s"], g_m_per_s2=collapse["g_m_per_s2"],
+                                   r_rbc_m=collapse["r_rbc_m"])
     return pd.DataFrame({"phi": phi, "dh_dt_m_per_s": v, "speed_mm_per_h": np.abs(v) * 3.6e6})
 
 
@@ -1244,7 +1254,7 @@ def figure_master_curve(master_csv: str | Path, out: str | Path, *, recordings: 
             continue
         from rbcsed.models.esr_fit import measured_velocities
 
-        phi, v = measured_velocities(data[0], data[1], rec["phi0"], rec.get("h0_m", 0.04))
+        phi, v = measured_velocities(data[0], data[1], rec["phi0"], rec.get("h0_m", 0.04), min_drop_m=0.0)
         ok = v < 0
         ax.plot(phi[ok], -v[ok] * 3.6e6, "o", ms=3, label=f"recording {name}")
     ax.set(xlabel="local hematocrit phi", ylabel="interface speed |dh/dt| (mm/h)", yscale="log")

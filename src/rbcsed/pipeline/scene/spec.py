@@ -40,8 +40,8 @@ from rbcsed.core.constants import (
     CONTACT_CUTOFF_UM,
     FLUID_SPACING_UM,
     PAPER_DRHO_KG_PER_M3,
-    PAPER_ETA_PA_S,
     PAPER_G_M_PER_S2,
+    PAPER_VISCOSITY_PA_S,
 )
 from rbcsed.core.errors import ParameterError, check_range
 
@@ -146,7 +146,7 @@ class FluidSpec:
 
     kind: str = "none"
     spacing_um: float = FLUID_SPACING_UM
-    viscosity_mPa_s: float = PAPER_ETA_PA_S * units.PA_S_TO_MILLIPA_S
+    viscosity_mPa_s: float = PAPER_VISCOSITY_PA_S * units.PA_S_TO_MILLIPA_S
     langevin_damp_us: float = 2000.0
     time_mapping_S: float = 1.0
     coupling: str = "bounceback"
