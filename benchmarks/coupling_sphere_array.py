@@ -4,7 +4,7 @@ Each case: one triangulated membrane shell (rbcsed.validation.coupling_shells.sh
 mean edge 1.1 um (162-vertex cells) or 0.6 um (500-vertex cells), frozen vertices, cytoplasm inside, the scenes'
 fluid exclusion) in a periodic cube of ``resolution`` spacings, coupled to a Morris fluid by the scenes' coupling
 block with the given friction cutoff and friction rule, at the scenes' timestep
-(rbcsed.validation.coupling_shells.SCENE_DT_US); drive on the plasma, net force zero. Reports per case k/a^2
+(rbcsed.core.constants.SCENE_DT_US); drive on the plasma, net force zero. Reports per case k/a^2
 (volume-rule radius), its error against Zick & Homsy at the realised phi, the implied hydrodynamic radius and its
 offset beyond the vertex sphere, leakage (plasma in, cytoplasm out; normalised per viscous time) and the CPU cost
 per step (LAMMPS loop time x % CPU, robust to other jobs on a shared machine).
@@ -27,7 +27,8 @@ import argparse
 import json
 import os
 
-from rbcsed.validation.coupling_shells import measure_shell, shell_array
+from rbcsed.core.constants import FLUID_SPACING_UM, SCENE_DT_US, SPHERE_ARRAY_REYNOLDS
+from rbcsed.validation.coupling_shells import SCENE_EXCLUSION_PER_EDGE, measure_shell, shell_array
 
 BAR_REL_ERR = 0.10
 """k/a^2 within 10 % of Zick & Homsy (brief: 5-10 %) at resolution >= 16 spacings per box."""
@@ -46,10 +47,10 @@ VARIANTS = [  # (name, dpd_cutoff_um or None for h, gamma_rule, gamma_factor)
 
 def run_case(phi, resolution, edge, variant=("default", None, "slip_length", 1.0)):
     name, rc, rule, factor = variant
-    arr = shell_array(phi, resolution, edge)
+    arr = shell_array(phi, resolution, edge, spacing_um=FLUID_SPACING_UM, exclusion_per_edge=SCENE_EXCLUSION_PER_EDGE)
     try:
         r = measure_shell(arr, variant=name, dpd_cutoff_um=rc, gamma_rule=rule, gamma_factor=factor,
-                          relax_times=12.0)
+                          membrane_dt_guard_us=SCENE_DT_US, reynolds=SPHERE_ARRAY_REYNOLDS, relax_times=12.0)
     except Exception as exc:  # an unstable variant is a result too
         return {"variant": name, "phi_target": phi, "resolution": resolution, "edge_um": edge,
                 "failed": f"{type(exc).__name__}: {exc}"[:300]}
@@ -131,11 +132,17 @@ BOUNCEBACK_BAR_REL_ERR = 0.05
 
 
 def run_bounceback_case(phi, resolution, edge=1.1):
-    from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
+    from rbcsed.validation.coupling_shells import (
+        BOUNCEBACK_GAP_PER_SPACING,
+        bounceback_shell_array,
+        measure_bounceback_shell,
+    )
 
-    arr = bounceback_shell_array(phi, resolution, edge)
+    arr = bounceback_shell_array(phi, resolution, edge, spacing_um=FLUID_SPACING_UM,
+                                 gap_per_spacing=BOUNCEBACK_GAP_PER_SPACING)
     r = measure_bounceback_shell(arr, relax_times=10.0, skin_sigma_um=0.2, skin_gamma_factor=1.0,
-                                 friction_cutoff_um=2.0, cross_membrane_sph=False)
+                                 friction_cutoff_um=2.0, cross_membrane_sph=False, membrane_dt_guard_us=SCENE_DT_US,
+                                 reynolds=SPHERE_ARRAY_REYNOLDS)
     return r.to_json()
 
 

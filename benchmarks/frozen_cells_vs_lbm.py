@@ -34,6 +34,7 @@ DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the reposi
 
 
 def configurations(only, runs: Path, box_um: float, phis=None):
+    from rbcsed.core.constants import RANDOM_CELLS_MIN_GAP_UM
     from rbcsed.validation import frozen_cells as fc
     def wanted(phi):
         return phis is None or any(abs(phi - p) < 1e-9 for p in phis)
@@ -41,7 +42,7 @@ def configurations(only, runs: Path, box_um: float, phis=None):
     if only in (None, "random"):
         for phi, seed in filter(lambda c: wanted(c[0]), RANDOM):
             yield {"source": "random", "phi_target": phi, "seed": seed, "box_um": box_um}, \
-                fc.random_configuration(phi, box_um, seed=seed)
+                fc.random_configuration(phi, box_um, seed=seed, min_gap_um=RANDOM_CELLS_MIN_GAP_UM)
     if only in (None, "packed"):
         for phi, seed in filter(lambda c: wanted(c[0]), PACKED):
             yield {"source": "packed", "phi_target": phi, "seed": seed}, \
@@ -57,17 +58,17 @@ def configurations(only, runs: Path, box_um: float, phis=None):
 
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
             sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True) -> dict:
+    from rbcsed.core.constants import SCENE_DT_US
     from rbcsed.validation import frozen_cells as fc
     from rbcsed.validation import lbm_reference as lb
     out = dict(meta)
     out.update(n_cells=cells.n_cells, phi_mesh=cells.phi_mesh, box_um=cells.box_um.tolist(), axis=axis)
     out.update(k_sph_um2=None)  # --no-sph: the reference only
     if run_sph:
-        kw = {} if dt_cap_us is None else {"dt_cap_us": dt_cap_us}
-        if reynolds is not None:
-            kw["reynolds"] = reynolds
         try:
-            sph = fc.measure(cells, axis=axis, spacing_um=sph_spacing_um, **kw)
+            sph = fc.measure(cells, axis=axis, spacing_um=sph_spacing_um,
+                             reynolds=fc.DEFAULT_REYNOLDS if reynolds is None else reynolds,
+                             dt_cap_us=SCENE_DT_US if dt_cap_us is None else dt_cap_us)
         except Exception as exc:  # noqa: BLE001 (reported, the reference still runs)
             out.update(sph_error=str(exc)[:300])
         else:

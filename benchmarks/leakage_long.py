@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     spec = demo_leakage_spec(args.L_um, args.phi, args.steps, args.check_every, args.seed)
     packing = compose(spec).packing  # one packing for every rank count
     for n in args.ranks:
-        r = scene_leakage(spec, np_ranks=n, check_every=args.check_every, packing=packing)
+        r = scene_leakage(spec, np_ranks=n, check_every=args.check_every, packing=packing, fluid_kick_um_per_us=0.0)
         out = {"benchmark": "leakage_long", **asdict(r), "load_average_1min": os.getloadavg()[0],
                "bar_ok": r.crossings == 0 and r.steps_done == r.steps and r.status == "ok"}
         print(json.dumps(out), flush=True)

@@ -22,6 +22,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from rbcsed.core.constants import FLUID_SPACING_UM, SPHERE_ARRAY_REYNOLDS
 from rbcsed.validation import sphere_arrays as pm
 from rbcsed.validation.stokes_flow import van_der_hoef_k_over_a2
 
@@ -84,9 +85,10 @@ def main(argv=None):
     runs = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):  # seeds outermost: every phi gets packings
         for phi in phis:
-            arr = pm.random_array(phi, args.resolution, n_spheres=args.spheres, seed=seed)
+            arr = pm.random_array(phi, args.resolution, n_spheres=args.spheres, seed=seed,
+                                  spacing_um=FLUID_SPACING_UM)
             for axis in axes:
-                r = pm.measure(arr, flow_axis=axis)
+                r = pm.measure(arr, reynolds=SPHERE_ARRAY_REYNOLDS, flow_axis=axis)
                 run = {"phi_target": phi, "seed": seed, "axis": axis, "resolution": args.resolution,
                        "n_spheres": args.spheres, "phi": r.phi, "radius_spacings": r.radius_um,
                        "k_over_a2": r.k_over_a2, "k_over_a2_err": r.k_over_a2_err,

@@ -12,6 +12,7 @@ import json
 import sys
 import time
 
+from rbcsed.core.constants import FLUID_SPACING_UM, SPHERE_ARRAY_REYNOLDS
 from rbcsed.validation import sphere_arrays as pm
 
 PHIS = (0.064, 0.125, 0.216, 0.343)
@@ -23,7 +24,8 @@ def main(resolutions):
     runs = []
     for n in resolutions:
         for phi in PHIS:
-            r = pm.measure(pm.sc_array(phi, n))  # run length: rbcsed.validation.sphere_arrays.run_length_us
+            # run length: rbcsed.validation.sphere_arrays.run_length_us
+            r = pm.measure(pm.sc_array(phi, n, spacing_um=FLUID_SPACING_UM), reynolds=SPHERE_ARRAY_REYNOLDS)
             runs.append({"phi_target": phi, "resolution": n, "phi": r.phi, "radius_spacings": r.radius_um,
                          "k_over_a2": r.k_over_a2, "k_over_a2_err": r.k_over_a2_err,
                          "zick_homsy": r.k_over_a2_reference, "rel_err": r.rel_err, "reynolds": r.reynolds,

@@ -9,6 +9,7 @@ import json
 import sys
 import time
 
+from rbcsed.core.constants import FLUID_SPACING_UM, POISEUILLE_PEAK_VELOCITY_UM_PER_US
 from rbcsed.validation import poiseuille
 
 BAR = 0.03
@@ -18,7 +19,8 @@ def main(nz):
     t0 = time.perf_counter()
     runs = {}
     for kind in ("morris", "sdpd"):
-        r = poiseuille.run(kind, nz=nz, nxy=8)
+        r = poiseuille.run(kind, spacing_um=FLUID_SPACING_UM, nz=nz, nxy=8,
+                           peak_velocity_um_per_us=POISEUILLE_PEAK_VELOCITY_UM_PER_US)
         runs[kind] = r.to_json()
         print(json.dumps(runs[kind]), file=sys.stderr, flush=True)
     worst = max(abs(r["rel_err"]) for r in runs.values())

@@ -25,7 +25,13 @@ import sys
 def main(argv=None) -> int:
     from rbcsed.components.membrane import MembraneModuli
     from rbcsed.plugin import ensure_plugin
-    from rbcsed.validation.stretch import PUBLISHED_MODULI, published_moduli, relative_errors, stretch_curve
+    from rbcsed.validation.stretch import (
+        MIN_FORCE_TOL_PN,
+        PUBLISHED_MODULI,
+        published_moduli,
+        relative_errors,
+        stretch_curve,
+    )
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--nv", type=int, nargs="+", default=[500, 2000])
@@ -66,7 +72,7 @@ def main(argv=None) -> int:
            "bending_stress_free": moduli.bending_stress_free, **protocol, "runs": []}
     for nv in args.nv:
         cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        res = stretch_curve(args.forces, nv=nv, moduli=moduli, **protocol)
+        res = stretch_curve(args.forces, nv=nv, moduli=moduli, force_tol_pN=MIN_FORCE_TOL_PN, **protocol)
         cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         errs = relative_errors(res["points"])
         out["runs"].append({

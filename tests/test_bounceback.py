@@ -21,10 +21,15 @@ steps; the fluid that the shell displaces hits it). The spring-network shell of 
 rigidity: at drive 2 um/us^2 it crumples into sharp folds, and 2 of 985 particles crossed in 1000 steps (particles
 trapped in a fold for 8 bounces in one step); at 0.5 none did."""
 
+SYSTEM = dict(box_um=10.0, radius_um=3.0, shell_velocity_um_per_us=1.0, fluid_velocity_um_per_us=0.5,
+              drive_um_per_us2=0.0, viscosity_Pa_s=1.2e-4)
+"""The test system: a 3 um shell in a 10 um box, the shell moving at 1 um/us through fluid of random velocities
+(0.5 um/us per component) and 1/10 of plasma's viscosity (1.2e-4 Pa s), so that the motion lasts many steps."""
+
 
 @pytest.mark.parametrize("np_ranks", [1, 2])
 def test_momentum_conserved_and_no_leak_morris(np_ranks):
-    r = run_system(steps=1000, np_ranks=np_ranks)
+    r = run_system(steps=1000, np_ranks=np_ranks, **SYSTEM)
     assert r.collisions >= MIN_COLLISIONS, r
     assert r.momentum_drift_rel < MOMENTUM_TOL_REL, r
     assert r.leaked == 0, r
@@ -33,8 +38,9 @@ def test_momentum_conserved_and_no_leak_morris(np_ranks):
 @pytest.mark.slow
 def test_sedimenting_shell_sdpd_no_leak():
     # a shell pulled by a body force (net force zero: the fluid gets minus the total) through a thermal SDPD fluid
-    r = run_system(fluid_kind="sdpd", steps=300, shell_velocity_um_per_us=0.0, fluid_velocity_um_per_us=0.0,
-                   drive_um_per_us2=0.5, viscosity_Pa_s=1.2e-3)
+    r = run_system(fluid_kind="sdpd", steps=300, **{**SYSTEM, "shell_velocity_um_per_us": 0.0,
+                                                    "fluid_velocity_um_per_us": 0.0, "drive_um_per_us2": 0.5,
+                                                    "viscosity_Pa_s": 1.2e-3})
     assert r.collisions >= MIN_COLLISIONS, r
     assert r.momentum_drift_rel < MOMENTUM_TOL_REL, r
     assert r.leaked == 0, r
@@ -44,6 +50,6 @@ def test_leakage_check_catches_broken_reflection():
     """With `position no` the fix reflects velocities but leaves crossed particles where they are: the same leakage
     count must see them (measured: 24 of 985 particles after 40 steps; the run blows up soon after, particles left
     inside the membrane ping-pong on it)."""
-    r = run_system(steps=40, every=5, correct_position=False)
+    r = run_system(steps=40, every=5, correct_position=False, **SYSTEM)
     assert r.collisions >= 300
     assert r.leaked >= 5, r

@@ -98,7 +98,8 @@ def test_no_leakage_over_1e5_steps_at_phi_045(np_ranks):
     count on a loaded 2-core machine (benchmarks/leakage_long.py prints the same figures)."""
     from rbcsed.validation.bounceback_systems import demo_leakage_spec, scene_leakage
 
-    r = scene_leakage(demo_leakage_spec(13.0, 0.45, 100000, 5000), np_ranks=np_ranks, check_every=5000)
+    r = scene_leakage(demo_leakage_spec(13.0, 0.45, 100000, 5000), np_ranks=np_ranks, check_every=5000,
+                      fluid_kick_um_per_us=0.0)
     assert r.status == "ok" and r.steps_done == 100000 and r.frames_checked == 21, r
     assert r.collisions > 0, r  # the fix was exercised
     assert r.crossings == 0, r

@@ -15,8 +15,11 @@ from rbcsed.components.fluid import (
     plasma,
 )
 from rbcsed.components.mesh import enclosed_volume
+from rbcsed.core.constants import FLUID_SPACING_UM, SCENE_DT_US, SPHERE_ARRAY_REYNOLDS
 from rbcsed.core.errors import ParameterError
 from rbcsed.validation.coupling_shells import (
+    BOUNCEBACK_GAP_PER_SPACING,
+    SCENE_EXCLUSION_PER_EDGE,
     SCENE_EXCLUSION_PER_SIGMA,
     hydrodynamic_radius_um,
     measure_shell,
@@ -25,6 +28,19 @@ from rbcsed.validation.coupling_shells import (
     vertices_for_edge,
 )
 from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
+
+SHELL_ARRAY = dict(spacing_um=FLUID_SPACING_UM, exclusion_per_edge=SCENE_EXCLUSION_PER_EDGE)
+"""The shell arrays of the skin coupling: the scenes' fluid spacing and fluid exclusion around the vertices."""
+BB_ARRAY = dict(spacing_um=FLUID_SPACING_UM, gap_per_spacing=BOUNCEBACK_GAP_PER_SPACING)
+"""The shell arrays of the bounce-back coupling: the scenes' fluid spacing, a 0.25 dx gap at the sphere."""
+SHELL_RUN = dict(membrane_dt_guard_us=SCENE_DT_US, reynolds=SPHERE_ARRAY_REYNOLDS)
+"""The shell runs: at the scenes' timestep, driven at the sphere arrays' particle Reynolds number."""
+FLAT_KW = dict(spacing_um=FLUID_SPACING_UM, edge_um=1.1, skin_sigma_um=0.2, friction_cutoff_um=2.0,
+               lattice_gap_per_spacing=BOUNCEBACK_GAP_PER_SPACING, acceleration_um_per_us2=2e-3,
+               membrane_dt_guard_us=SCENE_DT_US)
+"""The flat-membrane check (docs/fluid.md): the 162-vertex cells' edge (1.1 um), the bounce-back skin of BB_KW
+(WCA sigma 0.2 um, friction cutoff 2 um), 0.25 dx of empty lattice at the sheets, a drive of 2e-3 um/us^2, at the
+scenes' timestep."""
 
 
 def test_exclusion_matches_scene():
@@ -70,7 +86,7 @@ def test_slip_length_rule():
 
 
 def test_shell_geometry():
-    arr = shell_array(0.125, 16, 1.1)
+    arr = shell_array(0.125, 16, 1.1, **SHELL_ARRAY)
     # volume rule hits the target within one lattice shell, radius from it
     assert arr.phi == pytest.approx(0.125, abs=0.005)
     assert arr.radius_um == pytest.approx((3 * arr.phi * 16**3 / (4 * math.pi)) ** (1 / 3), rel=1e-12)
@@ -80,15 +96,15 @@ def test_shell_geometry():
     assert d.min() > SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE * arr.edge_um
     r = np.linalg.norm(arr.fluid_um - 8.0, axis=1)
     assert arr.n_cytoplasm > 0 and r[arr.fluid_inside].max() < arr.vertex_radius_um < r[~arr.fluid_inside].min()
-    empty = shell_array(0.125, 16, 1.1, cytoplasm=False)
+    empty = shell_array(0.125, 16, 1.1, cytoplasm=False, **SHELL_ARRAY)
     assert empty.n_cytoplasm == 0 and empty.phi == pytest.approx(arr.phi, abs=1e-12)
     assert vertices_for_edge(3.91, 1.1) == pytest.approx(170, abs=15)  # the 162-vertex scenes' cells
     x, tri = membrane_sphere(162, 1.0)
     assert len(tri) == 2 * 162 - 4
     with pytest.raises(ParameterError, match="resolution"):
-        shell_array(0.064, 8, 1.1)
+        shell_array(0.064, 8, 1.1, **SHELL_ARRAY)
     with pytest.raises(ParameterError, match="phi"):
-        shell_array(0.5, 16, 1.1)
+        shell_array(0.5, 16, 1.1, **SHELL_ARRAY)
 
 
 def test_hydrodynamic_radius_roundtrip():
@@ -107,8 +123,8 @@ sigma = edge) to +340 % (the old rule), so 6 % can fail."""
 
 
 def test_default_coupling_gives_no_slip_and_no_leak():
-    arr = shell_array(0.125, 12, 1.1)
-    r = measure_shell(arr, relax_times=10.0, sample_times=1.0)
+    arr = shell_array(0.125, 12, 1.1, **SHELL_ARRAY)
+    r = measure_shell(arr, relax_times=10.0, sample_times=1.0, **SHELL_RUN)
     assert abs(r.rel_err) <= DEFAULT_REL_ERR_TOL, r.to_json()
     assert abs(r.drift_rel) < 0.01
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
@@ -122,8 +138,8 @@ def test_default_coupling_gives_no_slip_and_no_leak():
 def test_pre_validation_friction_slips():
     """The rule used before the validation (gamma matched to one Morris pair at r = dx) is nearly free slip: the
     check must see it (k/a^2 several times Zick & Homsy's)."""
-    arr = shell_array(0.125, 12, 1.1)
-    r = measure_shell(arr, gamma_rule="pair_at_dx", relax_times=20.0, sample_times=1.0)
+    arr = shell_array(0.125, 12, 1.1, **SHELL_ARRAY)
+    r = measure_shell(arr, gamma_rule="pair_at_dx", relax_times=20.0, sample_times=1.0, **SHELL_RUN)
     assert r.rel_err > 1.0, r.to_json()
 
 
@@ -146,8 +162,8 @@ OFFSET_TOL_PER_SPACING = 0.15
 def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
     from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
-    arr = bounceback_shell_array(0.125, 12, 1.1)
-    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
+    arr = bounceback_shell_array(0.125, 12, 1.1, **BB_ARRAY)
+    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW, **SHELL_RUN)
     assert abs(r.rel_err) <= ZH_TOL, r.to_json()
     assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
@@ -159,8 +175,8 @@ def test_bounceback_shell_matches_zick_homsy_at_vertex_radius():
 def test_bounceback_shell_arrays_slow(phi, resolution):
     from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
-    arr = bounceback_shell_array(phi, resolution, 1.1)
-    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW)
+    arr = bounceback_shell_array(phi, resolution, 1.1, **BB_ARRAY)
+    r = measure_bounceback_shell(arr, relax_times=10.0, **BB_KW, **SHELL_RUN)
     assert abs(r.rel_err) <= ZH_TOL, r.to_json()
     assert abs(r.noslip_offset_um) <= OFFSET_TOL_PER_SPACING * arr.spacing_um, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
@@ -172,8 +188,8 @@ def test_bounceback_without_friction_slips():
     it (measured k/a^2 4.1x Zick & Homsy)."""
     from rbcsed.validation.coupling_shells import bounceback_shell_array, measure_bounceback_shell
 
-    arr = bounceback_shell_array(0.125, 12, 1.1)
-    r = measure_bounceback_shell(arr, relax_times=4.0, sample_times=0.5)
+    arr = bounceback_shell_array(0.125, 12, 1.1, **BB_ARRAY)
+    r = measure_bounceback_shell(arr, relax_times=4.0, sample_times=0.5, **SHELL_RUN)
     assert r.rel_err > 0.5, r.to_json()
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
 
@@ -185,7 +201,7 @@ SLIP_TOL_PER_SPACING = 0.1
 def test_flat_membrane_slip_length():
     from rbcsed.validation.coupling_shells import measure_flat_slip
 
-    r = measure_flat_slip(6.0)
+    r = measure_flat_slip(6.0, **FLAT_KW)
     assert abs(r.slip_per_spacing) <= SLIP_TOL_PER_SPACING, r
     assert r.leak == 0
 
@@ -194,5 +210,5 @@ def test_flat_membrane_weak_friction_slips():
     """A tenth of the rule's friction must show as slip beyond the bar (the test can fail)."""
     from rbcsed.validation.coupling_shells import measure_flat_slip
 
-    r = measure_flat_slip(6.0, gamma_factor=0.1)
+    r = measure_flat_slip(6.0, gamma_factor=0.1, **FLAT_KW)
     assert r.slip_per_spacing > SLIP_TOL_PER_SPACING, r

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 
+from rbcsed.core.constants import FLUID_SPACING_UM, POISEUILLE_PEAK_VELOCITY_UM_PER_US
 from rbcsed.validation import poiseuille
 
 
@@ -25,7 +26,8 @@ def test_profile_shape_and_acceleration():
 
 
 def test_morris_viscosity_coarse():
-    r = poiseuille.run("morris", nz=24, nxy=6, relax_times=6, sample_times=2)
+    r = poiseuille.run("morris", spacing_um=FLUID_SPACING_UM, nz=24, nxy=6,
+                       peak_velocity_um_per_us=POISEUILLE_PEAK_VELOCITY_UM_PER_US, relax_times=6, sample_times=2)
     assert abs(r.rel_err) < 0.03, r.to_json()
     assert r.eta_measured_err < 0.01 * r.eta_input
 

@@ -23,6 +23,7 @@ import pytest
 
 from rbcsed.cli import main
 from rbcsed.components.cellshape import cell_template
+from rbcsed.core.constants import FLUID_SPACING_UM, RANDOM_CELLS_MIN_GAP_UM, SCENE_DT_US
 from rbcsed.core.errors import ParameterError
 from rbcsed.validation import frozen_cells as fc
 
@@ -139,7 +140,7 @@ def test_cli_refuses_missing_and_unknown_files(tmp_path, capsys):
 def test_voxel_fraction_equals_mesh_fraction():
     from rbcsed.validation.lbm_reference import voxelise
 
-    cells = fc.random_configuration(0.2, 12.0, seed=7)
+    cells = fc.random_configuration(0.2, 12.0, seed=7, min_gap_um=RANDOM_CELLS_MIN_GAP_UM)
     solid = voxelise(cells, (48, 48, 48))
     assert abs(solid.mean() - cells.phi_mesh) < 1e-3, (solid.mean(), cells.phi_mesh)
 
@@ -149,7 +150,7 @@ def test_lbm_sphere_array_against_zick_homsy():
     from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
     n, a = 24, 7.4
-    res = solve(sphere_mask(n, a), rel_tol=1e-6)
+    res = solve(sphere_mask(n, a), spacing_um=1.0, rel_tol=1e-6)  # lattice units: k_lattice only
     phi = 4.0 * math.pi * a**3 / (3.0 * n**3)
     rel = res.k_lattice / a**2 / zick_homsy_sc_k_over_a2(phi) - 1.0
     assert res.converged
@@ -168,7 +169,7 @@ def test_lbm_plane_poiseuille_is_exact(width, omega):
     period = width + 3
     solid = np.zeros((period, 4, 4), dtype=bool)
     solid[width:] = True
-    res = solve(solid, axis="z", omega=omega, rel_tol=1e-10)
+    res = solve(solid, spacing_um=1.0, axis="z", omega=omega, rel_tol=1e-10)  # lattice units: k_lattice only
     exact = (width**3 / 12.0 + width / 24.0) / period
     assert res.converged
     assert res.k_lattice == pytest.approx(exact, rel=1e-6)
@@ -179,7 +180,8 @@ def test_short_run_of_one_cell(plugin, cell):
     leak, the plasma's volume below the mesh's free volume (the lattice gap at the membrane)."""
     v, t, vol = cell
     cells = fc.check_cells([(v + 9.0, t)], [10.0] * 3)
-    r = fc.measure(cells, axis="x", relax_times=1.0, sample_times=0.5)
+    r = fc.measure(cells, spacing_um=FLUID_SPACING_UM, axis="x", reynolds=fc.DEFAULT_REYNOLDS, relax_times=1.0,
+                   sample_times=0.5, dt_cap_us=SCENE_DT_US)
     assert r.k_um2 > 0 and r.n_samples >= 100
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
     assert r.phi_hydrodynamic > r.phi_mesh == pytest.approx(vol / 1000.0, rel=1e-6)

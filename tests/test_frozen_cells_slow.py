@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from rbcsed.core.constants import FLUID_SPACING_UM, RANDOM_CELLS_MIN_GAP_UM, SCENE_DT_US
 from rbcsed.validation import frozen_cells as fc
 from rbcsed.validation import lbm_reference as lb
 
@@ -40,7 +41,8 @@ def k_lbm(cells, spacings):
 
 
 def check(cells, spacings=(0.32, 0.25)):
-    sph = fc.measure(cells, axis="z")
+    sph = fc.measure(cells, spacing_um=FLUID_SPACING_UM, axis="z", reynolds=fc.DEFAULT_REYNOLDS,
+                     dt_cap_us=SCENE_DT_US)
     assert sph.stationary and sph.leak_plasma_in == 0 and sph.leak_cytoplasm_out == 0, sph.to_json()
     ref = k_lbm(cells, spacings)
     assert abs(sph.k_um2 / ref - 1.0) <= BAR_REL, (sph.k_um2, ref)
@@ -56,7 +58,7 @@ MISS_045 = ("measured k_sph / k_lbm(0.20 um) = 1.147 (0.06792 / 0.05921 um^2; th
 @pytest.mark.parametrize("phi, seed", [
     (0.15, 1), (0.20, 2), pytest.param(0.25, 3, marks=pytest.mark.xfail(strict=True, reason=MISS_024))])
 def test_random_configuration_against_lbm(plugin, phi, seed):
-    check(fc.random_configuration(phi, 16.0, seed=seed))
+    check(fc.random_configuration(phi, 16.0, seed=seed, min_gap_um=RANDOM_CELLS_MIN_GAP_UM))
 
 
 @pytest.mark.parametrize("phi, seed, spacings", [

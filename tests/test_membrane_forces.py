@@ -16,6 +16,7 @@ from rbcsed.components.membrane import (
     wlcpow_energy,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import SINGLE_CELL_BOX_HALF_UM, SINGLE_CELL_DT_US, SINGLE_CELL_VERTEX_MASS_PG
 from rbcsed.lammps.env import import_lammps
 from rbcsed.validation.stretch import write_cell_input
 
@@ -51,7 +52,8 @@ class Cell:
     def __init__(self, workdir, mesh, coeffs, x):
         body = ("atom_modify sort 0 0.0\ncompute vir all pressure NULL virial\n"
                 "thermo_style custom step pe c_vir[*]\nrun 0")
-        inp = write_cell_input(workdir, mesh, coeffs, positions=x, body=body, maxdrift=-1)
+        inp = write_cell_input(workdir, mesh, coeffs, positions=x, body=body, vertex_mass_pg=SINGLE_CELL_VERTEX_MASS_PG,
+                               dt_us=SINGLE_CELL_DT_US, box_half_um=SINGLE_CELL_BOX_HALF_UM, maxdrift=-1)
         self.lmp = import_lammps().lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"])
         import os
 

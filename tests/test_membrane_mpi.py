@@ -9,6 +9,7 @@ import pytest
 
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import SINGLE_CELL_BOX_HALF_UM, SINGLE_CELL_DT_US, SINGLE_CELL_VERTEX_MASS_PG
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
 
@@ -28,7 +29,8 @@ def cell():
 
 
 def run(tmp, mesh, coeffs, x, np_ranks):
-    inp = write_cell_input(tmp, mesh, coeffs, positions=x, body=BODY, maxdrift=-1)
+    inp = write_cell_input(tmp, mesh, coeffs, positions=x, body=BODY, vertex_mass_pg=SINGLE_CELL_VERTEX_MASS_PG,
+                           dt_us=SINGLE_CELL_DT_US, box_half_um=SINGLE_CELL_BOX_HALF_UM, maxdrift=-1)
     res = run_lammps(inp, tmp, np=np_ranks, timeout_s=120)
     text = res.log_text()
     assert f"on {np_ranks} procs" in text

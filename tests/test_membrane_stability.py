@@ -17,11 +17,12 @@ from rbcsed.components.membrane import (
     membrane_timestep_guard_us,
 )
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import SINGLE_CELL_BOX_HALF_UM, SINGLE_CELL_DT_US, SINGLE_CELL_VERTEX_MASS_PG
 from rbcsed.core.errors import ParameterError, SimulationFailed
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import diameters_um, read_dump_positions, shape_rmsd_um, write_cell_input
 
-MASS_PG = 0.2
+MASS_PG = SINGLE_CELL_VERTEX_MASS_PG
 BLOWUP_CAUSES = {"bond_max_extension", "lost_atoms", "area_volume_drift", "nan", "bond_atoms_missing",
                  "out_of_range_atoms"}
 
@@ -48,7 +49,8 @@ def nve_run(tmp, mesh, moduli, dt_factor, steps, seed=1):
     x = mesh.vertices_um + np.random.default_rng(seed).normal(scale=0.02, size=mesh.vertices_um.shape)
     body = f"fix integ all nve\nthermo_style custom step pe ke etotal f_rbc_av[6] f_rbc_av[7]\nrun {steps}\n"
     inp = write_cell_input(tmp, mesh, coeffs, positions=x, body=body, dt_us=dt_factor * guard,
-                           vertex_mass_pg=MASS_PG, thermo_every=steps // 50, maxdrift=0.2)
+                           vertex_mass_pg=MASS_PG, box_half_um=SINGLE_CELL_BOX_HALF_UM, thermo_every=steps // 50,
+                           maxdrift=0.2)
     return run_lammps(inp, tmp, timeout_s=300)
 
 
@@ -97,7 +99,8 @@ def test_overstretched_wlc_bond_is_a_clear_error(plugin, coarse, tmp_path):
     x = coarse.vertices_um.copy()
     i = int(np.argmax(x[:, 0]))
     x[i, 0] += 2.5 * coeffs.max_bond_length_um  # one rim vertex far out: its springs pass lmax = l0 / x0
-    inp = write_cell_input(tmp_path, coarse, coeffs, positions=x, body="run 0", maxdrift=-1)
+    inp = write_cell_input(tmp_path, coarse, coeffs, positions=x, body="run 0", vertex_mass_pg=MASS_PG,
+                           dt_us=SINGLE_CELL_DT_US, box_half_um=SINGLE_CELL_BOX_HALF_UM, maxdrift=-1)
     with pytest.raises(SimulationFailed) as err:
         run_lammps(inp, tmp_path, timeout_s=60)
     assert err.value.cause == "bond_max_extension"
@@ -112,7 +115,7 @@ def thermal_rest(tmp, mesh, steps):
             f"thermo_style custom step pe ke etotal f_rbc_av[6] f_rbc_av[7]\nrun {steps}\n"
             "write_dump all custom final.dump id x y z modify sort id format float %.12g\n")
     inp = write_cell_input(tmp, mesh, coeffs, body=body, dt_us=guard, vertex_mass_pg=MASS_PG,
-                           thermo_every=max(1, steps // 200), maxdrift=0.05)
+                           box_half_um=SINGLE_CELL_BOX_HALF_UM, thermo_every=max(1, steps // 200), maxdrift=0.05)
     res = run_lammps(inp, tmp, timeout_s=1800)
     rows = thermo_rows(res.log_text())
     x = read_dump_positions(tmp / "final.dump", mesh.nv)

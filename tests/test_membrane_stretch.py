@@ -40,7 +40,7 @@ FORCES = [0.0, 100.0, 200.0]
 
 @pytest.fixture(scope="module")
 def coarse_curve(plugin, tmp_path_factory):
-    return stretch_curve(FORCES, nv=100, workdir=tmp_path_factory.mktemp("stretch"))
+    return stretch_curve(FORCES, nv=100, workdir=tmp_path_factory.mktemp("stretch"), force_tol_pN=MIN_FORCE_TOL_PN)
 
 
 def test_packaged_mills_data_is_the_reference_copy():
@@ -86,7 +86,7 @@ BEAD = {"contact_diameter_um": 2.0, "rigid_patches": True}
 @pytest.fixture(scope="module")
 def bead_curve(plugin, tmp_path_factory):
     return stretch_curve(FORCES, nv=100, moduli=published_moduli("economides2021"),
-                         workdir=tmp_path_factory.mktemp("stretch_bead"), **BEAD)
+                         workdir=tmp_path_factory.mktemp("stretch_bead"), force_tol_pN=MIN_FORCE_TOL_PN, **BEAD)
 
 
 def test_bead_protocol_published_moduli_within_10_percent_of_mills(bead_curve):
@@ -123,14 +123,14 @@ def test_unconverged_minimisation_is_reported(plugin, tmp_path):
     """A run cut at 50 iterations per stage (FIRE, then CG) stops on the iteration limit: stretch_curve raises,
     or with require_converged=False returns the point flagged, with its residual force."""
     with pytest.raises(SimulationFailed, match="not_converged"):
-        stretch_curve([100.0], nv=100, minimize_iters=50, workdir=tmp_path / "a")
-    q = stretch_curve([100.0], nv=100, minimize_iters=50, workdir=tmp_path / "b",
+        stretch_curve([100.0], nv=100, minimize_iters=50, workdir=tmp_path / "a", force_tol_pN=MIN_FORCE_TOL_PN)
+    q = stretch_curve([100.0], nv=100, minimize_iters=50, workdir=tmp_path / "b", force_tol_pN=MIN_FORCE_TOL_PN,
                       require_converged=False)["points"][0]
     assert not q.converged and q.min_stop == "max iterations" and q.min_iterations == 100
     assert q.force_norm_pN > MIN_FORCE_TOL_PN
     for bad in ({"force_tol_pN": 0.0}, {"minimize_iters": 0}):
         with pytest.raises(ParameterError):
-            stretch_curve([100.0], nv=100, **bad)
+            stretch_curve([100.0], nv=100, **{"force_tol_pN": MIN_FORCE_TOL_PN, **bad})
 
 
 def test_minimization_stats_parser():
@@ -216,7 +216,7 @@ def test_cli_rejects_bad_force(capsys):
     assert main(["validate", "stretch", "--nv", "100", "--forces", "-5", "--json"]) == 2
     assert "force_pN" in capsys.readouterr().err
     with pytest.raises(ParameterError):
-        stretch_curve([1000.0], nv=100)
+        stretch_curve([1000.0], nv=100, force_tol_pN=MIN_FORCE_TOL_PN)
 
 
 @pytest.mark.slow
@@ -226,7 +226,7 @@ def test_bead_protocol_full_curve(plugin, tmp_path, nv):
     each point a converged equilibrium (measured: max |D_A| 5.6 % / 2.8 %, max |D_T| 7.1 % / 8.3 % at Nv = 500 /
     2000; the 2000-vertex D_T +11.2 % at 50 pN reported before was a minimisation stopped at 2e4 CG iterations)."""
     res = stretch_curve([0, 16.4, 30.78, 50, 100, 150, 200], nv=nv, moduli=published_moduli("economides2021"),
-                        workdir=tmp_path, **BEAD)
+                        workdir=tmp_path, force_tol_pN=MIN_FORCE_TOL_PN, **BEAD)
     for q in res["points"]:
         assert q.converged and q.force_norm_pN < MIN_FORCE_TOL_PN, q
     for e in relative_errors(res["points"]):
@@ -236,7 +236,7 @@ def test_bead_protocol_full_curve(plugin, tmp_path, nv):
 @pytest.mark.slow
 def test_full_curve_500_vertices(plugin, tmp_path):
     """Full curve at Fedosov's resolution (benchmarks/stretch_resolution.py reports it with 2000 vertices too)."""
-    res = stretch_curve([0, 50, 100, 150, 200], nv=500, workdir=tmp_path)
+    res = stretch_curve([0, 50, 100, 150, 200], nv=500, workdir=tmp_path, force_tol_pN=MIN_FORCE_TOL_PN)
     for e in relative_errors(res["points"]):
         assert abs(e["err_axial"]) < 0.10, e
         assert abs(e["err_transverse"]) < 0.30, e

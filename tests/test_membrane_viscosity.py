@@ -10,6 +10,7 @@ import pytest
 
 from rbcsed.components.membrane import MembraneModuli, membrane_coefficients, membrane_timestep_guard_us, viscous_gammas
 from rbcsed.components.mesh import biconcave_mesh
+from rbcsed.core.constants import SINGLE_CELL_BOX_HALF_UM, SINGLE_CELL_VERTEX_MASS_PG
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.run import run_lammps
 from rbcsed.validation.stretch import write_cell_input
@@ -29,9 +30,10 @@ def test_viscous_bonds_thermalise_to_target_temperature(plugin, tmp_path):
     # gammaT = 0.2 pg/us: velocity relaxation time m / gammaT ~ 1 us for 0.2 pg vertices
     coeffs = membrane_coefficients(mesh, MembraneModuli(membrane_viscosity_Pa_s_m=3.75e-10, temperature_K=310.0))
     assert coeffs.gamma_t == pytest.approx(0.2, rel=0.01)
-    dt = membrane_timestep_guard_us(mesh, coeffs, 0.2)
+    dt = membrane_timestep_guard_us(mesh, coeffs, SINGLE_CELL_VERTEX_MASS_PG)
     body = "compute tm all temp\nthermo_style custom step pe ke c_tm\nfix integ all nve\nrun 20000\n"
-    inp = write_cell_input(tmp_path, mesh, coeffs, body=body, dt_us=dt, thermo_every=200)
+    inp = write_cell_input(tmp_path, mesh, coeffs, body=body, vertex_mass_pg=SINGLE_CELL_VERTEX_MASS_PG, dt_us=dt,
+                           box_half_um=SINGLE_CELL_BOX_HALF_UM, thermo_every=200)
     assert "rbc/wlcpow visc" in inp.read_text()
     text = run_lammps(inp, tmp_path, timeout_s=300).log_text()
     rows = thermo_rows(text)

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError
 from rbcsed.models.darcy import darcy_permeability_um2, drive_pressure_gradient
 from rbcsed.validation import sphere_arrays as pm
@@ -35,7 +36,7 @@ def test_channel_formula_limits():
 
 
 def test_sc_array_geometry():
-    a = pm.sc_array(0.125, 24)
+    a = pm.sc_array(0.125, 24, spacing_um=FLUID_SPACING_UM)
     assert len(a.sites_um) == 24**3
     assert a.phi == pytest.approx(0.125, rel=0.02)  # whole shells: within a couple of per cent of the target
     assert 4 / 3 * math.pi * a.radius_um**3 == pytest.approx(a.phi * 24**3, rel=1e-12)
@@ -52,7 +53,7 @@ def test_random_packing_has_no_overlaps():
         d -= np.round(d)
         dist = np.sqrt((d * d).sum(-1))[np.triu_indices(10, 1)]
         assert dist.min() >= 2 * r * (1 - 1e-9)
-    arr = pm.random_array(0.3, 20, n_spheres=4, seed=2)
+    arr = pm.random_array(0.3, 20, n_spheres=4, seed=2, spacing_um=FLUID_SPACING_UM)
     assert arr.phi == pytest.approx(0.3, rel=0.03)
 
 
@@ -60,11 +61,11 @@ def test_bad_lattice_and_phi():
     with pytest.raises(ParameterError):
         pm.check_lattice("fcc")
     with pytest.raises(ParameterError):
-        pm.sc_array(0.6, 16)
+        pm.sc_array(0.6, 16, spacing_um=FLUID_SPACING_UM)
 
 
 def test_setup_keeps_stokes_regime():
-    a = pm.sc_array(0.125, 16)
+    a = pm.sc_array(0.125, 16, spacing_um=FLUID_SPACING_UM)
     fluid, g = pm.setup_run(a, reynolds=0.05)
     assert fluid.mach_number <= 0.1
     k = pm.reference_k_over_a2("sc", a.phi) * a.radius_um**2
@@ -108,14 +109,14 @@ def test_settle_time_of_an_exponential_approach():
 def test_along_axis_permutes_the_geometry():
     # a slab channel with walls normal to z: driving along z of the original (through the walls) is driving
     # along x of the permuted array, whose walls are then normal to x
-    ch = pm.slab_channel(6, 2, n_xy=4)
+    ch = pm.slab_channel(6, 2, n_xy=4, spacing_um=FLUID_SPACING_UM)
     assert ch.box_lengths_um == (4.0, 4.0, 8.0)
     rz = pm.along_axis(ch, "z")
     assert rz.box_lengths_um == (8.0, 4.0, 4.0)
     assert np.all(rz.sites_um[rz.solid][:, 0] < 2.0) and np.all(rz.sites_um[~rz.solid][:, 0] > 2.0)
     assert pm.along_axis(ch, "x") is ch
     # a random array keeps its phi, radius and site set; only the axes are renamed
-    arr = pm.random_array(0.3, 12, n_spheres=2, seed=4)
+    arr = pm.random_array(0.3, 12, n_spheres=2, seed=4, spacing_um=FLUID_SPACING_UM)
     ry = pm.along_axis(arr, "y")
     assert ry.phi == arr.phi and ry.radius_um == arr.radius_um
     np.testing.assert_array_equal(ry.sites_um[:, 0], arr.sites_um[:, 1])
@@ -125,14 +126,15 @@ def test_along_axis_permutes_the_geometry():
 
 def test_free_sound_speed_costs_no_timestep():
     # raising c up to the CFL = viscous limit keeps dt and lowers the Mach number
-    for arr in (pm.sc_array(0.343, 24), pm.random_array(0.2, 24, n_spheres=8, seed=1)):
+    for arr in (pm.sc_array(0.343, 24, spacing_um=FLUID_SPACING_UM),
+                pm.random_array(0.2, 24, n_spheres=8, seed=1, spacing_um=FLUID_SPACING_UM)):
         base, _ = pm.setup_run(arr, 0.05, free_sound_speed=False)
         free, _ = pm.setup_run(arr, 0.05, free_sound_speed=True)
         assert free.dt_us == pytest.approx(base.dt_us, rel=1e-6)
         assert free.sound_speed_um_per_us >= base.sound_speed_um_per_us
         assert free.mach_number <= base.mach_number <= 0.1
     # where the CFL limit already binds (dense, coarse: c from the Mach rule is above it) nothing changes
-    dense = pm.random_array(0.5, 24, n_spheres=8, seed=1)
+    dense = pm.random_array(0.5, 24, n_spheres=8, seed=1, spacing_um=FLUID_SPACING_UM)
     assert pm.setup_run(dense, 0.05, free_sound_speed=True)[0] == pm.setup_run(dense, 0.05, free_sound_speed=False)[0]
 
 

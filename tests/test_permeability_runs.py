@@ -15,6 +15,7 @@ import sys
 import numpy as np
 import pytest
 
+from rbcsed.core.constants import FLUID_SPACING_UM, SPHERE_ARRAY_REYNOLDS
 from rbcsed.validation import sphere_arrays as pm
 
 
@@ -32,9 +33,9 @@ def test_sc_array_coarse_within_5_percent_of_zick_homsy_via_cli():
 
 
 def test_linear_regime_half_force_coarse():
-    arr = pm.sc_array(0.125, 12)
-    full = pm.measure(arr)
-    half = pm.measure(arr, acceleration_scale=0.5)
+    arr = pm.sc_array(0.125, 12, spacing_um=FLUID_SPACING_UM)
+    full = pm.measure(arr, reynolds=SPHERE_ARRAY_REYNOLDS)
+    half = pm.measure(arr, reynolds=SPHERE_ARRAY_REYNOLDS, acceleration_scale=0.5)
     assert half.reynolds == pytest.approx(full.reynolds / 2, rel=0.01)
     assert pm.linear_regime(full, half)
     assert half.k_over_a2 == pytest.approx(full.k_over_a2, rel=0.005)
@@ -44,8 +45,8 @@ def test_sc_array_same_k_along_every_axis():
     # cubic symmetry: the permuted geometry (rbcsed.validation.sphere_arrays.along_axis) must give the same k along
     # x, y, z; a wrong permutation (e.g. of sites without the solid mask) would break the sphere and change k by far
     # more
-    arr = pm.sc_array(0.216, 12)
-    ks = [pm.measure(arr, flow_axis=ax).k_over_a2 for ax in pm.FLOW_AXES]
+    arr = pm.sc_array(0.216, 12, spacing_um=FLUID_SPACING_UM)
+    ks = [pm.measure(arr, reynolds=SPHERE_ARRAY_REYNOLDS, flow_axis=ax).k_over_a2 for ax in pm.FLOW_AXES]
     assert max(ks) / min(ks) - 1 < 1e-3, ks
 
 
@@ -57,7 +58,8 @@ def test_random_arrays_coarse_within_25_percent_of_van_der_hoef():
     # Darcy convention (1/(1 - phi) = +43 %) or a slipping wall (factor 1: k ~ 2x) fails it.
     ratios = []
     for seed in (1, 2, 3):
-        r = pm.measure(pm.random_array(0.3, 24, n_spheres=8, seed=seed))
+        r = pm.measure(pm.random_array(0.3, 24, n_spheres=8, seed=seed, spacing_um=FLUID_SPACING_UM),
+                       reynolds=SPHERE_ARRAY_REYNOLDS)
         assert abs(r.drift_rel) < 0.01
         ratios.append(r.k_over_a2 / r.k_over_a2_reference)
     drag_mean = 1.0 / np.mean(1.0 / np.array(ratios))
@@ -73,7 +75,8 @@ def test_random_arrays_dense_within_10_percent_of_van_der_hoef():
     # runs. ~11 min on one core.
     ratios = []
     for seed in range(1, 7):
-        r = pm.measure(pm.random_array(0.5, 52, n_spheres=16, seed=seed))
+        r = pm.measure(pm.random_array(0.5, 52, n_spheres=16, seed=seed, spacing_um=FLUID_SPACING_UM),
+                       reynolds=SPHERE_ARRAY_REYNOLDS)
         assert abs(r.drift_rel) < 0.005
         ratios.append(r.k_over_a2 / r.k_over_a2_reference)
     drag_mean = 1.0 / np.mean(1.0 / np.array(ratios))

@@ -76,7 +76,8 @@ def test_van_der_hoef_normalisation_limits():
     # leading term 10 phi / (1-phi)^2 converts to Carman-Kozeny (180) exactly under k/a^2 = 2 (1-phi) / (9 phi F)
     for phi in (0.2, 0.4, 0.6):
         f_ck = 10 * phi / (1 - phi) ** 2
-        assert 2 * (1 - phi) / (9 * phi * f_ck) == pytest.approx(carman_kozeny_k_over_a2(phi), rel=1e-12)
+        ck = carman_kozeny_k_over_a2(phi, kozeny_constant=180.0)  # Carman's constant
+        assert 2 * (1 - phi) / (9 * phi * f_ck) == pytest.approx(ck, rel=1e-12)
 
 
 def test_reference_dispatch_and_errors():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 
+from rbcsed.core.constants import FLUID_SPACING_UM, SCENE_DT_US
 from rbcsed.core.errors import check_mpi_ranks, check_range
 
 
@@ -23,7 +24,8 @@ def register(subparsers) -> None:
                                                 "per cell, in um")
     f.add_argument("--box", nargs=3, required=True, metavar=("LX", "LY", "LZ"), help="periodic box lengths (um)")
     f.add_argument("--axis", default="z", help="flow direction x, y or z (default z)")
-    f.add_argument("--spacing-um", default=1.0, help="fluid particle spacing (um, default 1.0: the scenes')")
+    f.add_argument("--spacing-um", default=FLUID_SPACING_UM,
+                   help=f"fluid particle spacing (um, default {FLUID_SPACING_UM}: the scenes')")
     f.add_argument("--reynolds", default=None, help="target Reynolds number U 2 a_cell / nu of the driven plasma "
                                                     "(default 5e-4: no leak at phi 0.45; range (0, 1])")
     f.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
@@ -49,7 +51,8 @@ def run_frozen_cells(args) -> int:
                                                                                 low_inclusive=False)
     np_ranks = check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     cells = fc.read_cells(args.mesh, box)
-    result = fc.measure(cells, spacing_um=spacing, axis=axis, reynolds=reynolds, np_ranks=np_ranks)
+    result = fc.measure(cells, spacing_um=spacing, axis=axis, reynolds=reynolds, dt_cap_us=SCENE_DT_US,
+                        np_ranks=np_ranks)
     keys = ("k_um2", "k_err_um2", "phi_mesh", "phi_hydrodynamic", "n_cells", "spacing_um", "wall_s")
     d = result.to_json(series=args.series)
     out = {k: d[k] for k in keys} | {k: v for k, v in d.items() if k not in keys}

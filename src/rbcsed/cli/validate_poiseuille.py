@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 
+from rbcsed.core.constants import FLUID_SPACING_UM, POISEUILLE_PEAK_VELOCITY_UM_PER_US
 from rbcsed.core.errors import check_mpi_ranks, check_range
 
 
@@ -14,8 +15,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("poiseuille", help="viscosity of the plasma fluid from reverse Poiseuille flow")
     p.add_argument("--fluid", default="morris", help="sdpd or morris (default morris)")
     p.add_argument("--nz", default=24, help="box height in particle spacings (default 24)")
-    p.add_argument("--spacing", default=1.0, help="particle spacing in um (default 1)")
-    p.add_argument("--peak-velocity", default=0.05, help="peak flow velocity in um/us (default 0.05)")
+    p.add_argument("--spacing", default=FLUID_SPACING_UM, help=f"particle spacing in um (default {FLUID_SPACING_UM})")
+    p.add_argument("--peak-velocity", default=POISEUILLE_PEAK_VELOCITY_UM_PER_US,
+                   help=f"peak flow velocity in um/us (default {POISEUILLE_PEAK_VELOCITY_UM_PER_US})")
     p.add_argument("--sample-times", default=4.0, help="sampling window in slowest-mode decay times (default 4)")
     p.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
     p.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 
+from rbcsed.core.constants import FLUID_SPACING_UM, SPHERE_ARRAY_REYNOLDS
 from rbcsed.core.errors import ParameterError, check_mpi_ranks, check_range
 
 
@@ -22,7 +23,8 @@ def register(sub) -> None:
     s.add_argument("--resolution", default=24, help="particle spacings per box side (default 24)")
     s.add_argument("--spheres", default=8, help="number of spheres of a random array (default 8)")
     s.add_argument("--seed", default=1, help="seed of the random packing")
-    s.add_argument("--reynolds", default=0.05, help="target particle Reynolds number U 2a / nu (default 0.05)")
+    s.add_argument("--reynolds", default=SPHERE_ARRAY_REYNOLDS,
+                   help=f"target particle Reynolds number U 2a / nu (default {SPHERE_ARRAY_REYNOLDS})")
     s.add_argument("--np", default=1, help="MPI ranks (1 up to the cores available)")
     s.add_argument("--oversubscribe", action="store_true", help="allow more MPI ranks than cores")
     s.add_argument("--check-linear", action="store_true", help="repeat at half the force: linear-regime check")
@@ -39,13 +41,13 @@ def run_sphere_array(args) -> int:
     reynolds = check_range("reynolds", args.reynolds, 0.0, 1.0, low_inclusive=False)
     np_ranks = check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     if lattice == "sc":
-        array = pm.sc_array(phi, resolution)
+        array = pm.sc_array(phi, resolution, spacing_um=FLUID_SPACING_UM)
     else:
         n = int(check_range("spheres", args.spheres, 1, 500))
         seed = check_range("seed", args.seed, 0, 2**31 - 1)
         if seed != int(seed):
             raise ParameterError("seed", args.seed, "must be an integer")
-        array = pm.random_array(phi, resolution, n_spheres=n, seed=int(seed))
+        array = pm.random_array(phi, resolution, n_spheres=n, seed=int(seed), spacing_um=FLUID_SPACING_UM)
     result = pm.measure(array, reynolds=reynolds, np_ranks=np_ranks)
     out = {
         "k_over_a2": result.k_over_a2,

@@ -50,7 +50,13 @@ def run(args) -> int:
     from rbcsed.components.mesh import biconcave_mesh
     from rbcsed.core.errors import check_mpi_ranks, check_range
     from rbcsed.plugin import ensure_plugin
-    from rbcsed.validation.stretch import FORCE_MAX_PN, published_moduli, relative_errors, stretch_curve
+    from rbcsed.validation.stretch import (
+        FORCE_MAX_PN,
+        MIN_FORCE_TOL_PN,
+        published_moduli,
+        relative_errors,
+        stretch_curve,
+    )
 
     check_mpi_ranks("--np", args.np, oversubscribe=args.oversubscribe)
     for f in args.forces:
@@ -67,7 +73,7 @@ def run(args) -> int:
         contact["rigid_patches"] = True
     mesh = biconcave_mesh(args.nv)  # validates nv before any run
     ensure_plugin()
-    result = stretch_curve(args.forces, mesh=mesh, moduli=moduli, np_ranks=args.np,
+    result = stretch_curve(args.forces, mesh=mesh, moduli=moduli, np_ranks=args.np, force_tol_pN=MIN_FORCE_TOL_PN,
                            **contact)
     points = result["points"]
     if args.json:

@@ -49,3 +49,30 @@ CONTACT_CUTOFF_UM = 1.2
 percolation and structure analyses' default)."""
 FLUID_SPACING_UM = 1.0
 """The scenes' fluid particle spacing dx (the resolution every fluid validation is run at by default)."""
+
+# --- the validation harnesses (rbcsed.validation): the values their callers pass ---------------------------------
+SCENE_DT_US = 0.0504
+"""The timestep of the 162-vertex cell scenes at dx = 1 um (their membrane guard,
+rbcsed.pipeline.scene.compose.choose_timestep): the frozen-membrane checks (rbcsed.validation.coupling_shells,
+rbcsed.validation.frozen_cells) run at, or are capped at, the scenes' step, which matters for the friction's
+stability."""
+SPHERE_ARRAY_REYNOLDS = 0.05
+"""Target particle Reynolds number U 2a / nu of the driven sphere-array and membrane-shell checks
+(rbcsed.validation.sphere_arrays, rbcsed.validation.coupling_shells); the validation's choice, in the Stokes regime
+(the half-force check, rbcsed.validation.sphere_arrays.linear_regime, confirms that k does not change)."""
+POISEUILLE_PEAK_VELOCITY_UM_PER_US = 0.05
+"""Peak velocity of the reverse Poiseuille viscosity check (rbcsed.validation.poiseuille); the validation's choice:
+25x the SDPD thermal velocity of a 1 pg particle at body temperature, Mach 0.1 with the automatic sound speed."""
+SINGLE_CELL_VERTEX_MASS_PG = 0.2
+"""Vertex mass of the single-cell runs (rbcsed.validation.stretch.write_cell_input: stretching, membrane
+verification); the validation's choice (an energy minimisation does not depend on it)."""
+SINGLE_CELL_DT_US = 0.01
+"""Timestep of the single-cell runs (rbcsed.validation.stretch.write_cell_input): the stretching minimiser's initial
+FIRE step; the validation's choice."""
+SINGLE_CELL_BOX_HALF_UM = 12.0
+"""Half edge of the periodic cube of the single-cell runs (rbcsed.validation.stretch.write_cell_input), wide enough
+for a cell stretched by 200 pN; the validation's choice."""
+RANDOM_CELLS_MIN_GAP_UM = 0.6
+"""Smallest distance between vertices of two cells in the random frozen-cell configurations
+(rbcsed.validation.frozen_cells.random_configuration); the validation's choice (about half a mean membrane edge of
+the 162-vertex cells)."""

@@ -36,6 +36,11 @@ from rbcsed.pipeline.scene import layout
 from rbcsed.plugin import ensure_plugin
 
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
+SYSTEM_GAP_PER_SPACING = 0.3
+"""Fluid sites within this many spacings of a vertex are left out of the test system of :func:`run_system` (the
+validation's choice: no particle starts on the shell)."""
+SYSTEM_VERTEX_MASS_PG = 20.0
+"""Vertex mass of the test system's shell (pg) in :func:`run_system`; the validation's choice."""
 
 
 @dataclass(frozen=True)
@@ -59,9 +64,8 @@ def _edges(tri: np.ndarray) -> np.ndarray:
     return np.unique(e, axis=0)
 
 
-def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int = 162,
-                 spacing_um: float = FLUID_SPACING_UM, gap_per_spacing: float = 0.3, vertex_mass_pg: float = 20.0,
-                 seed: int = 5):
+def build_system(*, box_um: float, radius_um: float, n_vertices: int = 162, spacing_um: float,
+                 gap_per_spacing: float, vertex_mass_pg: float):
     """The bounce-back test system: one spherical membrane shell in a periodic cube of fluid (module docstring).
 
     The shell (:func:`rbcsed.validation.coupling_shells.membrane_sphere`, centred in the box) has one harmonic bond
@@ -72,20 +76,18 @@ def build_system(box_um: float = 10.0, radius_um: float = 3.0, n_vertices: int =
 
     Parameters
     ----------
-    box_um : float, default 10.0
+    box_um : float
         Side of the periodic cube (um), >= 4 ``spacing_um``.
-    radius_um : float, default 3.0
+    radius_um : float
         Shell radius (um), between 2 ``spacing_um`` and 0.45 ``box_um``.
     n_vertices : int, default 162
         Vertices of the shell.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um), > 0.
-    gap_per_spacing : float, default 0.3
+    gap_per_spacing : float
         Fluid sites within this many dx of a vertex are removed.
-    vertex_mass_pg : float, default 20.0
+    vertex_mass_pg : float
         Mass of a membrane vertex (pg).
-    seed : int, default 5
-        Accepted but not used: the system is deterministic.
 
     Returns
     -------
@@ -172,15 +174,15 @@ run             {steps}
 """
 
 
-def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: float = 3.0, steps: int = 1000,
-               shell_velocity_um_per_us: float = 1.0, fluid_velocity_um_per_us: float = 0.5,
-               drive_um_per_us2: float = 0.0, viscosity_Pa_s: float = 1.2e-4, correct_position: bool = True,
-               np_ranks: int = 1, every: int = 50, workdir: str | Path | None = None,
-               timeout_s: float = 600) -> BounceResult:
+def run_system(*, fluid_kind: str = "morris", box_um: float, radius_um: float, steps: int = 1000,
+               shell_velocity_um_per_us: float, fluid_velocity_um_per_us: float, drive_um_per_us2: float,
+               viscosity_Pa_s: float, correct_position: bool = True, np_ranks: int = 1, every: int = 50,
+               workdir: str | Path | None = None, timeout_s: float = 600) -> BounceResult:
     """Run the test system with ``fix rbc/bounceback`` (no thermostat) and measure momentum drift and leakage.
 
-    The system is :func:`build_system` at 1 um spacing (module docstring). The fluid's viscosity defaults to 1/10 of
-    plasma's so that the random fluid motion lasts many steps (more collisions per run). ``correct_position=False``
+    The system is :func:`build_system` at the scenes' spacing ``FLUID_SPACING_UM`` (module docstring), with
+    :data:`SYSTEM_GAP_PER_SPACING` and :data:`SYSTEM_VERTEX_MASS_PG`. A fluid viscosity below plasma's (e.g. 1/10)
+    makes the random fluid motion last many steps (more collisions per run). ``correct_position=False``
     runs the fix with ``position no``: velocities are reflected but the crossed particles stay where they are -- a
     broken reflection that the leakage count must catch.
 
@@ -188,20 +190,20 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     ----------
     fluid_kind : str, default "morris"
         SPH fluid: ``"morris"`` or ``"sdpd"`` (:func:`rbcsed.components.fluid.plasma`).
-    box_um : float, default 10.0
+    box_um : float
         Side of the periodic cube (um).
-    radius_um : float, default 3.0
+    radius_um : float
         Shell radius (um).
     steps : int, default 1000
         Steps to run.
-    shell_velocity_um_per_us : float, default 1.0
+    shell_velocity_um_per_us : float
         Initial velocity of the shell along x (um/us).
-    fluid_velocity_um_per_us : float, default 0.5
+    fluid_velocity_um_per_us : float
         Standard deviation of the fluid's random initial velocities per component (um/us).
-    drive_um_per_us2 : float, default 0.0
+    drive_um_per_us2 : float
         Acceleration of the shell's vertices along z (um/us^2), balanced by an equal and opposite total force on the
         fluid (net force zero: a sedimenting shell); 0: no drive.
-    viscosity_Pa_s : float, default 1.2e-4
+    viscosity_Pa_s : float
         Dynamic viscosity of the fluid (Pa s).
     correct_position : bool, default True
         False renders the fix with ``position no`` (see above).
@@ -233,7 +235,8 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
     """
     from rbcsed.core.geometry import inside_closed_surface
 
-    data, r0, tri = build_system(box_um, radius_um)
+    data, r0, tri = build_system(box_um=box_um, radius_um=radius_um, spacing_um=FLUID_SPACING_UM,
+                                 gap_per_spacing=SYSTEM_GAP_PER_SPACING, vertex_mass_pg=SYSTEM_VERTEX_MASS_PG)
     nf = int(np.sum(data.types != MEMBRANE_TYPE))
     vmax = max(1.0, shell_velocity_um_per_us + 4.0 * fluid_velocity_um_per_us)  # um/us: sets c0 and dt
     fluid = plasma(fluid_kind, spacing_um=FLUID_SPACING_UM, max_velocity_um_per_us=vmax, viscosity_Pa_s=viscosity_Pa_s)
@@ -259,13 +262,11 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
              "ka": 2000.0, "kd": 500.0, "kv": 2000.0}  # pg/us^2, pg/us^2, pg/(um us^2): the shell keeps its shape
     drive = ""
     if drive_um_per_us2:
-        m_fluid = nf * fluid.particle_mass_pg
         n_v = len(data.positions) - nf
         f_v = float(drive_um_per_us2 * data.masses[MEMBRANE_TYPE - 1])
         f_f = -f_v * n_v / nf
         drive = (f"fix             drive_membrane membrane addforce 0.0 0.0 {f_v!r}\n"
                  f"fix             drive_fluid fluid addforce 0.0 0.0 {f_f!r}")
-        del m_fluid
     text = INPUT.format(plugin=ensure_plugin(), pair_name=fluid.pair_style, **shape, bond_coeffs=bond_coeffs,
                         pair_style=pair_style, pair_coeff=pair_coeff,
                         skin=0.3, comm_cutoff=fluid.smoothing_length_um + 1.0, v_fluid_temp=repr(t_equiv),
@@ -290,8 +291,6 @@ def run_system(*, fluid_kind: str = "morris", box_um: float = 10.0, radius_um: f
             side0 = side
         leaked |= side != side0
     p = thermo[:, 1:4]
-    v0 = np.asarray(data.velocities) if data.velocities is not None else None
-    del v0
     # momentum scale: total mass x the largest speed set at step 0, plus the momentum the drive gives the shell
     m_total = nf * fluid.particle_mass_pg + nv * data.masses[MEMBRANE_TYPE - 1]
     m_shell = nv * data.masses[MEMBRANE_TYPE - 1]
@@ -384,7 +383,7 @@ def _cell_owner(atoms: dict, triangles: np.ndarray, derived: dict) -> np.ndarray
 
 
 def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=None, correct_position: bool = True,
-                  fluid_kick_um_per_us: float = 0.0, fix_only: bool = False, frozen_cells: bool = False,
+                  fluid_kick_um_per_us: float, fix_only: bool = False, frozen_cells: bool = False,
                   workdir: str | Path | None = None,
                   timeout_s: float | None = None) -> SceneLeakage:
     """Run the sedimentation scene of ``spec`` (its ``fluid.coupling`` must be ``bounceback``) and count the fluid
@@ -416,7 +415,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         its own.
     correct_position : bool, default True
         False renders the fix with ``position no`` (see above).
-    fluid_kick_um_per_us : float, default 0.0
+    fluid_kick_um_per_us : float
         Standard deviation of the fluid's random velocities per component after the set-up (um/us), in [0, 10];
         0: no kick.
     fix_only : bool, default False
@@ -536,8 +535,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         unresolved=float(tallies[2]), status=str(health.status), scene_check=dict(scene_check), wall_s=wall)
 
 
-def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000, check_every: int = 5000,
-                      seed: int = 1):
+def demo_leakage_spec(L_um: float, phi: float, steps: int = 100000, check_every: int = 5000, seed: int = 1):
     """The scene of the long leakage check (benchmarks/leakage_long.py): the demo preset with bounce-back coupling.
 
     The demo preset's sedimentation scene (config/config.yaml: 162-vertex cells, Morris plasma, S = 5, gravity
@@ -546,9 +544,9 @@ def demo_leakage_spec(L_um: float = 13.0, phi: float = 0.45, steps: int = 100000
 
     Parameters
     ----------
-    L_um : float, default 13.0
+    L_um : float
         Box edge (um).
-    phi : float, default 0.45
+    phi : float
         Hematocrit (cell volume fraction).
     steps : int, default 100000
         Fixed step count of the run.

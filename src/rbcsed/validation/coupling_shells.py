@@ -48,7 +48,6 @@ import numpy as np
 
 from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
 from rbcsed.core import units
-from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
@@ -70,9 +69,9 @@ SCENE_EXCLUSION_PER_SIGMA = 1.05
 """= rbcsed.pipeline.scene.compose.FLUID_EXCLUSION_PER_SIGMA (checked by the tests): fluid sites closer than
 1.05 sigma to a vertex are left empty when a scene is composed (sigma = rbcsed.components.fluid.WCA_SIGMA_PER_EDGE
 mean edges)."""
-SCENE_DT_US = 0.0504
-"""The timestep of the 162-vertex cell scenes (their membrane guard, rbcsed.pipeline.scene.compose.choose_timestep;
-dx = 1 um): the check runs at the scenes' timestep, which matters for the friction's stability."""
+SCENE_EXCLUSION_PER_EDGE = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE
+"""The scenes' fluid exclusion radius around a vertex in mean membrane edges (1.05 x 0.75), for
+:func:`shell_array`."""
 PHI_RANGE = (0.02, 0.35)
 EDGE_RANGE_UM = (0.3, 2.0)
 
@@ -214,15 +213,14 @@ def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusio
     return verts, tri, sites, inside, edge, exclusion
 
 
-def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
-                cytoplasm: bool = True,
-                exclusion_per_edge: float = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE) -> ShellArray:
+def shell_array(phi: float, resolution: int, edge_um: float, *, spacing_um: float, cytoplasm: bool = True,
+                exclusion_per_edge: float) -> ShellArray:
     """SC array of one membrane shell at volume-rule fraction ~``phi``.
 
     The vertex radius is found (a few fixed-point steps R_v += a_target - a) so that the volume-rule radius matches
     a_target = (3 phi / (4 pi))^(1/3) L; the result is compared with Zick & Homsy at the *realised* phi. Fluid sites
     closer than ``exclusion_per_edge`` mean edges to a vertex are left empty (the scenes: 1.05 sigma,
-    sigma = ``WCA_SIGMA_PER_EDGE`` mean edges).
+    sigma = ``WCA_SIGMA_PER_EDGE`` mean edges: :data:`SCENE_EXCLUSION_PER_EDGE`).
 
     Parameters
     ----------
@@ -230,14 +228,15 @@ def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um
         Target volume-rule solid fraction, in [0.02, 0.35] (:data:`PHI_RANGE`).
     resolution : int
         Box edge in lattice spacings, an integer >= 8.
-    edge_um : float, default 1.1
+    edge_um : float
         Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
     cytoplasm : bool, default True
         Keep the fluid sites inside the shell as cytoplasm (type 2); False removes them.
-    exclusion_per_edge : float, default SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE
-        Fluid exclusion radius around each vertex in mean edges (1.05 x 0.75); at least dx/2 in any case.
+    exclusion_per_edge : float
+        Fluid exclusion radius around each vertex in mean edges (the scenes': :data:`SCENE_EXCLUSION_PER_EDGE`,
+        1.05 x 0.75); at least dx/2 in any case.
 
     Returns
     -------
@@ -449,9 +448,9 @@ class CouplingCheckResult(AgainstReference):
     pair_percent: float
     wall_s: float
     drift_rel: float
-    cytoplasm_velocity_ratio: float = 0.0
-    dt_us: float = 0.0
-    cpu_ms_per_step: float = 0.0
+    cytoplasm_velocity_ratio: float
+    dt_us: float
+    cpu_ms_per_step: float
 
 
 def hydrodynamic_radius_um(k_um2: float, box_um: float) -> float:
@@ -485,9 +484,8 @@ def hydrodynamic_radius_um(k_um2: float, box_um: float) -> float:
 
 
 def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: float | None = None,
-                  gamma_rule: str = "slip_length", gamma_factor: float = 1.0,
-                  membrane_dt_guard_us: float | None = SCENE_DT_US, wca_sigma_um: float | None = None,
-                  reynolds: float = 0.05, relax_times: float = 6.0,
+                  gamma_rule: str = "slip_length", gamma_factor: float = 1.0, membrane_dt_guard_us: float | None,
+                  wca_sigma_um: float | None = None, reynolds: float, relax_times: float = 6.0,
                   sample_times: float = 1.0, np_ranks: int = 1, workdir: str | Path | None = None,
                   timeout_s: float = 7200) -> CouplingCheckResult:
     """Drive plasma through the shell array with the scene's coupling (optionally with another dpd/tstat cutoff and
@@ -510,11 +508,12 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
         :data:`rbcsed.components.fluid.GAMMA_RULES`.
     gamma_factor : float, default 1.0
         Factor on the rule's friction gamma (experiments only).
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
     wca_sigma_um : float, optional
         WCA sigma (um); default ``WCA_SIGMA_PER_EDGE`` mean edges.
-    reynolds : float, default 0.05
+    reynolds : float
         Target particle Reynolds number.
     relax_times : float, default 6.0
         Relaxation before sampling, in relaxation times.
@@ -670,8 +669,7 @@ BOUNCEBACK_GAP_PER_SPACING = 0.25
 laid out, so that no particle starts on a triangle; the SPH fluid closes the gap within a few steps."""
 
 
-def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
-                           gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING,
+def bounceback_shell_array(phi: float, resolution: int, edge_um: float, *, spacing_um: float, gap_per_spacing: float,
                            scene_exclusion: bool = False) -> ShellArray:
     """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L, for the bounce-back coupling.
 
@@ -687,12 +685,13 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
         Vertex-sphere fraction 4 pi R_v^3 / (3 L^3), in [0.02, 0.35] (:data:`PHI_RANGE`).
     resolution : int
         Box edge in lattice spacings, an integer >= 8.
-    edge_um : float, default 1.1
+    edge_um : float
         Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
-    gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
-        Empty gap around the sphere r = R_v, in spacings (0.25), in [0, 0.5]; ignored with ``scene_exclusion``.
+    gap_per_spacing : float
+        Empty gap around the sphere r = R_v, in spacings (e.g. :data:`BOUNCEBACK_GAP_PER_SPACING`, 0.25), in
+        [0, 0.5]; ignored with ``scene_exclusion``.
     scene_exclusion : bool, default False
         Use the scenes' exclusion rule instead of the spherical gap.
 
@@ -822,8 +821,7 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 
 def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None = None,
                              skin_gamma_factor: float = 0.0, friction_cutoff_um: float | None = None,
-                             cross_membrane_sph: bool = True,
-                             membrane_dt_guard_us: float | None = SCENE_DT_US, reynolds: float = 0.05,
+                             cross_membrane_sph: bool = True, membrane_dt_guard_us: float | None, reynolds: float,
                              relax_times: float = 6.0, sample_times: float = 1.0, np_ranks: int = 1,
                              workdir: str | Path | None = None, timeout_s: float = 7200) -> CouplingCheckResult:
     """k/a^2 of a frozen membrane shell with bounce-back, a = R_v, against Zick & Homsy at phi = 4 pi R_v^3 / (3 L^3).
@@ -846,9 +844,10 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         Cutoff of the skin's friction (um); default the kernel support h.
     cross_membrane_sph : bool, default True
         Plasma and cytoplasm interact by SPH across the membrane.
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
-    reynolds : float, default 0.05
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
+    reynolds : float
         Target particle Reynolds number.
     relax_times : float, default 6.0
         Relaxation before sampling, in relaxation times.
@@ -1067,11 +1066,10 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 """
 
 
-def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_UM, edge_um: float = 1.1,
-                      skin_sigma_um: float = 0.2, friction_cutoff_um: float = 2.0, gamma_factor: float = 1.0,
-                      lattice_gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING, acceleration_um_per_us2=2e-3,
-                      relax_viscous_times: float = 1.5, sample_viscous_times: float = 0.5,
-                      membrane_dt_guard_us: float | None = SCENE_DT_US, np_ranks: int = 1,
+def measure_flat_slip(gap_um: float, *, spacing_um: float, edge_um: float, skin_sigma_um: float,
+                      friction_cutoff_um: float, gamma_factor: float = 1.0, lattice_gap_per_spacing: float,
+                      acceleration_um_per_us2: float, relax_viscous_times: float = 1.5,
+                      sample_viscous_times: float = 0.5, membrane_dt_guard_us: float | None, np_ranks: int = 1,
                       workdir: str | Path | None = None, timeout_s: float = 3600) -> SlipResult:
     """Slip length of the bounce-back coupling on a flat membrane: plasma (type 1) between two frozen triangulated
     planes a distance ``gap_um`` apart, the other fluid (type 2, undriven, no SPH contact with the plasma) beyond
@@ -1083,28 +1081,30 @@ def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_
 
     Parameters
     ----------
-    gap_um : float, default 6.0
+    gap_um : float
         Requested membrane-to-membrane distance H (um), rounded to a whole number of spacings.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
-    edge_um : float, default 1.1
+    edge_um : float
         Target membrane edge (um); adapted so that the sheets fill the box.
-    skin_sigma_um : float, default 0.2
+    skin_sigma_um : float
         WCA sigma of the rbc/noslip skin (um).
-    friction_cutoff_um : float, default 2.0
+    friction_cutoff_um : float
         Cutoff of the skin's friction (um).
     gamma_factor : float, default 1.0
         Factor on the slip-length friction of :func:`rbcsed.components.fluid.coupling_parameters`.
-    lattice_gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
-        Lattice sites closer than this many spacings to a plane are left empty (0.25).
-    acceleration_um_per_us2 : float, default 2e-3
+    lattice_gap_per_spacing : float
+        Lattice sites closer than this many spacings to a plane are left empty (e.g.
+        :data:`BOUNCEBACK_GAP_PER_SPACING`, 0.25).
+    acceleration_um_per_us2 : float
         Body acceleration g of the plasma along x (um/us^2).
     relax_viscous_times : float, default 1.5
         Relaxation before sampling, in viscous times H^2 / nu.
     sample_viscous_times : float, default 0.5
         Sampling, in viscous times H^2 / nu (at least 400 steps).
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
     np_ranks : int, default 1
         MPI ranks of the LAMMPS run.
     workdir : str or pathlib.Path, optional

@@ -49,7 +49,6 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
 from rbcsed.pipeline.scene import layout
@@ -60,10 +59,6 @@ SPACING_RANGE_UM = (0.25, 2.0)
 MIN_SITES_PER_SIDE = 8
 MAX_SITES = 2_000_000
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
-SCENE_DT_US = 0.0504
-"""The 162-vertex cell scenes' timestep at dx = 1 um (their membrane guard, equal to
-rbcsed.validation.coupling_shells.SCENE_DT_US): the frozen-cell runs use it as a cap so that the coupling is run at
-the scenes' step."""
 DEFAULT_REYNOLDS = 5e-4
 """Particle Reynolds number k g 2a / nu^2 (Kozeny-Carman k, a the cells' volume radius) that sets the plasma's drive
 g. At 0.05 (the sphere arrays' value) the drive was ~300x the demo scenes' gravity drive and, at phi 0.45, pushed
@@ -754,9 +749,8 @@ write_dump      fluid custom final.dump id type x y z modify sort id
 """
 
 
-def prepare(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
-            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
-            dt_cap_us: float = SCENE_DT_US) -> dict:
+def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
+            sample_times: float = 2.0, dt_cap_us: float) -> dict:
     """Everything a run needs (fluid and coupling parameters, sites, drive, step counts), checked before any run.
 
     The drive g gives the particle Reynolds number ``reynolds`` with the Kozeny-Carman estimate of k
@@ -770,18 +764,19 @@ def prepare(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
     ----------
     cells : FrozenCells
         The cells.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um), in [0.25, 2.0]; adjusted so that an integer number of sites fits each side.
     axis : str, default "z"
         Flow direction: "x", "y" or "z".
-    reynolds : float, default DEFAULT_REYNOLDS
-        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    reynolds : float
+        Particle Reynolds number of the drive (e.g. :data:`DEFAULT_REYNOLDS`, 5e-4), in (0, 1].
     relax_times : float, default 10.0
         Darcy times of relaxation (:func:`rbcsed.validation.sphere_arrays.run_length_us`), > 0.
     sample_times : float, default 2.0
         Sampling time in units of the larger relaxation time, > 0.
-    dt_cap_us : float, default SCENE_DT_US
-        Largest timestep (us), > 0; the scenes' 0.0504 us.
+    dt_cap_us : float
+        Largest timestep (us), > 0; e.g. the scenes' ``rbcsed.core.constants.SCENE_DT_US`` (0.0504 us), so that
+        the coupling runs at the scenes' step.
 
     Returns
     -------
@@ -938,9 +933,8 @@ def render_input(plan: dict) -> str:
                         steps=plan["steps"])
 
 
-def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
-            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
-            dt_cap_us: float = SCENE_DT_US, np_ranks: int = 1, workdir: str | Path | None = None,
+def measure(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
+            sample_times: float = 2.0, dt_cap_us: float, np_ranks: int = 1, workdir: str | Path | None = None,
             timeout_s: float = 7200) -> FrozenCellsResult:
     """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module docstring).
 
@@ -952,18 +946,18 @@ def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
     ----------
     cells : FrozenCells
         The cells.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um), in [0.25, 2.0].
     axis : str, default "z"
         Flow direction: "x", "y" or "z".
-    reynolds : float, default DEFAULT_REYNOLDS
-        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    reynolds : float
+        Particle Reynolds number of the drive (e.g. :data:`DEFAULT_REYNOLDS`, 5e-4), in (0, 1].
     relax_times : float, default 10.0
         Darcy times of relaxation, > 0.
     sample_times : float, default 2.0
         Sampling time in units of the larger relaxation time, > 0.
-    dt_cap_us : float, default SCENE_DT_US
-        Largest timestep (us), > 0.
+    dt_cap_us : float
+        Largest timestep (us), > 0 (e.g. the scenes' ``rbcsed.core.constants.SCENE_DT_US``).
     np_ranks : int, default 1
         MPI ranks.
     workdir : str or pathlib.Path, optional
@@ -1045,7 +1039,7 @@ def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
 
 # --- configurations for validation -------------------------------------------------------------------------------
 
-def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1, min_gap_um: float = 0.6,
+def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1, min_gap_um: float,
                          max_attempts: int = 200_000) -> FrozenCells:
     """Evans-Fung cells at uniformly random positions and orientations (random sequential addition) in a cubic box.
 
@@ -1065,7 +1059,7 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
         Vertices per cell.
     seed : int, default 1
         Seed of the random positions and orientations.
-    min_gap_um : float, default 0.6
+    min_gap_um : float
         Smallest distance between vertices of different cells (um).
     max_attempts : int, default 200_000
         Trial cells allowed before giving up.

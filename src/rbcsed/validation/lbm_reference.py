@@ -164,7 +164,7 @@ def _superficial_velocity(sc, solid: np.ndarray, comp: int, force_lattice: float
     return float((u.sum() - force_lattice * np.count_nonzero(~solid)) / u.size)
 
 
-def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega: float = DEFAULT_OMEGA,
+def solve(solid: np.ndarray, *, spacing_um: float, axis: str = "x", omega: float = DEFAULT_OMEGA,
           force_lattice: float = DEFAULT_FORCE_LATTICE, rel_tol: float = 1e-7, check_every: int = 200,
           max_steps: int = 200_000) -> LBMResult:
     """Steady Stokes flow through the periodic voxel geometry ``solid`` driven by a body force, and its permeability.
@@ -182,7 +182,7 @@ def solve(solid: np.ndarray, *, spacing_um: float = 1.0, axis: str = "x", omega:
     ----------
     solid : array_like of bool, shape (n_x, n_y, n_z)
         True = solid voxel; >= 4 voxels per side, not all solid.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Voxel side dx (um), > 0; only converts k: k_um2 = k_lattice dx^2.
     axis : str, default "x"
         Direction of the body force: "x", "y" or "z".

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
-from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import wrap
 from rbcsed.core.stats import block_average
@@ -171,25 +170,26 @@ class PoiseuilleResult:
         }
 
 
-def setup(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int = 24, nxy: int = 6,
-          peak_velocity_um_per_us: float | None = None, dt_us: float | None = None) -> tuple[FluidParameters, float]:
+def setup(kind: str = "morris", *, spacing_um: float, nz: int = 24, nxy: int = 6, peak_velocity_um_per_us: float,
+          dt_us: float | None = None) -> tuple[FluidParameters, float]:
     """Fluid parameters and acceleration for a reverse Poiseuille box of nxy x nxy x nz spacings.
 
-    Default peak velocity: 0.05 um/us (25x the SDPD thermal velocity of a 1 pg particle at 310 K, Mach 0.1 with the
-    automatic sound speed); the length scale of the sound-speed criteria is the half box Lz/2.
+    The validation's peak velocity is ``rbcsed.core.constants.POISEUILLE_PEAK_VELOCITY_UM_PER_US`` (0.05 um/us, 25x
+    the SDPD thermal velocity of a 1 pg particle at body temperature, Mach 0.1 with the automatic sound speed); the
+    length scale of the sound-speed criteria is the half box Lz/2.
 
     Parameters
     ----------
     kind : str, optional
         Fluid model (:data:`rbcsed.components.fluid.FLUID_KINDS`); default ``morris``.
-    spacing_um : float, optional
-        Particle spacing, um; default 1 um.
+    spacing_um : float
+        Particle spacing, um.
     nz : int, optional
         Spacings along z (the flow's gradient direction), 8-400; default 24.
     nxy : int, optional
         Spacings along x and y, 3-400 and at least two kernel supports across; default 6.
-    peak_velocity_um_per_us : float or None, optional
-        Peak velocity u_max, um/us, in (0, 1]; default None: 0.05 um/us.
+    peak_velocity_um_per_us : float
+        Peak velocity u_max, um/us, in (0, 1].
     dt_us : float or None, optional
         Timestep, us; default None: the fluid's guarded timestep.
 
@@ -210,8 +210,8 @@ def setup(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int
     check_fluid_kind(kind)
     nz = int(check_range("nz", nz, 8, 400))
     nxy = int(check_range("nxy", nxy, 3, 400))
-    u_max = 0.05 if peak_velocity_um_per_us is None else peak_velocity_um_per_us
-    u_max = check_range("peak_velocity_um_per_us", u_max, 0.0, 1.0, low_inclusive=False, unit="um/us")
+    u_max = check_range("peak_velocity_um_per_us", peak_velocity_um_per_us, 0.0, 1.0, low_inclusive=False,
+                        unit="um/us")
     length = nz * spacing_um
     probe = plasma(kind, spacing_um=spacing_um)
     g = acceleration_for_peak_velocity(u_max, probe.kinematic_viscosity_um2_per_us, length)
@@ -223,8 +223,8 @@ def setup(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int
     return fluid, g
 
 
-def run(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int = 24, nxy: int = 6,
-        peak_velocity_um_per_us: float | None = None, relax_times: float = 6.0, sample_times: float = 4.0,
+def run(kind: str = "morris", *, spacing_um: float, nz: int = 24, nxy: int = 6, peak_velocity_um_per_us: float,
+        relax_times: float = 6.0, sample_times: float = 4.0,
         profile_bins: int | None = None, dt_us: float | None = None, np_ranks: int = 1,
         workdir: str | Path | None = None, timeout_s: float = 3600) -> PoiseuilleResult:
     """Run one reverse Poiseuille box and measure the viscosity.
@@ -238,14 +238,14 @@ def run(kind: str = "morris", *, spacing_um: float = FLUID_SPACING_UM, nz: int =
     ----------
     kind : str, optional
         Fluid model; default ``morris``.
-    spacing_um : float, optional
-        Particle spacing, um; default 1 um.
+    spacing_um : float
+        Particle spacing, um.
     nz : int, optional
         Spacings along z; default 24.
     nxy : int, optional
         Spacings along x and y; default 6.
-    peak_velocity_um_per_us : float or None, optional
-        Peak velocity, um/us; default None: 0.05 um/us.
+    peak_velocity_um_per_us : float
+        Peak velocity, um/us (:func:`setup`).
     relax_times : float, optional
         Equilibration length in units of tau; default 6.
     sample_times : float, optional

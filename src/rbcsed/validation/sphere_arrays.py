@@ -51,7 +51,6 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
-from rbcsed.core.constants import FLUID_SPACING_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import minimum_image, wrap
 from rbcsed.core.inputs import read_ave_time
@@ -304,7 +303,7 @@ class SphereArray:
         return (3.0 * self.phi * self.box_um**3 / (4.0 * math.pi * self.n_spheres)) ** (1.0 / 3.0)
 
 
-def sc_array(phi: float, resolution: int, spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
+def sc_array(phi: float, resolution: int, *, spacing_um: float) -> SphereArray:
     """One sphere centred in a cubic unit cell of ``resolution`` lattice spacings: a simple cubic array.
 
     The solid sites are whole distance shells around the centre, chosen to make N_solid / N_total closest to
@@ -316,7 +315,7 @@ def sc_array(phi: float, resolution: int, spacing_um: float = FLUID_SPACING_UM) 
         Target solid volume fraction, in ``PHI_RANGE["sc"]`` = [0.01, 0.45].
     resolution : int
         Lattice spacings per box side.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Lattice spacing dx (um).
 
     Returns
@@ -337,8 +336,8 @@ def sc_array(phi: float, resolution: int, spacing_um: float = FLUID_SPACING_UM) 
     return SphereArray("sc", resolution, spacing_um, sites, solid, 1, phi)
 
 
-def random_array(phi: float, resolution: int, n_spheres: int = 8, seed: int = 1,
-                 spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
+def random_array(phi: float, resolution: int, n_spheres: int = 8, seed: int = 1, *,
+                 spacing_um: float) -> SphereArray:
     """``n_spheres`` random non-overlapping spheres (:func:`random_packing`) in a box of ``resolution`` spacings.
 
     The solid is every site within a common cut radius of a centre, the cut chosen (by whole distance shells) to
@@ -354,7 +353,7 @@ def random_array(phi: float, resolution: int, n_spheres: int = 8, seed: int = 1,
         Number of spheres.
     seed : int, default 1
         Seed of the packing.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Lattice spacing dx (um).
 
     Returns
@@ -460,10 +459,10 @@ class SphereArrayResult(AgainstReference):
     steps: int
     wall_s: float
     drift_rel: float
-    flow_axis: str = "x"
-    relaxation_time_us: float = 0.0
-    run_us: float = 0.0
-    settle_time_us: float = 0.0
+    flow_axis: str
+    relaxation_time_us: float
+    run_us: float
+    settle_time_us: float
 
 
 def relaxation_time_us(box_um: float, k_um2: float, kinematic_viscosity_um2_per_us: float) -> float:
@@ -776,7 +775,7 @@ def along_axis(array: SphereArray, flow_axis: str) -> SphereArray:
                        array.n_spheres, array.phi_target, box_shape=shape)
 
 
-def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: float = 1.0,
+def measure(array: SphereArray, *, reynolds: float, acceleration_scale: float = 1.0,
             relax_times: float = 10.0, sample_times: float = 1.0, flow_axis: str = "x", fluid_kind: str = "morris",
             np_ranks: int = 1, workdir: str | Path | None = None, timeout_s: float = 7200) -> SphereArrayResult:
     """Drive the fluid through ``array`` along ``flow_axis`` and measure k/a^2.
@@ -799,8 +798,9 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
     ----------
     array : SphereArray
         The sphere array (``lattice`` "sc" or "random").
-    reynolds : float, default 0.05
-        Target particle Reynolds number of the drive (:func:`setup_run`).
+    reynolds : float
+        Target particle Reynolds number of the drive (:func:`setup_run`; the validation's
+        ``rbcsed.core.constants.SPHERE_ARRAY_REYNOLDS``, 0.05).
     acceleration_scale : float, default 1.0
         Factor on the drive g.
     relax_times : float, default 10.0
@@ -871,8 +871,7 @@ def measure(array: SphereArray, *, reynolds: float = 0.05, acceleration_scale: f
 
 # --- where a frozen-particle wall puts its no-slip plane ----------------------------------------------------------
 
-def slab_channel(n_fluid_layers: int, n_wall_layers: int, n_xy: int = 8,
-                 spacing_um: float = FLUID_SPACING_UM) -> SphereArray:
+def slab_channel(n_fluid_layers: int, n_wall_layers: int, n_xy: int = 8, *, spacing_um: float) -> SphereArray:
     """A planar channel of frozen-particle walls and fluid, periodic in z (so the slab is both walls).
 
     ``n_wall_layers`` lattice planes of frozen particles (the lowest in z) and ``n_fluid_layers`` of fluid,
@@ -886,7 +885,7 @@ def slab_channel(n_fluid_layers: int, n_wall_layers: int, n_xy: int = 8,
         Lattice planes of frozen particles.
     n_xy : int, default 8
         Lattice spacings along x and y.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Lattice spacing dx (um).
 
     Returns
@@ -930,25 +929,25 @@ def channel_k_um2(width_um: float, offset_um: float) -> float:
     return ((w + 2 * d) * ((w + d) ** 2 - d**2) / 2.0 - ((w + d) ** 3 - d**3) / 3.0) / (2.0 * w)
 
 
-def measure_wall_offset_um(spacing_um: float = FLUID_SPACING_UM, smoothing_ratio: float | None = None,
-                           n_fluid_layers: int = 24, np_ranks: int = 1) -> float:
+def measure_wall_offset_um(*, spacing_um: float, smoothing_ratio: float, n_fluid_layers: int = 24,
+                           np_ranks: int = 1) -> float:
     """Offset delta of the no-slip plane of a frozen-particle wall beyond the volume-rule surface.
 
     The volume-rule surface is the outer faces of the frozen particles' lattice cells; delta comes from planar
     Poiseuille flow between frozen slabs (:func:`slab_channel`, :func:`channel_k_um2`). Positive delta: the wall is
     hydrodynamically thinner than its particles' volume.
 
-    The walls are ceil(smoothing ratio + 1) planes thick (more than a kernel support); the Morris fluid is driven
+    The walls are ceil(``smoothing_ratio`` + 1) planes thick (more than a kernel support); the Morris fluid is driven
     to a peak velocity of about 0.01 um/us, relaxed for 8 and sampled for 2 times the decay time of the channel's
     slowest viscous mode, (W + 2 dx)^2 / (pi^2 nu), and delta solves :func:`channel_k_um2` (W, delta) = k measured,
     in [-W/4, W/4].
 
     Parameters
     ----------
-    spacing_um : float, default 1.0
+    spacing_um : float
         Lattice spacing dx (um).
-    smoothing_ratio : float, optional
-        Kernel support h in spacings; default None, the fluid's default (3).
+    smoothing_ratio : float
+        Kernel support h in spacings (the fluid's ``rbcsed.components.fluid.DEFAULT_SMOOTHING_RATIO``: 3).
     n_fluid_layers : int, default 24
         Lattice planes of fluid (W = n dx).
     np_ranks : int, default 1
@@ -970,8 +969,8 @@ def measure_wall_offset_um(spacing_um: float = FLUID_SPACING_UM, smoothing_ratio
     """
     from scipy.optimize import brentq
 
-    kw = {} if smoothing_ratio is None else {"smoothing_ratio": smoothing_ratio}
-    n_wall = int(math.ceil((smoothing_ratio or 3.0) + 1))
+    kw = {"smoothing_ratio": smoothing_ratio}
+    n_wall = int(math.ceil(smoothing_ratio + 1))
     array = slab_channel(n_fluid_layers, n_wall, spacing_um=spacing_um)
     probe = plasma("morris", spacing_um=spacing_um, **kw)
     nu = probe.kinematic_viscosity_um2_per_us

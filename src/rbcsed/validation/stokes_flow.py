@@ -211,7 +211,7 @@ def van_der_hoef_k_over_a2(phi: float) -> float:
     return 2.0 * (1.0 - phi) / (9.0 * phi * van_der_hoef_drag(phi))
 
 
-def carman_kozeny_k_over_a2(phi: float, kozeny_constant: float = 180.0) -> float:
+def carman_kozeny_k_over_a2(phi: float, kozeny_constant: float) -> float:
     """Carman-Kozeny permeability of a sphere packing, in units of the sphere radius squared.
 
     k = d^2 (1-phi)^3 / (C phi^2), d = 2a, C = 180 (Carman 1937): k/a^2 = 4 (1-phi)^3 / (C phi^2), the law of
@@ -222,8 +222,8 @@ def carman_kozeny_k_over_a2(phi: float, kozeny_constant: float = 180.0) -> float
     ----------
     phi : float
         Solid volume fraction, in (0, 1).
-    kozeny_constant : float, default 180.0
-        The Kozeny constant C.
+    kozeny_constant : float
+        The Kozeny constant C (Carman 1937: 180).
 
     Returns
     -------

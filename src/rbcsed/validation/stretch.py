@@ -48,6 +48,7 @@ from rbcsed.components.membrane import (  # noqa: F401  (PUBLISHED_MODULI, publi
 )
 from rbcsed.components.mesh import CellMesh, biconcave_mesh, enclosed_volume, surface_area
 from rbcsed.core import units
+from rbcsed.core.constants import SINGLE_CELL_BOX_HALF_UM, SINGLE_CELL_DT_US, SINGLE_CELL_VERTEX_MASS_PG
 from rbcsed.core.errors import ParameterError, SimulationFailed, check_range
 from rbcsed.lammps.datafile import LammpsData
 from rbcsed.lammps.render import render
@@ -61,14 +62,12 @@ MIN_FORCE_TOL_PN = 1e-4
 components, rigid patches counted through their averaged force) below 1e-4 pN, 2e-6 of a 50 pN pull. Looser
 stopping is not harmless: at Nv = 2000, 50 pN, 2e4 CG iterations left |F| = 0.26 pN and D_T 4.9 % too wide
 (6.009 vs 5.730 um; docs/membrane.md, "Published protocol variants")."""
-DEFAULT_VERTEX_MASS_PG = 0.2
 
 
 # ----------------------------------------------------------------------------------------------- single-cell scene
 def write_cell_input(workdir, mesh: CellMesh, coeffs: MembraneCoefficients, *, body: str, positions=None,
-                     vertex_mass_pg: float = DEFAULT_VERTEX_MASS_PG, dt_us: float = 0.01, box_half_um: float = 12.0,
-                     maxdrift: float = 0.2, thermo_every: int = 100, template: str = "cell.lmp.j2",
-                     **template_params) -> Path:
+                     vertex_mass_pg: float, dt_us: float, box_half_um: float, maxdrift: float = 0.2,
+                     thermo_every: int = 100, template: str = "cell.lmp.j2", **template_params) -> Path:
     """Write ``cell.data`` and ``in.cell`` for one cell (mesh vertices or ``positions``) into ``workdir``.
 
     ``body`` holds the run lines (fixes, ``run``/``minimize``); returns the input path. The per-triangle rest areas
@@ -86,12 +85,12 @@ def write_cell_input(workdir, mesh: CellMesh, coeffs: MembraneCoefficients, *, b
         LAMMPS commands of the run, inserted into the template.
     positions : array_like or None, optional
         Vertex positions, shape (Nv, 3), um; default None: ``mesh.vertices_um``.
-    vertex_mass_pg : float, optional
-        Mass of a vertex, pg; default :data:`DEFAULT_VERTEX_MASS_PG` (0.2 pg).
-    dt_us : float, optional
-        Timestep, us; default 0.01 us.
-    box_half_um : float, optional
-        Half edge of the cubic box, um; default 12 um.
+    vertex_mass_pg : float
+        Mass of a vertex, pg (the single-cell runs': ``rbcsed.core.constants.SINGLE_CELL_VERTEX_MASS_PG``, 0.2 pg).
+    dt_us : float
+        Timestep, us (``rbcsed.core.constants.SINGLE_CELL_DT_US``, 0.01 us, or a membrane guard).
+    box_half_um : float
+        Half edge of the cubic box, um (``rbcsed.core.constants.SINGLE_CELL_BOX_HALF_UM``, 12 um).
     maxdrift : float, optional
         ``maxdrift`` of the membrane's ``fix rbc/areavolume``: the largest relative deviation of a cell's area or
         volume from its target before the run stops as blown up; default 0.2.
@@ -329,14 +328,14 @@ class StretchPoint:
     force_pN: float
     d_axial_um: float
     d_transverse_um: float
-    area_rel_dev: float = 0.0
-    volume_rel_dev: float = 0.0
-    d_transverse_projected_um: float = float("nan")  # extent along y: the top-view width (projected_extents_um)
-    thickness_um: float = float("nan")  # extent along z
-    min_stop: str = ""  # LAMMPS's stopping criterion of the last minimisation stage
-    min_iterations: int = 0  # FIRE + CG iterations
-    force_norm_pN: float = float("nan")  # two-norm of the residual force vector at the end
-    force_tol_pN: float = MIN_FORCE_TOL_PN
+    area_rel_dev: float
+    volume_rel_dev: float
+    d_transverse_projected_um: float  # extent along y: the top-view width (projected_extents_um)
+    thickness_um: float  # extent along z
+    min_stop: str  # LAMMPS's stopping criterion of the last minimisation stage
+    min_iterations: int  # FIRE + CG iterations
+    force_norm_pN: float  # two-norm of the residual force vector at the end
+    force_tol_pN: float
 
     @property
     def converged(self) -> bool:
@@ -353,7 +352,7 @@ class StretchPoint:
         return {"force_pN": self.force_pN, "d_axial_um": self.d_axial_um, "d_transverse_um": self.d_transverse_um}
 
 
-def _stretch_body(left, right, force_pN, minimize_iters, rigid_patches=False, force_tol_pN=MIN_FORCE_TOL_PN):
+def _stretch_body(left, right, force_pN, minimize_iters, rigid_patches, force_tol_pN):
     f_left = force_pN * units.PN_TO_MICRO_FORCE / len(left)  # total force F on each patch, shared equally
     f_right = force_pN * units.PN_TO_MICRO_FORCE / len(right)
     ids_l = " ".join(str(i + 1) for i in left)
@@ -365,7 +364,7 @@ def _stretch_body(left, right, force_pN, minimize_iters, rigid_patches=False, fo
     # 2006; Guenole et al. 2020) first: at Nv = 2000 it converges in ~8e3 iterations where CG has not in 2e4.
     # Then CG from FIRE's end point: at Nv = 100 with point-like patches (50 pN on each of 2 vertices) FIRE stalls
     # near |F| ~ 1e-3 pN and CG converges (~1e4 iterations); when FIRE has converged CG stops after 1 iteration.
-    # FIRE's step starts at the input timestep (write_cell_input: 0.01 us) and grows to at most 10x it (LAMMPS
+    # FIRE's step starts at the input timestep (SINGLE_CELL_DT_US: 0.01 us) and grows to at most 10x it (LAMMPS
     # default tmax); both stages use LAMMPS's default max displacement per iteration, dmax = 0.1 um.
     return f"""group left id {ids_l}
 group right id {ids_r}
@@ -453,7 +452,7 @@ def stretch_curve(forces_pN, *, nv: int = 500, moduli: MembraneModuli | None = N
                   workdir=None, np_ranks: int = 1, minimize_iters: int = 20000, timeout_s: float = 1800.0,
                   patch_fraction: float = PATCH_FRACTION, rigid_patches: bool = False,
                   contact_diameter_um: float | None = None, stress_free_reduced_volume: float | None = None,
-                  force_tol_pN: float = MIN_FORCE_TOL_PN, require_converged: bool = True) -> dict:
+                  force_tol_pN: float, require_converged: bool = True) -> dict:
     """Equilibrium diameters of the stretched cell at each force; returns ``{"points": [...], "wall_s": ...}``.
 
     Each force is an independent energy minimisation from the rest shape, with the pulling forces' potential
@@ -497,8 +496,9 @@ def stretch_curve(forces_pN, *, nv: int = 500, moduli: MembraneModuli | None = N
         Bead contact diameter, um; default None: the eps patches.
     stress_free_reduced_volume : float or None, optional
         Reduced volume of the oblate stress-free reference; default None: the biconcave mesh.
-    force_tol_pN : float, optional
-        Residual force two-norm of convergence, pN, in (0, 1]; default :data:`MIN_FORCE_TOL_PN` (1e-4 pN).
+    force_tol_pN : float
+        Residual force two-norm of convergence, pN, in (0, 1] (the validation's :data:`MIN_FORCE_TOL_PN`,
+        1e-4 pN).
     require_converged : bool, optional
         Raise for a point left above ``force_tol_pN``; default True.
 
@@ -538,7 +538,9 @@ def stretch_curve(forces_pN, *, nv: int = 500, moduli: MembraneModuli | None = N
     for f in forces:
         wd = root / f"F{f:g}pN"
         body = _stretch_body(left, right, f, int(minimize_iters), rigid_patches, force_tol_pN)
-        inp = write_cell_input(wd, mesh, coeffs, body=body, maxdrift=0.5, thermo_every=1000)
+        inp = write_cell_input(wd, mesh, coeffs, body=body, vertex_mass_pg=SINGLE_CELL_VERTEX_MASS_PG,
+                               dt_us=SINGLE_CELL_DT_US, box_half_um=SINGLE_CELL_BOX_HALF_UM, maxdrift=0.5,
+                               thermo_every=1000)
         stats = minimization_stats(run_lammps(inp, wd, np=np_ranks, timeout_s=timeout_s).log_text())
         if require_converged and not stats["force_norm_pN"] < force_tol_pN:
             raise SimulationFailed("not_converged", f"stretching minimisation at {f:g} pN, Nv = {mesh.nv} stopped on "
@@ -612,7 +614,7 @@ def relative_errors(points) -> list[dict]:
     return out
 
 
-def stretch_guard_dt(mesh: CellMesh, moduli: MembraneModuli, vertex_mass_pg: float = DEFAULT_VERTEX_MASS_PG):
+def stretch_guard_dt(mesh: CellMesh, moduli: MembraneModuli, vertex_mass_pg: float):
     """Membrane timestep guard (us) of a single cell with these moduli (see rbcsed.components.membrane).
 
     Parameters
@@ -621,8 +623,8 @@ def stretch_guard_dt(mesh: CellMesh, moduli: MembraneModuli, vertex_mass_pg: flo
         The cell's mesh.
     moduli : MembraneModuli
         Membrane moduli.
-    vertex_mass_pg : float, optional
-        Mass of a vertex, pg; default :data:`DEFAULT_VERTEX_MASS_PG` (0.2 pg).
+    vertex_mass_pg : float
+        Mass of a vertex, pg (the single-cell runs': ``rbcsed.core.constants.SINGLE_CELL_VERTEX_MASS_PG``).
 
     Returns
     -------
