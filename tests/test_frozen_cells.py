@@ -174,6 +174,63 @@ def test_lbm_plane_poiseuille_is_exact(width, omega):
     assert res.converged
     assert res.k_lattice == pytest.approx(exact, rel=1e-6)
 
+FROZEN_MEMBRANES_HEAD = """units           micro
+atom_style      hybrid sph molecular
+dimension       3
+boundary        p p p
+newton          on
+atom_modify     map array
+read_data       {data_file}
+plugin load     {plugin}
+group           plasma type 1
+group           cytoplasm type 2
+group           fluid type 1 2
+group           membrane type 3
+angle_style     zero nocoeff
+angle_coeff     *
+pair_style      hybrid/overlay {pair_styles}
+"""
+"""The head that the frozen-membrane inputs (rbcsed.validation.coupling_shells' bounce-back checks and
+rbcsed.validation.frozen_cells) share after their title line: lammps_inputs/frozen_membranes.lmp.j2, line for line
+as the two harnesses wrote it as Python strings."""
+
+
+def test_frozen_membrane_inputs_share_one_head(plugin, cell):
+    """Both harnesses render lammps_inputs/frozen_membranes.lmp.j2: the same head line for line, then the same
+    membrane, velocity, neighbour and density lines; the shell check's whole input is pinned with stand-in blocks,
+    without a skin (no trailing space after the fluid's pair style) and with one."""
+    from rbcsed.validation import coupling_shells as cs
+
+    v, t, _ = cell
+    plan = fc.prepare(fc.check_cells([(v + 9.0, t)], [10.0] * 3), spacing_um=FLUID_SPACING_UM, axis="x",
+                      reynolds=fc.DEFAULT_REYNOLDS, dt_cap_us=SCENE_DT_US)
+    fluid, coupling = plan["fluid"], plan["coupling"]
+    frozen = fc.render_input(plan)
+    assert frozen.startswith(f"# rbcsed: {fc.INPUT_TITLE}\n" + FROZEN_MEMBRANES_HEAD.format(
+        data_file="cells.data", plugin=plugin, pair_styles=f"{fluid.pair_style_args} {coupling.pair_style_args}"))
+    assert frozen.endswith(fc.INPUT_TAIL.format(axis="x", thermo=max(1, plan["steps"] // 10), every=plan["every"],
+                                                steps=plan["steps"]))
+    body = cs.BOUNCEBACK_FLUX + "run             0\n"
+    for skin_style in ("", "rbc/noslip 2.0"):
+        shell = cs.render_bounceback_input(fluid, fluid_block="FLUID", skin_style=skin_style, skin_block="SKIN",
+                                           drive_block="DRIVE", skin_um=0.3, body=body)
+        styles = fluid.pair_style_args + (f" {skin_style}" if skin_style else "")
+        assert shell == (f"# rbcsed: {cs.BOUNCEBACK_TITLE}\n"
+                         + FROZEN_MEMBRANES_HEAD.format(data_file="shell.data", plugin=plugin, pair_styles=styles)
+                         + "FLUID\npair_coeff      3 3 none\nSKIN\nvelocity        all set 0.0 0.0 0.0\n"
+                           "fix             bb fluid rbc/bounceback vertices frozen\nDRIVE\nneighbor        0.3 bin\n"
+                           "neigh_modify    every 1 delay 0 check yes\n"
+                           f"comm_modify     vel yes cutoff {fluid.smoothing_length_um + 1.0}\n"
+                           "compute         rho_atom plasma sph/rho/atom\n" + body)
+    shared = ["pair_coeff      3 3 none", "velocity        all set 0.0 0.0 0.0",
+              f"neighbor        {0.3 * fluid.spacing_um} bin", "neigh_modify    every 1 delay 0 check yes",
+              f"comm_modify     vel yes cutoff {fluid.smoothing_length_um + 1.0}",
+              "compute         rho_atom plasma sph/rho/atom"]
+    lines = frozen.splitlines()
+    assert [ln for ln in lines if ln in shared] == shared
+    assert lines.index(shared[0]) > lines.index("angle_coeff     *")
+
+
 
 def test_short_run_of_one_cell(plugin, cell):
     """A short SPH run (1 Darcy-time rule unit of relaxation) on one cell across the boundary: it runs, k > 0, no

@@ -777,37 +777,15 @@ def write_bounceback_data(path: str | Path, array: ShellArray, density_pg_per_um
     return data.write(path)
 
 
-BOUNCEBACK_INPUT = """\
-# rbcsed: coupling check, SC array of one frozen membrane shell, bounce-back (rbcsed.validation.coupling_shells)
-units           micro
-atom_style      hybrid sph molecular
-dimension       3
-boundary        p p p
-newton          on
-atom_modify     map array
-read_data       shell.data
-plugin load     {plugin}
-group           plasma type {plasma}
-group           cytoplasm type {cyto}
-group           fluid type {plasma} {cyto}
-group           membrane type {memb}
-angle_style     zero nocoeff
-angle_coeff     *
-pair_style      hybrid/overlay {fluid_style}{skin_style}
-{fluid_block}
-pair_coeff      {memb} {memb} none
-{skin_block}
-velocity        all set 0.0 0.0 0.0
-fix             bb fluid rbc/bounceback vertices frozen
-{drive_block}
-neighbor        {skin} bin
-neigh_modify    every 1 delay 0 check yes
-comm_modify     vel yes cutoff {comm_cutoff}
-compute         rho_atom plasma sph/rho/atom
-variable        vol_vx atom mass/c_rho_atom*vx
+BOUNCEBACK_TITLE = ("coupling check, SC array of one frozen membrane shell, bounce-back "
+                    "(rbcsed.validation.coupling_shells)")
+"""The title line of the bounce-back checks' inputs (shell arrays and flat sheets)."""
+BOUNCEBACK_FLUX = """variable        vol_vx atom mass/c_rho_atom*vx
 compute         flux plasma reduce sum v_vol_vx
 variable        u_sup equal c_flux/vol
-variable        vx_plasma equal vcm(plasma,x)
+"""
+"""The plasma's volume flux along x, sum_i (m_i / rho_i) v_i (``c_flux``), and the superficial velocity ``v_u_sup``."""
+BOUNCEBACK_TAIL = """variable        vx_plasma equal vcm(plasma,x)
 variable        vx_cyto equal vcm(cytoplasm,x)
 thermo_style    custom step time v_u_sup v_vx_plasma v_vx_cyto f_bb[2] f_bb[3] f_bb[7]
 thermo          {thermo}
@@ -817,6 +795,47 @@ fix             velocity_series all ave/time {every} 1 {every} v_u_sup v_vx_plas
 run             {sample}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""The shell check's velocities, thermo and runs, after :data:`BOUNCEBACK_FLUX`."""
+
+
+def render_bounceback_input(fluid: FluidParameters, *, fluid_block: str, skin_style: str, skin_block: str,
+                            drive_block: str, skin_um: float, body: str) -> str:
+    """The LAMMPS input of a bounce-back check: ``lammps_inputs/frozen_membranes.lmp.j2`` with ``body`` after it.
+
+    The membrane (type 3, vertices frozen, triangles as angles) reflects the fluid (types 1 and 2) through the
+    plugin's ``fix bb fluid rbc/bounceback vertices frozen``; data file ``shell.data``.
+
+    Parameters
+    ----------
+    fluid : FluidParameters
+        The fluid (its pair style; the ghost cutoff is its smoothing length + 1 um).
+    fluid_block : str
+        The fluid's pair_coeff (and integration) lines.
+    skin_style : str
+        The skin's pair sub-style with its cutoff (``"rbc/noslip <cutoff>"``), or "" for no skin.
+    skin_block : str
+        The fluid-membrane pair_coeff line.
+    drive_block : str
+        The drive's lines.
+    skin_um : float
+        Neighbour-list skin (um).
+    body : str
+        The harness's own lines (flux variables, thermo, runs).
+
+    Returns
+    -------
+    str
+        The input script.
+
+    Raises
+    ------
+    PluginNotBuilt
+        If the rbcsed LAMMPS plugin is missing or stale (:func:`rbcsed.plugin.ensure_plugin`).
+    """
+    return render("frozen_membranes.lmp.j2", title=BOUNCEBACK_TITLE, data_file="shell.data", plugin=ensure_plugin(),
+                  plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE, fluid_style=fluid.pair_style_args,
+                  coupling_style=skin_style, fluid_block=fluid_block, coupling_block=skin_block, bounceback_fix="bb",
+                  drive_block=drive_block, skin=skin_um, comm_cutoff=fluid.smoothing_length_um + 1.0, body=body)
 
 
 def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None = None,
@@ -909,7 +928,7 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
                                    membrane_types=str(MEMBRANE_TYPE), membrane_edge_um=array.edge_um,
                                    wca_sigma_um=skin_sigma_um, dpd_cutoff_um=friction_cutoff_um)
         dpd_cutoff, dpd_gamma = base.dpd_cutoff_um, base.dpd_gamma * skin_gamma_factor
-        skin_style = f" rbc/noslip {max(base.wca_cutoff_um, dpd_cutoff)!r}"
+        skin_style = f"rbc/noslip {max(base.wca_cutoff_um, dpd_cutoff)!r}"
         skin_block = (f"pair_coeff      {PLASMA_TYPE}*{CYTOPLASM_TYPE} {MEMBRANE_TYPE} rbc/noslip "
                       f"{base.wca_epsilon!r} {skin_sigma_um!r} {dpd_gamma!r} {dpd_cutoff!r}")
     drive = {"mode": "uniform", "acceleration_um_per_us2": g, "direction": "x"}
@@ -918,11 +937,10 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
     every = 10
     relax = max(every, round(relax_times * tau / fluid.dt_us / every) * every)
     sample = max(40 * every, round(sample_times * tau / fluid.dt_us / every) * every)
-    text = BOUNCEBACK_INPUT.format(
-        plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-        fluid_style=fluid.pair_style_args, skin_style=skin_style, fluid_block=fluid_block, skin_block=skin_block,
-        drive_block=drive_block, skin=0.3 * fluid.spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0,
-        thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    tail = BOUNCEBACK_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    text = render_bounceback_input(fluid, fluid_block=fluid_block, skin_style=skin_style, skin_block=skin_block,
+                                   drive_block=drive_block, skin_um=0.3 * fluid.spacing_um,
+                                   body=BOUNCEBACK_FLUX + tail)
     with tempfile.TemporaryDirectory(prefix="rbcsed-coupling-bb-") as tmp:
         wd = Path(workdir) if workdir else Path(tmp)
         wd.mkdir(parents=True, exist_ok=True)
@@ -1064,6 +1082,7 @@ fix             flux_series all ave/time {every} 1 {every} v_flux_z file flux.da
 run             {sample}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""The flat-sheet check's flux per unit area, thermo and runs, after :data:`BOUNCEBACK_FLUX`."""
 
 
 def measure_flat_slip(gap_um: float, *, spacing_um: float, edge_um: float, skin_sigma_um: float,
@@ -1182,13 +1201,11 @@ def measure_flat_slip(gap_um: float, *, spacing_um: float, edge_um: float, skin_
     every = 10
     relax = max(every, round(relax_viscous_times * t_visc / fluid.dt_us / every) * every)
     sample = max(40 * every, round(sample_viscous_times * t_visc / fluid.dt_us / every) * every)
-    head = BOUNCEBACK_INPUT.split("variable        vx_plasma")[0]
-    text = head.format(plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-                       fluid_style=fluid.pair_style_args,
-                       skin_style=f" rbc/noslip {max(base.wca_cutoff_um, friction_cutoff_um)!r}",
-                       fluid_block=fluid_block, skin_block=skin_block, drive_block=drive_block,
-                       skin=0.3 * spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0)
-    text += FLAT_INPUT_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    tail = FLAT_INPUT_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    text = render_bounceback_input(fluid, fluid_block=fluid_block,
+                                   skin_style=f"rbc/noslip {max(base.wca_cutoff_um, friction_cutoff_um)!r}",
+                                   skin_block=skin_block, drive_block=drive_block, skin_um=0.3 * spacing_um,
+                                   body=BOUNCEBACK_FLUX + tail)
     with tempfile.TemporaryDirectory(prefix="rbcsed-slip-") as tmp:
         wd = Path(workdir) if workdir else Path(tmp)
         wd.mkdir(parents=True, exist_ok=True)

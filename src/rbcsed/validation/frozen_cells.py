@@ -709,32 +709,9 @@ class FrozenCellsResult:
         return d
 
 
-INPUT = """# rbcsed: permeability of frozen cells (rbcsed.validation.frozen_cells), bounce-back coupling of the scenes
-units           micro
-atom_style      hybrid sph molecular
-dimension       3
-boundary        p p p
-newton          on
-atom_modify     map array
-read_data       cells.data
-plugin load     {plugin}
-group           plasma type {plasma}
-group           cytoplasm type {cyto}
-group           fluid type {plasma} {cyto}
-group           membrane type {memb}
-angle_style     zero nocoeff
-angle_coeff     *
-pair_style      hybrid/overlay {fluid_style} {coupling_style}
-{fluid_block}
-pair_coeff      {memb} {memb} none
-{coupling_block}
-velocity        all set 0.0 0.0 0.0
-{drive_block}
-neighbor        {skin} bin
-neigh_modify    every 1 delay 0 check yes
-comm_modify     vel yes cutoff {comm_cutoff}
-compute         rho_atom plasma sph/rho/atom
-variable        vol_atom atom mass/c_rho_atom
+INPUT_TITLE = "permeability of frozen cells (rbcsed.validation.frozen_cells), bounce-back coupling of the scenes"
+"""The title line of a frozen-cell run's input."""
+INPUT_TAIL = """variable        vol_atom atom mass/c_rho_atom
 variable        vol_v atom mass/c_rho_atom*v{axis}
 compute         flux plasma reduce sum v_vol_v
 compute         vplasma plasma reduce sum v_vol_atom
@@ -747,6 +724,8 @@ fix             flux_series all ave/time {every} 1 {every} v_u_sup v_v_plasma fi
 run             {steps}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""A frozen-cell run's plasma flux and volume, thermo and run, after the shared head
+``lammps_inputs/frozen_membranes.lmp.j2``."""
 
 
 def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
@@ -894,7 +873,8 @@ def write_data(path, cells: FrozenCells, sites: np.ndarray, inside: np.ndarray, 
 
 
 def render_input(plan: dict) -> str:
-    """The LAMMPS input of a frozen-cell run (``INPUT`` with the fluid, coupling and driving blocks).
+    """The LAMMPS input of a frozen-cell run: ``lammps_inputs/frozen_membranes.lmp.j2`` (fluid, coupling and driving
+    blocks) followed by :data:`INPUT_TAIL`.
 
     The coupling's bounce-back fix is rendered with ``vertices frozen``; the plasma is driven along ``plan["axis"]``
     (mode uniform, the membrane the solid group).
@@ -925,12 +905,13 @@ def render_input(plan: dict) -> str:
     coupling_block = render("blocks/coupling.lmp.j2", coupling=cp)
     drive = {"mode": "uniform", "acceleration_um_per_us2": plan["acceleration"], "direction": plan["axis"]}
     drive_block = render("blocks/driving.lmp.j2", drive=drive, fluid_group="plasma", solid_group="membrane")
-    return INPUT.format(plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-                        fluid_style=fluid.pair_style_args, coupling_style=coupling.pair_style_args,
-                        fluid_block=fluid_block, coupling_block=coupling_block, drive_block=drive_block,
-                        skin=0.3 * fluid.spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0,
-                        axis=plan["axis"], thermo=max(1, plan["steps"] // 10), every=plan["every"],
-                        steps=plan["steps"])
+    tail = INPUT_TAIL.format(axis=plan["axis"], thermo=max(1, plan["steps"] // 10), every=plan["every"],
+                             steps=plan["steps"])
+    return render("frozen_membranes.lmp.j2", title=INPUT_TITLE, data_file="cells.data", plugin=ensure_plugin(),
+                  plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE, fluid_style=fluid.pair_style_args,
+                  coupling_style=coupling.pair_style_args, fluid_block=fluid_block, coupling_block=coupling_block,
+                  bounceback_fix="", drive_block=drive_block, skin=0.3 * fluid.spacing_um,
+                  comm_cutoff=fluid.smoothing_length_um + 1.0, body=tail)
 
 
 def measure(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
