@@ -23,6 +23,7 @@ import pytest
 
 from rbcsed.cli import main
 from rbcsed.components.cellshape import cell_template
+from rbcsed.core.constants import FLUID_SPACING_UM, RANDOM_CELLS_MIN_GAP_UM, SCENE_DT_US
 from rbcsed.core.errors import ParameterError
 from rbcsed.validation import frozen_cells as fc
 
@@ -139,7 +140,7 @@ def test_cli_refuses_missing_and_unknown_files(tmp_path, capsys):
 def test_voxel_fraction_equals_mesh_fraction():
     from rbcsed.validation.lbm_reference import voxelise
 
-    cells = fc.random_configuration(0.2, 12.0, seed=7)
+    cells = fc.random_configuration(0.2, 12.0, seed=7, min_gap_um=RANDOM_CELLS_MIN_GAP_UM)
     solid = voxelise(cells, (48, 48, 48))
     assert abs(solid.mean() - cells.phi_mesh) < 1e-3, (solid.mean(), cells.phi_mesh)
 
@@ -149,7 +150,7 @@ def test_lbm_sphere_array_against_zick_homsy():
     from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
     n, a = 24, 7.4
-    res = solve(sphere_mask(n, a), rel_tol=1e-6)
+    res = solve(sphere_mask(n, a), spacing_um=1.0, rel_tol=1e-6)  # lattice units: k_lattice only
     phi = 4.0 * math.pi * a**3 / (3.0 * n**3)
     rel = res.k_lattice / a**2 / zick_homsy_sc_k_over_a2(phi) - 1.0
     assert res.converged
@@ -168,10 +169,67 @@ def test_lbm_plane_poiseuille_is_exact(width, omega):
     period = width + 3
     solid = np.zeros((period, 4, 4), dtype=bool)
     solid[width:] = True
-    res = solve(solid, axis="z", omega=omega, rel_tol=1e-10)
+    res = solve(solid, spacing_um=1.0, axis="z", omega=omega, rel_tol=1e-10)  # lattice units: k_lattice only
     exact = (width**3 / 12.0 + width / 24.0) / period
     assert res.converged
     assert res.k_lattice == pytest.approx(exact, rel=1e-6)
+
+FROZEN_MEMBRANES_HEAD = """units           micro
+atom_style      hybrid sph molecular
+dimension       3
+boundary        p p p
+newton          on
+atom_modify     map array
+read_data       {data_file}
+plugin load     {plugin}
+group           plasma type 1
+group           cytoplasm type 2
+group           fluid type 1 2
+group           membrane type 3
+angle_style     zero nocoeff
+angle_coeff     *
+pair_style      hybrid/overlay {pair_styles}
+"""
+"""The head that the frozen-membrane inputs (rbcsed.validation.coupling_shells' bounce-back checks and
+rbcsed.validation.frozen_cells) share after their title line: lammps_inputs/frozen_membranes.lmp.j2, line for line
+as the two harnesses wrote it as Python strings."""
+
+
+def test_frozen_membrane_inputs_share_one_head(plugin, cell):
+    """Both harnesses render lammps_inputs/frozen_membranes.lmp.j2: the same head line for line, then the same
+    membrane, velocity, neighbour and density lines; the shell check's whole input is pinned with stand-in blocks,
+    without a skin (no trailing space after the fluid's pair style) and with one."""
+    from rbcsed.validation import coupling_shells as cs
+
+    v, t, _ = cell
+    plan = fc.prepare(fc.check_cells([(v + 9.0, t)], [10.0] * 3), spacing_um=FLUID_SPACING_UM, axis="x",
+                      reynolds=fc.DEFAULT_REYNOLDS, dt_cap_us=SCENE_DT_US)
+    fluid, coupling = plan["fluid"], plan["coupling"]
+    frozen = fc.render_input(plan)
+    assert frozen.startswith(f"# rbcsed: {fc.INPUT_TITLE}\n" + FROZEN_MEMBRANES_HEAD.format(
+        data_file="cells.data", plugin=plugin, pair_styles=f"{fluid.pair_style_args} {coupling.pair_style_args}"))
+    assert frozen.endswith(fc.INPUT_TAIL.format(axis="x", thermo=max(1, plan["steps"] // 10), every=plan["every"],
+                                                steps=plan["steps"]))
+    body = cs.BOUNCEBACK_FLUX + "run             0\n"
+    for skin_style in ("", "rbc/noslip 2.0"):
+        shell = cs.render_bounceback_input(fluid, fluid_block="FLUID", skin_style=skin_style, skin_block="SKIN",
+                                           drive_block="DRIVE", skin_um=0.3, body=body)
+        styles = fluid.pair_style_args + (f" {skin_style}" if skin_style else "")
+        assert shell == (f"# rbcsed: {cs.BOUNCEBACK_TITLE}\n"
+                         + FROZEN_MEMBRANES_HEAD.format(data_file="shell.data", plugin=plugin, pair_styles=styles)
+                         + "FLUID\npair_coeff      3 3 none\nSKIN\nvelocity        all set 0.0 0.0 0.0\n"
+                           "fix             bb fluid rbc/bounceback vertices frozen\nDRIVE\nneighbor        0.3 bin\n"
+                           "neigh_modify    every 1 delay 0 check yes\n"
+                           f"comm_modify     vel yes cutoff {fluid.smoothing_length_um + 1.0}\n"
+                           "compute         rho_atom plasma sph/rho/atom\n" + body)
+    shared = ["pair_coeff      3 3 none", "velocity        all set 0.0 0.0 0.0",
+              f"neighbor        {0.3 * fluid.spacing_um} bin", "neigh_modify    every 1 delay 0 check yes",
+              f"comm_modify     vel yes cutoff {fluid.smoothing_length_um + 1.0}",
+              "compute         rho_atom plasma sph/rho/atom"]
+    lines = frozen.splitlines()
+    assert [ln for ln in lines if ln in shared] == shared
+    assert lines.index(shared[0]) > lines.index("angle_coeff     *")
+
 
 
 def test_short_run_of_one_cell(plugin, cell):
@@ -179,7 +237,8 @@ def test_short_run_of_one_cell(plugin, cell):
     leak, the plasma's volume below the mesh's free volume (the lattice gap at the membrane)."""
     v, t, vol = cell
     cells = fc.check_cells([(v + 9.0, t)], [10.0] * 3)
-    r = fc.measure(cells, axis="x", relax_times=1.0, sample_times=0.5)
+    r = fc.measure(cells, spacing_um=FLUID_SPACING_UM, axis="x", reynolds=fc.DEFAULT_REYNOLDS, relax_times=1.0,
+                   sample_times=0.5, dt_cap_us=SCENE_DT_US)
     assert r.k_um2 > 0 and r.n_samples >= 100
     assert r.leak_plasma_in == 0 and r.leak_cytoplasm_out == 0
     assert r.phi_hydrodynamic > r.phi_mesh == pytest.approx(vol / 1000.0, rel=1e-6)

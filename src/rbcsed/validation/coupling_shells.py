@@ -51,7 +51,6 @@ from rbcsed.core import units
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    FLUID_SPACING_UM,
     PLASMA_DENSITY_PG_PER_UM3,
     PLASMA_VISCOSITY_PG_PER_UM_US,
 )
@@ -76,9 +75,9 @@ SCENE_EXCLUSION_PER_SIGMA = 1.05
 """= rbcsed.pipeline.scene.compose.FLUID_EXCLUSION_PER_SIGMA (checked by the tests): fluid sites closer than
 1.05 sigma to a vertex are left empty when a scene is composed (sigma = rbcsed.components.fluid.WCA_SIGMA_PER_EDGE
 mean edges)."""
-SCENE_DT_US = 0.0504
-"""The timestep of the 162-vertex cell scenes (their membrane guard, rbcsed.pipeline.scene.compose.choose_timestep;
-dx = 1 um): the check runs at the scenes' timestep, which matters for the friction's stability."""
+SCENE_EXCLUSION_PER_EDGE = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE
+"""The scenes' fluid exclusion radius around a vertex in mean membrane edges (1.05 x 0.75), for
+:func:`shell_array`."""
 PHI_RANGE = (0.02, 0.35)
 EDGE_RANGE_UM = (0.3, 2.0)
 
@@ -220,15 +219,14 @@ def _fill(resolution, spacing_um, vertex_radius_um, edge_um, cytoplasm, exclusio
     return verts, tri, sites, inside, edge, exclusion
 
 
-def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
-                cytoplasm: bool = True,
-                exclusion_per_edge: float = SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE) -> ShellArray:
+def shell_array(phi: float, resolution: int, edge_um: float, *, spacing_um: float, cytoplasm: bool = True,
+                exclusion_per_edge: float) -> ShellArray:
     """SC array of one membrane shell at volume-rule fraction ~``phi``.
 
     The vertex radius is found (a few fixed-point steps R_v += a_target - a) so that the volume-rule radius matches
     a_target = (3 phi / (4 pi))^(1/3) L; the result is compared with Zick & Homsy at the *realised* phi. Fluid sites
     closer than ``exclusion_per_edge`` mean edges to a vertex are left empty (the scenes: 1.05 sigma,
-    sigma = ``WCA_SIGMA_PER_EDGE`` mean edges).
+    sigma = ``WCA_SIGMA_PER_EDGE`` mean edges: :data:`SCENE_EXCLUSION_PER_EDGE`).
 
     Parameters
     ----------
@@ -236,14 +234,15 @@ def shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um
         Target volume-rule solid fraction, in [0.02, 0.35] (:data:`PHI_RANGE`).
     resolution : int
         Box edge in lattice spacings, an integer >= 8.
-    edge_um : float, default 1.1
+    edge_um : float
         Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
     cytoplasm : bool, default True
         Keep the fluid sites inside the shell as cytoplasm (type 2); False removes them.
-    exclusion_per_edge : float, default SCENE_EXCLUSION_PER_SIGMA * WCA_SIGMA_PER_EDGE
-        Fluid exclusion radius around each vertex in mean edges (1.05 x 0.75); at least dx/2 in any case.
+    exclusion_per_edge : float
+        Fluid exclusion radius around each vertex in mean edges (the scenes': :data:`SCENE_EXCLUSION_PER_EDGE`,
+        1.05 x 0.75); at least dx/2 in any case.
 
     Returns
     -------
@@ -455,9 +454,9 @@ class CouplingCheckResult(AgainstReference):
     pair_percent: float
     wall_s: float
     drift_rel: float
-    cytoplasm_velocity_ratio: float = 0.0
-    dt_us: float = 0.0
-    cpu_ms_per_step: float = 0.0
+    cytoplasm_velocity_ratio: float
+    dt_us: float
+    cpu_ms_per_step: float
 
 
 def hydrodynamic_radius_um(k_um2: float, box_um: float) -> float:
@@ -491,9 +490,8 @@ def hydrodynamic_radius_um(k_um2: float, box_um: float) -> float:
 
 
 def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: float | None = None,
-                  gamma_rule: str = "slip_length", gamma_factor: float = 1.0,
-                  membrane_dt_guard_us: float | None = SCENE_DT_US, wca_sigma_um: float | None = None,
-                  reynolds: float = 0.05, relax_times: float = 6.0,
+                  gamma_rule: str = "slip_length", gamma_factor: float = 1.0, membrane_dt_guard_us: float | None,
+                  wca_sigma_um: float | None = None, reynolds: float, relax_times: float = 6.0,
                   sample_times: float = 1.0, np_ranks: int = 1, workdir: str | Path | None = None,
                   timeout_s: float = 7200) -> CouplingCheckResult:
     """Drive plasma through the shell array with the scene's coupling (optionally with another dpd/tstat cutoff and
@@ -516,11 +514,12 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
         :data:`rbcsed.components.fluid.GAMMA_RULES`.
     gamma_factor : float, default 1.0
         Factor on the rule's friction gamma (experiments only).
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
     wca_sigma_um : float, optional
         WCA sigma (um); default ``WCA_SIGMA_PER_EDGE`` mean edges.
-    reynolds : float, default 0.05
+    reynolds : float
         Target particle Reynolds number.
     relax_times : float, default 6.0
         Relaxation before sampling, in relaxation times.
@@ -680,8 +679,7 @@ BOUNCEBACK_GAP_PER_SPACING = 0.25
 laid out, so that no particle starts on a triangle; the SPH fluid closes the gap within a few steps."""
 
 
-def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *, spacing_um: float = FLUID_SPACING_UM,
-                           gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING,
+def bounceback_shell_array(phi: float, resolution: int, edge_um: float, *, spacing_um: float, gap_per_spacing: float,
                            scene_exclusion: bool = False) -> ShellArray:
     """SC array of one membrane shell of vertex radius R_v = (3 phi / (4 pi))^(1/3) L, for the bounce-back coupling.
 
@@ -697,12 +695,13 @@ def bounceback_shell_array(phi: float, resolution: int, edge_um: float = 1.1, *,
         Vertex-sphere fraction 4 pi R_v^3 / (3 L^3), in [0.02, 0.35] (:data:`PHI_RANGE`).
     resolution : int
         Box edge in lattice spacings, an integer >= 8.
-    edge_um : float, default 1.1
+    edge_um : float
         Target mean membrane edge (um), in [0.3, 2.0] (:data:`EDGE_RANGE_UM`).
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
-    gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
-        Empty gap around the sphere r = R_v, in spacings (0.25), in [0, 0.5]; ignored with ``scene_exclusion``.
+    gap_per_spacing : float
+        Empty gap around the sphere r = R_v, in spacings (e.g. :data:`BOUNCEBACK_GAP_PER_SPACING`, 0.25), in
+        [0, 0.5]; ignored with ``scene_exclusion``.
     scene_exclusion : bool, default False
         Use the scenes' exclusion rule instead of the spherical gap.
 
@@ -788,37 +787,15 @@ def write_bounceback_data(path: str | Path, array: ShellArray, density_pg_per_um
     return data.write(path)
 
 
-BOUNCEBACK_INPUT = """\
-# rbcsed: coupling check, SC array of one frozen membrane shell, bounce-back (rbcsed.validation.coupling_shells)
-units           micro
-atom_style      hybrid sph molecular
-dimension       3
-boundary        p p p
-newton          on
-atom_modify     map array
-read_data       shell.data
-plugin load     {plugin}
-group           plasma type {plasma}
-group           cytoplasm type {cyto}
-group           fluid type {plasma} {cyto}
-group           membrane type {memb}
-angle_style     zero nocoeff
-angle_coeff     *
-pair_style      hybrid/overlay {fluid_style}{skin_style}
-{fluid_block}
-pair_coeff      {memb} {memb} none
-{skin_block}
-velocity        all set 0.0 0.0 0.0
-fix             bb fluid rbc/bounceback vertices frozen
-{drive_block}
-neighbor        {skin} bin
-neigh_modify    every 1 delay 0 check yes
-comm_modify     vel yes cutoff {comm_cutoff}
-compute         rho_atom plasma sph/rho/atom
-variable        vol_vx atom mass/c_rho_atom*vx
+BOUNCEBACK_TITLE = ("coupling check, SC array of one frozen membrane shell, bounce-back "
+                    "(rbcsed.validation.coupling_shells)")
+"""The title line of the bounce-back checks' inputs (shell arrays and flat sheets)."""
+BOUNCEBACK_FLUX = """variable        vol_vx atom mass/c_rho_atom*vx
 compute         flux plasma reduce sum v_vol_vx
 variable        u_sup equal c_flux/vol
-variable        vx_plasma equal vcm(plasma,x)
+"""
+"""The plasma's volume flux along x, sum_i (m_i / rho_i) v_i (``c_flux``), and the superficial velocity ``v_u_sup``."""
+BOUNCEBACK_TAIL = """variable        vx_plasma equal vcm(plasma,x)
 variable        vx_cyto equal vcm(cytoplasm,x)
 thermo_style    custom step time v_u_sup v_vx_plasma v_vx_cyto f_bb[2] f_bb[3] f_bb[7]
 thermo          {thermo}
@@ -828,12 +805,52 @@ fix             velocity_series all ave/time {every} 1 {every} v_u_sup v_vx_plas
 run             {sample}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""The shell check's velocities, thermo and runs, after :data:`BOUNCEBACK_FLUX`."""
+
+
+def render_bounceback_input(fluid: FluidParameters, *, fluid_block: str, skin_style: str, skin_block: str,
+                            drive_block: str, skin_um: float, body: str) -> str:
+    """The LAMMPS input of a bounce-back check: ``lammps_inputs/frozen_membranes.lmp.j2`` with ``body`` after it.
+
+    The membrane (type 3, vertices frozen, triangles as angles) reflects the fluid (types 1 and 2) through the
+    plugin's ``fix bb fluid rbc/bounceback vertices frozen``; data file ``shell.data``.
+
+    Parameters
+    ----------
+    fluid : FluidParameters
+        The fluid (its pair style; the ghost cutoff is its smoothing length + 1 um).
+    fluid_block : str
+        The fluid's pair_coeff (and integration) lines.
+    skin_style : str
+        The skin's pair sub-style with its cutoff (``"rbc/noslip <cutoff>"``), or "" for no skin.
+    skin_block : str
+        The fluid-membrane pair_coeff line.
+    drive_block : str
+        The drive's lines.
+    skin_um : float
+        Neighbour-list skin (um).
+    body : str
+        The harness's own lines (flux variables, thermo, runs).
+
+    Returns
+    -------
+    str
+        The input script.
+
+    Raises
+    ------
+    PluginNotBuilt
+        If the rbcsed LAMMPS plugin is missing or stale (:func:`rbcsed.plugin.ensure_plugin`).
+    """
+    return render("frozen_membranes.lmp.j2", title=BOUNCEBACK_TITLE, data_file="shell.data", plugin=ensure_plugin(),
+                  plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE, fluid_style=fluid.pair_style_args,
+                  coupling_style=skin_style, fluid_block=fluid_block, coupling_block=skin_block, bounceback_fix="bb",
+                  drive_block=drive_block, skin=skin_um, comm_cutoff=fluid.smoothing_length_um + 1.0, body=body)
 
 
 def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None = None,
                              skin_gamma_factor: float = 0.0, friction_cutoff_um: float | None = None,
-                             cross_membrane_sph: bool = True,
-                             membrane_dt_guard_us: float | None = SCENE_DT_US, reynolds: float = 0.05,
+                             cross_membrane_sph: bool = True, membrane_dt_guard_us: float | None, reynolds: float,
                              relax_times: float = 6.0, sample_times: float = 1.0, np_ranks: int = 1,
                              workdir: str | Path | None = None, timeout_s: float = 7200) -> CouplingCheckResult:
     """k/a^2 of a frozen membrane shell with bounce-back, a = R_v, against Zick & Homsy at phi = 4 pi R_v^3 / (3 L^3).
@@ -856,9 +873,10 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         Cutoff of the skin's friction (um); default the kernel support h.
     cross_membrane_sph : bool, default True
         Plasma and cytoplasm interact by SPH across the membrane.
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
-    reynolds : float, default 0.05
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
+    reynolds : float
         Target particle Reynolds number.
     relax_times : float, default 6.0
         Relaxation before sampling, in relaxation times.
@@ -924,7 +942,7 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
                                    membrane_types=str(MEMBRANE_TYPE), membrane_edge_um=array.edge_um,
                                    wca_sigma_um=skin_sigma_um, dpd_cutoff_um=friction_cutoff_um)
         dpd_cutoff, dpd_gamma = base.dpd_cutoff_um, base.dpd_gamma * skin_gamma_factor
-        skin_style = f" rbc/noslip {max(base.wca_cutoff_um, dpd_cutoff)!r}"
+        skin_style = f"rbc/noslip {max(base.wca_cutoff_um, dpd_cutoff)!r}"
         skin_block = (f"pair_coeff      {PLASMA_TYPE}*{CYTOPLASM_TYPE} {MEMBRANE_TYPE} rbc/noslip "
                       f"{base.wca_epsilon!r} {skin_sigma_um!r} {dpd_gamma!r} {dpd_cutoff!r}")
     drive = {"mode": "uniform", "acceleration_um_per_us2": g, "direction": "x"}
@@ -933,11 +951,10 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
     every = 10
     relax = max(every, round(relax_times * tau / fluid.dt_us / every) * every)
     sample = max(40 * every, round(sample_times * tau / fluid.dt_us / every) * every)
-    text = BOUNCEBACK_INPUT.format(
-        plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-        fluid_style=fluid.pair_style_args, skin_style=skin_style, fluid_block=fluid_block, skin_block=skin_block,
-        drive_block=drive_block, skin=0.3 * fluid.spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0,
-        thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    tail = BOUNCEBACK_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    text = render_bounceback_input(fluid, fluid_block=fluid_block, skin_style=skin_style, skin_block=skin_block,
+                                   drive_block=drive_block, skin_um=0.3 * fluid.spacing_um,
+                                   body=BOUNCEBACK_FLUX + tail)
     with tempfile.TemporaryDirectory(prefix="rbcsed-coupling-bb-") as tmp:
         wd = Path(workdir) if workdir else Path(tmp)
         wd.mkdir(parents=True, exist_ok=True)
@@ -1079,13 +1096,13 @@ fix             flux_series all ave/time {every} 1 {every} v_flux_z file flux.da
 run             {sample}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""The flat-sheet check's flux per unit area, thermo and runs, after :data:`BOUNCEBACK_FLUX`."""
 
 
-def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_UM, edge_um: float = 1.1,
-                      skin_sigma_um: float = 0.2, friction_cutoff_um: float = 2.0, gamma_factor: float = 1.0,
-                      lattice_gap_per_spacing: float = BOUNCEBACK_GAP_PER_SPACING, acceleration_um_per_us2=2e-3,
-                      relax_viscous_times: float = 1.5, sample_viscous_times: float = 0.5,
-                      membrane_dt_guard_us: float | None = SCENE_DT_US, np_ranks: int = 1,
+def measure_flat_slip(gap_um: float, *, spacing_um: float, edge_um: float, skin_sigma_um: float,
+                      friction_cutoff_um: float, gamma_factor: float = 1.0, lattice_gap_per_spacing: float,
+                      acceleration_um_per_us2: float, relax_viscous_times: float = 1.5,
+                      sample_viscous_times: float = 0.5, membrane_dt_guard_us: float | None, np_ranks: int = 1,
                       workdir: str | Path | None = None, timeout_s: float = 3600) -> SlipResult:
     """Slip length of the bounce-back coupling on a flat membrane: plasma (type 1) between two frozen triangulated
     planes a distance ``gap_um`` apart, the other fluid (type 2, undriven, no SPH contact with the plasma) beyond
@@ -1097,28 +1114,30 @@ def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_
 
     Parameters
     ----------
-    gap_um : float, default 6.0
+    gap_um : float
         Requested membrane-to-membrane distance H (um), rounded to a whole number of spacings.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um).
-    edge_um : float, default 1.1
+    edge_um : float
         Target membrane edge (um); adapted so that the sheets fill the box.
-    skin_sigma_um : float, default 0.2
+    skin_sigma_um : float
         WCA sigma of the rbc/noslip skin (um).
-    friction_cutoff_um : float, default 2.0
+    friction_cutoff_um : float
         Cutoff of the skin's friction (um).
     gamma_factor : float, default 1.0
         Factor on the slip-length friction of :func:`rbcsed.components.fluid.coupling_parameters`.
-    lattice_gap_per_spacing : float, default BOUNCEBACK_GAP_PER_SPACING
-        Lattice sites closer than this many spacings to a plane are left empty (0.25).
-    acceleration_um_per_us2 : float, default 2e-3
+    lattice_gap_per_spacing : float
+        Lattice sites closer than this many spacings to a plane are left empty (e.g.
+        :data:`BOUNCEBACK_GAP_PER_SPACING`, 0.25).
+    acceleration_um_per_us2 : float
         Body acceleration g of the plasma along x (um/us^2).
     relax_viscous_times : float, default 1.5
         Relaxation before sampling, in viscous times H^2 / nu.
     sample_viscous_times : float, default 0.5
         Sampling, in viscous times H^2 / nu (at least 400 steps).
-    membrane_dt_guard_us : float or None, default SCENE_DT_US
-        Upper bound of the timestep (us), the scenes' membrane guard (0.0504 us); None: the fluid's own limits.
+    membrane_dt_guard_us : float or None
+        Upper bound of the timestep (us), e.g. the scenes' membrane guard ``rbcsed.core.constants.SCENE_DT_US``
+        (0.0504 us); None: the fluid's own limits.
     np_ranks : int, default 1
         MPI ranks of the LAMMPS run.
     workdir : str or pathlib.Path, optional
@@ -1201,13 +1220,11 @@ def measure_flat_slip(gap_um: float = 6.0, *, spacing_um: float = FLUID_SPACING_
     every = 10
     relax = max(every, round(relax_viscous_times * t_visc / fluid.dt_us / every) * every)
     sample = max(40 * every, round(sample_viscous_times * t_visc / fluid.dt_us / every) * every)
-    head = BOUNCEBACK_INPUT.split("variable        vx_plasma")[0]
-    text = head.format(plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-                       fluid_style=fluid.pair_style_args,
-                       skin_style=f" rbc/noslip {max(base.wca_cutoff_um, friction_cutoff_um)!r}",
-                       fluid_block=fluid_block, skin_block=skin_block, drive_block=drive_block,
-                       skin=0.3 * spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0)
-    text += FLAT_INPUT_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    tail = FLAT_INPUT_TAIL.format(thermo=max(1, (relax + sample) // 10), relax=relax, sample=sample, every=every)
+    text = render_bounceback_input(fluid, fluid_block=fluid_block,
+                                   skin_style=f"rbc/noslip {max(base.wca_cutoff_um, friction_cutoff_um)!r}",
+                                   skin_block=skin_block, drive_block=drive_block, skin_um=0.3 * spacing_um,
+                                   body=BOUNCEBACK_FLUX + tail)
     with tempfile.TemporaryDirectory(prefix="rbcsed-slip-") as tmp:
         wd = Path(workdir) if workdir else Path(tmp)
         wd.mkdir(parents=True, exist_ok=True)

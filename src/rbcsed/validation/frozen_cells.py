@@ -52,7 +52,6 @@ import numpy as np
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    FLUID_SPACING_UM,
     PLASMA_DENSITY_PG_PER_UM3,
     PLASMA_VISCOSITY_PG_PER_UM_US,
 )
@@ -66,10 +65,6 @@ SPACING_RANGE_UM = (0.25, 2.0)
 MIN_SITES_PER_SIDE = 8
 MAX_SITES = 2_000_000
 PLASMA_TYPE, CYTOPLASM_TYPE, MEMBRANE_TYPE = 1, 2, 3
-SCENE_DT_US = 0.0504
-"""The 162-vertex cell scenes' timestep at dx = 1 um (their membrane guard, equal to
-rbcsed.validation.coupling_shells.SCENE_DT_US): the frozen-cell runs use it as a cap so that the coupling is run at
-the scenes' step."""
 DEFAULT_REYNOLDS = 5e-4
 """Particle Reynolds number k g 2a / nu^2 (Kozeny-Carman k, a the cells' volume radius) that sets the plasma's drive
 g. At 0.05 (the sphere arrays' value) the drive was ~300x the demo scenes' gravity drive and, at phi 0.45, pushed
@@ -720,32 +715,9 @@ class FrozenCellsResult:
         return d
 
 
-INPUT = """# rbcsed: permeability of frozen cells (rbcsed.validation.frozen_cells), bounce-back coupling of the scenes
-units           micro
-atom_style      hybrid sph molecular
-dimension       3
-boundary        p p p
-newton          on
-atom_modify     map array
-read_data       cells.data
-plugin load     {plugin}
-group           plasma type {plasma}
-group           cytoplasm type {cyto}
-group           fluid type {plasma} {cyto}
-group           membrane type {memb}
-angle_style     zero nocoeff
-angle_coeff     *
-pair_style      hybrid/overlay {fluid_style} {coupling_style}
-{fluid_block}
-pair_coeff      {memb} {memb} none
-{coupling_block}
-velocity        all set 0.0 0.0 0.0
-{drive_block}
-neighbor        {skin} bin
-neigh_modify    every 1 delay 0 check yes
-comm_modify     vel yes cutoff {comm_cutoff}
-compute         rho_atom plasma sph/rho/atom
-variable        vol_atom atom mass/c_rho_atom
+INPUT_TITLE = "permeability of frozen cells (rbcsed.validation.frozen_cells), bounce-back coupling of the scenes"
+"""The title line of a frozen-cell run's input."""
+INPUT_TAIL = """variable        vol_atom atom mass/c_rho_atom
 variable        vol_v atom mass/c_rho_atom*v{axis}
 compute         flux plasma reduce sum v_vol_v
 compute         vplasma plasma reduce sum v_vol_atom
@@ -758,11 +730,12 @@ fix             flux_series all ave/time {every} 1 {every} v_u_sup v_v_plasma fi
 run             {steps}
 write_dump      fluid custom final.dump id type x y z modify sort id
 """
+"""A frozen-cell run's plasma flux and volume, thermo and run, after the shared head
+``lammps_inputs/frozen_membranes.lmp.j2``."""
 
 
-def prepare(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
-            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
-            dt_cap_us: float = SCENE_DT_US) -> dict:
+def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
+            sample_times: float = 2.0, dt_cap_us: float) -> dict:
     """Everything a run needs (fluid and coupling parameters, sites, drive, step counts), checked before any run.
 
     The drive g gives the particle Reynolds number ``reynolds`` with the Kozeny-Carman estimate of k
@@ -776,18 +749,19 @@ def prepare(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
     ----------
     cells : FrozenCells
         The cells.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um), in [0.25, 2.0]; adjusted so that an integer number of sites fits each side.
     axis : str, default "z"
         Flow direction: "x", "y" or "z".
-    reynolds : float, default DEFAULT_REYNOLDS
-        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    reynolds : float
+        Particle Reynolds number of the drive (e.g. :data:`DEFAULT_REYNOLDS`, 5e-4), in (0, 1].
     relax_times : float, default 10.0
         Darcy times of relaxation (:func:`rbcsed.validation.sphere_arrays.run_length_us`), > 0.
     sample_times : float, default 2.0
         Sampling time in units of the larger relaxation time, > 0.
-    dt_cap_us : float, default SCENE_DT_US
-        Largest timestep (us), > 0; the scenes' 0.0504 us.
+    dt_cap_us : float
+        Largest timestep (us), > 0; e.g. the scenes' ``rbcsed.core.constants.SCENE_DT_US`` (0.0504 us), so that
+        the coupling runs at the scenes' step.
 
     Returns
     -------
@@ -911,7 +885,8 @@ def write_data(path, cells: FrozenCells, sites: np.ndarray, inside: np.ndarray, 
 
 
 def render_input(plan: dict) -> str:
-    """The LAMMPS input of a frozen-cell run (``INPUT`` with the fluid, coupling and driving blocks).
+    """The LAMMPS input of a frozen-cell run: ``lammps_inputs/frozen_membranes.lmp.j2`` (fluid, coupling and driving
+    blocks) followed by :data:`INPUT_TAIL`.
 
     The coupling's bounce-back fix is rendered with ``vertices frozen``; the plasma is driven along ``plan["axis"]``
     (mode uniform, the membrane the solid group).
@@ -942,17 +917,17 @@ def render_input(plan: dict) -> str:
     coupling_block = render("blocks/coupling.lmp.j2", coupling=cp)
     drive = {"mode": "uniform", "acceleration_um_per_us2": plan["acceleration"], "direction": plan["axis"]}
     drive_block = render("blocks/driving.lmp.j2", drive=drive, fluid_group="plasma", solid_group="membrane")
-    return INPUT.format(plugin=ensure_plugin(), plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE,
-                        fluid_style=fluid.pair_style_args, coupling_style=coupling.pair_style_args,
-                        fluid_block=fluid_block, coupling_block=coupling_block, drive_block=drive_block,
-                        skin=0.3 * fluid.spacing_um, comm_cutoff=fluid.smoothing_length_um + 1.0,
-                        axis=plan["axis"], thermo=max(1, plan["steps"] // 10), every=plan["every"],
-                        steps=plan["steps"])
+    tail = INPUT_TAIL.format(axis=plan["axis"], thermo=max(1, plan["steps"] // 10), every=plan["every"],
+                             steps=plan["steps"])
+    return render("frozen_membranes.lmp.j2", title=INPUT_TITLE, data_file="cells.data", plugin=ensure_plugin(),
+                  plasma=PLASMA_TYPE, cyto=CYTOPLASM_TYPE, memb=MEMBRANE_TYPE, fluid_style=fluid.pair_style_args,
+                  coupling_style=coupling.pair_style_args, fluid_block=fluid_block, coupling_block=coupling_block,
+                  bounceback_fix="", drive_block=drive_block, skin=0.3 * fluid.spacing_um,
+                  comm_cutoff=fluid.smoothing_length_um + 1.0, body=tail)
 
 
-def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: str = "z",
-            reynolds: float = DEFAULT_REYNOLDS, relax_times: float = 10.0, sample_times: float = 2.0,
-            dt_cap_us: float = SCENE_DT_US, np_ranks: int = 1, workdir: str | Path | None = None,
+def measure(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds: float, relax_times: float = 10.0,
+            sample_times: float = 2.0, dt_cap_us: float, np_ranks: int = 1, workdir: str | Path | None = None,
             timeout_s: float = 7200) -> FrozenCellsResult:
     """Freeze ``cells``, fill plasma and cytoplasm, drive the plasma along ``axis`` and measure k (module docstring).
 
@@ -964,18 +939,18 @@ def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
     ----------
     cells : FrozenCells
         The cells.
-    spacing_um : float, default 1.0
+    spacing_um : float
         Fluid lattice spacing dx (um), in [0.25, 2.0].
     axis : str, default "z"
         Flow direction: "x", "y" or "z".
-    reynolds : float, default DEFAULT_REYNOLDS
-        Particle Reynolds number of the drive (5e-4), in (0, 1].
+    reynolds : float
+        Particle Reynolds number of the drive (e.g. :data:`DEFAULT_REYNOLDS`, 5e-4), in (0, 1].
     relax_times : float, default 10.0
         Darcy times of relaxation, > 0.
     sample_times : float, default 2.0
         Sampling time in units of the larger relaxation time, > 0.
-    dt_cap_us : float, default SCENE_DT_US
-        Largest timestep (us), > 0.
+    dt_cap_us : float
+        Largest timestep (us), > 0 (e.g. the scenes' ``rbcsed.core.constants.SCENE_DT_US``).
     np_ranks : int, default 1
         MPI ranks.
     workdir : str or pathlib.Path, optional
@@ -1057,7 +1032,7 @@ def measure(cells: FrozenCells, *, spacing_um: float = FLUID_SPACING_UM, axis: s
 
 # --- configurations for validation -------------------------------------------------------------------------------
 
-def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1, min_gap_um: float = 0.6,
+def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int = 1, min_gap_um: float,
                          max_attempts: int = 200_000) -> FrozenCells:
     """Evans-Fung cells at uniformly random positions and orientations (random sequential addition) in a cubic box.
 
@@ -1077,7 +1052,7 @@ def random_configuration(phi: float, box_um: float, *, nv: int = 162, seed: int 
         Vertices per cell.
     seed : int, default 1
         Seed of the random positions and orientations.
-    min_gap_um : float, default 0.6
+    min_gap_um : float
         Smallest distance between vertices of different cells (um).
     max_attempts : int, default 200_000
         Trial cells allowed before giving up.
