@@ -167,9 +167,13 @@ def _cmd_figure(args) -> int:
     elif name == "permeability":
         report.figure_permeability(inputs[0], _fits(inputs[1:])["ck"], args.out)
     elif name == "collapse_curves":
-        curves = [p for p in inputs if Path(p).parent.name == "curves"]
-        report.figure_collapse_curves(curves, args.out, h0_m=opt["collapse"]["h0_m"], recordings=opt["recordings"],
-                                      fit_files=_fits([p for p in inputs if p not in curves])["esr"])
+        from rbcsed.core.artifact import split_by_kind
+        from rbcsed.models.collapse import CollapseCurve
+        from rbcsed.models.esr_fit import CollapseFitRecord
+
+        kinds = split_by_kind(inputs, (CollapseCurve, CollapseFitRecord))
+        report.figure_collapse_curves(kinds[CollapseCurve], args.out, h0_m=opt["collapse"]["h0_m"],
+                                      recordings=opt["recordings"], fit_files=kinds[CollapseFitRecord])
     elif name == "master_curve":
         report.figure_master_curve(inputs[0], args.out, recordings=opt["recordings"],
                                    fit_files=_fits(inputs[1:])["esr"])

@@ -909,37 +909,47 @@ def error_vs_runtime_table(observables: Iterable[str | Path], benchmarks: Iterab
         rows.append({"observable": observable, "where": where, "value": value, "stderr": err,
                      "rel_stderr": rel, "wall_s": wall, "cpu_s": cpu})
 
+    from rbcsed.core.artifact import kind_of
+    from rbcsed.models.carman_kozeny import CarmanKozenyFit
+    from rbcsed.models.collapse import CollapseCurve
+    from rbcsed.models.esr_fit import CollapseFitRecord
+    from rbcsed.pipeline.analysis.percolation import PercolationRecord
+    from rbcsed.pipeline.analysis.permeability import PermeabilityResult
+
+    kinds = (PercolationRecord, PermeabilityResult, CollapseFitRecord, CollapseCurve, CarmanKozenyFit)
     sed_runs: dict[str, list[str]] = {}
     ck_fits: list[Path] = []
     for path in map(Path, observables):
-        if path.name == "percolation.json":
+        # a convergence table is CSV; every other observable is a JSON artifact, sorted by what it holds
+        kind = None if path.suffix == ".csv" else kind_of(path, kinds)
+        if kind is PercolationRecord:
             key = _run_key(path)
             res = _percolation(path)
             sigma = (float(res.ci_high) - float(res.ci_low)) / (2 * 1.96)
             add("p_percolating", key, float(res.p_percolating), sigma,
                 *_wall(bench, ("scene_run", key), ("analyze_percolation", key)))
-        elif path.name == "permeability.json":
+        elif kind is PermeabilityResult:
             key = _run_key(path)
             row = permeability_row(path)
             sed_runs.setdefault(f"{row['epsilon_kBT']:g}", []).append(key)
             add("k_um2", key, row["k_um2"], row["k_err_um2"],
                 *_wall(bench, ("scene_run", key), ("analyze_permeability", key)))
-        elif path.parent.name == "esr":
+        elif kind is CollapseFitRecord:
             fit = _collapse_fit(path)
             wall = _wall(bench, ("fit_esr", path.stem))
             for name, value, err in (("gamma", fit.gamma, fit.gamma_err), ("phim", fit.phim, fit.phim_err),
                                      ("t0_s", fit.t0_s, fit.t0_err_s)):
                 add(f"{name} (ESR fit)", path.stem, value, err, *wall)
-        elif path.parent.name == "curves":
+        elif kind is CollapseCurve:
             curve = _collapse_curve(path)
             add("dh_end_m (collapse curve)", path.stem, float(curve.dh_m[-1]), None,
                 *_wall(bench, ("collapse_curve", path.stem)))
-        elif path.name == "convergence.csv":
+        elif kind is None:
             key = _run_key(path)
             for r in pd.read_csv(path).itertuples(index=False):
                 add(f"{r.observable} (first {r.fraction:g} of one run)", key, float(r.estimate), float(r.stderr),
                     float(r.wall_s), float("nan"))
-        elif path.parent.name == "carman_kozeny":
+        else:  # a Carman-Kozeny fit
             ck_fits.append(path)  # its cost needs every permeability run of its epsilon: after this loop
     for ck in ck_fits:
         fit = _carman_kozeny(ck)
