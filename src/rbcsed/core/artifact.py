@@ -265,6 +265,25 @@ class Artifact:
         return path
 
 
+
+class LabelledArtifact(Artifact):
+    """An artifact with a ``labels`` field (a dict of scalars: ``kind``, ``seed``, ``epsilon_kBT``, ...) that its
+    JSON writes flat, after the declared fields, as table columns are: every declared field is required, every
+    other key of the document is a label."""
+
+    def _fields_to_json(self) -> dict:
+        doc = super()._fields_to_json()
+        labels = doc.pop("labels")
+        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
+        return doc
+
+    @classmethod
+    def _fields_from_json(cls, data: dict) -> dict:
+        names = {f.name for f in dataclasses.fields(cls)} - {"labels"}
+        kwargs = super()._fields_from_json({**data, "labels": None})
+        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
+        return kwargs
+
 def kind_of(path: str | Path, classes):
     """The artifact class among ``classes`` whose schema the JSON file at ``path`` satisfies.
 

@@ -32,7 +32,6 @@ from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.models import collapse
 
 UM2_TO_M2 = units.UM2_TO_M2
-ONE_HOUR_S = units.S_PER_HOUR
 PAPER_GAMMA, PAPER_GAMMA_ERR = constants.PAPER_GAMMA, constants.PAPER_GAMMA_ERR
 PAPER_PHIM, PAPER_PHIM_ERR = constants.PAPER_PHIM, constants.PAPER_PHIM_ERR
 DEFAULT_PHI0 = (0.35, 0.40, 0.45, 0.50)
@@ -81,7 +80,7 @@ def esr_mm(phi0, *, gamma, phim, t0_s, t_s, h0_m, drho_kg_per_m3, viscosity_Pa_s
     t0_s : float
         Delay before the collapse, s.
     t_s : float
-        Reading time, s (the ESR's: :data:`ONE_HOUR_S`).
+        Reading time, s (the ESR's: :data:`rbcsed.core.constants.ESR_READING_TIME_S`).
     h0_m : float
         Initial height h0 of the suspension, m (the paper's: ``PAPER_H0_M``).
     drho_kg_per_m3 : float
@@ -151,7 +150,7 @@ def predict_esr_table(a2_over_kappa0_um2, phim, *, phi0_values, t0_s, t_s, gravi
     t0_s : float
         Assumed collapse delay, s (also used for a reference row without its own ``t0_s``).
     t_s : float
-        Reading time, s (> 0; the ESR's: :data:`ONE_HOUR_S`).
+        Reading time, s (> 0; the ESR's: :data:`rbcsed.core.constants.ESR_READING_TIME_S`).
     gravity_amplification : float
         The factor by which the simulations amplified gravity (>= 1; 1: the real forcing), stated in the note.
     r_rbc_m : float

@@ -282,8 +282,9 @@ def _interp_or_nan(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
 
 
 def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: dict, t_s: float) -> float:
-    """The ESR reading: the plasma layer dh(t) after ``t_s`` in mm, from the collapse model (Darras Eq. 5); the
-    clinical reading is ``t_s`` = :data:`rbcsed.core.constants.ESR_READING_TIME_S` (1 h).
+    """The ESR reading: the plasma layer dh(t) after ``t_s`` in mm, from the collapse model (Darras Eq. 5;
+    :func:`rbcsed.models.esr_prediction.esr_mm` with the config's physics); the clinical reading is ``t_s`` =
+    :data:`rbcsed.core.constants.ESR_READING_TIME_S` (1 h).
 
     Parameters
     ----------
@@ -311,12 +312,11 @@ def esr_1h_mm(*, phi0: float, phim: float, gamma: float, t0_s: float, collapse: 
     rbcsed.core.errors.ParameterError
         If a parameter is outside the model's range (:func:`rbcsed.models.collapse.plasma_layer_m`).
     """
-    from rbcsed.models.collapse import plasma_layer_m
+    from rbcsed.models.esr_prediction import esr_mm
 
-    dh = plasma_layer_m(np.array([t_s]), phi0=phi0, phim=phim, gamma=gamma, t0_s=t0_s, h0_m=collapse["h0_m"],
-                        drho_kg_per_m3=collapse["drho_kg_per_m3"], viscosity_Pa_s=collapse["viscosity_Pa_s"],
-                        g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
-    return float(dh[0]) * units.M_TO_MM
+    return esr_mm(phi0, gamma=gamma, phim=phim, t0_s=t0_s, t_s=t_s, h0_m=collapse["h0_m"],
+                  drho_kg_per_m3=collapse["drho_kg_per_m3"], viscosity_Pa_s=collapse["viscosity_Pa_s"],
+                  g_m_per_s2=collapse["g_m_per_s2"], r_rbc_m=collapse["r_rbc_m"])
 
 
 def _fit_esr_mm(fit, *, phi0: float, collapse: dict, t_s: float) -> float:

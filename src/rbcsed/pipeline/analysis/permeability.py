@@ -40,11 +40,11 @@ k is in um^2 (micro units: (pg/(um us)) (um/us) / (pg/(um^2 us^2)) = um^2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from rbcsed.core.artifact import Artifact
+from rbcsed.core.artifact import LabelledArtifact
 from rbcsed.core.constants import RBC_EQUIVALENT_RADIUS_UM
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.inputs import read_ave_time
@@ -118,7 +118,7 @@ def superficial_velocity_um_per_us(vrel_um_per_us, phi, superficial_um_per_us=No
 
 
 @dataclass
-class PermeabilityResult(Artifact):
+class PermeabilityResult(LabelledArtifact):
     """``permeability.json``: k of one run with its error and what it cost (one dataclass per artifact,
     :mod:`rbcsed.core.artifact`).
 
@@ -155,22 +155,9 @@ class PermeabilityResult(Artifact):
     reynolds: float = float("nan")
     labels: dict = field(default_factory=dict)
 
-    def _fields_to_json(self) -> dict:
-        doc = super()._fields_to_json()
-        labels = doc.pop("labels")
-        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
-        return doc
-
-    @classmethod
-    def _fields_from_json(cls, data: dict) -> dict:
-        names = {f.name for f in fields(cls)} - {"labels"}
-        kwargs = super()._fields_from_json({**data, "labels": None})
-        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
-        return kwargs
-
 
 @dataclass
-class PermeabilityMetadata(Artifact):
+class PermeabilityMetadata(LabelledArtifact):
     """``permeability_meta.json``: what the analysis needs beside a run's ``permeability.dat`` (module docstring,
     input 2), written by :func:`rbcsed.pipeline.scene.run.permeability_metadata` or by hand for a series of
     another tool.
@@ -195,19 +182,6 @@ class PermeabilityMetadata(Artifact):
     equilibration_us: float | None = None
     density_kg_per_m3: float | None = None
     labels: dict = field(default_factory=dict)
-
-    def _fields_to_json(self) -> dict:
-        doc = super()._fields_to_json()
-        labels = doc.pop("labels")
-        doc.update({k: v for k, v in labels.items() if k not in doc and k != "schema_version"})
-        return doc
-
-    @classmethod
-    def _fields_from_json(cls, data: dict) -> dict:
-        names = {f.name for f in fields(cls)} - {"labels"}
-        kwargs = super()._fields_from_json({**data, "labels": None})
-        kwargs["labels"] = {k: v for k, v in data.items() if k not in names and k != "schema_version"}
-        return kwargs
 
 
 def load_metadata(path) -> PermeabilityMetadata:
