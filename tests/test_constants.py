@@ -22,6 +22,9 @@ SHARED = {
     0.86: "PAPER_PHIM",
     2.82: "RBC_EQUIVALENT_RADIUS_UM",
     1.2e-3: "PAPER_VISCOSITY_PA_S",
+    3.91: "EVANS_FUNG_R0_UM",
+    1020.5: "PLASMA_DENSITY_KG_PER_M3",
+    0.0504: "SCENE_DT_US",
 }
 """Values that must not appear as number literals in code outside rbcsed.core.constants (docstrings and comments
 may quote them)."""

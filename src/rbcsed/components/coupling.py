@@ -104,13 +104,15 @@ def count_near_membranes(points, membrane_vertices, distance_um: float, *, box_u
     return int(np.sum(np.isfinite(dist)))
 
 
-def viscous_time_us(box_um: float, density_pg_per_um3: float, viscosity_pg_per_um_us: float) -> float:
-    """Viscous time of the box, t_visc = L^2 rho / eta (the normalisation of leakage).
+def viscous_time_us(length_um: float, density_pg_per_um3: float, viscosity_pg_per_um_us: float) -> float:
+    """Viscous (vorticity diffusion) time over a length L, t_visc = L^2 rho / eta = L^2 / nu: over the box edge the
+    normalisation of leakage, over a cell radius the scene's ``tau_viscous_us``
+    (:func:`rbcsed.pipeline.scene.timescales.viscous_time_us`).
 
     Parameters
     ----------
-    box_um : float
-        Box edge L (um).
+    length_um : float
+        The length L (um): the box edge, or a cell radius.
     density_pg_per_um3 : float
         Fluid mass density rho (pg/um^3).
     viscosity_pg_per_um_us : float
@@ -121,7 +123,7 @@ def viscous_time_us(box_um: float, density_pg_per_um3: float, viscosity_pg_per_u
     float
         t_visc (us).
     """
-    return box_um**2 * density_pg_per_um3 / viscosity_pg_per_um_us
+    return length_um**2 * density_pg_per_um3 / viscosity_pg_per_um_us
 
 
 def normalised_leakage(crossed: int, n_near_membrane: int, elapsed_us: float, viscous_time: float) -> float:

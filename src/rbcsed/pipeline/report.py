@@ -1184,12 +1184,13 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
 
 
 def _read_recording(rec: dict):
-    """(t_s, h_m) of a recording, read with rbcsed.models.esr_fit.read_recordings (first sample of the file)."""
+    """(t_s, h_m) of a recording of the config (``path``, ``phi0``, ``h0_m``: the schema fills its default), read with
+    rbcsed.models.esr_fit.read_recordings (first sample of the file)."""
     if not rec:
         return None
     from rbcsed.models.esr_fit import read_recordings
 
-    first_sample = read_recordings(rec["path"], phi0=rec["phi0"], h0_m=rec.get("h0_m", 0.04))[0]
+    first_sample = read_recordings(rec["path"], phi0=rec["phi0"], h0_m=rec["h0_m"])[0]
     return np.asarray(first_sample.t_s, float), np.asarray(first_sample.h_m, float)
 
 
@@ -1264,9 +1265,9 @@ def figure_master_curve(master_csv: str | Path, out: str | Path, *, recordings: 
             continue
         from rbcsed.models.esr_fit import measured_velocities
 
-        phi, v = measured_velocities(data[0], data[1], rec["phi0"], rec.get("h0_m", 0.04), min_drop_m=0.0)
+        phi, v = measured_velocities(data[0], data[1], rec["phi0"], rec["h0_m"], min_drop_m=0.0)
         ok = v < 0
-        ax.plot(phi[ok], -v[ok] * 3.6e6, "o", ms=3, label=f"recording {name}")
+        ax.plot(phi[ok], -v[ok] * units.M_TO_MM * units.S_PER_HOUR, "o", ms=3, label=f"recording {name}")
     ax.set(xlabel="local hematocrit phi", ylabel="interface speed |dh/dt| (mm/h)", yscale="log")
     ax.legend(fontsize=7)
     ax.set_title("Velocity master curve")

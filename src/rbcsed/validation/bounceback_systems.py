@@ -535,8 +535,7 @@ def scene_leakage(spec, *, np_ranks: int = 1, check_every: int = 5000, packing=N
         scene_check = health.leakage or {}
         finals = sorted((scene_dir / "run").glob("final.*.dump"))
         if not scene_check and finals:  # a failed run still wrote its last frame: the same check on it
-            scene_check = leakage_record(read_final_dump(finals[-1], derived["box_edge_um"]), triangles, derived,
-                                         resolved)
+            scene_check = leakage_record(read_final_dump(finals[-1], derived["box_edge_um"]), triangles, derived)
     return SceneLeakage(
         ranks=np_ranks, steps=steps, steps_done=last, check_every=check_every, frames_checked=len(per_frame),
         crossings=int(ever.sum()) if ever is not None else 0, crossings_per_frame_max=max(per_frame, default=0),

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from rbcsed.core.artifact import Artifact
+from rbcsed.core.constants import EVANS_FUNG_R0_UM
 from rbcsed.pipeline.scene import layout
 
 DRIFT_BAR = 0.05
@@ -256,14 +257,12 @@ def assess(record: HealthRecord) -> HealthRecord:
     return replace(record, healthy=True)
 
 
-def health_from_outputs(scene_dir: Path, scene, diagnostics: np.ndarray, final_dump: Path | None,
+def health_from_outputs(scene, diagnostics: np.ndarray, final_dump: Path | None,
                         mesh_triangles: np.ndarray, base: HealthRecord) -> HealthRecord:
     """The health record of a run that reached its last step.
 
     Parameters
     ----------
-    scene_dir : Path
-        The scene folder.
     scene : rbcsed.pipeline.scene.compose.SceneRecord
         Its ``scene.json``.
     diagnostics : numpy.ndarray
@@ -301,11 +300,11 @@ def health_from_outputs(scene_dir: Path, scene, diagnostics: np.ndarray, final_d
         measured["area_drift_per_cell"] = (area / derived["cell_area_um2"] - 1.0).tolist()
         measured["volume_drift_per_cell"] = (vol / derived["cell_volume_um3"] - 1.0).tolist()
         if derived["n_fluid_atoms"]:
-            measured["leakage"] = leakage_record(atoms, mesh_triangles, derived, scene)
+            measured["leakage"] = leakage_record(atoms, mesh_triangles, derived)
     return assess(replace(base, **measured))
 
 
-def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved) -> dict:
+def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict) -> dict:
     """Fluid that crossed a membrane during the run: fluid types mark the side at the start
     (rbcsed.pipeline.scene.compose.atom_types); the final side comes from the winding-number test of
     :func:`rbcsed.core.geometry.inside_any_cell`.
@@ -318,8 +317,6 @@ def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved) 
         The cell template's triangles.
     derived : dict
         ``derived`` of the scene's ``scene.json``.
-    resolved : rbcsed.pipeline.scene.compose.SceneRecord
-        The scene record (unused beyond ``derived``).
 
     Returns
     -------
@@ -341,7 +338,7 @@ def leakage_record(atoms: dict, triangles: np.ndarray, derived: dict, resolved) 
     inside_before = atoms["type"][fl] == types["fluid_in"]
     out_in = int(np.sum(~inside_before & inside_now))
     in_out = int(np.sum(inside_before & ~inside_now))
-    near = count_near_membranes(xf, xm.reshape(-1, 3), 7.82, box_um=L)
+    near = count_near_membranes(xf, xm.reshape(-1, 3), 2.0 * EVANS_FUNG_R0_UM, box_um=L)  # within a cell diameter
     fluid = derived["fluid"]
     elapsed = derived["n_steps"] * derived["dt_us"]  # simulated time, with the simulated viscosity below
     t_visc = viscous_time_us(L, fluid["density_pg_per_um3"], fluid["viscosity_pg_per_um_us"])

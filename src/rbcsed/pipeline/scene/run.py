@@ -301,7 +301,7 @@ def _run_locked(scene_dir: Path, resolved: SceneRecord, *, np, launcher, resume,
     from rbcsed.components.cellshape import cell_template
 
     mesh = cell_template(int(resolved.spec.cells.vertices_per_cell))
-    record = H.health_from_outputs(scene_dir, resolved, diagnostics, run_dir / f"final.{seg}.dump",
+    record = H.health_from_outputs(resolved, diagnostics, run_dir / f"final.{seg}.dump",
                                    mesh.triangles, base)
     if not record.healthy:
         return _fail(scene_dir, record, record.cause or "unhealthy", record.message or "")

@@ -144,7 +144,9 @@ def viscous_time_us(viscosity_pg_per_um_us: float, density_pg_per_um3: float, *,
     float
         a^2 / nu, us.
     """
-    return radius_um**2 * density_pg_per_um3 / viscosity_pg_per_um_us
+    from rbcsed.components.coupling import viscous_time_us as diffusion_time_us
+
+    return diffusion_time_us(radius_um, density_pg_per_um3, viscosity_pg_per_um_us)
 
 
 def particle_reynolds(density_pg_per_um3: float, velocity_um_per_us: float, viscosity_pg_per_um_us: float, *,
