@@ -6,7 +6,8 @@ weak Langevin friction) at one phi (default 0.25), each run for the preset's dur
 
 * ``dispersed_eps2.5``: today's start, single cells packed at random, epsilon = 2.5 kBT;
 * ``rouleaux_eps2.5``: the cells pre-stacked in rouleaux of 3 (``run.initial_structure: rouleaux``), 2.5 kBT;
-* ``dispersed_eps0``: the dispersed start without attraction.
+* ``dispersed_eps0``: the dispersed start without attraction;
+* ``rouleaux_eps0``: the rouleaux start without attraction (does the sampler itself forget its start?).
 
 Each is analysed over the second half of its frames (``rbcsed analyze percolation --start``: the sampling window
 after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
@@ -14,6 +15,8 @@ after the equilibration). Printed, one JSON line: the observables of each run, a
 
 * ``equilibration``: dispersed vs rouleaux start at 2.5 kBT; the mean contact number and the
   largest-cluster fraction must agree within 2 standard errors (``pass``);
+* ``equilibration_eps0``: the same for the two starts without attraction (a reversible system: what the
+  dynamics can forget in the run, apart from the attraction's aging);
 * ``attraction``: 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
   and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
 
@@ -56,7 +59,10 @@ VARIANTS = {
     "dispersed_eps2.5": ({"run": {"initial_structure": "dispersed"}}, 2.5),
     "rouleaux_eps2.5": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 2.5),
     "dispersed_eps0": ({"run": {"initial_structure": "dispersed"}}, 0.0),
+    "rouleaux_eps0": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 0.0),
 }
+DEFAULT_VARIANTS = ("dispersed_eps2.5", "rouleaux_eps2.5", "dispersed_eps0")
+"""The runs made without ``--only`` (``rouleaux_eps0`` is opt-in)."""
 EQUILIBRATION_KEYS = ("mean_contacts", "largest_cluster_fraction_mean")
 ATTRACTION_KEYS = ("mean_contacts", "face_to_face_fraction", "weight_average_cluster_size")
 
@@ -188,6 +194,9 @@ def comparisons(runs: dict, suffix: str = "") -> dict:
     if f"dispersed_eps2.5{suffix}" in runs and f"rouleaux_eps2.5{suffix}" in runs:
         out["equilibration"] = compare(runs[f"dispersed_eps2.5{suffix}"], runs[f"rouleaux_eps2.5{suffix}"],
                                        EQUILIBRATION_KEYS, 2.0, False)
+    if f"dispersed_eps0{suffix}" in runs and f"rouleaux_eps0{suffix}" in runs:
+        out["equilibration_eps0"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"rouleaux_eps0{suffix}"],
+                                            EQUILIBRATION_KEYS, 2.0, False)
     if f"dispersed_eps0{suffix}" in runs and f"dispersed_eps2.5{suffix}" in runs:
         out["attraction"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"dispersed_eps2.5{suffix}"],
                                     ATTRACTION_KEYS, 5.0, True)
@@ -203,7 +212,7 @@ def main() -> None:
                                                             "preset's)")
     ap.add_argument("--continue-tau", type=float, default=None, help="continue each run for this many more "
                                                                      "tau_cell_motion")
-    ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=tuple(VARIANTS))
+    ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=DEFAULT_VARIANTS)
     ap.add_argument("--out", default="results/benchmarks/equilibration")
     args = ap.parse_args()
     if args.continue_tau is not None and not 0.0 < args.continue_tau <= 20.0:
