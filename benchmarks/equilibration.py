@@ -107,7 +107,8 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
         from rbcsed.components.cellshape import cell_template
         from rbcsed.pipeline.scene.packing import packing_from_scene
 
-        packing = packing_from_scene(start_from, spec, cell_template(spec.cells.vertices_per_cell))
+        # a continuation draws new noise (seed + CONTINUATION_SEED_OFFSET): the seed may differ from the first run's
+        packing = packing_from_scene(start_from, spec, cell_template(spec.cells.vertices_per_cell), new_noise=True)
     compose(spec, packing=packing).write(scene_dir)
     t0 = time.perf_counter()
     record = run_scene(scene_dir, np=np)

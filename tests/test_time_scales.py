@@ -174,6 +174,18 @@ def test_time_mapping_leaves_k_and_the_trajectory_unchanged(tmp_path):
     diff = np.sqrt(np.mean(np.sum((c2 - c2.mean(0) - (c4 - c4.mean(0)))**2, axis=1)))
     assert diff < 0.1 * moved, (diff, moved)
 
+    # a finished scene continued: the same seed is required, unless the continuation asks for new noise
+    from rbcsed.components.cellshape import cell_template
+    from rbcsed.pipeline.scene.packing import packing_from_scene
+
+    done = tmp_path / "S4"
+    follow = _spec(box={"phi": 0.25}, fluid={"time_mapping_S": 4.0}, run={"duration_tau": 0.2})
+    follow = follow.with_overrides({"seed": follow.seed + 1000})
+    with pytest.raises(ParameterError, match="--start-from seed"):
+        packing_from_scene(done, follow, cell_template(100))
+    again = packing_from_scene(done, follow, cell_template(100), new_noise=True)
+    assert again.n_cells == len(c4)
+
 
 def test_start_from_an_equilibrium_scene_checks_the_spec(tmp_path):
     from rbcsed.components.cellshape import cell_template

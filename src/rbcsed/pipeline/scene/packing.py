@@ -728,7 +728,7 @@ starts from: same cells, same hematocrit and box, same attraction (Darras et al.
 gravity is switched on)."""
 
 
-def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packing:
+def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh, *, new_noise: bool = False) -> Packing:
     """The cells of the last frame of a finished scene (``final.K.dump`` of its last segment) as a :class:`Packing`:
     the start of a scene that continues it, e.g. a sedimentation scene from the end of the equilibrium one.
 
@@ -741,6 +741,8 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
         The spec of the scene that continues it.
     template : CellMesh
         The cell template of both.
+    new_noise : bool, default False
+        A continuation with a fresh thermostat stream: the seed may differ (everything else must match).
 
     Returns
     -------
@@ -769,7 +771,7 @@ def packing_from_scene(scene_dir: str | Path, spec, template: CellMesh) -> Packi
                                                             f"status {health.status!r})")
     resolved = SceneRecord.read(spec_path)
     theirs, ours = resolved.spec.to_json(), spec.to_json()
-    for key in ("seed", "temperature_K"):
+    for key in ("temperature_K",) if new_noise else ("seed", "temperature_K"):
         if theirs[key] != ours[key]:
             raise ParameterError(f"--start-from {key}", theirs[key], f"must equal this scene's {ours[key]}")
     for section in START_MATCH_SECTIONS:
