@@ -25,6 +25,11 @@ the smooth one (:mod:`rbcsed.components.adhesion`; ``--potential morse`` forces 
 the potential's contact distance (``rbcsed.components.adhesion.contact_distance_um``: 1.64 um for gauss, the 1.2 um
 cutoff for morse), the same for epsilon 0 and 2.5.
 
+``--anneal-tau T`` (with ``rouleaux_eps0`` and ``dispersed_eps0`` in ``--only``) then switches the attraction on:
+each epsilon-0 run (its continuation, if any) goes on from its last frame at 2.5 kBT for T tau_cell_motion, and a
+last JSON line compares the two annealed gels (``equilibration_annealed``, the 2-sigma bar): whether the starts
+still differ once a melt without attraction has come before the aggregation.
+
 ``--continue-tau T`` then continues each run from its last frame (``rbcsed scene render --start-from``: positions
 kept, a fresh thermalisation, the seed + ``CONTINUATION_SEED_OFFSET`` so that the noise is new) for T more
 tau_cell_motion, analyses the second half of each
@@ -75,6 +80,8 @@ GAUSS = {"attraction": {"potential": "gauss", "repulsion_width_um": 0.5, "attrac
 
 
 CONTINUATION_SEED_OFFSET = 1000
+ANNEAL_EPSILON_KBT = 2.5
+"""The attraction switched on by ``--anneal-tau`` (the presets' epsilon)."""
 """A continuation's seed is the first run's plus this (its thermostat, and the thermalisation's seed + 1, then draw
 new random numbers; the packing is not redone: the continuation starts from the first run's last frame)."""
 
@@ -89,7 +96,7 @@ def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str
     return spec.with_overrides(overrides)
 
 
-def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> float:
+def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None, packing=None) -> float:
     """Render and run the scene unless ``scene_dir`` already holds a healthy run of this spec; the wall time."""
     resolved = scene_dir / "scene.json"
     health = scene_dir / "health.json"
@@ -102,7 +109,6 @@ def ensure_run(spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | Non
             json.dumps(spec.to_json()))
         if same and h.healthy:
             return float(h.wall_s if h.wall_s is not None else float("nan"))
-    packing = None
     if start_from is not None:
         from rbcsed.components.cellshape import cell_template
         from rbcsed.pipeline.scene.packing import packing_from_scene
@@ -181,8 +187,9 @@ KEEP = ("mean_contacts", "mean_contacts_err", "face_to_face_fraction", "face_to_
         "frames_checked")
 
 
-def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None) -> dict:
-    wall = ensure_run(spec, scene_dir, np, start_from)
+def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Path | None = None,
+            packing=None) -> dict:
+    wall = ensure_run(spec, scene_dir, np, start_from, packing)
     res = analyse(scene_dir)
     ts = SceneRecord.read(scene_dir / "scene.json").time_scales
     res.update(wall_s=wall, simulated_time_us=ts.simulated_time_us,
@@ -213,11 +220,16 @@ def main() -> None:
                                                             "preset's)")
     ap.add_argument("--continue-tau", type=float, default=None, help="continue each run for this many more "
                                                                      "tau_cell_motion")
+    ap.add_argument("--anneal-tau", type=float, default=None, help="then continue each epsilon-0 run (or its "
+                                                                   "continuation) at 2.5 kBT for this many "
+                                                                   "tau_cell_motion")
     ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=DEFAULT_VARIANTS)
     ap.add_argument("--out", default="results/benchmarks/equilibration")
     args = ap.parse_args()
     if args.continue_tau is not None and not 0.0 < args.continue_tau <= 20.0:
         raise SystemExit(f"--continue-tau: {args.continue_tau} must be in (0, 20] tau_cell_motion")
+    if args.anneal_tau is not None and not 0.0 < args.anneal_tau <= 20.0:
+        raise SystemExit(f"--anneal-tau: {args.anneal_tau} must be in (0, 20] tau_cell_motion")
     if args.tau is not None and not 0.0 < args.tau <= 20.0:
         raise SystemExit(f"--tau: {args.tau} must be in (0, 20] tau_cell_motion")
     length = {} if args.tau is None else {"run": {"duration_tau": args.tau}}
@@ -229,8 +241,41 @@ def main() -> None:
         runs[name] = measure(name, spec, out / name, args.np)
     print(json.dumps({"benchmark": "equilibration", "phi": args.phi, "potential": args.potential, "runs": runs,
                       **comparisons(runs)}), flush=True)
-    if args.continue_tau is None:
-        return
+    if args.continue_tau is not None:
+        continue_runs(args, length, out)
+    if args.anneal_tau is not None:
+        anneal_runs(args, length, out)
+
+
+def anneal_runs(args, length: dict, out: Path) -> None:
+    """The epsilon-0 runs (their continuations with ``--continue-tau``) go on at 2.5 kBT (module docstring)."""
+    from rbcsed.components.cellshape import cell_template
+    from rbcsed.pipeline.scene.packing import packing_from_scene
+
+    annealed = {}
+    for name in (n for n in args.only if n.endswith("_eps0")):
+        overrides, eps = VARIANTS[name]
+        first = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(length)
+        melt, melt_dir = first, out / name
+        if args.continue_tau is not None:
+            melt = first.with_overrides({"run": {"duration_tau": args.continue_tau},
+                                         "seed": first.seed + CONTINUATION_SEED_OFFSET})
+            melt_dir = out / f"{name}+cont"
+        # read with the melt's own spec (same attraction), then compose the same cells with the attraction on
+        packing = packing_from_scene(melt_dir, melt, cell_template(melt.cells.vertices_per_cell))
+        spec = variant_spec(args.phi, overrides, ANNEAL_EPSILON_KBT, args.potential).with_overrides(
+            {"run": {"duration_tau": args.anneal_tau}, "seed": melt.seed})
+        annealed[name] = measure(name, spec, out / f"{name}+anneal", args.np, packing=packing)
+    line = {"benchmark": "equilibration_annealed", "phi": args.phi, "potential": args.potential,
+            "melt_tau": (args.tau, args.continue_tau), "anneal_tau": args.anneal_tau, "runs": annealed}
+    if "dispersed_eps0" in annealed and "rouleaux_eps0" in annealed:
+        line["equilibration_annealed"] = compare(annealed["dispersed_eps0"], annealed["rouleaux_eps0"],
+                                                 EQUILIBRATION_KEYS, 2.0, False)
+    print(json.dumps(line), flush=True)
+
+
+def continue_runs(args, length: dict, out: Path) -> None:
+    """Each run continued from its last frame with fresh noise (``--continue-tau``)."""
     cont = {}
     for name in args.only:
         overrides, eps = VARIANTS[name]
