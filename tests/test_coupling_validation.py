@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rbcsed.components.fluid import (
+    BODY_PLASMA,
     SLIP_LENGTH_PER_SPACING,
     WCA_SIGMA_PER_EDGE,
     coupling_parameters,
@@ -16,10 +17,7 @@ from rbcsed.components.fluid import (
 )
 from rbcsed.components.mesh import enclosed_volume
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_SPACING_UM,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
     SCENE_DT_US,
     SPHERE_ARRAY_REYNOLDS,
 )
@@ -36,8 +34,7 @@ from rbcsed.validation.coupling_shells import (
 )
 from rbcsed.validation.stokes_flow import zick_homsy_sc_k_over_a2
 
-PLASMA = dict(viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-              temperature_K=BODY_TEMPERATURE_K)
+PLASMA = BODY_PLASMA
 """The plasma of rbcsed.core.constants (1.2 mPa s, 1020.5 kg/m^3, 310 K), given to every plasma() here."""
 AT_REST = dict(spacing_um=FLUID_SPACING_UM, body_acceleration_um_per_us2=0.0)
 """The scenes' spacing dx = 1 um and no body force."""

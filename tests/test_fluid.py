@@ -10,6 +10,7 @@ import math
 import pytest
 
 from rbcsed.components.fluid import (
+    BODY_PLASMA,
     artificial_sound_speed_um_per_us,
     kinematic_viscosity_um2_per_us,
     plasma,
@@ -17,17 +18,13 @@ from rbcsed.components.fluid import (
     timestep_limits_us,
 )
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
     FLUID_SPACING_UM,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.render import render
 
-PLASMA = dict(viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-              temperature_K=BODY_TEMPERATURE_K)
+PLASMA = BODY_PLASMA
 """The plasma of rbcsed.core.constants (1.2 mPa s, 1020.5 kg/m^3, 310 K), given to every plasma() here."""
 AT_REST = dict(spacing_um=FLUID_SPACING_UM, body_acceleration_um_per_us2=0.0)
 """The scenes' spacing dx = 1 um and no body force."""

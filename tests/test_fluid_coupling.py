@@ -8,6 +8,7 @@ import math
 import pytest
 
 from rbcsed.components.fluid import (
+    BODY_PLASMA,
     SLIP_LENGTH_PER_SPACING,
     coupling_parameters,
     dpd_tangential_friction_integral_um3,
@@ -15,19 +16,15 @@ from rbcsed.components.fluid import (
     plasma,
 )
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
     FLUID_SPACING_UM,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError
 from rbcsed.lammps.render import render
 from rbcsed.lammps.run import run_lammps
 from rbcsed.plugin import ensure_plugin
 
-PLASMA = dict(viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-              temperature_K=BODY_TEMPERATURE_K)
+PLASMA = BODY_PLASMA
 """The plasma of rbcsed.core.constants (1.2 mPa s, 1020.5 kg/m^3, 310 K), given to every plasma() here."""
 AT_REST = dict(spacing_um=FLUID_SPACING_UM, body_acceleration_um_per_us2=0.0)
 """The scenes' spacing dx = 1 um and no body force."""

@@ -172,7 +172,7 @@ def _cmd_figure(args) -> int:
         from rbcsed.models.esr_fit import CollapseFitRecord
 
         kinds = split_by_kind(inputs, (CollapseCurve, CollapseFitRecord))
-        report.figure_collapse_curves(kinds[CollapseCurve], args.out, h0_m=opt["collapse"]["h0_m"],
+        report.figure_collapse_curves(kinds[CollapseCurve], args.out, collapse=opt["collapse"],
                                       recordings=opt["recordings"], fit_files=kinds[CollapseFitRecord])
     elif name == "master_curve":
         report.figure_master_curve(inputs[0], args.out, recordings=opt["recordings"],

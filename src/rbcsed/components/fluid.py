@@ -22,11 +22,15 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-# the plasma's SI density, once defined here, now in rbcsed.core.constants: re-exported for
-# rbcsed.pipeline.analysis.permeability, which imports it from here
-from rbcsed.core.constants import PLASMA_DENSITY_KG_PER_M3  # noqa: F401
+from rbcsed.core.constants import BODY_TEMPERATURE_K, PLASMA_DENSITY_PG_PER_UM3, PLASMA_VISCOSITY_PG_PER_UM_US
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.units import kbt_micro
+
+BODY_PLASMA = {"viscosity_pg_per_um_us": PLASMA_VISCOSITY_PG_PER_UM_US, "density_pg_per_um3": PLASMA_DENSITY_PG_PER_UM3,
+               "temperature_K": BODY_TEMPERATURE_K}
+"""Plasma at body temperature (rbcsed.core.constants: 1.2 mPa s, 1020.5 kg/m^3, 310 K) as :func:`plasma`'s keyword
+arguments, for the validations and tests: ``plasma(kind, ..., **BODY_PLASMA)``. The scenes pass their own (the
+config's viscosity over the time mapping S)."""
 
 FLUID_KINDS = ("sdpd", "morris")
 """``sdpd`` = pair sdpd/taitwater/isothermal (thermal); ``morris`` = pair sph/taitwater/morris (deterministic)."""

@@ -48,23 +48,6 @@ NO_SIMULATIONS = "No simulations in this configuration (config key `simulate: fa
 
 
 # --- small helpers ---------------------------------------------------------------------------------------------
-def read_json(path: str | Path) -> dict:
-    """A JSON document of the workflow that has no artifact class (the provenance), read with
-    :func:`rbcsed.core.inputs.read_json` (missing, empty or truncated refused).
-
-    Parameters
-    ----------
-    path : str or Path
-
-    Returns
-    -------
-    dict
-    """
-    from rbcsed.core.inputs import read_json as read
-
-    return read(path, "JSON input", mapping=False, allow_non_finite=True)
-
-
 def _percolation(path):
     from rbcsed.pipeline.analysis.percolation import PercolationRecord
 
@@ -1128,7 +1111,7 @@ def figure_permeability(table_csv: str | Path, ck_files: Iterable[str | Path], o
     save_figure(fig, out)
 
 
-def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *, h0_m: float,
+def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *, collapse: dict,
                            recordings: dict[str, dict] | None = None,
                            fit_files: Iterable[str | Path] = ()) -> None:
     """Relative height reduction dh/h0 against time for each phi0 (Darras Fig. 2), with recordings if any.
@@ -1139,8 +1122,9 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
         The collapse curves ``.../curves/phi0~P.json`` (:class:`rbcsed.models.collapse.CollapseCurve`).
     out : str or Path
         The PNG to write.
-    h0_m : float
-        The fill height of the curves (m).
+    collapse : dict
+        The config's collapse-model parameters: ``h0_m`` (the fill height of the curves, m), ``drho_kg_per_m3``,
+        ``viscosity_Pa_s``, ``g_m_per_s2``, ``r_rbc_m`` (the physics the recordings were fitted with).
     recordings : dict, optional
         The config's recordings ``{name: {path, phi0, h0_m}}``.
     fit_files : iterable of str or Path
@@ -1151,6 +1135,7 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
     rbcsed.core.inputs.InputError
         If a fit file is not a collapse fit record.
     """
+    h0_m = collapse["h0_m"]
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for path in sorted(curve_files, key=lambda p: float(parse_key(p)["phi0"])):
@@ -1168,14 +1153,13 @@ def figure_collapse_curves(curve_files: Iterable[str | Path], out: str | Path, *
                 label=f"recording {name}")
         fit = _collapse_fit(path)
         if math.isfinite(fit.gamma) and math.isfinite(fit.phim) and fit.gamma and fit.phim:
-            from rbcsed.core import constants
             from rbcsed.models.collapse import plasma_layer_m
 
             t = np.linspace(0.0, float(np.max(data[0])), 300)
             dh = plasma_layer_m(t, phi0=rec["phi0"], phim=fit.phim, gamma=fit.gamma, t0_s=_finite_or(fit.t0_s, 0.0),
-                                h0_m=rec_h0, drho_kg_per_m3=constants.PAPER_DRHO_KG_PER_M3,
-                                viscosity_Pa_s=constants.PAPER_VISCOSITY_PA_S, g_m_per_s2=constants.PAPER_G_M_PER_S2,
-                                r_rbc_m=constants.PAPER_R_RBC_M)
+                                h0_m=rec_h0, drho_kg_per_m3=collapse["drho_kg_per_m3"],
+                                viscosity_Pa_s=collapse["viscosity_Pa_s"], g_m_per_s2=collapse["g_m_per_s2"],
+                                r_rbc_m=collapse["r_rbc_m"])
             ax.plot(t / units.S_PER_HOUR, dh / rec_h0, "k--", lw=1, label=f"fit {name}")
     ax.set(xlabel="time t (h)", ylabel="plasma layer dh / h0")
     ax.legend(fontsize=7)

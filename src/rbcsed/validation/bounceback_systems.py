@@ -27,13 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.components.fluid import plasma
+from rbcsed.components.fluid import BODY_PLASMA, plasma
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
     FLUID_SPACING_UM,
     PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import check_range
 from rbcsed.core.units import PA_S_TO_MICRO_VISCOSITY
@@ -128,8 +127,7 @@ def build_system(*, box_um: float, radius_um: float, n_vertices: int = 162, spac
     r0 = np.array([rest[btype == k].mean() for k in range(len(uniq))])
     nf = len(sites)
     fluid = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     data = LammpsData(
         box=np.array([[0.0, box_um]] * 3), positions=np.vstack([sites, verts]),
         types=np.concatenate([np.where(inside, CYTOPLASM_TYPE, PLASMA_TYPE), np.full(len(verts), MEMBRANE_TYPE)]),

@@ -46,13 +46,17 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.components.fluid import WCA_SIGMA_PER_EDGE, CouplingParameters, FluidParameters, coupling_parameters, plasma
+from rbcsed.components.fluid import (
+    BODY_PLASMA,
+    WCA_SIGMA_PER_EDGE,
+    CouplingParameters,
+    FluidParameters,
+    coupling_parameters,
+    plasma,
+)
 from rbcsed.core import units
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_closed_surface, minimum_image, wrap
@@ -556,15 +560,13 @@ def measure_shell(array: ShellArray, *, variant: str = "scene", dpd_cutoff_um: f
     a = array.radius_um
     k_ref = zick_homsy_sc_k_over_a2(array.phi) * a * a
     probe = plasma("morris", spacing_um=array.spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     nu = probe.kinematic_viscosity_um2_per_us
     g = reynolds * nu**2 / (k_ref * 2.0 * a)
     v_pore = 5.0 * k_ref * g / (nu * (1.0 - array.phi))
     fluid = plasma("morris", spacing_um=array.spacing_um, max_velocity_um_per_us=v_pore, length_scale_um=a,
                    body_acceleration_um_per_us2=g, membrane_dt_guard_us=membrane_dt_guard_us,
-                   viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-                   temperature_K=BODY_TEMPERATURE_K)
+                   **BODY_PLASMA)
     coupling = coupling_parameters(fluid, fluid_types=f"{PLASMA_TYPE}*{CYTOPLASM_TYPE}",
                                    membrane_types=str(MEMBRANE_TYPE), membrane_edge_um=array.edge_um,
                                    dpd_cutoff_um=dpd_cutoff_um, gamma_rule=gamma_rule, wca_sigma_um=wca_sigma_um)
@@ -915,15 +917,13 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
     phi = 4.0 * math.pi * a**3 / (3.0 * box**3)
     k_ref = zick_homsy_sc_k_over_a2(phi) * a * a
     probe = plasma("morris", spacing_um=array.spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     nu = probe.kinematic_viscosity_um2_per_us
     g = reynolds * nu**2 / (k_ref * 2.0 * a)
     v_pore = 5.0 * k_ref * g / (nu * (1.0 - phi))
     fluid = plasma("morris", spacing_um=array.spacing_um, max_velocity_um_per_us=v_pore, length_scale_um=a,
                    body_acceleration_um_per_us2=g, membrane_dt_guard_us=membrane_dt_guard_us,
-                   viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-                   temperature_K=BODY_TEMPERATURE_K)
+                   **BODY_PLASMA)
     fluid_types = f"{PLASMA_TYPE}*{CYTOPLASM_TYPE}" if cross_membrane_sph else None
     if fluid_types:
         fluid_block = render("blocks/fluid.lmp.j2", fluid=fluid.template_params(), fluid_group="fluid",
@@ -1189,15 +1189,12 @@ def measure_flat_slip(gap_um: float, *, spacing_um: float, edge_um: float, skin_
     sites = sites[keep]
     is_plasma = (sites[:, 2] > z1) & (sites[:, 2] < z2)
     nu_probe = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                      body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                      density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-                      temperature_K=BODY_TEMPERATURE_K).kinematic_viscosity_um2_per_us
+                      body_acceleration_um_per_us2=0.0, **BODY_PLASMA).kinematic_viscosity_um2_per_us
     g = acceleration_um_per_us2
     v_max = g * h * h / (8.0 * nu_probe)
     fluid = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=max(v_max, 1e-3), length_scale_um=h,
                    body_acceleration_um_per_us2=g, membrane_dt_guard_us=membrane_dt_guard_us,
-                   viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US, density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3,
-                   temperature_K=BODY_TEMPERATURE_K)
+                   **BODY_PLASMA)
     nu = fluid.kinematic_viscosity_um2_per_us
     nf = len(sites)
     data = LammpsData(

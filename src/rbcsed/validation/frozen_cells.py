@@ -52,8 +52,6 @@ import numpy as np
 from rbcsed.core.constants import (
     BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import image_flags, inside_any_cell, inside_closed_surface, minimum_image, wrap
@@ -778,6 +776,7 @@ def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds:
         ``sample_times`` is refused, phi_mesh >= 0.9, or the fluid or coupling parameters are refused.
     """
     from rbcsed.components.fluid import (
+    BODY_PLASMA,
         BOUNCEBACK_LATTICE_GAP_PER_SPACING,
         MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS,
         coupling_friction_rates_per_us,
@@ -796,8 +795,7 @@ def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds:
     k_est = kozeny_carman_estimate_um2(phi, cells.area_um2, cells.box_volume_um3)
     a_cell = float((3.0 * cells.cell_volumes_um3.mean() / (4.0 * math.pi)) ** (1.0 / 3.0))
     probe = plasma("morris", spacing_um=dx, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     nu = probe.kinematic_viscosity_um2_per_us
     g = reynolds * nu**2 / (k_est * 2.0 * a_cell)
     v_pore = 5.0 * k_est * g / (nu * (1.0 - phi))
@@ -805,8 +803,7 @@ def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds:
     kw = dict(spacing_um=dx, max_velocity_um_per_us=v_pore, length_scale_um=a_cell, body_acceleration_um_per_us2=g)
     # the coupling friction's stability limit on the fluid (frozen vertices: only the fluid's rate matters)
     dt_cap_us = check_range("dt_cap_us", dt_cap_us, 0.0, None, low_inclusive=False, unit="us")
-    fluid = plasma("morris", membrane_dt_guard_us=dt_cap_us, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+    fluid = plasma("morris", membrane_dt_guard_us=dt_cap_us, **BODY_PLASMA, **kw)
     coupling = coupling_parameters(fluid, fluid_types=f"{PLASMA_TYPE}*{CYTOPLASM_TYPE}",
                                    membrane_types=str(MEMBRANE_TYPE), membrane_edge_um=edge, method="bounceback",
                                    bounceback_group="fluid", separate_fluids=f"{PLASMA_TYPE} {CYTOPLASM_TYPE}")
@@ -814,8 +811,7 @@ def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds:
     from rbcsed.components.fluid import COUPLING_STABILITY_FRACTION
 
     guard = min(dt_cap_us, COUPLING_STABILITY_FRACTION * 2.0 / rate if rate > 0 else math.inf)
-    fluid = plasma("morris", membrane_dt_guard_us=guard, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+    fluid = plasma("morris", membrane_dt_guard_us=guard, **BODY_PLASMA, **kw)
     # sound speed: raised (as rbcsed.validation.sphere_arrays.setup_run) to shorten the pressure transient, but only
     # until the CFL limit meets the other limits and the WCA core stays resolved: its epsilon is rho c^2 dx^3 (the
     # fluid's pressure scale), so its time scale is sigma / c, and dt c / sigma <= WCA_STEPS_RULE
@@ -824,8 +820,7 @@ def prepare(cells: FrozenCells, *, spacing_um: float, axis: str = "z", reynolds:
     c_free = min(c_free, WCA_STEPS_RULE * coupling.wca_sigma_um / others)
     if c_free > fluid.sound_speed_um_per_us:
         fluid = plasma("morris", membrane_dt_guard_us=guard, sound_speed_um_per_us=c_free,
-                       viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                       density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+                       **BODY_PLASMA, **kw)
     coupling = coupling_parameters(fluid, fluid_types=f"{PLASMA_TYPE}*{CYTOPLASM_TYPE}",
                                    membrane_types=str(MEMBRANE_TYPE), membrane_edge_um=edge, method="bounceback",
                                    bounceback_group="fluid", separate_fluids=f"{PLASMA_TYPE} {CYTOPLASM_TYPE}")

@@ -24,12 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.components.fluid import FluidParameters, check_fluid_kind, plasma
+from rbcsed.components.fluid import BODY_PLASMA, FluidParameters, check_fluid_kind, plasma
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import wrap
@@ -220,12 +217,10 @@ def setup(kind: str = "morris", *, spacing_um: float, nz: int = 24, nxy: int = 6
                         unit="um/us")
     length = nz * spacing_um
     probe = plasma(kind, spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     g = acceleration_for_peak_velocity(u_max, probe.kinematic_viscosity_um2_per_us, length)
     fluid = plasma(kind, spacing_um=spacing_um, max_velocity_um_per_us=u_max, length_scale_um=length / 2.0,
-                   body_acceleration_um_per_us2=g, dt_us=dt_us, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=g, dt_us=dt_us, **BODY_PLASMA)
     if 2 * fluid.smoothing_length_um > nxy * spacing_um:
         raise ParameterError("nxy", nxy, f"must be >= {2 * fluid.smoothing_length_um / spacing_um:g} (two kernel "
                              "supports across the box)")

@@ -50,12 +50,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rbcsed.components.fluid import MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
+from rbcsed.components.fluid import BODY_PLASMA, MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS, FluidParameters, plasma
 from rbcsed.core.constants import (
-    BODY_TEMPERATURE_K,
     FLUID_PROBE_VELOCITY_UM_PER_US,
-    PLASMA_DENSITY_PG_PER_UM3,
-    PLASMA_VISCOSITY_PG_PER_UM_US,
 )
 from rbcsed.core.errors import ParameterError, check_range
 from rbcsed.core.geometry import minimum_image, wrap
@@ -620,8 +617,7 @@ def setup_run(array: SphereArray, reynolds: float, fluid_kind: str = "morris",
         :func:`rbcsed.components.fluid.plasma` refuses a parameter (e.g. an unknown ``fluid_kind``).
     """
     probe = plasma(fluid_kind, spacing_um=array.spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA)
     nu = probe.kinematic_viscosity_um2_per_us
     a = array.radius_um
     k_ref = reference_k_over_a2(array.lattice, array.phi) * a * a
@@ -629,16 +625,14 @@ def setup_run(array: SphereArray, reynolds: float, fluid_kind: str = "morris",
     v_pore = 5.0 * k_ref * g / (nu * (1.0 - array.phi))  # mean interstitial velocity, margin for the fastest pores
     kw = dict(spacing_um=array.spacing_um, max_velocity_um_per_us=v_pore, length_scale_um=a,
               body_acceleration_um_per_us2=g)
-    fluid = plasma(fluid_kind, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+    fluid = plasma(fluid_kind, **BODY_PLASMA, **kw)
     if free_sound_speed:
         others = min(v for k, v in fluid.dt_limits_us.items() if k != "cfl")
         h_m = fluid.smoothing_length_um / MORRIS_SUPPORT_IN_SMOOTHING_LENGTHS
         c_free = 0.25 * h_m / others * (1.0 - 1e-9)  # a hair below, so that cfl stays >= the other limits
         if c_free > fluid.sound_speed_um_per_us:
             fluid = plasma(fluid_kind, sound_speed_um_per_us=c_free,
-                           viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                           density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+                           **BODY_PLASMA, **kw)
     return fluid, g
 
 
@@ -984,15 +978,13 @@ def measure_wall_offset_um(*, spacing_um: float, smoothing_ratio: float, n_fluid
     n_wall = int(math.ceil(smoothing_ratio + 1))
     array = slab_channel(n_fluid_layers, n_wall, spacing_um=spacing_um)
     probe = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=FLUID_PROBE_VELOCITY_UM_PER_US,
-                   body_acceleration_um_per_us2=0.0, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+                   body_acceleration_um_per_us2=0.0, **BODY_PLASMA, **kw)
     nu = probe.kinematic_viscosity_um2_per_us
     width = n_fluid_layers * spacing_um
     v_peak = 0.01
     g = 8.0 * nu * v_peak / width**2
     fluid = plasma("morris", spacing_um=spacing_um, max_velocity_um_per_us=v_peak, length_scale_um=width,
-                   body_acceleration_um_per_us2=g, viscosity_pg_per_um_us=PLASMA_VISCOSITY_PG_PER_UM_US,
-                   density_pg_per_um3=PLASMA_DENSITY_PG_PER_UM3, temperature_K=BODY_TEMPERATURE_K, **kw)
+                   body_acceleration_um_per_us2=g, **BODY_PLASMA, **kw)
     tau = (width + 2 * spacing_um) ** 2 / (math.pi**2 * nu)  # slowest mode of the channel
     v, _, _ = run_driven(array, fluid, g, 8.0 * tau, 2.0 * tau, np_ranks=np_ranks)
     # U = <v>, G = rho g

@@ -219,7 +219,7 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
     ``reynolds``: the particle Reynolds number Re = rho U 2a / eta of the flow through the cells, with U the
     superficial velocity and a = 2.82 um the radius of the sphere of an RBC's volume (the definition of van der
     Hoef et al. 2005, J. Fluid Mech. 528:233, used for the sphere arrays of rbcsed.validation.sphere_arrays); rho
-    defaults to the plasma's 1020.5 kg/m^3 (rbcsed.components.fluid). Re << 1: the Stokes regime Darcy's law
+    defaults to the plasma's 1020.5 kg/m^3 (rbcsed.core.constants). Re << 1: the Stokes regime Darcy's law
     assumes.
 
     k = U eta / G (:func:`rbcsed.models.darcy.darcy_permeability_um2`) with U the series ``superficial_um_per_us``
@@ -303,7 +303,7 @@ def permeability_from_series(step, vrel_um_per_us, body_force_density_micro, *, 
         n_blocks = int(check_range("n_blocks", n_blocks, 2, k_t.size))
     est = block_average(k_t, n_blocks=n_blocks)
     if density_kg_per_m3 is None:
-        from rbcsed.components.fluid import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3
+        from rbcsed.core.constants import PLASMA_DENSITY_KG_PER_M3 as density_kg_per_m3
     rho = check_range("density_kg_per_m3", density_kg_per_m3, 0.0, None, low_inclusive=False, unit="kg/m^3")
     superficial = abs(float(np.mean(u_sup)))
     # micro units: rho pg/um^3 = 1e-3 kg/m^3 x ..., eta pg/(um us)
