@@ -22,6 +22,7 @@ finer mesh (642 vertices) and a wider Morse well (width = edge); then the preset
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 
@@ -82,4 +83,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -29,6 +29,7 @@ Writes results/benchmarks/collapse_work_precision.{csv,md,png}; prints one JSON 
 
 from __future__ import annotations
 
+import argparse
 import json
 import resource
 import time
@@ -308,4 +309,5 @@ def plot(rows):
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     raise SystemExit(main())

@@ -9,6 +9,7 @@ separately, for information, the plots and the table. Prints one JSON line.
 
 from __future__ import annotations
 
+import argparse
 import json
 import tempfile
 import time
@@ -76,4 +77,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     raise SystemExit(main())

@@ -9,6 +9,7 @@ Prints one JSON line: for each cutoff, our wall and CPU time (best of 3), the ba
 cluster answer of both (they must agree).
 """
 
+import argparse
 import json
 import os
 import time
@@ -102,4 +103,5 @@ def main():
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

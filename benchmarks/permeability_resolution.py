@@ -8,6 +8,7 @@ length ``run_us``), and the bar (|error| <= 5 % at the finest resolution).
     .venv/bin/python benchmarks/permeability_resolution.py [N1 N2 ...]     (default 12 16 24)
 """
 
+import argparse
 import json
 import sys
 import time
@@ -42,4 +43,7 @@ def main(resolutions):
 
 
 if __name__ == "__main__":
-    main([int(x) for x in sys.argv[1:]] or [12, 16, 24])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("resolutions", type=int, nargs="*", default=[12, 16, 24],
+                    help="particle spacings per box side (default 12 16 24)")
+    main(ap.parse_args().resolutions)

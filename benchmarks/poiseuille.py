@@ -5,6 +5,7 @@ Prints ONE JSON line: measured and input viscosity, relative error, its block er
     .venv/bin/python benchmarks/poiseuille.py [nz]     (default 48)
 """
 
+import argparse
 import json
 import sys
 import time
@@ -29,4 +30,6 @@ def main(nz):
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 48)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("nz", type=int, nargs="?", default=48, help="lattice sites across the channel (default 48)")
+    main(ap.parse_args().nz)

@@ -453,7 +453,9 @@ def pair_force_kBT_per_um(r_um, params: dict):
 
 # --- the face-to-face landscape of two rigid template cells (benchmarks/adhesion_corrugation.py, tests) ----------
 REGISTRY_ANGLES_RAD = np.linspace(0.0, 0.4 * np.pi, 25)
-"""Rotations of the upper cell about the stacking axis (0-72 degrees: a 162-vertex icosphere repeats every 72)."""
+"""Rotations of the upper cell about the stacking axis, 0-72 degrees. The Fibonacci-spiral mesh
+(:func:`rbcsed.components.mesh.fibonacci_sphere`) has no rotational symmetry, so the scan samples registries:
+at 162 vertices the edge (0.98 um) spans ~15 degrees at the rim, so 72 degrees covers ~5 vertex spacings."""
 
 
 def pair_energy_with_core_kBT(a_um, b_um, params: dict, *, sigma_um: float, core_epsilon_kBT: float) -> float:

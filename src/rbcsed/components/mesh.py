@@ -214,9 +214,10 @@ def dihedrals(tri: np.ndarray) -> np.ndarray:
     """One quadruple (c, a, b, d) per edge a-b, for the triangles (a, b, c) and (b, a, d) that share it.
 
     In a consistently (outward) oriented mesh edge a->b appears in exactly one triangle and b->a in its
-    neighbour. The order (c, a, b, d) puts the shared edge in the middle, as LAMMPS dihedrals expect; its
-    LAMMPS dihedral angle phi is 180 deg for a flat pair, and the bending angle between the two outward
-    normals is theta = 180 deg - phi, signed positive where the surface is convex (see rbcsed.components.membrane).
+    neighbour. The order (c, a, b, d) puts the shared edge in the middle, as LAMMPS dihedrals expect. Its
+    signed LAMMPS dihedral angle is phi = theta + 180 deg (mod 360 deg), 180 deg for a flat pair, with theta the
+    bending angle between the two outward normals, positive where the surface is convex (measured against the
+    analytic energy: rbcsed.components.membrane.LAMMPS_PHASE_SIGN).
 
     Parameters
     ----------

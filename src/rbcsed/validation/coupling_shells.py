@@ -966,7 +966,6 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
         cols = read_ave_time(wd / "velocity.dat", "velocity series")
         _, types, x_end = read_dump(wd / "final.dump")
         cpu_ms = _cpu_ms_per_step(res)
-        log = res.log_text()
     u = cols["v_u_sup"]
     v_cyto = float(cols["v_vx_cyto"].mean() / cols["v_vx_plasma"].mean())
     k_series = darcy_permeability_um2(u, fluid.viscosity_pg_per_um_us, fluid.density_pg_per_um3 * g) / (a * a)
@@ -975,8 +974,6 @@ def measure_bounceback_shell(array: ShellArray, *, skin_sigma_um: float | None =
     drift = float(k_series[half:].mean() / k_series[:half].mean() - 1.0)
     leak = leakage(array, types, x_end, (relax + sample) * fluid.dt_us, fluid)
     a_h = hydrodynamic_radius_um(est.mean * a * a, box)
-    collisions = _last_thermo_value(log, "f_bb[2]")
-    del collisions
     return CouplingCheckResult(
         variant="bounceback" + ("" if skin_sigma_um is None else f" + skin sigma {skin_sigma_um:g} um, "
                                                                  f"friction x {skin_gamma_factor:g}")
