@@ -7,7 +7,8 @@ weak Langevin friction) at one phi (default 0.25), each run for the preset's dur
 * ``dispersed_eps2.5``: today's start, single cells packed at random, epsilon = 2.5 kBT;
 * ``rouleaux_eps2.5``: the cells pre-stacked in rouleaux of 3 (``run.initial_structure: rouleaux``), 2.5 kBT;
 * ``dispersed_eps0``: the dispersed start without attraction;
-* ``rouleaux_eps0``: the rouleaux start without attraction (does the sampler itself forget its start?).
+* ``rouleaux_eps0``: the rouleaux start without attraction (does the sampler itself forget its start?);
+* ``dispersed_eps0.25``, ``rouleaux_eps0.25``, ``dispersed_eps0.5``, ``rouleaux_eps0.5`` (opt-in): weak attractions.
 
 Each is analysed over the second half of its frames (``rbcsed analyze percolation --start``: the sampling window
 after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
@@ -66,6 +67,12 @@ VARIANTS = {
     "dispersed_eps0": ({"run": {"initial_structure": "dispersed"}}, 0.0),
     "rouleaux_eps0": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 0.0),
 }
+WEAK_EPSILONS_KBT = (0.25, 0.5)
+"""Opt-in weak attractions (``dispersed_eps0.25`` ... ``rouleaux_eps0.5``): is there a reversible window in which
+the attraction selects face-to-face stacks? (docs/scenes.md section 8; at 2.5 kBT every contact is for good.)"""
+for _eps in WEAK_EPSILONS_KBT:
+    VARIANTS[f"dispersed_eps{_eps:g}"] = ({"run": {"initial_structure": "dispersed"}}, _eps)
+    VARIANTS[f"rouleaux_eps{_eps:g}"] = ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, _eps)
 DEFAULT_VARIANTS = ("dispersed_eps2.5", "rouleaux_eps2.5", "dispersed_eps0")
 """The runs made without ``--only`` (``rouleaux_eps0`` is opt-in)."""
 EQUILIBRATION_KEYS = ("mean_contacts", "largest_cluster_fraction_mean")
@@ -208,6 +215,14 @@ def comparisons(runs: dict, suffix: str = "") -> dict:
     if f"dispersed_eps0{suffix}" in runs and f"dispersed_eps2.5{suffix}" in runs:
         out["attraction"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"dispersed_eps2.5{suffix}"],
                                     ATTRACTION_KEYS, 5.0, True)
+    for eps in WEAK_EPSILONS_KBT:
+        dispersed, rouleaux = f"dispersed_eps{eps:g}{suffix}", f"rouleaux_eps{eps:g}{suffix}"
+        if dispersed in runs and rouleaux in runs:
+            out[f"equilibration_eps{eps:g}"] = compare(runs[dispersed], runs[rouleaux], EQUILIBRATION_KEYS, 2.0,
+                                                       False)
+        if f"dispersed_eps0{suffix}" in runs and dispersed in runs:
+            out[f"attraction_eps{eps:g}"] = compare(runs[f"dispersed_eps0{suffix}"], runs[dispersed],
+                                                    ATTRACTION_KEYS, 5.0, True)
     return out
 
 

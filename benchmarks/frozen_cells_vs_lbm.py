@@ -33,7 +33,32 @@ DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
 DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the repository root
 
 
-def configurations(only, runs: Path, box_um: float, phis=None):
+def remeshed(cells, nv: int):
+    """The same rigid cells with ``nv``-vertex meshes: each cell's rotation and centre are recovered from its
+    162-vertex template (Kabsch; random configurations are rigid copies of it) and applied to the finer template.
+    The finer mesh follows the Evans-Fung surface more closely, so phi grows a little (0.240 -> 0.249 at 642)."""
+    import numpy as np
+
+    from rbcsed.components.mesh import biconcave_mesh
+    from rbcsed.core.constants import EVANS_FUNG_R0_UM
+    from rbcsed.validation import frozen_cells as fc
+
+    coarse = biconcave_mesh(162, radius_um=EVANS_FUNG_R0_UM)
+    v0 = coarse.vertices_um - coarse.vertices_um.mean(axis=0)
+    fine = biconcave_mesh(nv, radius_um=EVANS_FUNG_R0_UM)
+    w0 = fine.vertices_um - fine.vertices_um.mean(axis=0)
+    out = []
+    for v, _ in cells.cells:
+        centre = v.mean(axis=0)
+        u, _, vt = np.linalg.svd(v0.T @ (v - centre))
+        rot = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+        if np.abs(v0 @ rot.T + centre - v).max() > 1e-6:
+            raise SystemExit("--nv: a cell is not a rigid copy of the 162-vertex template")
+        out.append((w0 @ rot.T + centre, fine.triangles.copy()))
+    return fc.check_cells(out, cells.box_um)
+
+
+def configurations(only, runs: Path, box_um: float, phis=None, nv: int | None = None):
     from rbcsed.core.constants import RANDOM_CELLS_MIN_GAP_UM
     from rbcsed.validation import frozen_cells as fc
     def wanted(phi):
@@ -41,8 +66,12 @@ def configurations(only, runs: Path, box_um: float, phis=None):
 
     if only in (None, "random"):
         for phi, seed in filter(lambda c: wanted(c[0]), RANDOM):
-            yield {"source": "random", "phi_target": phi, "seed": seed, "box_um": box_um}, \
-                fc.random_configuration(phi, box_um, seed=seed, min_gap_um=RANDOM_CELLS_MIN_GAP_UM)
+            cells = fc.random_configuration(phi, box_um, seed=seed, min_gap_um=RANDOM_CELLS_MIN_GAP_UM)
+            meta = {"source": "random", "phi_target": phi, "seed": seed, "box_um": box_um}
+            if nv is not None:
+                cells = remeshed(cells, nv)
+                meta.update(nv=nv, mean_edge_um=cells.mean_edge_um)
+            yield meta, cells
     if only in (None, "packed"):
         for phi, seed in filter(lambda c: wanted(c[0]), PACKED):
             yield {"source": "packed", "phi_target": phi, "seed": seed}, \
@@ -106,9 +135,13 @@ def main(argv=None) -> int:
                         "(default: rbcsed.validation.frozen_cells.DEFAULT_REYNOLDS)")
     p.add_argument("--no-sph", action="store_true", help="the lbmpy reference only (its convergence in voxel size)")
     p.add_argument("--box-um", type=float, default=16.0)
+    p.add_argument("--nv", type=int, default=None,
+                   help="random configurations only: the same cells with this many vertices each (default 162)")
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
     args = p.parse_args(argv)
-    for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi):
+    if args.nv is not None and args.only != "random":
+        raise SystemExit(f"--nv {args.nv}: needs --only random (packed and demo cells are deformed)")
+    for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi, args.nv):
         print(json.dumps(compare(meta, cells, args.spacings, dt_cap_us=args.dt_cap_us,
                                    sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds,
                                    run_sph=not args.no_sph)), flush=True)

@@ -8,7 +8,13 @@ registry corrugation is gone (1.2 kBT of 92), but within 1 tau_cell_motion the s
 12: the gap closes as a power law of time, an aging gel), no rouleaux form beyond
 what the packing's own relaxation gives without attraction (face to face 0.050 against 0.046), and at phi 0.25 in
 a 20 um box every frame is one cluster with or without attraction. The tests that encode the target bars and fail
-for those reasons are strict xfails: they turn into failures the day the physics or the protocol makes them pass."""
+for those reasons are strict xfails: they turn into failures the day the physics or the protocol makes them pass.
+
+The second group (``annealed``) checks the protocol that does forget the start, with the presets' Morse
+attraction: each start first melts without attraction for 32 tau_cell_motion, then the attraction (2.5 kBT) is
+switched on for 8 (``benchmarks/equilibration.py --anneal-tau``; measured 1.8 standard errors apart in the
+contact number, docs/scenes.md section 8). It runs the benchmark's exact command on 1 rank (~50 min), so the runs
+are those of the measurement."""
 
 import json
 import subprocess
@@ -79,3 +85,36 @@ def test_no_vertex_enters_another_cell(measured):
 def test_the_cells_moved(measured):
     for run in measured["runs"].values():
         assert run["rms_displacement_whole_run_um"] >= 0.5, run
+
+
+ANNEAL_COMMAND = ("--phi", "0.25", "--np", "1", "--potential", "morse", "--tau", "16", "--continue-tau", "16",
+                  "--anneal-tau", "8", "--only", "dispersed_eps0", "rouleaux_eps0")
+"""The measured annealing protocol (docs/scenes.md section 8): 32 tau_cell_motion melt, then 8 at 2.5 kBT."""
+
+
+@pytest.fixture(scope="module")
+def annealed(tmp_path_factory, plugin):
+    out = tmp_path_factory.mktemp("equilibration_annealed")
+    done = subprocess.run([sys.executable, str(BENCH), *ANNEAL_COMMAND, "--out", str(out)],
+                          check=True, capture_output=True, text=True, timeout=3 * 3600)
+    lines = [json.loads(line) for line in done.stdout.strip().splitlines() if line.startswith("{")]
+    return {line["benchmark"]: line for line in lines}
+
+
+@pytest.mark.slow
+def test_without_attraction_the_two_starts_meet(annealed):
+    eq = annealed["equilibration_continued"]["equilibration_eps0"]
+    for key in ("mean_contacts", "largest_cluster_fraction_mean"):
+        assert eq["observables"][key]["sigma"] <= 2.0, eq["observables"][key]
+
+
+@pytest.mark.slow
+def test_melted_then_attracted_the_two_starts_reach_the_same_gel(annealed):
+    line = annealed["equilibration_annealed"]
+    assert line["anneal_tau"] == 8.0 and line["melt_tau"] == [16.0, 16.0]
+    eq = line["equilibration_annealed"]
+    for key in ("mean_contacts", "largest_cluster_fraction_mean"):
+        assert eq["observables"][key]["sigma"] <= 2.0, eq["observables"][key]
+    for run in line["runs"].values():  # the gel did form: the attraction raised the contacts of the melt
+        assert run["mean_contacts"] > 3.5 and run["stationarity"]["mean_contacts"]["flagged"] is False, run
+        assert run["vertices_inside_other_cells_max"] == 0, run
