@@ -19,7 +19,8 @@ after the equilibration). Printed, one JSON line: the observables of each run, a
 * ``equilibration_eps0``: the same for the two starts without attraction (a reversible system: what the
   dynamics can forget in the run, apart from the attraction's aging);
 * ``attraction``: 0 vs 2.5 kBT from the same start; the mean contact number, the face-to-face fraction
-  and the weight-average cluster size must differ by more than 5 standard errors (``pass``).
+  and the weight-average cluster size must differ by more than 5 standard errors (``pass``);
+* ``attraction_rouleaux_start``: the same bar from the rouleaux start (do the stacks last without attraction?).
 
 The attraction is the demo preset's (Morse, r0 0.3 um, width 0.5 um, cutoff 1.2 um) or, with ``--potential gauss``,
 the smooth one (:mod:`rbcsed.components.adhesion`; ``--potential morse`` forces Morse). Contacts are counted within
@@ -215,6 +216,9 @@ def comparisons(runs: dict, suffix: str = "") -> dict:
     if f"dispersed_eps0{suffix}" in runs and f"dispersed_eps2.5{suffix}" in runs:
         out["attraction"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"dispersed_eps2.5{suffix}"],
                                     ATTRACTION_KEYS, 5.0, True)
+    if f"rouleaux_eps0{suffix}" in runs and f"rouleaux_eps2.5{suffix}" in runs:  # do stacks, once there, last?
+        out["attraction_rouleaux_start"] = compare(runs[f"rouleaux_eps0{suffix}"], runs[f"rouleaux_eps2.5{suffix}"],
+                                                   ATTRACTION_KEYS, 5.0, True)
     for eps in WEAK_EPSILONS_KBT:
         dispersed, rouleaux = f"dispersed_eps{eps:g}{suffix}", f"rouleaux_eps{eps:g}{suffix}"
         if dispersed in runs and rouleaux in runs:

@@ -13,8 +13,8 @@ for those reasons are strict xfails: they turn into failures the day the physics
 The second group (``annealed``) checks the protocol that does forget the start, with the presets' Morse
 attraction: each start first melts without attraction for 32 tau_cell_motion, then the attraction (2.5 kBT) is
 switched on for 8 (``benchmarks/equilibration.py --anneal-tau``; measured 1.8 standard errors apart in the
-contact number, docs/scenes.md section 8). It runs the benchmark's exact command on 1 rank (~50 min), so the runs
-are those of the measurement."""
+contact number, docs/scenes.md section 8). It runs the benchmark's exact command on 1 rank (~50 min idle, 61 min
+loaded), so the runs are those of the measurement."""
 
 import json
 import subprocess
