@@ -54,6 +54,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+from rbcsed.core.constants import PAPER_ATTRACTION_KBT
 from rbcsed.core.errors import ParameterError
 from rbcsed.pipeline.analysis.structure import COMPARED, structure_difference
 from rbcsed.pipeline.config import load_config
@@ -62,18 +63,15 @@ from rbcsed.pipeline.scene.health import HealthRecord
 from rbcsed.pipeline.scene.run import run_scene
 from rbcsed.pipeline.scene.spec import SceneSpec, from_workflow_config
 
-VARIANTS = {
-    "dispersed_eps2.5": ({"run": {"initial_structure": "dispersed"}}, 2.5),
-    "rouleaux_eps2.5": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 2.5),
-    "dispersed_eps0": ({"run": {"initial_structure": "dispersed"}}, 0.0),
-    "rouleaux_eps0": ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, 0.0),
-}
+STARTS = {"dispersed": {"run": {"initial_structure": "dispersed"}},
+          "rouleaux": {"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}}
+"""The two starting states (spec overrides)."""
 WEAK_EPSILONS_KBT = (0.25, 0.5)
 """Opt-in weak attractions (``dispersed_eps0.25`` ... ``rouleaux_eps0.5``): is there a reversible window in which
 the attraction selects face-to-face stacks? (docs/scenes.md section 8; at 2.5 kBT every contact is for good.)"""
-for _eps in WEAK_EPSILONS_KBT:
-    VARIANTS[f"dispersed_eps{_eps:g}"] = ({"run": {"initial_structure": "dispersed"}}, _eps)
-    VARIANTS[f"rouleaux_eps{_eps:g}"] = ({"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}, _eps)
+VARIANTS = {f"{start}_eps{eps:g}": (overrides, float(eps))
+            for eps in (2.5, 0, *WEAK_EPSILONS_KBT) for start, overrides in STARTS.items()}
+"""Run name -> (spec overrides, epsilon in kBT): every start at 2.5 kBT, 0 and the weak epsilons."""
 DEFAULT_VARIANTS = ("dispersed_eps2.5", "rouleaux_eps2.5", "dispersed_eps0")
 """The runs made without ``--only`` (``rouleaux_eps0`` is opt-in)."""
 EQUILIBRATION_KEYS = ("mean_contacts", "largest_cluster_fraction_mean")
@@ -88,10 +86,10 @@ GAUSS = {"attraction": {"potential": "gauss", "repulsion_width_um": 0.5, "attrac
 
 
 CONTINUATION_SEED_OFFSET = 1000
-ANNEAL_EPSILON_KBT = 2.5
-"""The attraction switched on by ``--anneal-tau`` (the presets' epsilon)."""
 """A continuation's seed is the first run's plus this (its thermostat, and the thermalisation's seed + 1, then draw
 new random numbers; the packing is not redone: the continuation starts from the first run's last frame)."""
+ANNEAL_EPSILON_KBT = PAPER_ATTRACTION_KBT
+"""The attraction switched on by ``--anneal-tau`` (the paper's and the presets' 2.5 kBT)."""
 
 
 def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset") -> SceneSpec:
@@ -205,29 +203,23 @@ def measure(name: str, spec: SceneSpec, scene_dir: Path, np: int, start_from: Pa
     return {k: res.get(k) for k in KEEP}
 
 
+EQUILIBRATION_BAR = (EQUILIBRATION_KEYS, 2.0, False)
+ATTRACTION_BAR = (ATTRACTION_KEYS, 5.0, True)
+COMPARISONS = {
+    "equilibration": ("dispersed_eps2.5", "rouleaux_eps2.5", EQUILIBRATION_BAR),
+    "equilibration_eps0": ("dispersed_eps0", "rouleaux_eps0", EQUILIBRATION_BAR),
+    "attraction": ("dispersed_eps0", "dispersed_eps2.5", ATTRACTION_BAR),
+    "attraction_rouleaux_start": ("rouleaux_eps0", "rouleaux_eps2.5", ATTRACTION_BAR),  # do stacks, once there, last?
+    **{name: pair for eps in WEAK_EPSILONS_KBT for name, pair in (
+        (f"equilibration_eps{eps:g}", (f"dispersed_eps{eps:g}", f"rouleaux_eps{eps:g}", EQUILIBRATION_BAR)),
+        (f"attraction_eps{eps:g}", ("dispersed_eps0", f"dispersed_eps{eps:g}", ATTRACTION_BAR)))},
+}
+"""Comparison name -> (run a, run b, (keys, bar in standard errors, must differ)); made when both runs exist."""
+
+
 def comparisons(runs: dict, suffix: str = "") -> dict:
-    out = {}
-    if f"dispersed_eps2.5{suffix}" in runs and f"rouleaux_eps2.5{suffix}" in runs:
-        out["equilibration"] = compare(runs[f"dispersed_eps2.5{suffix}"], runs[f"rouleaux_eps2.5{suffix}"],
-                                       EQUILIBRATION_KEYS, 2.0, False)
-    if f"dispersed_eps0{suffix}" in runs and f"rouleaux_eps0{suffix}" in runs:
-        out["equilibration_eps0"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"rouleaux_eps0{suffix}"],
-                                            EQUILIBRATION_KEYS, 2.0, False)
-    if f"dispersed_eps0{suffix}" in runs and f"dispersed_eps2.5{suffix}" in runs:
-        out["attraction"] = compare(runs[f"dispersed_eps0{suffix}"], runs[f"dispersed_eps2.5{suffix}"],
-                                    ATTRACTION_KEYS, 5.0, True)
-    if f"rouleaux_eps0{suffix}" in runs and f"rouleaux_eps2.5{suffix}" in runs:  # do stacks, once there, last?
-        out["attraction_rouleaux_start"] = compare(runs[f"rouleaux_eps0{suffix}"], runs[f"rouleaux_eps2.5{suffix}"],
-                                                   ATTRACTION_KEYS, 5.0, True)
-    for eps in WEAK_EPSILONS_KBT:
-        dispersed, rouleaux = f"dispersed_eps{eps:g}{suffix}", f"rouleaux_eps{eps:g}{suffix}"
-        if dispersed in runs and rouleaux in runs:
-            out[f"equilibration_eps{eps:g}"] = compare(runs[dispersed], runs[rouleaux], EQUILIBRATION_KEYS, 2.0,
-                                                       False)
-        if f"dispersed_eps0{suffix}" in runs and dispersed in runs:
-            out[f"attraction_eps{eps:g}"] = compare(runs[f"dispersed_eps0{suffix}"], runs[dispersed],
-                                                    ATTRACTION_KEYS, 5.0, True)
-    return out
+    return {name: compare(runs[a + suffix], runs[b + suffix], *bar) for name, (a, b, bar) in COMPARISONS.items()
+            if a + suffix in runs and b + suffix in runs}
 
 
 def main() -> None:
