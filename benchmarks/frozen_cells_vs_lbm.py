@@ -11,7 +11,7 @@ compression), and the last frames of the demo scenes (``make run``; equilibrium 
 packings, compressed) at phi 0.35 and 0.45, read with rbcsed.validation.frozen_cells.scene_last_frame.
 
     .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...]
-        [--spacings 0.4 0.32] [--runs DIR]
+        [--spacings 0.4 0.32] [--runs DIR] [--axes x y z]
 
 One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary, leaks), k_lbm at each
 spacing, lbm_convergence_rel (the change of k_lbm between its two finest spacings), ratio k_sph / k_lbm(finest), wall
@@ -138,13 +138,16 @@ def main(argv=None) -> int:
     p.add_argument("--nv", type=int, default=None,
                    help="random configurations only: the same cells with this many vertices each (default 162)")
     p.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
+    p.add_argument("--axes", nargs="+", choices=["x", "y", "z"], default=["z"],
+                   help="flow directions, one JSON line each (default z; x y z shows the anisotropy of k)")
     args = p.parse_args(argv)
     if args.nv is not None and args.only != "random":
         raise SystemExit(f"--nv {args.nv}: needs --only random (packed and demo cells are deformed)")
     for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi, args.nv):
-        print(json.dumps(compare(meta, cells, args.spacings, dt_cap_us=args.dt_cap_us,
-                                   sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds,
-                                   run_sph=not args.no_sph)), flush=True)
+        for axis in args.axes:
+            print(json.dumps(compare(meta, cells, args.spacings, axis=axis, dt_cap_us=args.dt_cap_us,
+                                       sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds,
+                                       run_sph=not args.no_sph)), flush=True)
     return 0
 
 
