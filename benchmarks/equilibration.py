@@ -8,7 +8,7 @@ weak Langevin friction) at one phi (default 0.25), each run for the preset's dur
 * ``rouleaux_eps2.5``: the cells pre-stacked in rouleaux of 3 (``run.initial_structure: rouleaux``), 2.5 kBT;
 * ``dispersed_eps0``: the dispersed start without attraction;
 * ``rouleaux_eps0``: the rouleaux start without attraction (does the sampler itself forget its start?);
-* ``dispersed_eps0.25``, ``rouleaux_eps0.25``, ``dispersed_eps0.5``, ``rouleaux_eps0.5`` (opt-in): weak attractions.
+* ``dispersed_eps0.25`` ... ``rouleaux_eps1.5`` (opt-in): weaker attractions (0.25, 0.5, 1 and 1.5 kBT).
 
 Each is analysed over the second half of its frames (``rbcsed analyze percolation --start``: the sampling window
 after the equilibration). Printed, one JSON line: the observables of each run, and two comparisons
@@ -66,9 +66,10 @@ from rbcsed.pipeline.scene.spec import SceneSpec, from_workflow_config
 STARTS = {"dispersed": {"run": {"initial_structure": "dispersed"}},
           "rouleaux": {"run": {"initial_structure": "rouleaux", "rouleau_length": 3}}}
 """The two starting states (spec overrides)."""
-WEAK_EPSILONS_KBT = (0.25, 0.5)
-"""Opt-in weak attractions (``dispersed_eps0.25`` ... ``rouleaux_eps0.5``): is there a reversible window in which
-the attraction selects face-to-face stacks? (docs/scenes.md section 8; at 2.5 kBT every contact is for good.)"""
+WEAK_EPSILONS_KBT = (0.25, 0.5, 1.0, 1.5)
+"""Opt-in attractions weaker than the paper's (``dispersed_eps0.25`` ... ``rouleaux_eps1.5``): is there a reversible
+window in which the attraction selects face-to-face stacks, and where does aging set in? (docs/scenes.md section 8;
+at 2.5 kBT every contact is for good.)"""
 VARIANTS = {f"{start}_eps{eps:g}": (overrides, float(eps))
             for eps in (2.5, 0, *WEAK_EPSILONS_KBT) for start, overrides in STARTS.items()}
 """Run name -> (spec overrides, epsilon in kBT): every start at 2.5 kBT, 0 and the weak epsilons."""
