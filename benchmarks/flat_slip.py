@@ -29,6 +29,11 @@ def main(argv=None) -> int:
                    help="slit widths H in fluid spacings (default 2 3 4 6 10)")
     p.add_argument("--spacing-um", type=float, default=None, help="fluid spacing dx (default: the scenes', 1 um)")
     args = p.parse_args(argv)
+    for n in args.gaps:  # before any run: a slit needs at least one particle layer between its lattice-gap layers
+        if not (2.0 <= n <= 40.0 and float(n).is_integer()):
+            p.error(f"--gaps: {n:g} must be a whole number of fluid spacings in [2, 40]")
+    if args.spacing_um is not None and not 0.25 <= args.spacing_um <= 2.0:
+        p.error(f"--spacing-um: {args.spacing_um:g} um must be in [0.25, 2.0] um")
     from rbcsed.components.fluid import (
         BOUNCEBACK_FRICTION_CUTOFF_PER_SPACING,
         BOUNCEBACK_LATTICE_GAP_PER_SPACING,
