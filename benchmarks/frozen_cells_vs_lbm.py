@@ -10,7 +10,7 @@ addition jams there), packed by the scenes' packer at phi 0.30-0.45
 compression), and the last frames of the demo scenes (``make run``; equilibrium scenes start from random dispersed
 packings, compressed) at phi 0.35 and 0.45, read with rbcsed.validation.frozen_cells.scene_last_frame.
 
-    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo] [--phi 0.35 ...]
+    .venv/bin/python benchmarks/frozen_cells_vs_lbm.py [--only random|packed|demo|disc] [--phi 0.35 ...]
         [--spacings 0.4 0.32] [--runs DIR] [--axes x y z]
 
 One JSON line per configuration: phi_mesh, phi_hydrodynamic, k_sph (+- err, stationary, leaks), k_lbm at each
@@ -30,6 +30,10 @@ RANDOM = [  # (phi, seed): random sequential addition (jams at ~0.24 in a 16 um 
 ]
 PACKED = [(0.30, 11), (0.35, 12), (0.45, 13)]  # (phi, seed): the scenes' packer (rigid, then deformable compression)
 DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
+DISC_BOXES_UM = (10.0,)
+"""``--only disc``: one undeformed Evans-Fung cell (162 vertices, its axis along z) centred in a periodic cube of this
+side, a simple cubic array of aligned discs (phi 0.089 at 10 um). With ``--axes x z`` it separates the flow past a
+disc face-on (z) from edge-on (x), which the random configurations mix."""
 DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the repository root
 
 
@@ -76,6 +80,15 @@ def configurations(only, runs: Path, box_um: float, phis=None, nv: int | None = 
         for phi, seed in filter(lambda c: wanted(c[0]), PACKED):
             yield {"source": "packed", "phi_target": phi, "seed": seed}, \
                 fc.packed_configuration(phi, box_um, seed=seed)
+    if only == "disc":  # opt-in: not part of the default set (the 5.2 table)
+        import numpy as np
+
+        from rbcsed.components.mesh import biconcave_mesh
+        from rbcsed.core.constants import EVANS_FUNG_R0_UM
+        for side in DISC_BOXES_UM:
+            m = biconcave_mesh(162, radius_um=EVANS_FUNG_R0_UM)
+            v = m.vertices_um - m.vertices_um.mean(axis=0) + side / 2.0
+            yield {"source": "disc", "box_um": side}, fc.check_cells([(v, m.triangles.copy())], np.full(3, side))
     if only in (None, "demo"):
         for kind, phi in filter(lambda c: wanted(c[1]), DEMO):
             d = runs / f"kind~{kind}" / f"phi~{phi}" / "epsilon_kBT~2.5" / "seed~1" / "scene"
@@ -125,7 +138,8 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", choices=["random", "packed", "demo"], default=None)
+    p.add_argument("--only", choices=["random", "packed", "demo", "disc"], default=None,
+                   help="one family of configurations (default: random, packed and demo; disc only when asked)")
     p.add_argument("--phi", nargs="+", type=float, default=None, help="only the configurations of these phi targets")
     p.add_argument("--sph-spacing-um", type=float, default=1.0, help="SPH particle spacing (default 1 um: the scenes')")
     p.add_argument("--dt-cap-us", type=float, default=None, help="cap of the SPH timestep (default: the scenes')")
