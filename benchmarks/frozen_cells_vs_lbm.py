@@ -30,10 +30,11 @@ RANDOM = [  # (phi, seed): random sequential addition (jams at ~0.24 in a 16 um 
 ]
 PACKED = [(0.30, 11), (0.35, 12), (0.45, 13)]  # (phi, seed): the scenes' packer (rigid, then deformable compression)
 DEMO = [("sedimentation", 0.45), ("sedimentation", 0.35), ("equilibrium", 0.45)]
-DISC_BOXES_UM = (10.0,)
-"""``--only disc``: one undeformed Evans-Fung cell (162 vertices, its axis along z) centred in a periodic cube of this
-side, a simple cubic array of aligned discs (phi 0.089 at 10 um). With ``--axes x z`` it separates the flow past a
-disc face-on (z) from edge-on (x), which the random configurations mix."""
+DISC_BOXES_UM = (10.0, 14.0)
+"""``--only disc``: one undeformed Evans-Fung cell (162 vertices, its axis along z) centred in a periodic cube of each
+side, a simple cubic array of aligned discs (phi 0.089 at 10 um, rims 2.2 um apart; 0.033 at 14 um, 6.2 um apart).
+With ``--axes x z`` it separates the flow past a disc face-on (z) from edge-on (x), which the random configurations
+mix. ``--phi`` does not apply; the 14 um box's lbmpy runs take ~10 min."""
 DEFAULT_RUNS = Path("results/runs")  # make run's scenes, relative to the repository root
 
 
