@@ -100,7 +100,11 @@ def configurations(only, runs: Path, box_um: float, phis=None, nv: int | None = 
 
 
 def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | None = None,
-            sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True) -> dict:
+            sph_spacing_um: float = 1.0, reynolds: float | None = None, run_sph: bool = True,
+            masks: dict | None = None) -> dict:
+    """One JSON record: the SPH k of ``cells`` along ``axis`` and the lbmpy k at each voxel spacing. ``masks``
+    (spacing -> ``lbm_reference.voxels`` result) keeps the voxel masks between calls on the same cells, so that
+    ``--axes`` voxelises each configuration once per spacing, not once per axis."""
     from rbcsed.core.constants import SCENE_DT_US
     from rbcsed.validation import frozen_cells as fc
     from rbcsed.validation import lbm_reference as lb
@@ -123,7 +127,11 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
                        sph_acceleration_um_per_us2=sph.acceleration_um_per_us2)
     k_lbm = {}
     for dx in spacings:
-        res, t_vox = lb.permeability(cells, dx, axis=axis, rel_tol=1e-6)
+        masks = {} if masks is None else masks
+        if dx not in masks:
+            masks[dx] = lb.voxels(cells, dx)
+        solid, voxel_um, t_vox = masks[dx]
+        res = lb.solve(solid, spacing_um=voxel_um, axis=axis, rel_tol=1e-6)
         k_lbm[f"{res.spacing_um:.4g}"] = {"k_um2": res.k_um2, "phi_voxels": res.phi_voxels, "steps": res.steps,
                                           "converged": res.converged, "wall_s": res.wall_s, "voxelise_s": t_vox}
     out["k_lbm"] = k_lbm
@@ -159,10 +167,11 @@ def main(argv=None) -> int:
     if args.nv is not None and args.only != "random":
         raise SystemExit(f"--nv {args.nv}: needs --only random (packed and demo cells are deformed)")
     for meta, cells in configurations(args.only, args.runs, args.box_um, args.phi, args.nv):
+        masks = {}  # one voxelisation per spacing, shared by the axes
         for axis in args.axes:
             print(json.dumps(compare(meta, cells, args.spacings, axis=axis, dt_cap_us=args.dt_cap_us,
                                        sph_spacing_um=args.sph_spacing_um, reynolds=args.reynolds,
-                                       run_sph=not args.no_sph)), flush=True)
+                                       run_sph=not args.no_sph, masks=masks)), flush=True)
     return 0
 
 

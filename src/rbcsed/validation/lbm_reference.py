@@ -301,10 +301,34 @@ def permeability(cells, spacing_um: float, *, axis: str = "z", **kw) -> tuple[LB
     ImportError
         If lbmpy or pystencils is not installed.
     """
+    solid, dx, t_vox = voxels(cells, spacing_um)
+    return solve(solid, spacing_um=dx, axis=axis, **kw), t_vox
+
+
+def voxels(cells, spacing_um: float) -> tuple[np.ndarray, float, float]:
+    """The voxel mask of :func:`permeability` (its first half): n_i = round(L_i / dx) voxels per side (at least 4),
+    voxelised by :func:`voxelise`. One mask serves every flow axis (``solve(solid, spacing_um=dx, axis=...)``).
+
+    Parameters
+    ----------
+    cells : rbcsed.validation.frozen_cells.FrozenCells
+        Closed, unwrapped cell surfaces (um) in a periodic box.
+    spacing_um : float
+        Target voxel side dx (um), in [0.02, 2.0].
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, float, float)
+        The solid mask, the voxel side (um; (prod L_i / n_i)^(1/3)) and the voxelisation wall time (s).
+
+    Raises
+    ------
+    ParameterError
+        If ``spacing_um`` is outside [0.02, 2.0] um.
+    """
     spacing_um = check_range("spacing_um", spacing_um, 0.02, 2.0, unit="um")
     n = np.maximum(4, np.round(np.asarray(cells.box_um) / spacing_um)).astype(int)
     t0 = time.perf_counter()
     solid = voxelise(cells, n)
     t_vox = time.perf_counter() - t0
-    dx = float(np.prod(np.asarray(cells.box_um) / n) ** (1.0 / 3.0))
-    return solve(solid, spacing_um=dx, axis=axis, **kw), t_vox
+    return solid, float(np.prod(np.asarray(cells.box_um) / n) ** (1.0 / 3.0)), t_vox
