@@ -126,8 +126,8 @@ def compare(meta: dict, cells, spacings, axis: str = "z", dt_cap_us: float | Non
                        sph_collisions_per_step=sph.collisions_per_step, sph_reynolds=sph.reynolds,
                        sph_acceleration_um_per_us2=sph.acceleration_um_per_us2)
     k_lbm = {}
+    masks = {} if masks is None else masks
     for dx in spacings:
-        masks = {} if masks is None else masks
         if dx not in masks:
             masks[dx] = lb.voxels(cells, dx)
         solid, voxel_um, t_vox = masks[dx]
