@@ -37,10 +37,14 @@ kept, a fresh thermalisation, the seed + ``CONTINUATION_SEED_OFFSET`` so that th
 tau_cell_motion, analyses the second half of each
 continuation and prints a second JSON line with the same comparisons (``--only`` limits both to some runs).
 
+``--box-um L`` runs the same scenes in a periodic box of edge L (um) instead of the demo's 20 um, at the same phi
+(so with (L / 20)^3 times the cells): docs/scenes.md section 8 measured the face-to-face fraction at phi 0.25 in a
+30 um box, where the smooth attraction makes stacks that it does not make in the demo box.
+
 Runs are reused when their folder holds a healthy run of the same spec (delete the folder to rerun).
 
     .venv/bin/python benchmarks/equilibration.py [--phi 0.25] [--np 2] [--potential preset|morse|gauss] [--tau T]
-                                                 [--out results/benchmarks/equilibration]
+                                                 [--box-um L] [--out results/benchmarks/equilibration]
 """
 
 from __future__ import annotations
@@ -93,13 +97,20 @@ ANNEAL_EPSILON_KBT = PAPER_ATTRACTION_KBT
 """The attraction switched on by ``--anneal-tau`` (the paper's and the presets' 2.5 kBT)."""
 
 
-def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset") -> SceneSpec:
+BOX_RANGE_UM = (12.0, 50.0)
+"""Allowed ``--box-um``: from the smallest box the tests use to the paper's 50 um."""
+
+
+def variant_spec(phi: float, overrides: dict, epsilon_kBT: float, potential: str = "preset",
+                 box_um: float | None = None) -> SceneSpec:
     cfg = load_config(overrides={"preset": "demo"})
     spec = from_workflow_config(cfg["scene"], kind="equilibrium", phi=phi, epsilon_kBT=epsilon_kBT, seed=1)
     if potential == "morse":
         spec = spec.with_overrides(MORSE)
     elif potential == "gauss":
         spec = spec.with_overrides(GAUSS)
+    if box_um is not None:  # another box edge, same phi (docs/scenes.md section 8, the 30 um box)
+        spec = spec.with_overrides({"box": {"L_um": float(box_um)}})
     return spec.with_overrides(overrides)
 
 
@@ -236,8 +247,12 @@ def main() -> None:
                                                                    "continuation) at 2.5 kBT for this many "
                                                                    "tau_cell_motion")
     ap.add_argument("--only", nargs="+", choices=tuple(VARIANTS), default=DEFAULT_VARIANTS)
+    ap.add_argument("--box-um", type=float, default=None,
+                    help="periodic box edge in um, same phi (default: the demo preset's 20 um)")
     ap.add_argument("--out", default="results/benchmarks/equilibration")
     args = ap.parse_args()
+    if args.box_um is not None and not BOX_RANGE_UM[0] <= args.box_um <= BOX_RANGE_UM[1]:
+        raise SystemExit(f"--box-um: {args.box_um} must be in [{BOX_RANGE_UM[0]:g}, {BOX_RANGE_UM[1]:g}] um")
     if args.continue_tau is not None and not 0.0 < args.continue_tau <= 20.0:
         raise SystemExit(f"--continue-tau: {args.continue_tau} must be in (0, 20] tau_cell_motion")
     if args.anneal_tau is not None and not 0.0 < args.anneal_tau <= 20.0:
@@ -249,9 +264,10 @@ def main() -> None:
     runs = {}
     for name in args.only:
         overrides, eps = VARIANTS[name]
-        spec = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(length)
+        spec = variant_spec(args.phi, overrides, eps, args.potential, args.box_um).with_overrides(length)
         runs[name] = measure(name, spec, out / name, args.np)
-    print(json.dumps({"benchmark": "equilibration", "phi": args.phi, "potential": args.potential, "runs": runs,
+    print(json.dumps({"benchmark": "equilibration", "phi": args.phi, "potential": args.potential,
+                      "box_um": args.box_um, "runs": runs,
                       **comparisons(runs)}), flush=True)
     if args.continue_tau is not None:
         continue_runs(args, length, out)
@@ -267,7 +283,7 @@ def anneal_runs(args, length: dict, out: Path) -> None:
     annealed = {}
     for name in (n for n in args.only if n.endswith("_eps0")):
         overrides, eps = VARIANTS[name]
-        first = variant_spec(args.phi, overrides, eps, args.potential).with_overrides(length)
+        first = variant_spec(args.phi, overrides, eps, args.potential, args.box_um).with_overrides(length)
         melt, melt_dir = first, out / name
         if args.continue_tau is not None:
             melt = first.with_overrides({"run": {"duration_tau": args.continue_tau},
@@ -275,11 +291,12 @@ def anneal_runs(args, length: dict, out: Path) -> None:
             melt_dir = out / f"{name}+cont"
         # read with the melt's own spec (same attraction), then compose the same cells with the attraction on
         packing = packing_from_scene(melt_dir, melt, cell_template(melt.cells.vertices_per_cell))
-        spec = variant_spec(args.phi, overrides, ANNEAL_EPSILON_KBT, args.potential).with_overrides(
+        spec = variant_spec(args.phi, overrides, ANNEAL_EPSILON_KBT, args.potential, args.box_um).with_overrides(
             {"run": {"duration_tau": args.anneal_tau}, "seed": melt.seed})
         annealed[name] = measure(name, spec, out / f"{name}+anneal", args.np, packing=packing)
     line = {"benchmark": "equilibration_annealed", "phi": args.phi, "potential": args.potential,
-            "melt_tau": (args.tau, args.continue_tau), "anneal_tau": args.anneal_tau, "runs": annealed}
+            "box_um": args.box_um, "melt_tau": (args.tau, args.continue_tau), "anneal_tau": args.anneal_tau,
+            "runs": annealed}
     if "dispersed_eps0" in annealed and "rouleaux_eps0" in annealed:
         line["equilibration_annealed"] = compare(annealed["dispersed_eps0"], annealed["rouleaux_eps0"],
                                                  EQUILIBRATION_KEYS, 2.0, False)
@@ -291,12 +308,13 @@ def continue_runs(args, length: dict, out: Path) -> None:
     cont = {}
     for name in args.only:
         overrides, eps = VARIANTS[name]
-        first = variant_spec(args.phi, overrides, eps, args.potential)
+        first = variant_spec(args.phi, overrides, eps, args.potential, args.box_um)
         # a fresh Langevin stream: the same seed would replay the first run's noise (CONTINUATION_SEED_OFFSET)
         spec = first.with_overrides({"run": {"duration_tau": args.continue_tau},
                                      "seed": first.seed + CONTINUATION_SEED_OFFSET})
         cont[name + "+cont"] = measure(name, spec, out / f"{name}+cont", args.np, start_from=out / name)
     print(json.dumps({"benchmark": "equilibration_continued", "phi": args.phi, "potential": args.potential,
+                      "box_um": args.box_um,
                       "continue_tau": args.continue_tau, "runs": cont, **comparisons(cont, "+cont")}))
 
 

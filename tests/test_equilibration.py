@@ -118,3 +118,12 @@ def test_melted_then_attracted_the_two_starts_reach_the_same_gel(annealed):
     for run in line["runs"].values():  # the gel did form: the attraction raised the contacts of the melt
         assert run["mean_contacts"] > 3.5 and run["stationarity"]["mean_contacts"]["flagged"] is False, run
         assert run["vertices_inside_other_cells_max"] == 0, run
+
+
+@pytest.mark.parametrize("box", ["5", "80"])
+def test_a_box_out_of_range_is_refused_before_any_run(tmp_path, box):
+    done = subprocess.run([sys.executable, str(BENCH), "--box-um", box, "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert f"--box-um: {float(box)} must be in [12, 50] um" in done.stderr, done.stderr
+    assert not (tmp_path / "out").exists()  # refused before any scene was composed
